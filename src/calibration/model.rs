@@ -1,0 +1,121 @@
+//! The pinhole camera with Brown-Conrady distortion, as OpenCV defines it
+//! (`calib3d` documentation, "Detailed description"):
+//!
+//! x' = X/Z, y' = Y/Z, r² = x'² + y'²
+//! x'' = x'(1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x'y' + p2 (r² + 2x'²)
+//! y'' = y'(1 + k1 r² + k2 r⁴ + k3 r⁶) + p1 (r² + 2y'²) + 2 p2 x'y'
+//! u = fx x'' + cx, v = fy y'' + cy
+//!
+//! Camera axes are OpenCV's: x right, y down, z forward.
+
+use nalgebra::{Point2, Point3};
+
+/// Intrinsics and distortion of one camera at one image size.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraModel {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// k1, k2, p1, p2, k3 (OpenCV order).
+    pub dist: [f64; 5],
+}
+
+impl CameraModel {
+    /// An undistorted camera with a given horizontal field of view, centred
+    /// principal point and square pixels.
+    #[must_use]
+    pub fn from_hfov(width: u32, height: u32, hfov_deg: f64) -> Self {
+        let fx = f64::from(width) / 2.0 / (hfov_deg.to_radians() / 2.0).tan();
+        Self {
+            width,
+            height,
+            fx,
+            fy: fx,
+            cx: (f64::from(width) - 1.0) / 2.0,
+            cy: (f64::from(height) - 1.0) / 2.0,
+            dist: [0.0; 5],
+        }
+    }
+
+    /// Applies the distortion polynomial to normalised coordinates (x', y').
+    #[must_use]
+    pub fn distort_normalised(&self, p: Point2<f64>) -> Point2<f64> {
+        let [k1, k2, p1, p2, k3] = self.dist;
+        let (x, y) = (p.x, p.y);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        Point2::new(
+            x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y,
+        )
+    }
+
+    /// Projects a point in camera coordinates to pixels; `None` behind the camera.
+    #[must_use]
+    pub fn project(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
+        if p_cam.z <= 1e-9 {
+            return None;
+        }
+        let d = self.distort_normalised(Point2::new(p_cam.x / p_cam.z, p_cam.y / p_cam.z));
+        Some(Point2::new(self.fx * d.x + self.cx, self.fy * d.y + self.cy))
+    }
+
+    /// Inverts the distortion for one pixel, giving normalised undistorted
+    /// coordinates (x', y'). Fixed-point iteration as in OpenCV's
+    /// `undistortPoints` (x' ← (x'' − Δtangential) / radial), capped at 20
+    /// rounds; converges for the moderate distortion of real lenses.
+    #[must_use]
+    pub fn undistort_to_normalised(&self, px: Point2<f64>) -> Point2<f64> {
+        let xd = (px.x - self.cx) / self.fx;
+        let yd = (px.y - self.cy) / self.fy;
+        let [k1, k2, p1, p2, k3] = self.dist;
+        let (mut x, mut y) = (xd, yd);
+        for _ in 0..20 {
+            let r2 = x * x + y * y;
+            let radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            let dx = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x);
+            let dy = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y;
+            let (nx, ny) = ((xd - dx) / radial, (yd - dy) / radial);
+            let done = (nx - x).abs() < 1e-12 && (ny - y).abs() < 1e-12;
+            (x, y) = (nx, ny);
+            if done {
+                break;
+            }
+        }
+        Point2::new(x, y)
+    }
+
+    /// Undistorts a pixel into the ideal pinhole image of the same intrinsics.
+    #[must_use]
+    pub fn undistort_pixel(&self, px: Point2<f64>) -> Point2<f64> {
+        let n = self.undistort_to_normalised(px);
+        Point2::new(self.fx * n.x + self.cx, self.fy * n.y + self.cy)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hfov_gives_the_focal_length() {
+        // 700 px over 41° (the paper's field of view): fx = 350 / tan(20.5°).
+        let m = CameraModel::from_hfov(700, 540, 41.0);
+        assert!((m.fx - 350.0 / 20.5f64.to_radians().tan()).abs() < 1e-9);
+        assert!((m.fx - 936.12).abs() < 0.01, "{}", m.fx);
+    }
+
+    #[test]
+    fn undistort_inverts_project() {
+        let mut m = CameraModel::from_hfov(700, 540, 41.0);
+        m.dist = [-0.25, 0.08, 0.001, -0.0005, 0.0];
+        for &(x, y) in &[(0.0, 0.0), (0.15, -0.1), (-0.3, 0.2), (0.33, 0.26)] {
+            let px = m.project(&Point3::new(x, y, 1.0)).unwrap();
+            let n = m.undistort_to_normalised(px);
+            assert!((n.x - x).abs() < 1e-9 && (n.y - y).abs() < 1e-9, "{x},{y}: {n:?}");
+        }
+    }
+}

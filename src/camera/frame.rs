@@ -1,0 +1,82 @@
+//! A frame and its pixel format.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use super::CameraError;
+
+/// Pixel layouts the pipeline understands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PixelFormat {
+    /// One byte per pixel, grey.
+    Mono8,
+    /// One byte per pixel, Bayer mosaic whose first row starts R G R G
+    /// (GenICam `BayerRG8`; OpenCV names this pattern by its second row: see
+    /// `reference/aravis.md` §5 for the conversion code).
+    BayerRg8,
+    /// Three bytes per pixel, blue, green, red (OpenCV's native order).
+    Bgr8,
+}
+
+impl PixelFormat {
+    /// Bytes per pixel.
+    #[must_use]
+    pub fn bytes_per_pixel(self) -> usize {
+        match self {
+            PixelFormat::Mono8 | PixelFormat::BayerRg8 => 1,
+            PixelFormat::Bgr8 => 3,
+        }
+    }
+}
+
+/// One image with its identity and time.
+///
+/// `seq` and the timestamps travel forward with everything computed from the
+/// frame (measurement, commands, telemetry), so every stage knows when the
+/// image was true and latency can be measured from `received_at`.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Frame id from the source (camera frame id, recording index).
+    pub seq: u64,
+    pub width: u32,
+    pub height: u32,
+    pub format: PixelFormat,
+    /// Row-major pixels, no padding between rows. Shared, so handing the
+    /// latest frame to another thread does not copy it.
+    pub data: Arc<[u8]>,
+    /// The camera's (or recording's) timestamp of exposure, nanoseconds.
+    pub stamp_ns: u64,
+    /// When this process received the frame (monotonic).
+    pub received_at: Instant,
+}
+
+impl Frame {
+    /// Builds a frame, checking that `data` holds exactly `width × height` pixels.
+    pub fn new(
+        seq: u64,
+        width: u32,
+        height: u32,
+        format: PixelFormat,
+        data: impl Into<Arc<[u8]>>,
+        stamp_ns: u64,
+    ) -> Result<Self, CameraError> {
+        let data = data.into();
+        let expected = width as usize * height as usize * format.bytes_per_pixel();
+        if data.len() != expected || width == 0 || height == 0 {
+            return Err(CameraError::BadFrame { seq, width, height, format, len: data.len() });
+        }
+        Ok(Self { seq, width, height, format, data, stamp_ns, received_at: Instant::now() })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn size_is_checked() {
+        assert!(Frame::new(0, 4, 2, PixelFormat::Bgr8, vec![0u8; 24], 0).is_ok());
+        assert!(Frame::new(0, 4, 2, PixelFormat::Bgr8, vec![0u8; 23], 0).is_err());
+        assert!(Frame::new(0, 0, 2, PixelFormat::Mono8, Vec::<u8>::new(), 0).is_err());
+    }
+}

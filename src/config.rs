@@ -1,0 +1,270 @@
+//! One typed configuration tree, read from TOML and validated once at load.
+//!
+//! Every section is a plain struct with `#[serde(deny_unknown_fields)]`, so a
+//! misspelt key is an error rather than a silently ignored line. Key names carry
+//! their units (`rate_hz`, `altitude_m`, `heading_deg`); code that uses them
+//! converts to SI at the point of use.
+//!
+//! Loading happens in two passes, and both report the file and the key:
+//! 1. parsing (syntax, unknown keys, wrong types), which stops at the first
+//!    problem because the rest of the tree cannot be trusted after it;
+//! 2. validation ([`Validate`]), which checks every value and reports *all*
+//!    problems at once, so an operator fixes a file in one go.
+//!
+//! Sections are owned by the modules that use them (the FlightGear output's
+//! section lives in [`crate::flightgear::config`]); this module only composes
+//! them and provides the validation machinery.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+pub use crate::flightgear::config::FlightGearConfig;
+pub use crate::scripted::ScenarioConfig;
+pub use crate::world::WorldConfig;
+
+/// The whole configuration of one `aar-hil` process.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The flight condition and where on Earth the formation flies.
+    pub world: WorldConfig,
+    /// The refuelling geometry the scenario starts from and aims at.
+    pub scenario: ScenarioConfig,
+    /// Where and how the multiplayer packets go.
+    pub flightgear: FlightGearConfig,
+}
+
+impl Config {
+    /// Reads, parses and validates a config file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates TOML text; `origin` names the file in errors.
+    pub fn from_toml_str(text: &str, origin: &Path) -> Result<Config, ConfigError> {
+        let deserializer = toml::Deserializer::parse(text).map_err(|e| parse_error(text, origin, "", &e))?;
+        let config: Config = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let key = e.path().to_string();
+            parse_error(text, origin, &key, e.inner())
+        })?;
+        let mut v = Validator::new();
+        config.validate(&mut v);
+        v.finish(origin)?;
+        Ok(config)
+    }
+}
+
+impl Validate for Config {
+    fn validate(&self, v: &mut Validator) {
+        v.section("world", |v| self.world.validate(v));
+        v.section("scenario", |v| self.scenario.validate(v));
+        v.section("flightgear", |v| self.flightgear.validate(v));
+    }
+}
+
+fn parse_error(text: &str, origin: &Path, key: &str, e: &toml::de::Error) -> ConfigError {
+    // Line numbers are 1-based, counted from the error's byte span.
+    let line =
+        e.span().map(|span| text.as_bytes().iter().take(span.start).filter(|&&b| b == b'\n').count() + 1);
+    ConfigError::Parse {
+        path: origin.to_path_buf(),
+        key: if key == "." { String::new() } else { key.to_string() },
+        line,
+        message: e.message().trim().to_string(),
+    }
+}
+
+/// What can go wrong while loading a config file. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read at all.
+    #[error("{}: cannot read config: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, has an unknown key, or a value of the wrong type.
+    #[error("{}: {}{message}{}", path.display(), key_prefix(key), line.map(|l| format!(" (line {l})")).unwrap_or_default())]
+    Parse { path: PathBuf, key: String, line: Option<usize>, message: String },
+    /// The TOML parsed but some values are out of range; all of them are listed.
+    #[error("{}: {} invalid value(s):\n{}", path.display(), issues.len(), render_issues(path, issues))]
+    Invalid { path: PathBuf, issues: Vec<Issue> },
+}
+
+fn key_prefix(key: &str) -> String {
+    if key.is_empty() { String::new() } else { format!("{key}: ") }
+}
+
+fn render_issues(path: &Path, issues: &[Issue]) -> String {
+    issues.iter().map(|i| format!("  {}: {i}", path.display())).collect::<Vec<_>>().join("\n")
+}
+
+/// One value that failed validation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Issue {
+    /// Dotted key path, e.g. `flightgear.tanker.callsign`.
+    pub key: String,
+    /// The offending value as the user wrote it (rendered).
+    pub value: String,
+    /// What is wrong with it, phrased as the rule it breaks.
+    pub problem: String,
+}
+
+impl fmt::Display for Issue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {}: {}", self.key, self.value, self.problem)
+    }
+}
+
+/// Implemented by every config section: check each value, record every problem.
+pub trait Validate {
+    fn validate(&self, v: &mut Validator);
+}
+
+/// Collects validation problems under the current key path.
+#[derive(Debug, Default)]
+pub struct Validator {
+    prefix: Vec<String>,
+    issues: Vec<Issue>,
+}
+
+impl Validator {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Validates a nested section under `name`.
+    pub fn section(&mut self, name: &str, f: impl FnOnce(&mut Validator)) {
+        self.prefix.push(name.to_string());
+        f(self);
+        self.prefix.pop();
+    }
+
+    fn key(&self, leaf: &str) -> String {
+        let mut k = self.prefix.join(".");
+        if !leaf.is_empty() {
+            if !k.is_empty() {
+                k.push('.');
+            }
+            k.push_str(leaf);
+        }
+        k
+    }
+
+    /// Records a problem with `leaf` unless `ok`.
+    pub fn check(&mut self, ok: bool, leaf: &str, value: impl fmt::Debug, problem: impl Into<String>) {
+        if !ok {
+            self.issues.push(Issue {
+                key: self.key(leaf),
+                value: format!("{value:?}"),
+                problem: problem.into(),
+            });
+        }
+    }
+
+    /// A finite number strictly greater than zero.
+    pub fn positive(&mut self, leaf: &str, value: f64) {
+        self.check(value.is_finite() && value > 0.0, leaf, value, "must be a finite number > 0");
+    }
+
+    /// A finite number at or above zero.
+    pub fn non_negative(&mut self, leaf: &str, value: f64) {
+        self.check(value.is_finite() && value >= 0.0, leaf, value, "must be a finite number >= 0");
+    }
+
+    /// A finite number within `[lo, hi]`.
+    pub fn in_range(&mut self, leaf: &str, value: f64, lo: f64, hi: f64) {
+        self.check(
+            value.is_finite() && (lo..=hi).contains(&value),
+            leaf,
+            value,
+            format!("must be between {lo} and {hi}"),
+        );
+    }
+
+    /// The problems found so far.
+    pub fn issues(&self) -> &[Issue] {
+        &self.issues
+    }
+
+    /// Turns the collected problems into an error naming `origin`.
+    pub fn finish(self, origin: &Path) -> Result<(), ConfigError> {
+        if self.issues.is_empty() {
+            Ok(())
+        } else {
+            Err(ConfigError::Invalid { path: origin.to_path_buf(), issues: self.issues })
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("config").join(name)
+    }
+
+    #[test]
+    fn every_shipped_config_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                Config::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                seen += 1;
+            }
+        }
+        assert!(seen >= 1, "no config/*.toml found");
+    }
+
+    fn sim_text() -> String {
+        std::fs::read_to_string(shipped("sim.toml")).unwrap()
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_path() {
+        let text = sim_text().replace("[flightgear.tanker]", "[flightgear.tanker]\ncolour = \"red\"");
+        let err = Config::from_toml_str(&text, Path::new("x.toml")).unwrap_err().to_string();
+        assert!(err.starts_with("x.toml: "), "{err}");
+        assert!(err.contains("flightgear.tanker"), "{err}");
+        assert!(err.contains("colour"), "{err}");
+    }
+
+    #[test]
+    fn all_invalid_values_are_reported_at_once() {
+        let text = sim_text()
+            .replace("callsign = \"AARTKR\"", "callsign = \"TOOLONGCALL\"")
+            .replace("rate_hz = 20.0", "rate_hz = 0.0")
+            .replace("\"127.0.0.1:5000\"", "\"127.0.0.1:40000\"");
+        let err = Config::from_toml_str(&text, Path::new("bad.toml")).unwrap_err();
+        let ConfigError::Invalid { issues, .. } = &err else {
+            panic!("expected Invalid, got {err}");
+        };
+        let keys: Vec<&str> = issues.iter().map(|i| i.key.as_str()).collect();
+        assert!(keys.contains(&"flightgear.tanker.callsign"), "{keys:?}");
+        assert!(keys.contains(&"flightgear.rate_hz"), "{keys:?}");
+        assert!(keys.contains(&"flightgear.hosts[0]"), "{keys:?}");
+        let text = err.to_string();
+        assert!(text.contains("bad.toml: flightgear.tanker.callsign = \"TOOLONGCALL\": "), "{text}");
+    }
+
+    #[test]
+    fn wrong_type_names_the_key() {
+        let text = sim_text().replace("rate_hz = 20.0", "rate_hz = \"fast\"");
+        let err = Config::from_toml_str(&text, Path::new("t.toml")).unwrap_err().to_string();
+        assert!(err.contains("flightgear.rate_hz"), "{err}");
+    }
+
+    #[test]
+    fn missing_file_is_a_read_error_naming_it() {
+        let err = Config::load(Path::new("/nonexistent/aar.toml")).unwrap_err().to_string();
+        assert!(err.contains("/nonexistent/aar.toml"), "{err}");
+    }
+}

@@ -1,0 +1,15 @@
+//! The last stage: FlightGear multiplayer output.
+//!
+//! - [`mp`]: the wire format of `mpmessages.hxx`, pure encode/decode.
+//! - [`properties`]: FlightGear's property-id table (types and wire forms).
+//! - [`aircraft`]: which properties each aircraft carries, from a world snapshot.
+//! - [`sender`]: the tokio task that owns the sockets, the rate and the errors.
+//! - [`config`]: the `[flightgear]` config section.
+
+pub mod aircraft;
+pub mod config;
+pub mod mp;
+pub mod properties;
+pub mod sender;
+
+pub use config::FlightGearConfig;

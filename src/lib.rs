@@ -1,0 +1,36 @@
+//! # aar-hil
+//!
+//! The bridge daemon of a vision-based autonomous aerial refuelling (AAR)
+//! hardware-in-the-loop rig, after Duan & Zhang, "Visual Measurement in
+//! Simulation Environment for Vision-Based UAV Autonomous Aerial Refueling",
+//! IEEE TIM 64(9), 2015.
+//!
+//! A GigE Vision camera films the FlightGear scene; the daemon measures the
+//! receiver's pose from seven red LEDs around its receptacle, closes the
+//! stationkeeping and boom loops, and drives FlightGear with UDP multiplayer
+//! packets. Data flows one way:
+//!
+//! ```text
+//! frame source ─▶ vision ─▶ control ─▶ world ─▶ flightgear sender ─UDP─▶ fgfs
+//! ```
+//!
+//! ## Layout
+//! - [`camera`]: `Frame` and the `FrameSource` trait every source implements.
+//! - [`calibration`]: the camera model (pinhole + Brown-Conrady distortion).
+//! - [`config`]: the typed config tree, validated once at load.
+//! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.
+//! - [`world`]: the world snapshot (tanker, receiver, boom) every stage reads.
+//! - [`scripted`]: the scripted approach `sim` flies until the control loop lands.
+//! - [`flightgear`]: the MP wire format, the property table and the sender task.
+//! - [`sim`]: the `sim` mode's orchestration.
+//! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
+
+pub mod calibration;
+pub mod camera;
+pub mod config;
+pub mod flightgear;
+pub mod geometry;
+pub mod scripted;
+pub mod shutdown;
+pub mod sim;
+pub mod world;
