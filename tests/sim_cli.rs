@@ -1,0 +1,138 @@
+//! `aar-hil sim` as a user runs it, against loopback UDP sockets that decode
+//! what it sends: rate, packet invariants, a host that is not listening, and
+//! bad configs.
+
+mod common;
+
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+
+use aar_hil::flightgear::mp::{self, Message};
+
+#[test]
+fn sends_both_aircraft_at_the_configured_rate_with_valid_packets() {
+    let sock = common::fgfs::bind_udp_low();
+    let addr = sock.local_addr().unwrap();
+    sock.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
+    let mut child = common::aar_hil()
+        .args(["sim", "-q", "--duration", "3", "--fg-addr", &addr.to_string()])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+
+    let mut per_callsign: HashMap<String, Vec<(Instant, mp::DecodedPosition)>> = HashMap::new();
+    let mut buf = [0u8; 2048];
+    let end = Instant::now() + Duration::from_secs(6);
+    while Instant::now() < end {
+        let Ok(n) = sock.recv(&mut buf) else {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            continue;
+        };
+        assert!(n <= mp::MAX_PACKET_LEN);
+        match mp::decode(&buf[..n]).unwrap_or_else(|e| panic!("undecodable packet: {e}")) {
+            Message::Position(p) => {
+                assert_eq!(p.header.msg_len as usize, n);
+                assert_eq!(p.stopped_at_unknown_id, None, "every id is known to FlightGear");
+                per_callsign.entry(p.header.callsign.clone()).or_default().push((Instant::now(), *p));
+            }
+            other => panic!("unexpected message {other:?}"),
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success());
+    let summary = String::from_utf8(out.stdout).unwrap();
+    assert!(summary.trim_end().lines().last().unwrap().starts_with('{'), "last line is JSON: {summary}");
+
+    assert_eq!(per_callsign.len(), 2, "{:?}", per_callsign.keys());
+    for (cs, packets) in &per_callsign {
+        // 3 s at 20 Hz; allow for start-up and the last tick.
+        assert!((55..=62).contains(&packets.len()), "{cs}: {} packets in 3 s", packets.len());
+        let ids: Vec<u32> = packets[0].1.properties.iter().map(|p| p.id).collect();
+        for w in packets.windows(2) {
+            let (a, b) = (&w[0].1.position, &w[1].1.position);
+            assert!(b.time_s > a.time_s, "{cs}: time went from {} to {}", a.time_s, b.time_s);
+            // The MP clock advances in real time (allow scheduling jitter).
+            assert!((b.time_s - a.time_s - 0.05).abs() < 0.03, "{cs}: step {}", b.time_s - a.time_s);
+        }
+        for (_, p) in packets {
+            assert_eq!(p.position.lag_s, 1.0 / 20.0, "lag = 1/rate");
+            assert_eq!(p.properties.iter().map(|q| q.id).collect::<Vec<_>>(), ids, "{cs}: same set every packet");
+            assert!(p.position.position_ecef_m.iter().all(|x| x.is_finite() && x.abs() > 1e6));
+        }
+        let duration = packets.last().unwrap().0 - packets[0].0;
+        let rate = (packets.len() - 1) as f64 / duration.as_secs_f64();
+        assert!((rate - 20.0).abs() < 1.0, "{cs}: {rate:.2} packets/s");
+    }
+    assert!(per_callsign["AARTKR"][0].1.properties.iter().any(|p| p.id == 1300));
+}
+
+#[test]
+fn a_flightgear_that_is_not_listening_never_stops_the_daemon() {
+    // Bind and drop: nothing listens on this port afterwards.
+    let closed = common::fgfs::bind_udp_low().local_addr().unwrap();
+    let out = common::aar_hil()
+        .args(["sim", "--duration", "3", "--fg-addr", &closed.to_string()])
+        .env("RUST_LOG", "warn")
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{out:?}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let refused: u64 = stdout
+        .split("\"refused\":")
+        .nth(1)
+        .and_then(|s| s.trim_end_matches(['}', '\n']).parse().ok())
+        .unwrap_or_else(|| panic!("no refused count in {stdout}"));
+    assert!(refused > 50, "{refused} refused sends in 3 s at 2 × 20 Hz");
+    // Rate-limited: one warning for the whole run, not one per packet.
+    assert_eq!(stderr.matches("not listening").count(), 1, "{stderr}");
+}
+
+fn run_with_config(replacements: &[(&str, &str)]) -> std::process::Output {
+    let (_dir, config) = common::sim_config_with(replacements);
+    common::aar_hil().args(["sim", "--duration", "1", "--config"]).arg(&config).output().unwrap()
+}
+
+#[test]
+fn bad_config_exits_2_naming_file_and_every_bad_key() {
+    let out = run_with_config(&[
+        ("callsign = \"AARTKR\"", "callsign = \"KC135TANKER\""),
+        ("rate_hz = 20.0", "rate_hz = 0.0"),
+        ("\"127.0.0.1:5000\"", "\"127.0.0.1:40000\""),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("sim.toml"), "{err}");
+    assert!(err.contains("flightgear.tanker.callsign = \"KC135TANKER\": must be at most 7"), "{err}");
+    assert!(err.contains("flightgear.rate_hz = 0.0"), "{err}");
+    assert!(err.contains("flightgear.hosts[0]") && err.contains("32767"), "{err}");
+    assert!(!err.contains("panicked") && !err.contains("backtrace"), "{err}");
+}
+
+#[test]
+fn unknown_key_exits_2_with_its_path_and_line() {
+    let out = run_with_config(&[("rate_hz = 20.0", "rate_hz = 20.0\nrate_khz = 1.0")]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("flightgear") && err.contains("rate_khz") && err.contains("line"), "{err}");
+}
+
+#[test]
+fn missing_config_exits_2() {
+    let out = common::aar_hil().args(["sim", "--config", "/nonexistent/sim.toml"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/sim.toml"));
+}
+
+#[test]
+fn help_says_what_sim_does_and_needs() {
+    let out = common::aar_hil().args(["sim", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    for needle in ["--duration", "--fg-addr", "--config", "FlightGear"] {
+        assert!(help.contains(needle), "sim --help lacks {needle}:\n{help}");
+    }
+}
