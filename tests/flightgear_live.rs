@@ -54,7 +54,12 @@ fn float_prop(p: &DecodedPosition, id: u32) -> f64 {
 
 /// Starts `aar-hil sim --hold` in one protocol with its own callsigns,
 /// sending to FlightGear and to a tap socket of the test.
-fn start_daemon(fg: &Fgfs, protocol: &str, tanker: &str, receiver: &str) -> (Daemon, UdpSocket, tempfile::TempDir) {
+fn start_daemon(
+    fg: &Fgfs,
+    protocol: &str,
+    tanker: &str,
+    receiver: &str,
+) -> (Daemon, UdpSocket, tempfile::TempDir) {
     let tap = common::fgfs::bind_udp_low();
     let tap_addr = tap.local_addr().unwrap();
     // Values that exercise every field: a heading off the axes, boom floats
@@ -121,7 +126,8 @@ fn flightgear_shows_what_the_daemon_sends() {
         let lon = fgt.get_f64(&format!("{node}/position/longitude-deg"));
         let alt_m = fgt.get_f64(&format!("{node}/position/altitude-ft")) * 0.3048;
         let north_m = (lat.to_radians() - g.lat_rad) * (g.meridian_radius_m() + g.alt_m);
-        let east_m = (lon.to_radians() - g.lon_rad) * (g.prime_vertical_radius_m() + g.alt_m) * g.lat_rad.cos();
+        let east_m =
+            (lon.to_radians() - g.lon_rad) * (g.prime_vertical_radius_m() + g.alt_m) * g.lat_rad.cos();
         eprintln!("{cs}: north {north_m:+.3} m, east {east_m:+.3} m, up {:+.3} m", alt_m - g.alt_m);
         assert!(north_m.abs() < 1.0, "{cs}: latitude off by {north_m} m");
         assert!(east_m.abs() < 1.0, "{cs}: longitude off by {east_m} m");
@@ -162,7 +168,10 @@ fn flightgear_shows_what_the_daemon_sends() {
     let mut gone = Vec::new();
     while gone.len() < index.len() {
         let elapsed = stopped.elapsed();
-        assert!(elapsed < Duration::from_secs(20), "entries still valid {elapsed:?} after the daemon stopped");
+        assert!(
+            elapsed < Duration::from_secs(20),
+            "entries still valid {elapsed:?} after the daemon stopped"
+        );
         gone = index
             .iter()
             .filter(|(_, i)| fgt.get(&format!("/ai/models/multiplayer[{i}]/valid")) != "true")

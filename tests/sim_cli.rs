@@ -58,7 +58,11 @@ fn sends_both_aircraft_at_the_configured_rate_with_valid_packets() {
         }
         for (_, p) in packets {
             assert_eq!(p.position.lag_s, 1.0 / 20.0, "lag = 1/rate");
-            assert_eq!(p.properties.iter().map(|q| q.id).collect::<Vec<_>>(), ids, "{cs}: same set every packet");
+            assert_eq!(
+                p.properties.iter().map(|q| q.id).collect::<Vec<_>>(),
+                ids,
+                "{cs}: same set every packet"
+            );
             assert!(p.position.position_ecef_m.iter().all(|x| x.is_finite() && x.abs() > 1e6));
         }
         let duration = packets.last().unwrap().0 - packets[0].0;

@@ -72,9 +72,8 @@ impl Fgfs {
             .output()
             .expect("run fgfs-headless.sh");
         let stdout = String::from_utf8_lossy(&out.stdout);
-        let value = |key: &str| {
-            stdout.lines().find_map(|l| l.strip_prefix(&format!("{key}="))).map(str::to_string)
-        };
+        let value =
+            |key: &str| stdout.lines().find_map(|l| l.strip_prefix(&format!("{key}="))).map(str::to_string);
         let pids: Vec<u32> = ["FGFS_PID", "DBUS_PID", "XVFB_PID"]
             .iter()
             .filter_map(|k| value(k).and_then(|v| v.parse().ok()))
