@@ -23,6 +23,7 @@
 //! - [`scripted`]: the scripted approach `sim` flies until the control loop lands.
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`sim`]: the `sim` mode's orchestration.
+//! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
 
 pub mod calibration;
@@ -30,6 +31,7 @@ pub mod camera;
 pub mod config;
 pub mod flightgear;
 pub mod geometry;
+pub mod notify;
 pub mod scripted;
 pub mod shutdown;
 pub mod sim;
