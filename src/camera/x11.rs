@@ -139,7 +139,7 @@ impl X11Capture {
         let reply = self
             .conn
             .get_image(ImageFormat::Z_PIXMAP, self.window, r.x, r.y, r.width, r.height, !0)
-            .and_then(|cookie| Ok(cookie.reply()))
+            .map(|cookie| cookie.reply())
             .map_err(|e| self.lost(e.to_string()))?
             .map_err(|e| self.lost(e.to_string()))?;
         let stamp_ns = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
