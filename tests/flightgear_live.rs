@@ -158,6 +158,25 @@ fn flightgear_shows_what_the_daemon_sends() {
         assert_eq!(fgt.get(&format!("{node}/sim/multiplay/generic/int[0]")), "0");
     }
 
+    // FlightGear's own outgoing packets (it sends them from its MP input
+    // socket to the --multiplay=out port) decode completely: every property
+    // id it uses is in our table, and the protocol is V2 as 2020.3 defaults to.
+    let own = std::net::UdpSocket::bind(("127.0.0.1", fg.mp_out)).unwrap();
+    let theirs = capture(&own, Duration::from_secs(2));
+    let fgfs_own = theirs.iter().find(|p| p.header.callsign == "FGHIL").expect("a packet from fgfs itself");
+    eprintln!(
+        "fgfs's own packet: {} bytes, pad {:#x}, {} properties, model {}",
+        fgfs_own.header.msg_len,
+        fgfs_own.pad,
+        fgfs_own.properties.len(),
+        fgfs_own.position.model
+    );
+    assert_eq!(fgfs_own.pad, mp::V2_PAD_MAGIC);
+    assert_eq!(fgfs_own.stopped_at_unknown_id, None, "an id of FlightGear's own is missing from our table");
+    assert_eq!(fgfs_own.properties.first().map(|p| p.id), Some(10));
+    assert!(fgfs_own.position.model.contains("ufo"), "{}", fgfs_own.position.model);
+    assert!((fgfs_own.position.lag_s - 0.1).abs() < 1e-9, "fgfs sends lag = 1/10 Hz");
+
     // Stop the daemons; FlightGear expires a callsign silent for more than 10 s.
     for daemon in [&mut v1, &mut v2] {
         let _ = std::process::Command::new("kill").arg(daemon.0.id().to_string()).status();

@@ -54,6 +54,8 @@ pub fn free_ports() -> (u16, u16, u16) {
 pub struct Fgfs {
     pids: Vec<u32>,
     pub mp_in: u16,
+    /// Where FlightGear sends its own MP packets (nothing listens unless a test binds it).
+    pub mp_out: u16,
     pub telnet: u16,
     pub log: PathBuf,
 }
@@ -78,7 +80,7 @@ impl Fgfs {
             .iter()
             .filter_map(|k| value(k).and_then(|v| v.parse().ok()))
             .collect();
-        let fg = Fgfs { pids, mp_in, telnet, log: value("FG_LOG").unwrap_or_default().into() };
+        let fg = Fgfs { pids, mp_in, mp_out, telnet, log: value("FG_LOG").unwrap_or_default().into() };
         assert!(
             out.status.success() && fg.pids.len() == 3,
             "fgfs-headless.sh failed ({}):\n{stdout}\n{}",
