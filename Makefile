@@ -4,7 +4,7 @@
 # Both install what they need first (Debian 12 packages via apt, crates via cargo).
 
 # Debian packages the build and the tests need. Each line says who needs it.
-BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev
+BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev fonts-dejavu-core
 TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri
 
 SHELL := /bin/bash

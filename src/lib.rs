@@ -24,6 +24,7 @@
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`sim`]: the `sim` mode's orchestration.
 //! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
+//! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
 
 pub mod calibration;
@@ -32,7 +33,9 @@ pub mod config;
 pub mod flightgear;
 pub mod geometry;
 pub mod notify;
+pub mod report;
 pub mod scripted;
 pub mod shutdown;
 pub mod sim;
+pub mod telemetry;
 pub mod world;

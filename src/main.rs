@@ -40,6 +40,21 @@ enum Command {
     /// Needs only a config file; FlightGear is optional (packets to a host
     /// that is not listening are counted and warned about once a minute).
     Sim(SimArgs),
+    /// Draw PNG plots from a telemetry CSV (written by sim, run or replay):
+    /// pose error per axis (paper figs. 13-15), tanker-to-receptacle
+    /// distance (fig. 16), boom against commands (figs. 17-18), LED detection
+    /// error (fig. 11) and the latency histogram. Plots whose columns are
+    /// empty are skipped. Needs a TrueType font (Debian's fonts-dejavu-core).
+    Report(ReportArgs),
+}
+
+#[derive(Args)]
+struct ReportArgs {
+    /// Telemetry CSV file.
+    telemetry: PathBuf,
+    /// Directory for the PNG files (created if missing).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -95,6 +110,30 @@ fn main() -> ExitCode {
     init_logging(cli.verbose, cli.quiet);
     match cli.command {
         Command::Sim(args) => run_sim(args),
+        Command::Report(args) => run_report(args),
+    }
+}
+
+fn run_report(args: ReportArgs) -> ExitCode {
+    match aar_hil::report::run(&args.telemetry, &args.out) {
+        Ok(files) => {
+            for f in &files {
+                println!("{}", f.display());
+            }
+            if files.is_empty() {
+                eprintln!("warning: {}: no column held data to plot", args.telemetry.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            // A file the user named that cannot be read or parsed is bad input.
+            let bad_input = matches!(
+                e,
+                aar_hil::report::ReportError::Io { .. } | aar_hil::report::ReportError::Table { .. }
+            );
+            ExitCode::from(if bad_input { 2 } else { 1 })
+        }
     }
 }
 
