@@ -19,10 +19,27 @@ pub struct FlightGearConfig {
     /// Property encoding: `v1` (classic, read by every FlightGear) or `v2` (packed).
     #[serde(default)]
     pub protocol: Protocol,
+    /// Where FlightGear shows the formation: `earth` (default) flies it over
+    /// the ground as simulated; `formation` pins the tanker at its start
+    /// point and shows everything relative to it. Use `formation` when
+    /// FlightGear's own view rides with the tanker (the rig's camera view):
+    /// at 240 m/s the MP interpolation delay (about 1/rate) would otherwise
+    /// misplace the receiver by metres relative to a viewpoint set directly.
+    #[serde(default)]
+    pub display_frame: DisplayFrame,
     /// The tanker's MP entry.
     pub tanker: AircraftConfig,
     /// The receiver's MP entry.
     pub receiver: AircraftConfig,
+}
+
+/// See [`FlightGearConfig::display_frame`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DisplayFrame {
+    #[default]
+    Earth,
+    Formation,
 }
 
 /// `[flightgear.tanker]`, `[flightgear.receiver]`

@@ -147,6 +147,8 @@ pub async fn run(
     info!(hosts = ?hosts, rate_hz = cfg.rate_hz, protocol = ?cfg.protocol, "FlightGear sender started");
 
     let clock = MpClock::start();
+    // The formation display frame pins the tanker where it started.
+    let anchor = world.borrow().tanker.position;
     let mut stats = SenderStats::default();
     let mut buf = Vec::with_capacity(mp::MAX_PACKET_LEN);
     let mut last_time_s = f64::NEG_INFINITY;
@@ -172,7 +174,7 @@ pub async fn run(
         }
         last_time_s = time_s;
         let state = *world.borrow_and_update();
-        for packet in aircraft::packets(&cfg, &state, time_s) {
+        for packet in aircraft::packets(&cfg, &state, &anchor, time_s) {
             if let Err(e) = mp::encode_position(&packet, cfg.protocol, &mut buf) {
                 stats.encode_errors += 1;
                 log_encode_error(&packet.callsign, &e, stats.encode_errors);
