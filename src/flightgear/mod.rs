@@ -3,6 +3,7 @@
 //! - [`mp`]: the wire format of `mpmessages.hxx`, pure encode/decode.
 //! - [`properties`]: FlightGear's property-id table (types and wire forms).
 //! - [`aircraft`]: which properties each aircraft carries, from a world snapshot.
+//! - [`scene`]: the receiver model with LEDs that FlightGear draws for the rig.
 //! - [`sender`]: the tokio task that owns the sockets, the rate and the errors.
 //! - [`config`]: the `[flightgear]` config section.
 
@@ -10,6 +11,7 @@ pub mod aircraft;
 pub mod config;
 pub mod mp;
 pub mod properties;
+pub mod scene;
 pub mod sender;
 
 pub use config::FlightGearConfig;
