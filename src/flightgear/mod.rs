@@ -5,6 +5,7 @@
 //! - [`aircraft`]: which properties each aircraft carries, from a world snapshot.
 //! - [`scene`]: the receiver model with LEDs that FlightGear draws for the rig.
 //! - [`sender`]: the tokio task that owns the sockets, the rate and the errors.
+//! - [`view`]: FlightGear's own viewpoint driven to the tanker camera pose.
 //! - [`config`]: the `[flightgear]` config section.
 
 pub mod aircraft;
@@ -13,5 +14,6 @@ pub mod mp;
 pub mod properties;
 pub mod scene;
 pub mod sender;
+pub mod view;
 
 pub use config::FlightGearConfig;

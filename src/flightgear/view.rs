@@ -1,0 +1,148 @@
+//! FlightGear's own viewpoint as the tanker camera.
+//!
+//! In the rig the camera films FlightGear's screen, so FlightGear must draw
+//! the scene from where the tanker camera sits. The mechanism: FlightGear's
+//! own aircraft (the `ufo` with `--fdm=null`, which keeps whatever position
+//! it is given) is moved to the camera's pose every frame through the
+//! property server (`--telnet`), and its cockpit view looks along the body x
+//! axis with zero offsets and the camera's field of view. The KC-135 and the
+//! receiver are MP entries around it.
+//!
+//! Why not a view attached to the MP tanker: FlightGear 2020.3 has no
+//! property-level way to put the main view at an offset of an MP aircraft
+//! that the daemon could drive, while own-aircraft position properties are
+//! plain, documented and immediate. Because the viewpoint is set directly
+//! and MP entries are shown about 1/rate late, the formation display frame
+//! (`[flightgear] display_frame = "formation"`) keeps the tanker still so
+//! that lag does not misplace the receiver relative to the camera.
+//!
+//! Camera axes: OpenCV's x right, y down, z forward are FlightGear's body y,
+//! z and x for the own aircraft, so the camera's attitude *is* the own
+//! aircraft's attitude.
+
+use std::fmt::Write as _;
+use std::io::Write;
+use std::net::TcpStream;
+use std::time::Duration;
+
+use crate::geometry::{Attitude, Geodetic};
+
+/// Properties written each frame, in this order.
+pub const POSE_PROPERTIES: [&str; 6] = [
+    "/position/latitude-deg",
+    "/position/longitude-deg",
+    "/position/altitude-ft",
+    "/orientation/heading-deg",
+    "/orientation/pitch-deg",
+    "/orientation/roll-deg",
+];
+
+/// Metres per foot (exact, international foot).
+const M_PER_FT: f64 = 0.3048;
+
+/// The `set` lines that put the own aircraft (and so the view) at a pose.
+#[must_use]
+pub fn pose_commands(at: &Geodetic, attitude: &Attitude) -> String {
+    let values = [
+        at.lat_deg(),
+        at.lon_deg(),
+        at.alt_m / M_PER_FT,
+        attitude.heading_rad.to_degrees(),
+        attitude.pitch_rad.to_degrees(),
+        attitude.roll_rad.to_degrees(),
+    ];
+    let mut s = String::with_capacity(256);
+    for (p, v) in POSE_PROPERTIES.iter().zip(values) {
+        let _ = write!(s, "set {p} {v:.9}\r\n");
+    }
+    s
+}
+
+/// The `set` lines that make the cockpit view an ideal camera: eye at the
+/// reference point, no view offsets, the given horizontal field of view.
+#[must_use]
+pub fn camera_view_commands(hfov_deg: f64) -> String {
+    let mut s = String::new();
+    for (p, v) in [
+        ("/sim/current-view/x-offset-m", 0.0),
+        ("/sim/current-view/y-offset-m", 0.0),
+        ("/sim/current-view/z-offset-m", 0.0),
+        ("/sim/current-view/heading-offset-deg", 0.0),
+        ("/sim/current-view/pitch-offset-deg", 0.0),
+        ("/sim/current-view/roll-offset-deg", 0.0),
+        ("/sim/current-view/field-of-view", hfov_deg),
+    ] {
+        let _ = write!(s, "set {p} {v}\r\n");
+    }
+    s
+}
+
+/// A connection to FlightGear's property server that moves the viewpoint.
+pub struct ViewDriver {
+    stream: TcpStream,
+}
+
+impl ViewDriver {
+    /// Connects, switches to `data` mode (no prompts) and sets up the view.
+    pub fn connect(addr: &str, hfov_deg: f64) -> std::io::Result<Self> {
+        let stream = TcpStream::connect(addr)?;
+        stream.set_nodelay(true)?;
+        stream.set_write_timeout(Some(Duration::from_secs(2)))?;
+        let mut d = Self { stream };
+        d.send(&format!("data\r\n{}", camera_view_commands(hfov_deg)))?;
+        Ok(d)
+    }
+
+    /// Moves the viewpoint. `set` has no reply in data mode, so this never
+    /// waits on FlightGear's frame loop.
+    pub fn set_pose(&mut self, at: &Geodetic, attitude: &Attitude) -> std::io::Result<()> {
+        self.send(&pose_commands(at, attitude))
+    }
+
+    fn send(&mut self, text: &str) -> std::io::Result<()> {
+        self.stream.write_all(text.as_bytes())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Read;
+    use std::net::TcpListener;
+
+    #[test]
+    fn pose_becomes_six_set_lines_in_fg_units() {
+        let at = Geodetic::from_degrees(63.5, -22.0, 3048.0);
+        let cmds = pose_commands(&at, &Attitude::from_degrees(270.0, -19.0, 0.5));
+        let lines: Vec<&str> = cmds.split("\r\n").filter(|l| !l.is_empty()).collect();
+        assert_eq!(lines.len(), 6);
+        assert!(lines[0].starts_with("set /position/latitude-deg 63.5"));
+        assert!(lines[2].starts_with("set /position/altitude-ft 10000.0"), "{}", lines[2]);
+        assert!(lines[3].starts_with("set /orientation/heading-deg 270.0"));
+        assert!(lines[4].starts_with("set /orientation/pitch-deg -19.0"));
+    }
+
+    #[test]
+    fn driver_speaks_the_property_protocol() {
+        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = listener.local_addr().unwrap().to_string();
+        let server = std::thread::spawn(move || {
+            let (mut s, _) = listener.accept().unwrap();
+            s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+            let mut text = String::new();
+            let mut buf = [0u8; 4096];
+            while !text.contains("roll-deg") {
+                let n = s.read(&mut buf).unwrap();
+                assert!(n > 0, "closed early: {text}");
+                text.push_str(&String::from_utf8_lossy(&buf[..n]));
+            }
+            text
+        });
+        let mut d = ViewDriver::connect(&addr, 41.0).unwrap();
+        d.set_pose(&Geodetic::from_degrees(1.0, 2.0, 3.0), &Attitude::default()).unwrap();
+        let text = server.join().unwrap();
+        assert!(text.starts_with("data\r\n"), "{text}");
+        assert!(text.contains("set /sim/current-view/field-of-view 41\r\n"));
+        assert!(text.contains("set /position/longitude-deg 2.0"));
+    }
+}
