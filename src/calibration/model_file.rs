@@ -100,14 +100,7 @@ pub fn load(path: impl AsRef<Path>) -> Result<StoredModel, ModelFileError> {
 /// Parses the text of a model file; `path` only names it in errors.
 pub fn parse(path: &Path, text: &str) -> Result<StoredModel, ModelFileError> {
     let r = Reader { path };
-    // OpenCV recognises YAML only by a leading `%YAML` directive.
-    let doc = if text.trim_start().starts_with("%YAML") {
-        text.to_owned()
-    } else {
-        format!("%YAML:1.0\n---\n{text}")
-    };
-    let fs = FileStorage::new(&doc, opencv::core::FileStorage_READ | opencv::core::FileStorage_MEMORY, "")
-        .map_err(|e| ModelFileError::Parse { path: path.to_owned(), reason: e.message })?;
+    let fs = open_yaml(path, text)?;
     let root = fs.root(0).map_err(|e| r.parse_err(&e))?;
     let width = r.positive_int(&root, "image_width")?;
     let height = r.positive_int(&root, "image_height")?;
@@ -163,7 +156,19 @@ pub fn parse(path: &Path, text: &str) -> Result<StoredModel, ModelFileError> {
     Ok(stored)
 }
 
-fn write_file(path: &Path, text: &str) -> Result<(), ModelFileError> {
+/// Parses YAML text with OpenCV's parser. OpenCV recognises YAML only by a
+/// leading `%YAML` directive, which is supplied where it is missing.
+pub(super) fn open_yaml(path: &Path, text: &str) -> Result<FileStorage, ModelFileError> {
+    let doc = if text.trim_start().starts_with("%YAML") {
+        text.to_owned()
+    } else {
+        format!("%YAML:1.0\n---\n{text}")
+    };
+    FileStorage::new(&doc, opencv::core::FileStorage_READ | opencv::core::FileStorage_MEMORY, "")
+        .map_err(|e| ModelFileError::Parse { path: path.to_owned(), reason: e.message })
+}
+
+pub(super) fn write_file(path: &Path, text: &str) -> Result<(), ModelFileError> {
     std::fs::write(path, text).map_err(|e| ModelFileError::Io { path: path.to_owned(), source: e })
 }
 
@@ -235,30 +240,30 @@ fn yaml_float(v: f64) -> String {
 }
 
 /// Reads typed values out of a parsed file, naming the file and key on error.
-struct Reader<'a> {
-    path: &'a Path,
+pub(super) struct Reader<'a> {
+    pub(super) path: &'a Path,
 }
 
 impl Reader<'_> {
-    fn parse_err(&self, e: &opencv::Error) -> ModelFileError {
+    pub(super) fn parse_err(&self, e: &opencv::Error) -> ModelFileError {
         ModelFileError::Parse { path: self.path.to_owned(), reason: e.message.clone() }
     }
 
-    fn bad(&self, key: &str, reason: String) -> ModelFileError {
+    pub(super) fn bad(&self, key: &str, reason: String) -> ModelFileError {
         ModelFileError::BadValue { path: self.path.to_owned(), key: key.to_owned(), reason }
     }
 
-    fn optional(&self, node: &FileNode, key: &str) -> Result<Option<FileNode>, ModelFileError> {
+    pub(super) fn optional(&self, node: &FileNode, key: &str) -> Result<Option<FileNode>, ModelFileError> {
         let n = node.get(key).map_err(|e| self.parse_err(&e))?;
         Ok(if n.is_none().map_err(|e| self.parse_err(&e))? { None } else { Some(n) })
     }
 
-    fn required(&self, node: &FileNode, key: &str) -> Result<FileNode, ModelFileError> {
+    pub(super) fn required(&self, node: &FileNode, key: &str) -> Result<FileNode, ModelFileError> {
         self.optional(node, key)?
             .ok_or_else(|| ModelFileError::MissingKey { path: self.path.to_owned(), key: key.to_owned() })
     }
 
-    fn real(&self, n: &FileNode, key: &str) -> Result<f64, ModelFileError> {
+    pub(super) fn real(&self, n: &FileNode, key: &str) -> Result<f64, ModelFileError> {
         let is_num =
             n.is_real().map_err(|e| self.parse_err(&e))? || n.is_int().map_err(|e| self.parse_err(&e))?;
         if !is_num {
@@ -267,7 +272,7 @@ impl Reader<'_> {
         n.real().map_err(|e| self.parse_err(&e))
     }
 
-    fn positive_int(&self, node: &FileNode, key: &str) -> Result<u32, ModelFileError> {
+    pub(super) fn positive_int(&self, node: &FileNode, key: &str) -> Result<u32, ModelFileError> {
         let n = self.required(node, key)?;
         if !n.is_int().map_err(|e| self.parse_err(&e))? {
             return Err(self.bad(key, "expected a whole number of pixels".to_owned()));
@@ -276,7 +281,7 @@ impl Reader<'_> {
         u32::try_from(v).ok().filter(|&v| v > 0).ok_or_else(|| self.bad(key, format!("{v}: must be > 0")))
     }
 
-    fn string(&self, node: &FileNode, key: &str) -> Result<String, ModelFileError> {
+    pub(super) fn string(&self, node: &FileNode, key: &str) -> Result<String, ModelFileError> {
         let n = self.required(node, key)?;
         if !n.is_string().map_err(|e| self.parse_err(&e))? {
             return Err(self.bad(key, "expected a string".to_owned()));
@@ -286,7 +291,13 @@ impl Reader<'_> {
 
     /// A `rows` x `cols` matrix stored as a map of `rows`, `cols`, `data`
     /// (both formats), row-major.
-    fn matrix(&self, node: &FileNode, key: &str, rows: i32, cols: i32) -> Result<Vec<f64>, ModelFileError> {
+    pub(super) fn matrix(
+        &self,
+        node: &FileNode,
+        key: &str,
+        rows: i32,
+        cols: i32,
+    ) -> Result<Vec<f64>, ModelFileError> {
         let (r, c, data) = self.matrix_any(node, key)?;
         if (r, c) != (rows, cols) {
             return Err(self.bad(key, format!("expected a {rows}x{cols} matrix, got {r}x{c}")));
