@@ -5,7 +5,8 @@
 
 # Debian packages the build and the tests need. Each line says who needs it.
 BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev
-TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri
+# opencv-doc: the chessboard photographs (left01.jpg...) of tests/calibration_photos.rs.
+TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri opencv-doc
 
 SHELL := /bin/bash
 CARGO ?= cargo

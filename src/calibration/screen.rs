@@ -500,6 +500,19 @@ mod tests {
     }
 
     #[test]
+    fn corner_order_is_told_by_the_colours() {
+        // The pattern itself as the camera image: an ideal camera of the
+        // screen's size looking straight at it (H = identity).
+        let board = ScreenBoard::centred(640, 480, BoardSize { cols: 9, rows: 6 }).unwrap();
+        let img = board.render().unwrap();
+        let cam = CameraModel::from_hfov(640, 480, 50.0);
+        let pts = board.corners_px();
+        assert!(first_square_is_black(&img, &cam, &board, &pts, &pts).unwrap());
+        let reversed: Vec<Point2<f64>> = pts.iter().rev().copied().collect();
+        assert!(!first_square_is_black(&img, &cam, &board, &pts, &reversed).unwrap());
+    }
+
+    #[test]
     fn default_path_is_beside_the_model() {
         assert_eq!(
             default_path_beside(Path::new("calibration/rig.yml")),
