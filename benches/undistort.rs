@@ -1,1 +1,115 @@
-fn main() {}
+//! What undistortion costs on the paper's image geometry (700x540, BGR):
+//! the whole frame through the precomputed remap tables, against undistorting
+//! only the 7 LED centroids the pose estimator needs.
+//!
+//! Baseline in the same run: copying the frame into a new frame buffer, which
+//! `Undistorter::undistort_frame` also does after its remap.
+//!
+//! `cargo bench --bench undistort` prints criterion's figures and, at the
+//! end, the median of each benchmark (from criterion's own estimates).
+
+use std::hint::black_box;
+use std::sync::Arc;
+
+use aar_hil::calibration::undistort::{self, Undistorter};
+use aar_hil::calibration::{CameraModel, undistort::undistort_points};
+use aar_hil::camera::{Frame, PixelFormat};
+use criterion::Criterion;
+use nalgebra::Point2;
+use opencv::calib3d;
+use opencv::core::{self, Mat, Point2d, Vector};
+use opencv::prelude::*;
+
+const GROUP: &str = "undistort_700x540";
+
+/// The paper's geometry with a lens of typical strength for a machine-vision
+/// C-mount lens (the nominal model has none, which would make point
+/// undistortion trivially converge in one round).
+fn model() -> CameraModel {
+    let mut m = CameraModel::from_hfov(700, 540, 41.0);
+    m.dist = [-0.25, 0.08, 0.001, -0.0005, 0.0];
+    m
+}
+
+/// A textured BGR frame (the content does not change the remap's cost).
+fn frame() -> Frame {
+    let data: Vec<u8> = (0..700 * 540 * 3).map(|i| ((i * 7919) % 251) as u8).collect();
+    Frame::new(1, 700, 540, PixelFormat::Bgr8, data, 0).expect("700x540x3 bytes")
+}
+
+/// Seven LED centroids spread over the frame, as the vision stage finds them.
+fn leds() -> Vec<Point2<f64>> {
+    vec![
+        Point2::new(350.2, 270.7),
+        Point2::new(310.4, 251.9),
+        Point2::new(390.8, 252.3),
+        Point2::new(290.1, 288.6),
+        Point2::new(410.5, 289.2),
+        Point2::new(331.7, 318.4),
+        Point2::new(369.9, 318.0),
+    ]
+}
+
+fn benches(c: &mut Criterion) {
+    let m = model();
+    let f = frame();
+    let mut und = Undistorter::new(&m).expect("remap tables");
+    let mut g = c.benchmark_group(GROUP);
+
+    g.bench_function("baseline_copy_frame_bgr", |b| b.iter(|| Arc::<[u8]>::from(black_box(&f.data[..]))));
+    g.bench_function("full_frame_bgr_undistort_frame", |b| {
+        b.iter(|| und.undistort_frame(black_box(&f)).expect("undistort"))
+    });
+    let src = {
+        let flat = Mat::new_rows_cols_with_data::<u8>(540, 700 * 3, &f.data).expect("wrap");
+        flat.reshape(3, 540).expect("reshape").try_clone().expect("clone")
+    };
+    let mut dst = Mat::default();
+    g.bench_function("full_frame_bgr_remap_only", |b| b.iter(|| und.remap(black_box(&src), &mut dst)));
+    let pts = leds();
+    g.bench_function("seven_points", |b| b.iter(|| undistort_points(black_box(&m), black_box(&pts))));
+    let k = undistort::camera_matrix(&m).expect("K");
+    let d = undistort::distortion_coefficients(&m).expect("dist");
+    let cv_pts: Vector<Point2d> = pts.iter().map(|p| Point2d::new(p.x, p.y)).collect();
+    let mut out = Vector::<Point2d>::new();
+    g.bench_function("seven_points_opencv_undistort_points", |b| {
+        b.iter(|| calib3d::undistort_points(black_box(&cv_pts), &mut out, &k, &d, &core::no_array(), &k))
+    });
+    g.bench_function("build_remap_tables_once", |b| {
+        b.iter(|| Undistorter::new(black_box(&m)).expect("tables"))
+    });
+    g.finish();
+}
+
+/// Reads the median point estimate (ns) criterion stored for one benchmark.
+fn median_ns(name: &str) -> Option<f64> {
+    let target = std::env::var("CARGO_TARGET_DIR").unwrap_or_else(|_| "target".to_owned());
+    let path = format!("{target}/criterion/{GROUP}/{name}/new/estimates.json");
+    let json = std::fs::read_to_string(path).ok()?;
+    let after = &json[json.find("\"median\"")?..];
+    let after = &after[after.find("\"point_estimate\":")? + "\"point_estimate\":".len()..];
+    let end = after.find([',', '}'])?;
+    after[..end].trim().parse().ok()
+}
+
+fn main() {
+    let mut c = Criterion::default().configure_from_args();
+    benches(&mut c);
+    c.final_summary();
+    println!("\nmedians ({GROUP}):");
+    for name in [
+        "baseline_copy_frame_bgr",
+        "full_frame_bgr_undistort_frame",
+        "full_frame_bgr_remap_only",
+        "seven_points",
+        "seven_points_opencv_undistort_points",
+        "build_remap_tables_once",
+    ] {
+        match median_ns(name) {
+            Some(ns) if ns >= 1e6 => println!("  {name:<40} {:>10.3} ms", ns / 1e6),
+            Some(ns) if ns >= 1e3 => println!("  {name:<40} {:>10.3} µs", ns / 1e3),
+            Some(ns) => println!("  {name:<40} {ns:>10.1} ns"),
+            None => println!("  {name:<40} (not run)"),
+        }
+    }
+}

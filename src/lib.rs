@@ -16,7 +16,7 @@
 //!
 //! ## Layout
 //! - [`camera`]: `Frame` and the `FrameSource` trait every source implements.
-//! - [`calibration`]: the camera model (pinhole + Brown-Conrady distortion).
+//! - [`calibration`]: camera model and files, chessboard calibration, undistortion, screen homography.
 //! - [`config`]: the typed config tree, validated once at load.
 //! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.
 //! - [`world`]: the world snapshot (tanker, receiver, boom) every stage reads.

@@ -246,7 +246,7 @@ fn file_name(p: &Path) -> String {
 
 /// Reads every image, checks they are one size, and detects the board in
 /// each. With `debug_dir`, writes each image with its detected corners drawn
-/// (as `<name>.png`; green-to-red coloured rows when the whole board was
+/// (as `<name>.png`; coloured rows joined by lines when the whole board was
 /// found, red circles for a partial detection). `progress` hears of each
 /// image as it is done.
 pub fn collect_views(
