@@ -23,8 +23,7 @@ use opencv::{calib3d, imgproc};
 
 /// Half-size of the `cornerSubPix` window, pixels: 11 gives OpenCV's usual
 /// 23x23 window (as in OpenCV's calibration sample). On a board whose squares
-/// are small in the image the window is shrunk so that it never reaches the
-/// next corner (see [`sub_pix_half_window`]).
+/// are small in the image the window is shrunk (see [`sub_pix_half_window`]).
 pub const SUB_PIX_HALF_WINDOW_PX: i32 = 11;
 
 /// A chessboard target: `cols` x `rows` inner corners, squares `square_m` wide.
@@ -143,8 +142,11 @@ pub fn detect(gray: &Mat, board: &Board, window: SubPixWindow) -> opencv::Result
 }
 
 /// The `cornerSubPix` half-window for this view: [`SUB_PIX_HALF_WINDOW_PX`],
-/// or less where neighbouring corners are closer than 2.5 half-windows, so the
-/// window of one corner never covers the next (which would pull it there).
+/// or less where neighbouring corners are closer than 2.5 half-windows. The
+/// factor is empirical: on OpenCV's sample photographs a half-window of 11 on
+/// views with corners ~21-27 px apart raises the RMS reprojection error from
+/// 0.18 to 0.41 px, while every half-window from 4 to 9 gives 0.18-0.20 px
+/// (see `calibration/README.md`).
 #[must_use]
 pub fn sub_pix_half_window(corners: &Vector<Point2f>, board: &Board) -> i32 {
     let pts = corners.to_vec();

@@ -41,6 +41,9 @@ pub enum ScreenError {
     Calibrate(#[from] super::calibrate::CalibrateError),
     #[error(transparent)]
     File(#[from] ModelFileError),
+    /// Writing the homography file failed (not the input's fault).
+    #[error(transparent)]
+    Save(ModelFileError),
     #[error(
         "board {size}: the counts of inner corners must be one odd and one even (e.g. 9x6), \
          or a board turned by 180 degrees looks the same and H could come out rotated"
@@ -72,8 +75,7 @@ impl ScreenError {
     pub fn is_bad_input(&self) -> bool {
         match self {
             ScreenError::Calibrate(e) => e.is_bad_input(),
-            ScreenError::File(ModelFileError::Encode { .. }) => false,
-            ScreenError::OpenCv { .. } | ScreenError::PatternWrite { .. } => false,
+            ScreenError::OpenCv { .. } | ScreenError::PatternWrite { .. } | ScreenError::Save(_) => false,
             _ => true,
         }
     }
@@ -249,9 +251,8 @@ impl ScreenHomography {
     /// FileStorage YAML.
     pub fn save(&self, path: &Path) -> Result<(), ScreenError> {
         let enc = |e: opencv::Error| ModelFileError::Encode { path: path.to_owned(), reason: e.message };
-        let text = self.encode().map_err(enc)?;
-        model_file::write_file(path, &text)?;
-        Ok(())
+        let text = self.encode().map_err(|e| ScreenError::Save(enc(e)))?;
+        model_file::write_file(path, &text).map_err(ScreenError::Save)
     }
 
     fn encode(&self) -> opencv::Result<String> {
