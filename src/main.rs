@@ -44,6 +44,12 @@ enum Command {
     /// Needs only a config file; FlightGear is optional (packets to a host
     /// that is not listening are counted and warned about once a minute).
     Sim(SimArgs),
+    /// Draw PNG plots from a telemetry CSV (written by sim, run or replay):
+    /// pose error per axis (paper figs. 13-15), tanker-to-receptacle
+    /// distance (fig. 16), boom against commands (figs. 17-18), LED detection
+    /// error (fig. 11) and the latency histogram. Plots whose columns are
+    /// empty are skipped. Needs a TrueType font (Debian's fonts-dejavu-core).
+    Report(ReportArgs),
     /// Calibrate the camera from chessboard images and write the camera model.
     ///
     /// Finds the board's inner corners in every image of DIR (OpenCV's
@@ -60,6 +66,15 @@ enum Command {
     /// --first-corner-px), film it with the calibrated camera, then run this
     /// with --images. H is written beside the camera model unless --out says otherwise.
     CalibrateScreen(CalibrateScreenArgs),
+}
+
+#[derive(Args)]
+struct ReportArgs {
+    /// Telemetry CSV file.
+    telemetry: PathBuf,
+    /// Directory for the PNG files (created if missing).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -203,6 +218,30 @@ fn main() -> ExitCode {
         Command::Sim(args) => run_sim(args),
         Command::Calibrate(args) => run_calibrate(args),
         Command::CalibrateScreen(args) => run_calibrate_screen(args),
+        Command::Report(args) => run_report(args),
+    }
+}
+
+fn run_report(args: ReportArgs) -> ExitCode {
+    match aar_hil::report::run(&args.telemetry, &args.out) {
+        Ok(files) => {
+            for f in &files {
+                println!("{}", f.display());
+            }
+            if files.is_empty() {
+                eprintln!("warning: {}: no column held data to plot", args.telemetry.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            // A file the user named that cannot be read or parsed is bad input.
+            let bad_input = matches!(
+                e,
+                aar_hil::report::ReportError::Io { .. } | aar_hil::report::ReportError::Table { .. }
+            );
+            ExitCode::from(if bad_input { 2 } else { 1 })
+        }
     }
 }
 
