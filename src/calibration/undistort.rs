@@ -252,6 +252,9 @@ mod tests {
         // did nothing (or the wrong thing) could not pass.
         let shift = ideal.iter().map(|&q| (distort(&m, q) - q).norm()).fold(0.0, f64::max);
         assert!(shift > 20.0, "{shift}");
+        println!(
+            "image and point paths differ by up to {worst:.4} px; the lens moves points by up to {shift:.1} px"
+        );
         assert!(worst < 0.05, "image and point paths differ by up to {worst:.4} px");
     }
 
