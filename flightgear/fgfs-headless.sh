@@ -91,7 +91,7 @@ cleanup_on_failure() {
 }
 fail() { echo "$0: $*" >&2; cleanup_on_failure; exit 1; }
 
-setsid Xvfb ":$display" -screen 0 "${geometry%x*}x${geometry#*x}x24" -nolisten tcp >"$fg_home/xvfb.log" 2>&1 &
+setsid Xvfb ":$display" -screen 0 "${geometry%x*}x${geometry#*x}x24" -nolisten tcp -noreset >"$fg_home/xvfb.log" 2>&1 &
 xvfb_pid=$!
 for _ in $(seq 50); do [ -e "/tmp/.X11-unix/X$display" ] && break; sleep 0.1; done
 [ -e "/tmp/.X11-unix/X$display" ] || fail "Xvfb did not start on :$display"

@@ -10,25 +10,39 @@ pub struct Xvfb {
 }
 
 impl Xvfb {
-    /// Starts Xvfb on the first free display number from `:300` (the headless
-    /// FlightGear script searches from `:100`, so the two do not collide).
+    /// Starts Xvfb on a display number it picks itself (`-displayfd`), so
+    /// parallel tests never race for the same number.
     pub fn start(width: u32, height: u32) -> Xvfb {
         super::fgfs::ensure_installed();
-        let n = (300 + std::process::id() % 300..700)
-            .find(|n| !Path::new(&format!("/tmp/.X{n}-lock")).exists())
-            .expect("a free X display number");
-        let child = Command::new("Xvfb")
-            .args([&format!(":{n}"), "-screen", "0", &format!("{width}x{height}x24"), "-nolisten", "tcp"])
-            .stdout(Stdio::null())
+        let mut child = Command::new("Xvfb")
+            .args([
+                "-displayfd",
+                "1",
+                "-noreset",
+                "-screen",
+                "0",
+                &format!("{width}x{height}x24"),
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
             .expect("start Xvfb");
-        let socket = format!("/tmp/.X11-unix/X{n}");
+        // Xvfb writes the number followed by a newline once it accepts clients.
+        let mut out = child.stdout.take().expect("piped stdout");
+        let mut text = String::new();
         let t0 = Instant::now();
-        while !Path::new(&socket).exists() {
-            assert!(t0.elapsed() < Duration::from_secs(10), "Xvfb :{n} did not come up");
-            std::thread::sleep(Duration::from_millis(50));
+        let mut byte = [0u8; 1];
+        while !text.ends_with('\n') {
+            assert!(t0.elapsed() < Duration::from_secs(10), "Xvfb did not report its display");
+            match std::io::Read::read(&mut out, &mut byte) {
+                Ok(1) => text.push(byte[0] as char),
+                _ => panic!("Xvfb exited before reporting its display ({text:?})"),
+            }
         }
+        let n: u32 = text.trim().parse().expect("display number");
+        assert!(Path::new(&format!("/tmp/.X11-unix/X{n}")).exists());
         Xvfb { child, display: format!(":{n}") }
     }
 }
