@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 pub use crate::flightgear::config::FlightGearConfig;
-pub use crate::scripted::ScenarioConfig;
+pub use crate::control::ControlConfig;
 pub use crate::world::WorldConfig;
 
 /// The whole configuration of one `aar-hil` process.
@@ -30,8 +30,8 @@ pub use crate::world::WorldConfig;
 pub struct Config {
     /// The flight condition and where on Earth the formation flies.
     pub world: WorldConfig,
-    /// The refuelling geometry the scenario starts from and aims at.
-    pub scenario: ScenarioConfig,
+    /// The simulated world: turbulence, boom, stationkeeping, scenario, Monte Carlo.
+    pub control: ControlConfig,
     /// Where and how the multiplayer packets go.
     pub flightgear: FlightGearConfig,
 }
@@ -61,7 +61,7 @@ impl Config {
 impl Validate for Config {
     fn validate(&self, v: &mut Validator) {
         v.section("world", |v| self.world.validate(v));
-        v.section("scenario", |v| self.scenario.validate(v));
+        v.section("control", |v| self.control.validate_with(&self.world, v));
         v.section("flightgear", |v| self.flightgear.validate(v));
     }
 }

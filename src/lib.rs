@@ -20,7 +20,7 @@
 //! - [`config`]: the typed config tree, validated once at load.
 //! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.
 //! - [`world`]: the world snapshot (tanker, receiver, boom) every stage reads.
-//! - [`scripted`]: the scripted approach `sim` flies until the control loop lands.
+//! - [`control`]: turbulence, boom, stationkeeping, the docking scenario and Monte Carlo.
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`sim`]: the `sim` mode's orchestration.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
@@ -28,9 +28,9 @@
 pub mod calibration;
 pub mod camera;
 pub mod config;
+pub mod control;
 pub mod flightgear;
 pub mod geometry;
-pub mod scripted;
 pub mod shutdown;
 pub mod sim;
 pub mod world;

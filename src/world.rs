@@ -2,8 +2,8 @@
 //! tanker and the receiver are, how they move, and what the boom does.
 //!
 //! A [`WorldState`] is a snapshot, published through a `watch` channel by
-//! whatever flies the world (today the scripted approach in
-//! [`crate::scripted`]) and read by the FlightGear sender.
+//! whatever flies the world (the simulated world of
+//! [`crate::control::world`]) and read by the FlightGear sender.
 
 use nalgebra::Vector3;
 use serde::Deserialize;

@@ -1,0 +1,111 @@
+//! One docking run: the world plus the source of its pose measurements,
+//! stepped until the scenario ends. `sim` steps it in real time, Monte Carlo
+//! as fast as it can.
+
+use super::PoseSource;
+use super::measurement::RelativePoseMeasurement;
+use super::noise::sub_seed;
+use super::scenario::Phase;
+use super::vision_model::VisionModel;
+use super::world::{ControlWorld, RunSetup, WorldError};
+use crate::config::Config;
+
+/// Where the measurements come from.
+#[derive(Debug, Clone)]
+pub enum MeasurementSource {
+    /// The stochastic stand-in for the vision pipeline.
+    Model(VisionModel),
+    /// The true pose, every step, exposed the moment it is used.
+    Truth,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    /// Contact made and held for `contact_hold_s`.
+    pub docked: bool,
+    pub final_phase: Phase,
+    /// Tip offset across the boom axis at contact; without contact the tip's
+    /// distance from the receptacle at the end, m.
+    pub miss_m: f64,
+    pub closure_at_contact_mps: Option<f64>,
+    pub contact_time_s: Option<f64>,
+    pub sim_time_s: f64,
+    pub attempts: u32,
+    /// Reason of the last transition (why it ended, for failures).
+    pub last_reason: String,
+    pub frames: u64,
+    pub frames_dropped: u64,
+}
+
+/// A world and its measurement source.
+#[derive(Debug, Clone)]
+pub struct Episode {
+    pub world: ControlWorld,
+    source: MeasurementSource,
+}
+
+impl Episode {
+    /// Builds a run. `seed` derives the vision noise stream; the turbulence
+    /// seed is in `setup`.
+    pub fn new(cfg: &Config, setup: &RunSetup, seed: u64) -> Result<Self, WorldError> {
+        let world = ControlWorld::new(&cfg.control, &cfg.world, setup)?;
+        let source = match cfg.control.pose_source {
+            PoseSource::Measured => MeasurementSource::Model(VisionModel::new(&cfg.control.vision_model, sub_seed(seed, 3))),
+            PoseSource::True => MeasurementSource::Truth,
+        };
+        Ok(Self { world, source })
+    }
+
+    /// The measurement available for the coming step.
+    fn measure(&mut self) -> Option<RelativePoseMeasurement> {
+        let t = self.world.t_s();
+        let truth = self.world.truth_receptacle_in_cam_m();
+        match &mut self.source {
+            MeasurementSource::Model(m) => m.sample(t, &truth),
+            MeasurementSource::Truth => Some(RelativePoseMeasurement { t_s: t, receptacle_in_cam_m: truth }),
+        }
+    }
+
+    /// One world step with this step's measurement.
+    pub fn step(&mut self) {
+        let m = self.measure();
+        self.world.step(m);
+    }
+
+    #[must_use]
+    pub fn finished(&self) -> bool {
+        self.world.scenario().finished
+    }
+
+    /// Steps until the scenario ends (it aborts itself at its timeout).
+    pub fn run_to_end(&mut self, timeout_s: f64) -> RunOutcome {
+        let cap = timeout_s + 10.0;
+        while !self.finished() && self.world.t_s() < cap {
+            self.step();
+        }
+        self.outcome()
+    }
+
+    #[must_use]
+    pub fn outcome(&self) -> RunOutcome {
+        let sc = self.world.scenario();
+        let st = &self.world.stats;
+        let (frames, frames_dropped) = match &self.source {
+            MeasurementSource::Model(m) => (m.frames, m.dropped),
+            MeasurementSource::Truth => (0, 0),
+        };
+        RunOutcome {
+            docked: sc.docked,
+            final_phase: sc.phase(),
+            miss_m: st.miss_at_contact_m.unwrap_or(self.world.truth().tip_distance_m),
+            closure_at_contact_mps: st.closure_at_contact_mps,
+            contact_time_s: st.contact_time_s,
+            sim_time_s: self.world.t_s(),
+            attempts: sc.attempts,
+            last_reason: sc.transitions.last().map(|t| t.reason.clone()).unwrap_or_default(),
+            frames,
+            frames_dropped,
+        }
+    }
+}
