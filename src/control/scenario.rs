@@ -68,6 +68,9 @@ pub struct ScenarioConfig {
     pub timeout_s: f64,
     /// A pose older than this is stale: controllers hold, no docking, s.
     pub max_measurement_age_s: f64,
+    /// Abort once stationkeeping has had no pose for this long, s (the
+    /// controllers only hold, so the formation drifts).
+    pub lost_measurement_abort_s: f64,
 }
 
 impl Validate for ScenarioConfig {
@@ -108,6 +111,12 @@ impl Validate for ScenarioConfig {
         v.check(self.max_attempts >= 1, "max_attempts", self.max_attempts, "must be at least 1");
         v.positive("timeout_s", self.timeout_s);
         v.positive("max_measurement_age_s", self.max_measurement_age_s);
+        v.check(
+            self.lost_measurement_abort_s.is_finite() && self.lost_measurement_abort_s >= self.max_measurement_age_s,
+            "lost_measurement_abort_s",
+            self.lost_measurement_abort_s,
+            "must be at least max_measurement_age_s",
+        );
     }
 }
 
@@ -160,6 +169,8 @@ pub struct Observation {
     pub t_s: f64,
     /// A pose no older than `max_measurement_age_s` is available.
     pub fresh: bool,
+    /// Age of the newest pose, s (infinite before the first).
+    pub measurement_age_s: f64,
     /// Estimated along-track separation tanker→receptacle, m.
     pub along_track_m: f64,
     /// Estimated distance of the receptacle from the docking point, m.
@@ -241,6 +252,11 @@ impl Scenario {
         let t = o.t_s;
         if !matches!(self.phase, Phase::Contact | Phase::Disconnect | Phase::Abort) && t >= c.timeout_s {
             self.go(t, Phase::Abort, format!("timeout after {:.1} s", c.timeout_s));
+            return Some(Phase::Abort);
+        }
+        let lost = o.measurement_age_s >= c.lost_measurement_abort_s;
+        if lost && !matches!(self.phase, Phase::Approach | Phase::Disconnect | Phase::Abort) {
+            self.go(t, Phase::Abort, format!("no pose for {:.1} s", o.measurement_age_s));
             return Some(Phase::Abort);
         }
         match self.phase {

@@ -395,6 +395,7 @@ impl ControlWorld {
         let obs = Observation {
             t_s: self.t_s,
             fresh,
+            measurement_age_s: self.estimator.age_s(self.t_s).unwrap_or(f64::INFINITY),
             along_track_m,
             station_error_m,
             relative_speed_mps,
