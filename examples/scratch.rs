@@ -23,12 +23,12 @@ fn main() {
     while !ep.finished() && ep.world.t_s() < 95.0 {
         ep.step();
         k += 1;
-        if k % 200 == 0 {
+        if k % 50 == 0 {
             let w = &ep.world;
             let tr = w.truth();
             let b = w.boom_pose();
             let est = w.estimate();
-            println!("t {:.1} {} rcpt {:.2?} est {:?} boom {:.2} {:.2} {:.2} tipd {:.3} rad {:.3}", w.t_s(), w.scenario().phase().name(), tr.receptacle_m, est.map(|e| (e.0, e.1.norm(), e.2)), b.elevation_rad.to_degrees(), b.azimuth_rad.to_degrees(), b.extension_m, tr.tip_distance_m, tr.radial_miss_m);
+            println!("t {:.1} {} rcpt {:.2?} est {:?} boom {:.2} {:.2} {:.2} tipd {:.3} rad {:.3}", w.t_s(), w.scenario().phase().name(), tr.receptacle_m, est.map(|e| (e.1, e.2)), b.elevation_rad.to_degrees(), b.azimuth_rad.to_degrees(), b.extension_m, tr.tip_distance_m, tr.radial_miss_m);
         }
     }
     for t in &ep.world.scenario().transitions { println!("{t:?}"); }
