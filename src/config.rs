@@ -20,8 +20,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-pub use crate::flightgear::config::FlightGearConfig;
 pub use crate::control::ControlConfig;
+pub use crate::flightgear::config::FlightGearConfig;
 pub use crate::world::WorldConfig;
 
 /// The whole configuration of one `aar-hil` process.

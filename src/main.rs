@@ -162,8 +162,12 @@ fn run_sim(args: SimArgs) -> ExitCode {
         Ok(rt) => rt,
         Err(code) => return code,
     };
-    let opts =
-        SimOptions { duration: args.duration, fg_hosts: args.fg_addr, hold: args.hold, telemetry: args.telemetry };
+    let opts = SimOptions {
+        duration: args.duration,
+        fg_hosts: args.fg_addr,
+        hold: args.hold,
+        telemetry: args.telemetry,
+    };
     let result = rt.block_on(async {
         let shutdown = aar_hil::shutdown::on_signals()?;
         sim::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
@@ -210,7 +214,7 @@ fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
         rayon::current_num_threads()
     );
     let progress = |done: usize, total: usize| {
-        if done % step == 0 || done == total {
+        if done.is_multiple_of(step) || done == total {
             eprintln!("montecarlo: {done}/{total} runs ({:.1} s)", start.elapsed().as_secs_f64());
         }
     };
@@ -259,17 +263,36 @@ fn run_margins(args: MarginsArgs) -> ExitCode {
         let l = m[i];
         println!(
             "{:<9}  Ki {:>9.4}  Kp {:>9.4}  Kd {:>8.4}   GM {:>6.2} dB at {:>6.2} rad/s   PM {:>6.2} deg at {:>5.2} rad/s   delay margin {:.3} s   |z|max {:.4}",
-            names[i], g.ki, g.kp, g.kd, l.gain_margin_db, l.phase_crossover_rps, l.phase_margin_deg, l.gain_crossover_rps, l.delay_margin_s, l.closed_loop_radius
+            names[i],
+            g.ki,
+            g.kp,
+            g.kd,
+            l.gain_margin_db,
+            l.phase_crossover_rps,
+            l.phase_margin_deg,
+            l.gain_crossover_rps,
+            l.delay_margin_s,
+            l.closed_loop_radius
         );
     }
     for i in 0..3 {
         match margins::step_response(&c.boom, trim, cfg.world.airspeed_mps, c.dt_s, i, steps[i], 10.0) {
             Ok(s) => {
-                let (unit, input) = if i == 2 { ("m", format!("{:.3} m/s^2", s.peak_input)) } else { ("deg", format!("{:.2} deg", s.peak_input.to_degrees())) };
+                let (unit, input) = if i == 2 {
+                    ("m", format!("{:.3} m/s^2", s.peak_input))
+                } else {
+                    ("deg", format!("{:.2} deg", s.peak_input.to_degrees()))
+                };
                 let size = if i == 2 { s.step } else { s.step.to_degrees() };
                 println!(
                     "step {:<9} {:.2} {unit}: overshoot {:.2} %, rise {:.3} s, 2% settling {:.3} s, steady-state error {:.3} %, peak input {input}, peak coupling {:.2e}",
-                    names[i], size, s.overshoot_pct, s.rise_s, s.settling_s, s.steady_state_error_pct, s.peak_cross_coupling
+                    names[i],
+                    size,
+                    s.overshoot_pct,
+                    s.rise_s,
+                    s.settling_s,
+                    s.steady_state_error_pct,
+                    s.peak_cross_coupling
                 );
             }
             Err(e) => {

@@ -77,7 +77,8 @@ struct Telemetry {
 impl Telemetry {
     fn create(path: &std::path::Path) -> Result<Self, SimError> {
         let p = path.display().to_string();
-        let file = std::fs::File::create(path).map_err(|source| SimError::Telemetry { path: p.clone(), source })?;
+        let file =
+            std::fs::File::create(path).map_err(|source| SimError::Telemetry { path: p.clone(), source })?;
         let mut t = Self { path: p, out: std::io::BufWriter::new(file) };
         t.line(
             "t_s,phase,rcpt_x_m,rcpt_y_m,rcpt_z_m,est_x_m,est_y_m,est_z_m,est_fresh,boom_elevation_deg,boom_azimuth_deg,boom_extension_m,tip_distance_m,contact",
@@ -92,7 +93,8 @@ impl Telemetry {
     fn record(&mut self, ep: &Episode) -> Result<(), SimError> {
         let w = &ep.world;
         let tr = w.truth();
-        let (e, fresh) = w.estimate().map_or((nalgebra::Vector3::repeat(f64::NAN), false), |(p, _, f)| (p, f));
+        let (e, fresh) =
+            w.estimate().map_or((nalgebra::Vector3::repeat(f64::NAN), false), |(p, _, f)| (p, f));
         let b = w.boom_pose();
         let phase = w.scenario().phase();
         self.line(&format!(
@@ -155,11 +157,11 @@ pub async fn run(cfg: Config, opts: SimOptions, shutdown: CancellationToken) -> 
         if tx.send(episode.world.snapshot(opts.hold)).is_err() {
             break;
         }
-        if let Some(t) = telemetry.as_mut() {
-            if let Err(e) = t.record(&episode) {
-                result = Err(e);
-                break;
-            }
+        if let Some(t) = telemetry.as_mut()
+            && let Err(e) = t.record(&episode)
+        {
+            result = Err(e);
+            break;
         }
         if last_report.elapsed() >= Duration::from_secs(5) {
             last_report = tokio::time::Instant::now();

@@ -19,7 +19,14 @@ fn margins_meet_mil_f_9490d() {
         let g = design.gains[i];
         eprintln!(
             "channel {i}: Ki {:.4} Kp {:.4} Kd {:.4}; GM {:.2} dB at {:.2} rad/s, PM {:.2} deg at {:.2} rad/s, |z|max {:.4}",
-            g.ki, g.kp, g.kd, m.gain_margin_db, m.phase_crossover_rps, m.phase_margin_deg, m.gain_crossover_rps, m.closed_loop_radius
+            g.ki,
+            g.kp,
+            g.kd,
+            m.gain_margin_db,
+            m.phase_crossover_rps,
+            m.phase_margin_deg,
+            m.gain_crossover_rps,
+            m.closed_loop_radius
         );
         assert!(m.gain_margin_db >= 6.0, "channel {i}: GM {} dB", m.gain_margin_db);
         assert!(m.phase_margin_deg >= 45.0, "channel {i}: PM {} deg", m.phase_margin_deg);
@@ -38,8 +45,13 @@ fn margin_analysis_sees_a_destabilising_gain() {
     g.ki *= 10.0;
     g.kp *= 10.0;
     g.kd *= 10.0;
-    let m = aar_hil::control::margins::channel_margins(design.channels[0], g, cfg.control.boom.actuator_lag_s, cfg.control.dt_s)
-        .unwrap();
+    let m = aar_hil::control::margins::channel_margins(
+        design.channels[0],
+        g,
+        cfg.control.boom.actuator_lag_s,
+        cfg.control.dt_s,
+    )
+    .unwrap();
     assert!(m.phase_margin_deg < 45.0 || m.closed_loop_radius >= 1.0, "{m:?}");
 }
 
@@ -54,7 +66,11 @@ fn step_responses_settle_without_saturation() {
         eprintln!("channel {channel}: {s:?}");
         assert!(s.overshoot_pct <= 15.0, "channel {channel}: overshoot {} %", s.overshoot_pct);
         assert!(s.settling_s <= 5.0, "channel {channel}: settling {} s", s.settling_s);
-        assert!(s.steady_state_error_pct <= 1.0, "channel {channel}: steady-state error {} %", s.steady_state_error_pct);
+        assert!(
+            s.steady_state_error_pct <= 1.0,
+            "channel {channel}: steady-state error {} %",
+            s.steady_state_error_pct
+        );
         if channel < 2 {
             assert!(s.peak_input < limit, "channel {channel}: ruddervator saturated");
         } else {

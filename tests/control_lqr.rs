@@ -14,9 +14,9 @@ fn double_integrator_zoh_regression() {
     let r = DMatrix::identity(1, 1);
     let sol = solve_dare(&ad, &bd, &q, &r).unwrap();
     let p_ref = [[17.83493, 10.01249], [10.01249, 17.85659]];
-    for i in 0..2 {
-        for j in 0..2 {
-            assert!((sol.p[(i, j)] - p_ref[i][j]).abs() < 1e-4, "P[{i}{j}] = {}", sol.p[(i, j)]);
+    for (i, row) in p_ref.iter().enumerate() {
+        for (j, want) in row.iter().enumerate() {
+            assert!((sol.p[(i, j)] - want).abs() < 1e-4, "P[{i}{j}] = {}", sol.p[(i, j)]);
         }
     }
     // The discrete gain, not the continuous R⁻¹BᵀP = [1.0904, 1.8357].

@@ -33,7 +33,10 @@ fn docks_on_shipped_defaults_through_every_phase() {
         eprintln!("{:7.2} s  {:>14} -> {:<14} {}", t.t_s, t.from.name(), t.to.name(), t.reason);
     }
     assert!(o.docked, "{o:?}");
-    assert_eq!(&phases[..4], &[Phase::Stationkeeping, Phase::BoomRelease, Phase::Docking, Phase::Contact][..]);
+    assert_eq!(
+        &phases[..4],
+        &[Phase::Stationkeeping, Phase::BoomRelease, Phase::Docking, Phase::Contact][..]
+    );
     assert!(o.sim_time_s < 60.0, "took {} s", o.sim_time_s);
     assert!(o.miss_m <= cfg.control.scenario.contact_radius_m);
     assert!(o.closure_at_contact_mps.unwrap() <= cfg.control.scenario.max_closure_mps);
@@ -92,8 +95,10 @@ fn apf_stationkeeping_from_offset_starts() {
     cfg.control.pose_source = PoseSource::True;
     // Keep the boom out of it: release only when impossibly close.
     cfg.control.scenario.boom_release_distance_m = 1.0;
-    for offset in [Vector3::new(-5.0, 5.0, 5.0), Vector3::new(5.0, -5.0, -5.0), Vector3::new(-4.0, 0.0, -5.0)] {
-        let mut ep = Episode::new(&cfg, &RunSetup { turbulence_seed: 0, initial_offset_m: offset }, 1).unwrap();
+    for offset in [Vector3::new(-5.0, 5.0, 5.0), Vector3::new(5.0, -5.0, -5.0), Vector3::new(-4.0, 0.0, -5.0)]
+    {
+        let mut ep =
+            Episode::new(&cfg, &RunSetup { turbulence_seed: 0, initial_offset_m: offset }, 1).unwrap();
         let station = cfg.control.docking_point_m();
         let mut closest_along = f64::INFINITY;
         while ep.world.t_s() < 60.0 {

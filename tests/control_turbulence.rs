@@ -73,7 +73,10 @@ fn statistics(dt: f64, seed: u64, n_tau: f64, l_gen_m: f64) -> Vec<(f64, f64)> {
     let t_seg = nseg as f64 * dt;
     let f_b = V / (std::f64::consts::TAU * L);
     let (f_lo, f_hi) = (f_b / 10f64.sqrt(), f_b * 10f64.sqrt());
-    let bins: Vec<usize> = (1..).take_while(|&k| k as f64 / t_seg <= f_hi).filter(|&k| k as f64 / t_seg >= 0.99 * f_lo).collect();
+    let bins: Vec<usize> = (1..)
+        .take_while(|&k| k as f64 / t_seg <= f_hi)
+        .filter(|&k| k as f64 / t_seg >= 0.99 * f_lo)
+        .collect();
     assert!(bins.len() >= 12, "{} bins", bins.len());
     let comps = [Component::U, Component::VW, Component::VW];
     for axis in 0..3 {

@@ -84,7 +84,13 @@ impl PointMass {
         self.vel_mps = vel_mps;
     }
 
-    fn derivative(&self, v: &Vector3<f64>, a: &Vector3<f64>, cmd: &Vector3<f64>, wind: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    fn derivative(
+        &self,
+        v: &Vector3<f64>,
+        a: &Vector3<f64>,
+        cmd: &Vector3<f64>,
+        wind: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
         let dv = a + (wind - v).component_div(&self.tau_g);
         let da = (cmd - a) / self.tau_c;
         (*v, dv, da)

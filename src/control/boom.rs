@@ -343,7 +343,11 @@ impl BoomPlant {
     /// Rates (θ̇, ψ̇, ḋ).
     #[must_use]
     pub fn rates(&self) -> BoomPose {
-        BoomPose { elevation_rad: self.state.x[1], azimuth_rad: self.state.x[3], extension_m: self.state.x[5] }
+        BoomPose {
+            elevation_rad: self.state.x[1],
+            azimuth_rad: self.state.x[3],
+            extension_m: self.state.x[5],
+        }
     }
 
     /// Places the boom kinematically (used while latched in the receptacle).
@@ -368,7 +372,13 @@ impl BoomPlant {
         [u_t + u_p, u_t - u_p, 0.0]
     }
 
-    fn derivative(&self, x: &[f64; 6], act: &[f64; 3], cmd: &[f64; 3], wind: &Vector3<f64>) -> ([f64; 6], [f64; 3]) {
+    fn derivative(
+        &self,
+        x: &[f64; 6],
+        act: &[f64; 3],
+        cmd: &[f64; 3],
+        wind: &Vector3<f64>,
+    ) -> ([f64; 6], [f64; 3]) {
         let c = &self.cfg;
         let v = self.airspeed_mps;
         let ddt = c.a21_per_s2 * x[0]
@@ -406,7 +416,10 @@ impl BoomPlant {
         let cmd = self.limit_command(cmd);
         let (x0, a0) = (self.state.x, self.state.actuator);
         let add = |x: &[f64; 6], a: &[f64; 3], dx: &[f64; 6], da: &[f64; 3], h: f64| {
-            (std::array::from_fn::<f64, 6, _>(|i| x[i] + h * dx[i]), std::array::from_fn::<f64, 3, _>(|i| a[i] + h * da[i]))
+            (
+                std::array::from_fn::<f64, 6, _>(|i| x[i] + h * dx[i]),
+                std::array::from_fn::<f64, 3, _>(|i| a[i] + h * da[i]),
+            )
         };
         let (k1x, k1a) = self.derivative(&x0, &a0, &cmd, wind);
         let (x1, a1) = add(&x0, &a0, &k1x, &k1a, 0.5 * dt_s);
@@ -415,8 +428,10 @@ impl BoomPlant {
         let (k3x, k3a) = self.derivative(&x2, &a2, &cmd, wind);
         let (x3, a3) = add(&x0, &a0, &k3x, &k3a, dt_s);
         let (k4x, k4a) = self.derivative(&x3, &a3, &cmd, wind);
-        let mut x: [f64; 6] = std::array::from_fn(|i| x0[i] + dt_s / 6.0 * (k1x[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + k4x[i]));
-        let mut a: [f64; 3] = std::array::from_fn(|i| a0[i] + dt_s / 6.0 * (k1a[i] + 2.0 * k2a[i] + 2.0 * k3a[i] + k4a[i]));
+        let mut x: [f64; 6] =
+            std::array::from_fn(|i| x0[i] + dt_s / 6.0 * (k1x[i] + 2.0 * k2x[i] + 2.0 * k3x[i] + k4x[i]));
+        let mut a: [f64; 3] =
+            std::array::from_fn(|i| a0[i] + dt_s / 6.0 * (k1a[i] + 2.0 * k2a[i] + 2.0 * k3a[i] + k4a[i]));
         let dl = self.cfg.ruddervator_limit_deg.to_radians();
         a[0] = a[0].clamp(-dl, dl);
         a[1] = a[1].clamp(-dl, dl);
@@ -448,7 +463,9 @@ mod tests {
     #[test]
     fn inverse_kinematics_reaches_the_target() {
         let g = geom();
-        for target in [Vector3::new(-27.5, 0.0, 8.0), Vector3::new(-26.0, 1.5, 7.0), Vector3::new(-29.0, -2.0, 9.5)] {
+        for target in
+            [Vector3::new(-27.5, 0.0, 8.0), Vector3::new(-26.0, 1.5, 7.0), Vector3::new(-29.0, -2.0, 9.5)]
+        {
             let pose = g.pose_to_reach(&target);
             assert!((g.tip_m(&pose) - target).norm() < 1e-12, "{target:?}");
         }

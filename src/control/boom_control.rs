@@ -115,8 +115,11 @@ impl BoomController {
             pose.azimuth_rad - cmd.azimuth_rad,
             pose.extension_m - cmd.extension_m,
         ];
-        let cmd_dev =
-            [cmd.elevation_rad - trim.elevation_rad, cmd.azimuth_rad - trim.azimuth_rad, cmd.extension_m - trim.extension_m];
+        let cmd_dev = [
+            cmd.elevation_rad - trim.elevation_rad,
+            cmd.azimuth_rad - trim.azimuth_rad,
+            cmd.extension_m - trim.extension_m,
+        ];
         let rate = [rates.elevation_rad, rates.azimuth_rad, rates.extension_m];
         let mut u = [0.0; 3];
         for i in 0..3 {

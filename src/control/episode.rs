@@ -14,7 +14,7 @@ use crate::config::Config;
 #[derive(Debug, Clone)]
 pub enum MeasurementSource {
     /// The stochastic stand-in for the vision pipeline.
-    Model(VisionModel),
+    Model(Box<VisionModel>),
     /// The true pose, every step, exposed the moment it is used.
     Truth,
 }
@@ -51,7 +51,10 @@ impl Episode {
     pub fn new(cfg: &Config, setup: &RunSetup, seed: u64) -> Result<Self, WorldError> {
         let world = ControlWorld::new(&cfg.control, &cfg.world, setup)?;
         let source = match cfg.control.pose_source {
-            PoseSource::Measured => MeasurementSource::Model(VisionModel::new(&cfg.control.vision_model, sub_seed(seed, 3))),
+            PoseSource::Measured => MeasurementSource::Model(Box::new(VisionModel::new(
+                &cfg.control.vision_model,
+                sub_seed(seed, 3),
+            ))),
             PoseSource::True => MeasurementSource::Truth,
         };
         Ok(Self { world, source })

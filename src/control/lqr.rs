@@ -29,7 +29,11 @@ pub enum LqrError {
 }
 
 /// Zero-order-hold discretisation: exp([[A, B], [0, 0]] Δt) = [[Φ, Γ], [0, I]].
-pub fn c2d_zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, dt_s: f64) -> Result<(DMatrix<f64>, DMatrix<f64>), LqrError> {
+pub fn c2d_zoh(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    dt_s: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), LqrError> {
     if !(dt_s.is_finite() && dt_s > 0.0) {
         return Err(LqrError::TimeStep(dt_s));
     }

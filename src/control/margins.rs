@@ -31,8 +31,11 @@ pub struct LoopMargins {
     pub closed_loop_radius: f64,
 }
 
+/// A discrete state-space triple (F, G, H).
+type StateSpace = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+
 /// The discrete open loop (F, G, H) of one channel.
-fn open_loop(ch: SecondOrderChannel, g: PidGains, lag_s: f64, dt_s: f64) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>), LqrError> {
+fn open_loop(ch: SecondOrderChannel, g: PidGains, lag_s: f64, dt_s: f64) -> Result<StateSpace, LqrError> {
     let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, ch.a0, ch.a1, ch.b, 0.0, 0.0, -1.0 / lag_s]);
     let b = DMatrix::from_column_slice(3, 1, &[0.0, 0.0, 1.0 / lag_s]);
     let (phi, gamma) = lqr::c2d_zoh(&a, &b, dt_s)?;
@@ -49,7 +52,12 @@ fn open_loop(ch: SecondOrderChannel, g: PidGains, lag_s: f64, dt_s: f64) -> Resu
 }
 
 /// Gain and phase margins of one channel.
-pub fn channel_margins(ch: SecondOrderChannel, g: PidGains, lag_s: f64, dt_s: f64) -> Result<LoopMargins, LqrError> {
+pub fn channel_margins(
+    ch: SecondOrderChannel,
+    g: PidGains,
+    lag_s: f64,
+    dt_s: f64,
+) -> Result<LoopMargins, LqrError> {
     let (f, gv, h) = open_loop(ch, g, lag_s, dt_s)?;
     let closed_loop_radius = lqr::spectral_radius(&(&f - &gv * &h));
     let fc: DMatrix<Complex<f64>> = f.map(|x| Complex::new(x, 0.0));
@@ -191,7 +199,11 @@ pub fn step_response(
         peak_input = peak_input.max(if channel == 2 { u[2].abs() } else { u[0].abs().max(u[1].abs()) });
         plant.step(u, &still, dt_s);
         let p = plant.pose();
-        let dev = [p.elevation_rad - trim.elevation_rad, p.azimuth_rad - trim.azimuth_rad, p.extension_m - trim.extension_m];
+        let dev = [
+            p.elevation_rad - trim.elevation_rad,
+            p.azimuth_rad - trim.azimuth_rad,
+            p.extension_m - trim.extension_m,
+        ];
         y.push(dev[channel]);
         for (k, d) in dev.iter().enumerate() {
             if k != channel {

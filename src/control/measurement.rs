@@ -71,7 +71,12 @@ impl CameraMount {
         let y_c = z_c.cross(&x_c);
         let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x_c, y_c, z_c]));
         let t = Vector3::from(cfg.position_in_tanker_m);
-        Self { tanker_from_cam: Isometry3::from_parts(Translation3::from(t), UnitQuaternion::from_rotation_matrix(&rot)) }
+        Self {
+            tanker_from_cam: Isometry3::from_parts(
+                Translation3::from(t),
+                UnitQuaternion::from_rotation_matrix(&rot),
+            ),
+        }
     }
 
     /// A tanker-frame point in the camera frame.

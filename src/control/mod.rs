@@ -98,7 +98,10 @@ impl ControlConfig {
             self.dt_s > 0.0 && steps >= 1.0 && (steps - steps.round()).abs() < 1e-6,
             "dt_s",
             self.dt_s,
-            format!("world.step_rate_hz = {} needs a period that is a whole number of dt_s", world.step_rate_hz),
+            format!(
+                "world.step_rate_hz = {} needs a period that is a whole number of dt_s",
+                world.step_rate_hz
+            ),
         );
         if self.turbulence.level != turbulence::TurbulenceLevel::None || self.turbulence.sigma_mps.is_some() {
             v.check(
@@ -117,7 +120,12 @@ impl ControlConfig {
 
 impl Validate for ControlConfig {
     fn validate(&self, v: &mut Validator) {
-        v.check(self.dt_s.is_finite() && self.dt_s > 0.0 && self.dt_s <= 0.05, "dt_s", self.dt_s, "must be in (0, 0.05] s");
+        v.check(
+            self.dt_s.is_finite() && self.dt_s > 0.0 && self.dt_s <= 0.05,
+            "dt_s",
+            self.dt_s,
+            "must be in (0, 0.05] s",
+        );
         v.section("scenario", |v| self.scenario.validate(v));
         v.section("turbulence", |v| self.turbulence.validate(v));
         v.section("gust", |v| self.gust.validate(v));
@@ -150,10 +158,11 @@ impl Validate for ControlConfig {
             );
         }
         // The LQR design must succeed at this dt.
-        if self.dt_s > 0.0 && self.dt_s.is_finite() {
-            if let Err(e) = boom_control::BoomDesign::from_config(&self.boom, self.dt_s) {
-                v.check(false, "boom.lqr", "weights", format!("LQR design failed: {e}"));
-            }
+        if self.dt_s > 0.0
+            && self.dt_s.is_finite()
+            && let Err(e) = boom_control::BoomDesign::from_config(&self.boom, self.dt_s)
+        {
+            v.check(false, "boom.lqr", "weights", format!("LQR design failed: {e}"));
         }
     }
 }

@@ -78,7 +78,8 @@ pub fn run_one(cfg: &Config, run: usize, seed: u64) -> Result<RunRecord, MonteCa
     let spread = Vector3::from(cfg.control.montecarlo.initial_offset_m);
     let initial_offset_m = Vector3::from_fn(|k, _| (2.0 * g.uniform() - 1.0) * spread[k]);
     let setup = RunSetup { turbulence_seed: sub_seed(run_seed, 10), initial_offset_m };
-    let mut ep = Episode::new(cfg, &setup, run_seed).map_err(|source| MonteCarloError::World { run, source })?;
+    let mut ep =
+        Episode::new(cfg, &setup, run_seed).map_err(|source| MonteCarloError::World { run, source })?;
     let outcome = ep.run_to_end(cfg.control.scenario.timeout_s);
     Ok(RunRecord { run, run_seed, initial_offset_m, outcome })
 }

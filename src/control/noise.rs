@@ -77,16 +77,18 @@ mod tests {
 
     #[test]
     fn same_seed_same_stream_and_sub_seeds_differ() {
-        let a: Vec<f64> = (0..10).map({
-            let mut g = Gaussian::new(3);
-            move |_| g.standard()
-        })
-        .collect();
-        let b: Vec<f64> = (0..10).map({
-            let mut g = Gaussian::new(3);
-            move |_| g.standard()
-        })
-        .collect();
+        let a: Vec<f64> = (0..10)
+            .map({
+                let mut g = Gaussian::new(3);
+                move |_| g.standard()
+            })
+            .collect();
+        let b: Vec<f64> = (0..10)
+            .map({
+                let mut g = Gaussian::new(3);
+                move |_| g.standard()
+            })
+            .collect();
         assert_eq!(a, b);
         assert_ne!(sub_seed(1, 0), sub_seed(1, 1));
         assert_ne!(sub_seed(1, 0), sub_seed(2, 0));

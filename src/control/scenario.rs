@@ -112,7 +112,8 @@ impl Validate for ScenarioConfig {
         v.positive("timeout_s", self.timeout_s);
         v.positive("max_measurement_age_s", self.max_measurement_age_s);
         v.check(
-            self.lost_measurement_abort_s.is_finite() && self.lost_measurement_abort_s >= self.max_measurement_age_s,
+            self.lost_measurement_abort_s.is_finite()
+                && self.lost_measurement_abort_s >= self.max_measurement_age_s,
             "lost_measurement_abort_s",
             self.lost_measurement_abort_s,
             "must be at least max_measurement_age_s",
@@ -288,9 +289,14 @@ impl Scenario {
                     self.go(
                         t,
                         Phase::Contact,
-                        format!("tip {:.3} m from receptacle, closure {:.2} m/s", o.tip_distance_m, o.closure_mps),
+                        format!(
+                            "tip {:.3} m from receptacle, closure {:.2} m/s",
+                            o.tip_distance_m, o.closure_mps
+                        ),
                     );
-                } else if o.tip_distance_m <= c.contact_radius_m || o.tip_to_receptacle_along_m < -c.contact_radius_m {
+                } else if o.tip_distance_m <= c.contact_radius_m
+                    || o.tip_to_receptacle_along_m < -c.contact_radius_m
+                {
                     let why = if o.tip_distance_m <= c.contact_radius_m {
                         format!("closure {:.2} m/s too fast", o.closure_mps)
                     } else {

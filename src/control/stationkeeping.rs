@@ -109,7 +109,13 @@ mod tests {
     use super::*;
 
     fn apf() -> Apf {
-        Apf { xi: 0.09, eta: 0.18, kv: 0.5, limit: Vector3::repeat(100.0), r0_m: Vector3::new(27.5, 0.0, 8.0) }
+        Apf {
+            xi: 0.09,
+            eta: 0.18,
+            kv: 0.5,
+            limit: Vector3::repeat(100.0),
+            r0_m: Vector3::new(27.5, 0.0, 8.0),
+        }
     }
 
     #[test]

@@ -294,7 +294,12 @@ pub enum TurbulenceError {
 
 impl Axis {
     /// Continuous state space (A, B, C) of H(s) for white noise input.
-    fn continuous(component: Component, sigma: f64, l_m: f64, v: f64) -> (DMatrix<f64>, DMatrix<f64>, [f64; 2]) {
+    fn continuous(
+        component: Component,
+        sigma: f64,
+        l_m: f64,
+        v: f64,
+    ) -> (DMatrix<f64>, DMatrix<f64>, [f64; 2]) {
         use std::f64::consts::PI;
         let tau = l_m / v;
         match component {

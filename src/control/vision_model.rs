@@ -61,7 +61,12 @@ impl Validate for VisionModelConfig {
         v.non_negative("latency_s", self.latency_s);
         v.non_negative("pixel_sigma_px", self.pixel_sigma_px);
         v.positive("focal_px", self.focal_px);
-        v.check(self.image_size_px.iter().all(|&s| s > 0), "image_size_px", self.image_size_px, "must be > 0");
+        v.check(
+            self.image_size_px.iter().all(|&s| s > 0),
+            "image_size_px",
+            self.image_size_px,
+            "must be > 0",
+        );
         v.check(self.led_count >= 4, "led_count", self.led_count, "must be at least 4");
         v.positive("led_radius_m", self.led_radius_m);
         v.in_range("dropout_probability", self.dropout_probability, 0.0, 1.0);
@@ -145,7 +150,8 @@ impl VisionModel {
                     s.y * self.noise.standard(),
                     s.z * self.noise.standard(),
                 );
-                self.pending.push_back(RelativePoseMeasurement { t_s, receptacle_in_cam_m: truth_cam_m + err });
+                self.pending
+                    .push_back(RelativePoseMeasurement { t_s, receptacle_in_cam_m: truth_cam_m + err });
             }
         }
         let mut out = None;
@@ -197,7 +203,10 @@ mod tests {
 
     #[test]
     fn out_of_view_is_not_measured() {
-        let mut m = VisionModel::new(&VisionModelConfig { dropout_probability: 0.0, burst_start_probability: 0.0, ..cfg() }, 1);
+        let mut m = VisionModel::new(
+            &VisionModelConfig { dropout_probability: 0.0, burst_start_probability: 0.0, ..cfg() },
+            1,
+        );
         let behind = Vector3::new(0.0, 0.0, -5.0);
         assert!((0..100).all(|k| m.sample(k as f64 * 0.01, &behind).is_none()));
         let wide = Vector3::new(10.0, 0.0, 10.0);

@@ -17,6 +17,7 @@ use std::collections::VecDeque;
 
 use nalgebra::Vector3;
 
+use super::ControlConfig;
 use super::aircraft::{PointMass, track_hold};
 use super::boom::{BoomGeometry, BoomPlant, BoomPose, Envelope};
 use super::boom_control::{BoomController, BoomDesign};
@@ -27,7 +28,6 @@ use super::noise::sub_seed;
 use super::scenario::{Observation, Phase, Scenario};
 use super::stationkeeping::Apf;
 use super::turbulence::{DiscreteGust, Dryden, DrydenParams, FieldModel, TurbulenceError};
-use super::ControlConfig;
 use crate::geometry::{Attitude, Geodetic};
 use crate::world::{AircraftState, BoomState, WorldConfig, WorldState};
 
@@ -205,7 +205,11 @@ impl ControlWorld {
             cfg: cfg.clone(),
             world_cfg: world_cfg.clone(),
             t_s: 0.0,
-            nominal: Geodetic::from_degrees(world_cfg.start_lat_deg, world_cfg.start_lon_deg, world_cfg.altitude_m),
+            nominal: Geodetic::from_degrees(
+                world_cfg.start_lat_deg,
+                world_cfg.start_lon_deg,
+                world_cfg.altitude_m,
+            ),
             tanker,
             receiver,
             receiver_nominal_m: receiver_start,
@@ -295,13 +299,7 @@ impl ControlWorld {
         let along = rel.dot(&axis);
         let tip_distance_m = rel.norm();
         let closure_mps = prev.map_or(0.0, |p| (p.tip_distance_m - tip_distance_m) / self.cfg.dt_s);
-        Truth {
-            receptacle_m,
-            tip_m,
-            tip_distance_m,
-            radial_miss_m: (rel - along * axis).norm(),
-            closure_mps,
-        }
+        Truth { receptacle_m, tip_m, tip_distance_m, radial_miss_m: (rel - along * axis).norm(), closure_mps }
     }
 
     /// Advances the world by one `dt_s` with this step's measurement.
