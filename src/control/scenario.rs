@@ -200,6 +200,7 @@ pub struct Scenario {
     phase: Phase,
     since_s: f64,
     settled_since_s: Option<f64>,
+    /// Docking runs that reached the receptacle (contact or a miss).
     pub attempts: u32,
     pub transitions: Vec<Transition>,
     /// Set once contact has been held for `contact_hold_s`.
@@ -278,14 +279,14 @@ impl Scenario {
                 } else {
                     let since = *self.settled_since_s.get_or_insert(t);
                     if t - since >= c.settle_s {
-                        self.attempts += 1;
-                        let n = self.attempts;
+                        let n = self.attempts + 1;
                         self.go(t, Phase::Docking, format!("on station and aligned, attempt {n}"));
                     }
                 }
             }
             Phase::Docking => {
                 if o.tip_distance_m <= c.contact_radius_m && o.closure_mps <= c.max_closure_mps {
+                    self.attempts += 1;
                     self.go(
                         t,
                         Phase::Contact,
@@ -321,7 +322,10 @@ impl Scenario {
         (self.phase != before).then_some(self.phase)
     }
 
+    /// A docking run ended at the receptacle without contact: it counts as
+    /// an attempt (a retract for a stale pose does not).
     fn retry_or_abort(&mut self, t: f64, why: String) {
+        self.attempts += 1;
         if self.attempts >= self.cfg.max_attempts {
             self.go(t, Phase::Abort, format!("{why}; {} attempts used", self.attempts));
         } else {
