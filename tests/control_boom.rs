@@ -64,8 +64,11 @@ fn step_responses_settle_without_saturation() {
     for (channel, step) in [(0, 1f64.to_radians()), (1, 1f64.to_radians()), (2, 0.3)] {
         let s = step_response(&c.boom, trim, cfg.world.airspeed_mps, c.dt_s, channel, step, 10.0).unwrap();
         eprintln!("channel {channel}: {s:?}");
-        assert!(s.overshoot_pct <= 15.0, "channel {channel}: overshoot {} %", s.overshoot_pct);
-        assert!(s.settling_s <= 5.0, "channel {channel}: settling {} s", s.settling_s);
+        // Shared reference control.md §5 T3: overshoot <= 10 %, 2 % settling
+        // <= 3 s for the angles and <= 2 s for the telescope.
+        assert!(s.overshoot_pct <= 10.0, "channel {channel}: overshoot {} %", s.overshoot_pct);
+        let settle_max = if channel < 2 { 3.0 } else { 2.0 };
+        assert!(s.settling_s <= settle_max, "channel {channel}: settling {} s", s.settling_s);
         assert!(
             s.steady_state_error_pct <= 1.0,
             "channel {channel}: steady-state error {} %",

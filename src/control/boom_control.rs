@@ -11,7 +11,12 @@
 //! (conditional integration, so no wind-up). The command passes a
 //! first-order prefilter (`command_filter_s`) first: a PID on the raw step
 //! overshoots through its integrator, and the prefilter keeps the error, and
-//! so the integral, small without touching the loop (its margins).
+//! so the integral, small without touching the loop (its margins). On the
+//! two angle channels the derivative acts on θ̇ − ṙ_f, the rate of the
+//! filtered command, so a moving receptacle is tracked without the rate lag
+//! of a derivative on the measurement alone; the telescope keeps the
+//! derivative on its measured rate (its command ramps slowly while docking,
+//! and a rate kick would saturate its actuator).
 
 use super::boom::{BoomConfig, BoomPlant, BoomPose};
 use super::lqr::{self, BrysonWeights, LqrError, PidGains, SecondOrderChannel};
@@ -103,8 +108,12 @@ impl BoomController {
     pub fn update(&mut self, cmd: &BoomPose, plant: &BoomPlant) -> [f64; 3] {
         let raw_cmd = [cmd.elevation_rad, cmd.azimuth_rad, cmd.extension_m];
         let f = self.filtered.get_or_insert(raw_cmd);
+        let mut ref_rate = [0.0; 3];
         for i in 0..3 {
-            f[i] += self.filter_gain * (raw_cmd[i] - f[i]);
+            let step = self.filter_gain * (raw_cmd[i] - f[i]);
+            f[i] += step;
+            // Reference-rate feed-through on the angle channels only (module doc).
+            ref_rate[i] = if i < 2 { step / self.design.dt_s } else { 0.0 };
         }
         let cmd = &BoomPose { elevation_rad: f[0], azimuth_rad: f[1], extension_m: f[2] };
         let trim = plant.trim();
@@ -126,7 +135,7 @@ impl BoomController {
             let ch = &self.design.channels[i];
             let g = &self.design.gains[i];
             let ff = -ch.a0 * cmd_dev[i] / ch.b;
-            u[i] = ff - (g.ki * self.integral[i] + g.kp * err[i] + g.kd * rate[i]);
+            u[i] = ff - (g.ki * self.integral[i] + g.kp * err[i] + g.kd * (rate[i] - ref_rate[i]));
         }
         let (bt, bp) = (self.design.channels[0].b, self.design.channels[1].b);
         let (rt, rp) = (bt * u[0], bp * u[1]);
