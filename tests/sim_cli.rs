@@ -78,21 +78,23 @@ fn a_flightgear_that_is_not_listening_never_stops_the_daemon() {
     let closed = common::fgfs::bind_udp_low().local_addr().unwrap();
     let out = common::aar_hil()
         .args(["sim", "--duration", "3", "--fg-addr", &closed.to_string()])
-        .env("RUST_LOG", "warn")
+        .env("RUST_LOG", "info")
         .env("NO_COLOR", "1")
         .output()
         .unwrap();
     assert!(out.status.success(), "{out:?}");
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let refused: u64 = stdout
-        .split("\"refused\":")
-        .nth(1)
-        .and_then(|s| s.trim_end_matches(['}', '\n']).parse().ok())
-        .unwrap_or_else(|| panic!("no refused count in {stdout}"));
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim_end().lines().last().unwrap_or(""))
+        .unwrap_or_else(|e| panic!("last line is not JSON ({e}): {stdout}"));
+    let refused = summary["refused"].as_u64().unwrap_or_else(|| panic!("no refused count in {stdout}"));
+    // Each ICMP error surfaces on the next send, so about half of the
+    // 2 × 20 Hz × 3 s sends report it.
     assert!(refused > 50, "{refused} refused sends in 3 s at 2 × 20 Hz");
-    // Rate-limited: one warning for the whole run, not one per packet.
+    // Rate-limited: one warning for the whole run, not one per packet, and
+    // the host is never announced as back while it keeps refusing.
     assert_eq!(stderr.matches("not listening").count(), 1, "{stderr}");
+    assert!(!stderr.contains("reachable again"), "{stderr}");
 }
 
 fn run_with_config(replacements: &[(&str, &str)]) -> std::process::Output {

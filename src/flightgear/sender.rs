@@ -24,6 +24,10 @@ use crate::world::WorldState;
 
 /// How often a failing host is reported.
 pub const WARN_PERIOD: Duration = Duration::from_secs(60);
+/// How long a host must go without an error before it counts as back. A
+/// refused host makes every *other* send fail (each ICMP error is reported on
+/// the next send), so a single successful send proves nothing.
+pub const RECOVERY_QUIET: Duration = Duration::from_secs(2);
 
 /// Counts kept by the sender, returned when it stops.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -114,6 +118,7 @@ struct Target {
     socket: UdpSocket,
     warn: WarnLimiter,
     ok_since_warning: bool,
+    last_error: Option<Instant>,
 }
 
 async fn open_target(host: &str) -> Result<Target, SenderError> {
@@ -129,7 +134,13 @@ async fn open_target(host: &str) -> Result<Target, SenderError> {
     let socket = UdpSocket::bind(bind).await.map_err(socket_err)?;
     // Connected, so ICMP port-unreachable comes back as ConnectionRefused.
     socket.connect(addr).await.map_err(socket_err)?;
-    Ok(Target { host: host.into(), socket, warn: WarnLimiter::default(), ok_since_warning: true })
+    Ok(Target {
+        host: host.into(),
+        socket,
+        warn: WarnLimiter::default(),
+        ok_since_warning: true,
+        last_error: None,
+    })
 }
 
 /// Sends the latest world state to `hosts` at `cfg.rate_hz` until `shutdown`
@@ -205,7 +216,8 @@ fn send_one(t: &mut Target, buf: &[u8], stats: &mut SenderStats) {
     match t.socket.try_send(buf) {
         Ok(_) => {
             stats.packets_sent += 1;
-            if !t.ok_since_warning {
+            let quiet = t.last_error.is_none_or(|at| at.elapsed() >= RECOVERY_QUIET);
+            if !t.ok_since_warning && quiet {
                 info!(host = %t.host, "FlightGear host reachable again");
                 t.ok_since_warning = true;
             }
@@ -222,7 +234,9 @@ fn send_one(t: &mut Target, buf: &[u8], stats: &mut SenderStats) {
                 stats.send_errors += 1;
             }
             t.ok_since_warning = false;
-            if let Some(suppressed) = t.warn.ready(Instant::now()) {
+            let now = Instant::now();
+            t.last_error = Some(now);
+            if let Some(suppressed) = t.warn.ready(now) {
                 if refused {
                     warn!(host = %t.host, suppressed, "FlightGear not listening (port unreachable); still sending");
                 } else {
