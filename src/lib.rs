@@ -15,7 +15,7 @@
 //! ```
 //!
 //! ## Layout
-//! - [`camera`]: `Frame` and the `FrameSource` trait every source implements.
+//! - [`camera`]: `Frame`, the `FrameSource` trait every source implements, and the sources: replay of image folders and MCAP recordings.
 //! - [`calibration`]: the camera model (pinhole + Brown-Conrady distortion).
 //! - [`config`]: the typed config tree, validated once at load.
 //! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.

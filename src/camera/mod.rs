@@ -4,8 +4,16 @@
 //! recorded footage and the synthetic renderer implement it. The trait is
 //! blocking on purpose: Aravis objects are `Send` but not `Sync`, so one
 //! thread owns a camera, and the other sources are simplest as plain loops.
+//!
+//! - [`frame`]: `Frame` and `PixelFormat`.
+//! - [`bayer`]: Bayer mosaic to BGR with OpenCV (the conversion code OpenCV names the other way round).
+//! - [`replay`]: image folders and MCAP recordings as sources, paced and looped.
 
+pub mod bayer;
 pub mod frame;
+pub mod replay;
+
+use std::path::PathBuf;
 
 pub use frame::{Frame, PixelFormat};
 
@@ -19,7 +27,8 @@ pub trait FrameSource: Send {
     fn describe(&self) -> String;
 }
 
-/// What a frame source can fail with. Each variant names what is at fault.
+/// What a frame source can fail with. Each variant names what is at fault:
+/// the file and, where it applies, the frame index (0-based, in source order).
 #[derive(Debug, thiserror::Error)]
 pub enum CameraError {
     /// A frame whose buffer does not match its width, height and format.
@@ -32,4 +41,32 @@ pub enum CameraError {
         #[source]
         source: std::io::Error,
     },
+    /// An image folder without a single PNG or JPEG file.
+    #[error("{}: no PNG or JPEG images in this folder", path.display())]
+    EmptyFolder { path: PathBuf },
+    /// An image in a folder whose size differs from the folder's first image.
+    #[error(
+        "{} (frame {frame}): {width}x{height} differs from the first image's {first_width}x{first_height}",
+        path.display()
+    )]
+    SizeMismatch { path: PathBuf, frame: u64, width: u32, height: u32, first_width: u32, first_height: u32 },
+    /// A file that could not be decoded as an image.
+    #[error("{} (frame {frame}): {reason}", path.display())]
+    Decode { path: PathBuf, frame: u64, reason: String },
+    /// A malformed side file, e.g. `timestamps.csv` (`line` is 1-based).
+    #[error("{}:{line}: {reason}", path.display())]
+    BadSideFile { path: PathBuf, line: usize, reason: String },
+    /// A truncated or corrupt MCAP file, or one without usable images.
+    /// `frame` is the index of the image message at fault, when there is one.
+    #[error("{}{}: {reason}", path.display(), frame.map(|f| format!(" (frame {f})")).unwrap_or_default())]
+    Mcap { path: PathBuf, frame: Option<u64>, reason: String },
+    /// An image message whose `encoding` this program cannot turn into a [`PixelFormat`].
+    #[error(
+        "{} (frame {frame}): unsupported image encoding {encoding:?} (supported: mono8, bgr8, rgb8, bayer_rggb8)",
+        path.display()
+    )]
+    UnsupportedEncoding { path: PathBuf, frame: u64, encoding: String },
+    /// An OpenCV call failed on a frame.
+    #[error("frame {seq}: OpenCV {op}: {reason}")]
+    OpenCv { seq: u64, op: &'static str, reason: String },
 }

@@ -1,0 +1,339 @@
+//! A folder of PNG or JPEG images as a clip, taken in file-name order.
+//!
+//! Name order is byte order of the file names, so number the files with
+//! leading zeros (`frame_000123.png`). Timestamps come from an optional
+//! `timestamps.csv` beside the images (header `frame,stamp_ns`, one row per
+//! image, `frame` the 0-based index in name order), else from a fixed frame
+//! rate. Images are decoded one at a time as they are read, so a folder of any
+//! length replays in constant memory; the first image is decoded at open so
+//! that an unusable folder fails at once.
+
+use std::path::{Path, PathBuf};
+
+use opencv::core::{Mat, Vector};
+use opencv::imgcodecs;
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::Clip;
+use crate::camera::{CameraError, Frame, PixelFormat};
+
+/// The side file with per-frame timestamps.
+pub const TIMESTAMPS_FILE: &str = "timestamps.csv";
+
+/// The images of one folder with their timestamps.
+pub struct ImageFolder {
+    dir: PathBuf,
+    files: Vec<PathBuf>,
+    stamps_ns: Vec<u64>,
+    /// Width, height and format of the first image; every other must match.
+    shape: (u32, u32, PixelFormat),
+    next: usize,
+}
+
+impl ImageFolder {
+    /// Lists the images, reads the timestamps and decodes the first image.
+    /// `frame_rate_hz` is used only when the folder has no `timestamps.csv`.
+    pub fn open(dir: &Path, frame_rate_hz: f64) -> Result<Self, CameraError> {
+        let io = |path: &Path| {
+            let path = path.display().to_string();
+            move |source| CameraError::Io { path, source }
+        };
+        let mut files = Vec::new();
+        for entry in std::fs::read_dir(dir).map_err(io(dir))? {
+            let path = entry.map_err(io(dir))?.path();
+            let is_image = path
+                .extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| ["png", "jpg", "jpeg"].iter().any(|x| e.eq_ignore_ascii_case(x)));
+            if is_image && path.is_file() {
+                files.push(path);
+            }
+        }
+        if files.is_empty() {
+            return Err(CameraError::EmptyFolder { path: dir.to_path_buf() });
+        }
+        files.sort_by(|a, b| a.file_name().cmp(&b.file_name()));
+
+        let csv = dir.join(TIMESTAMPS_FILE);
+        let stamps_ns = if csv.exists() {
+            let text = std::fs::read_to_string(&csv).map_err(io(&csv))?;
+            parse_timestamps(&text, files.len(), &csv)?
+        } else {
+            if !(frame_rate_hz.is_finite() && frame_rate_hz > 0.0) {
+                return Err(CameraError::BadSideFile {
+                    path: csv,
+                    line: 0,
+                    reason: format!("missing, and the frame rate {frame_rate_hz} Hz is not > 0"),
+                });
+            }
+            let period_ns = 1e9 / frame_rate_hz;
+            (0..files.len()).map(|i| (i as f64 * period_ns).round() as u64).collect()
+        };
+
+        let first = decode(&files[0], 0)?;
+        let shape = (first.width, first.height, first.format);
+        Ok(Self { dir: dir.to_path_buf(), files, stamps_ns, shape, next: 0 })
+    }
+
+    /// The number of images.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.files.len()
+    }
+
+    /// Whether there are no images (never true: `open` refuses empty folders).
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.files.is_empty()
+    }
+}
+
+impl Clip for ImageFolder {
+    fn read(&mut self) -> Result<Option<Frame>, CameraError> {
+        let Some(path) = self.files.get(self.next) else { return Ok(None) };
+        let index = self.next as u64;
+        self.next += 1;
+        let img = decode(path, index)?;
+        let (width, height, format) = self.shape;
+        if (img.width, img.height) != (width, height) {
+            return Err(CameraError::SizeMismatch {
+                path: path.clone(),
+                frame: index,
+                width: img.width,
+                height: img.height,
+                first_width: width,
+                first_height: height,
+            });
+        }
+        if img.format != format {
+            return Err(CameraError::Decode {
+                path: path.clone(),
+                frame: index,
+                reason: format!("{:?} image in a folder of {format:?} images", img.format),
+            });
+        }
+        let stamp_ns = self.stamps_ns[self.next - 1];
+        Frame::new(index, width, height, format, img.data, stamp_ns).map(Some)
+    }
+
+    fn rewind(&mut self) -> Result<(), CameraError> {
+        self.next = 0;
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        format!("image folder {} ({} images)", self.dir.display(), self.files.len())
+    }
+}
+
+/// A decoded image: 8-bit grey or BGR.
+struct Decoded {
+    width: u32,
+    height: u32,
+    format: PixelFormat,
+    data: Vec<u8>,
+}
+
+fn decode(path: &Path, frame: u64) -> Result<Decoded, CameraError> {
+    let bytes = std::fs::read(path)
+        .map_err(|source| CameraError::Io { path: format!("{} (frame {frame})", path.display()), source })?;
+    decode_bytes(&bytes).map_err(|reason| CameraError::Decode { path: path.to_path_buf(), frame, reason })
+}
+
+/// Decodes PNG or JPEG bytes; the error says why in words.
+fn decode_bytes(bytes: &[u8]) -> Result<Decoded, String> {
+    let cv = |e: opencv::Error| format!("OpenCV: {e}");
+    let buf = Vector::<u8>::from_slice(bytes);
+    let mat = imgcodecs::imdecode(&buf, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
+    if mat.empty() {
+        return Err("not a decodable PNG or JPEG image".into());
+    }
+    if mat.depth() != opencv::core::CV_8U {
+        return Err("only 8-bit images are supported (this one has deeper samples)".into());
+    }
+    let (mat, format) = match mat.channels() {
+        1 => (mat, PixelFormat::Mono8),
+        3 => (mat, PixelFormat::Bgr8),
+        4 => {
+            let mut bgr = Mat::default();
+            imgproc::cvt_color_def(&mat, &mut bgr, imgproc::COLOR_BGRA2BGR).map_err(cv)?;
+            (bgr, PixelFormat::Bgr8)
+        }
+        n => return Err(format!("{n}-channel images are not supported")),
+    };
+    let (width, height) = (mat.cols() as u32, mat.rows() as u32);
+    let data = mat.data_bytes().map_err(cv)?.to_vec();
+    Ok(Decoded { width, height, format, data })
+}
+
+/// Parses `timestamps.csv`: header `frame,stamp_ns`, then one row per frame
+/// index `0..n`, in any order, with stamps that never decrease by index.
+fn parse_timestamps(text: &str, n: usize, path: &Path) -> Result<Vec<u64>, CameraError> {
+    let bad =
+        |line: usize, reason: String| CameraError::BadSideFile { path: path.to_path_buf(), line, reason };
+    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty());
+    match lines.next() {
+        Some((_, header)) if header.replace(' ', "") == "frame,stamp_ns" => {}
+        Some((line, header)) => {
+            return Err(bad(line, format!("header {header:?}, expected \"frame,stamp_ns\"")));
+        }
+        None => return Err(bad(1, "empty; expected the header \"frame,stamp_ns\"".into())),
+    }
+    let mut stamps: Vec<Option<(u64, usize)>> = vec![None; n];
+    for (line, row) in lines {
+        let mut cols = row.split(',').map(str::trim);
+        let (Some(f), Some(s), None) = (cols.next(), cols.next(), cols.next()) else {
+            return Err(bad(line, format!("{row:?}: expected two columns, frame,stamp_ns")));
+        };
+        let frame: usize = f.parse().map_err(|_| bad(line, format!("frame {f:?} is not an index")))?;
+        let stamp: u64 = s.parse().map_err(|_| bad(line, format!("stamp_ns {s:?} is not a count of ns")))?;
+        let slot = stamps.get_mut(frame).ok_or_else(|| {
+            bad(line, format!("frame {frame} does not exist: the folder has {n} images (0..{})", n - 1))
+        })?;
+        if let Some((_, first)) = slot {
+            return Err(bad(line, format!("frame {frame} already has a timestamp on line {first}")));
+        }
+        *slot = Some((stamp, line));
+    }
+    let mut out = Vec::with_capacity(n);
+    for (frame, slot) in stamps.into_iter().enumerate() {
+        let Some((stamp, line)) = slot else {
+            return Err(bad(0, format!("no timestamp for frame {frame}")));
+        };
+        if out.last().is_some_and(|&prev| stamp < prev) {
+            return Err(bad(
+                line,
+                format!("frame {frame}: stamp_ns {stamp} is earlier than frame {}'s", frame - 1),
+            ));
+        }
+        out.push(stamp);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::FrameSource;
+    use crate::camera::replay::{Pace, Paced, ReplayOptions};
+
+    fn write_png(path: &Path, width: i32, height: i32, fill: [u8; 3]) {
+        let mat = Mat::new_rows_cols_with_default(
+            height,
+            width,
+            opencv::core::CV_8UC3,
+            opencv::core::Scalar::new(f64::from(fill[0]), f64::from(fill[1]), f64::from(fill[2]), 0.0),
+        )
+        .unwrap();
+        assert!(imgcodecs::imwrite_def(path.to_str().unwrap(), &mat).unwrap());
+    }
+
+    fn fast() -> ReplayOptions {
+        ReplayOptions { pace: Pace::Fast, ..ReplayOptions::default() }
+    }
+
+    fn tempdir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("aar-hil-folder-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn images_come_in_name_order_with_csv_timestamps() {
+        let dir = tempdir("order");
+        for (name, v) in [("b_001.png", 20u8), ("a_000.png", 10), ("c_002.png", 30)] {
+            write_png(&dir.join(name), 6, 4, [v, v + 1, v + 2]);
+        }
+        std::fs::write(dir.join("notes.txt"), "ignored").unwrap();
+        std::fs::write(dir.join(TIMESTAMPS_FILE), "frame,stamp_ns\n2,3000\n0,1000\n1,2000\n").unwrap();
+        let mut src = crate::camera::replay::open(&dir, &fast()).unwrap();
+        let mut got = Vec::new();
+        while let Some(f) = src.next_frame().unwrap() {
+            assert_eq!((f.width, f.height, f.format), (6, 4, PixelFormat::Bgr8));
+            got.push((f.seq, f.stamp_ns, f.data[0]));
+        }
+        assert_eq!(got, vec![(0, 1000, 10), (1, 2000, 20), (2, 3000, 30)]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn frame_rate_gives_timestamps_and_looping_keeps_time_increasing() {
+        let dir = tempdir("loop");
+        for i in 0..3u8 {
+            write_png(&dir.join(format!("{i:03}.png")), 4, 4, [i, i, i]);
+        }
+        let opts = ReplayOptions { looping: true, frame_rate_hz: 10.0, ..fast() };
+        let mut src = crate::camera::replay::open(&dir, &opts).unwrap();
+        let frames: Vec<(u64, u64)> =
+            (0..7).map(|_| src.next_frame().unwrap().map(|f| (f.seq, f.stamp_ns)).unwrap()).collect();
+        let ms = 1_000_000;
+        assert_eq!(
+            frames,
+            vec![
+                (0, 0),
+                (1, 100 * ms),
+                (2, 200 * ms),
+                (3, 300 * ms),
+                (4, 400 * ms),
+                (5, 500 * ms),
+                (6, 600 * ms)
+            ]
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn real_time_pacing_follows_the_timestamps() {
+        let dir = tempdir("pace");
+        for i in 0..4u8 {
+            write_png(&dir.join(format!("{i:03}.png")), 4, 4, [i, i, i]);
+        }
+        let opts = ReplayOptions { frame_rate_hz: 20.0, ..ReplayOptions::default() };
+        let mut src = crate::camera::replay::open(&dir, &opts).unwrap();
+        let t0 = std::time::Instant::now();
+        let mut n = 0;
+        while src.next_frame().unwrap().is_some() {
+            n += 1;
+        }
+        let took = t0.elapsed();
+        assert_eq!(n, 4);
+        // Three 50 ms intervals after the first frame.
+        assert!(took >= std::time::Duration::from_millis(150), "{took:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn bad_folders_name_the_file_and_frame() {
+        let dir = tempdir("bad");
+        let err = ImageFolder::open(&dir, 30.0).err().unwrap().to_string();
+        assert!(err.contains("no PNG or JPEG images") && err.contains(dir.to_str().unwrap()), "{err}");
+
+        write_png(&dir.join("000.png"), 8, 6, [1, 2, 3]);
+        write_png(&dir.join("001.png"), 8, 6, [1, 2, 3]);
+        write_png(&dir.join("002.png"), 9, 6, [1, 2, 3]);
+        std::fs::write(dir.join("003.jpg"), b"\xff\xd8 definitely not a jpeg").unwrap();
+        let mut src = Paced::new(ImageFolder::open(&dir, 30.0).unwrap(), &fast());
+        assert!(src.next_frame().unwrap().is_some());
+        assert!(src.next_frame().unwrap().is_some());
+        let err = src.next_frame().unwrap_err().to_string();
+        assert!(err.contains("002.png (frame 2)") && err.contains("9x6 differs"), "{err}");
+
+        let mut clip = ImageFolder::open(&dir, 30.0).unwrap();
+        clip.next = 3;
+        let err = clip.read().unwrap_err().to_string();
+        assert!(err.contains("003.jpg (frame 3)") && err.contains("not a decodable"), "{err}");
+
+        std::fs::write(dir.join(TIMESTAMPS_FILE), "frame,stamp_ns\n0,5\n1,4\n2,6\n3,7\n").unwrap();
+        let err = ImageFolder::open(&dir, 30.0).err().unwrap().to_string();
+        assert!(err.contains("timestamps.csv:3") && err.contains("earlier"), "{err}");
+        std::fs::write(dir.join(TIMESTAMPS_FILE), "frame,stamp_ns\n0,5\n1,6\n").unwrap();
+        let err = ImageFolder::open(&dir, 30.0).err().unwrap().to_string();
+        assert!(err.contains("no timestamp for frame 2"), "{err}");
+        std::fs::write(dir.join(TIMESTAMPS_FILE), "time,frame\n").unwrap();
+        let err = ImageFolder::open(&dir, 30.0).err().unwrap().to_string();
+        assert!(err.contains("timestamps.csv:1") && err.contains("header"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
