@@ -34,6 +34,9 @@ pub struct Config {
     pub scenario: ScenarioConfig,
     /// Where and how the multiplayer packets go.
     pub flightgear: FlightGearConfig,
+    /// Where frames come from (`record`, `run`); absent in configs that need no camera.
+    #[serde(default)]
+    pub camera: Option<crate::camera::config::CameraConfig>,
 }
 
 impl Config {
@@ -63,6 +66,7 @@ impl Validate for Config {
         v.section("world", |v| self.world.validate(v));
         v.section("scenario", |v| self.scenario.validate(v));
         v.section("flightgear", |v| self.flightgear.validate(v));
+        v.section("camera", |v| self.camera.iter().for_each(|c| c.validate(v)));
     }
 }
 

@@ -7,11 +7,21 @@
 //!
 //! - [`frame`]: `Frame` and `PixelFormat`.
 //! - [`bayer`]: Bayer mosaic to BGR with OpenCV (the conversion code OpenCV names the other way round).
+//! - [`aravis`]: the GigE Vision camera through Aravis, with reconnects and counters.
+//! - [`latest`]: the latest-frame hand-over between threads.
 //! - [`replay`]: image folders and MCAP recordings as sources, paced and looped.
+//! - [`recorder`]: recordings in MCAP (ROS 2 `sensor_msgs/msg/Image` in CDR).
+//! - [`ros2`]: the CDR encoding of the ROS 2 messages recordings hold.
+//! - [`config`]: the `[camera]` config section.
 
+pub mod aravis;
 pub mod bayer;
+pub mod config;
 pub mod frame;
+pub mod latest;
+pub mod recorder;
 pub mod replay;
+pub mod ros2;
 
 use std::path::PathBuf;
 
@@ -66,6 +76,12 @@ pub enum CameraError {
         path.display()
     )]
     UnsupportedEncoding { path: PathBuf, frame: u64, encoding: String },
+    /// The camera is lost or cannot be opened; the source keeps retrying.
+    #[error("camera {camera}: {reason}")]
+    Lost { camera: String, reason: String },
+    /// A bad `[camera]` setting (the key is named).
+    #[error("{key}: {reason}")]
+    Config { key: String, reason: String },
     /// An OpenCV call failed on a frame.
     #[error("frame {seq}: OpenCV {op}: {reason}")]
     OpenCv { seq: u64, op: &'static str, reason: String },

@@ -189,7 +189,13 @@ fn parse_timestamps(text: &str, n: usize, path: &Path) -> Result<Vec<u64>, Camer
         let frame: usize = f.parse().map_err(|_| bad(line, format!("frame {f:?} is not an index")))?;
         let stamp: u64 = s.parse().map_err(|_| bad(line, format!("stamp_ns {s:?} is not a count of ns")))?;
         let slot = stamps.get_mut(frame).ok_or_else(|| {
-            bad(line, format!("frame {frame} does not exist: the folder has {n} images (0..{})", n - 1))
+            bad(
+                line,
+                format!(
+                    "frame {frame} does not exist: the folder has {n} images (0..{})",
+                    n.saturating_sub(1)
+                ),
+            )
         })?;
         if let Some((_, first)) = slot {
             return Err(bad(line, format!("frame {frame} already has a timestamp on line {first}")));
@@ -302,6 +308,51 @@ mod tests {
         // Three 50 ms intervals after the first frame.
         assert!(took >= std::time::Duration::from_millis(150), "{took:?}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn png_bytes() -> Vec<u8> {
+        let mat = Mat::new_rows_cols_with_default(
+            6,
+            5,
+            opencv::core::CV_8UC3,
+            opencv::core::Scalar::new(9.0, 80.0, 200.0, 0.0),
+        )
+        .unwrap();
+        let mut buf = Vector::<u8>::new();
+        assert!(imgcodecs::imencode_def(".png", &mat, &mut buf).unwrap());
+        buf.to_vec()
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 128, ..Default::default() })]
+
+        #[test]
+        fn arbitrary_image_bytes_never_panic(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..2048)) {
+            let _ = decode_bytes(&bytes);
+        }
+
+        #[test]
+        fn corrupted_pngs_never_panic(
+            flips in proptest::collection::vec((proptest::prelude::any::<proptest::sample::Index>(), proptest::prelude::any::<u8>()), 1..6),
+            cut in proptest::prelude::any::<proptest::sample::Index>(),
+        ) {
+            let mut bytes = png_bytes();
+            for (at, v) in flips {
+                let i = at.index(bytes.len());
+                bytes[i] ^= v | 1;
+            }
+            bytes.truncate(cut.index(bytes.len() + 1));
+            if let Ok(img) = decode_bytes(&bytes) {
+                proptest::prop_assert_eq!(img.data.len(), (img.width * img.height) as usize * img.format.bytes_per_pixel());
+            }
+        }
+
+        #[test]
+        fn arbitrary_timestamp_files_never_panic(text in "(frame,stamp_ns\n)?([0-9a-z,-]{0,12}\n){0,6}", n in 1usize..5) {
+            if let Ok(stamps) = parse_timestamps(&text, n, Path::new("timestamps.csv")) {
+                proptest::prop_assert_eq!(stamps.len(), n);
+            }
+        }
     }
 
     #[test]

@@ -1,33 +1,468 @@
-//! MCAP recordings of `sensor_msgs/msg/Image` as a clip (work in progress).
+//! MCAP recordings as a clip: the `sensor_msgs/msg/Image` messages of one
+//! topic, in file order, read with the `mcap` crate's streaming (sans-io)
+//! reader so that a recording of any length replays in constant memory.
+//!
+//! The reader needs no summary section, so a recording cut off by SIGKILL
+//! replays up to its last complete chunk; the truncation is then reported as
+//! an error naming the file and the frame index where it ended.
 
+use std::collections::{BTreeSet, HashMap};
+use std::fs::File;
+use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
+use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
 use super::Clip;
+use crate::camera::ros2;
 use crate::camera::{CameraError, Frame};
+
+/// No record of ours is near this; a corrupt length field above it is an
+/// error instead of an attempt to buffer gigabytes.
+const RECORD_LENGTH_LIMIT: usize = 256 << 20;
+/// Read size: big enough that a 1 MB chunk is a handful of reads.
+const READ_SIZE: usize = 1 << 20;
 
 /// The image messages of one topic in an MCAP file.
 pub struct McapImages {
+    file: BufReader<File>,
+    reader: LinearReader,
+    state: State,
+}
+
+/// What the reader has learnt from the records so far (apart from the reader,
+/// so that a record borrowed from the reader can update it without a copy).
+struct State {
     path: PathBuf,
+    topic: String,
+    /// Schema id → schema name, for channels that refer to it.
+    schemas: HashMap<u16, String>,
+    /// Channel ids of `topic` whose schema is an image (`None`: another schema).
+    channels: HashMap<u16, bool>,
+    /// Every image topic seen, for the error when `topic` has none.
+    image_topics: BTreeSet<String>,
+    /// Image messages handed out in this pass.
+    frames: u64,
 }
 
 impl McapImages {
+    /// Opens the file and checks that it starts like an MCAP file.
     pub fn open(path: &Path, topic: &str) -> Result<Self, CameraError> {
-        Err(CameraError::Mcap {
+        let state = State {
             path: path.to_path_buf(),
-            frame: None,
-            reason: format!("MCAP replay of topic {topic} is not implemented yet"),
-        })
+            topic: topic.to_string(),
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            image_topics: BTreeSet::new(),
+            frames: 0,
+        };
+        let mut clip = Self { file: Self::open_file(path)?, reader: new_reader(), state };
+        let mut magic = [0u8; 8];
+        let n = read_full(&mut clip.file, &mut magic).map_err(|e| clip.state.io(e))?;
+        if n < 8 || magic != *mcap::MAGIC {
+            return Err(clip
+                .state
+                .error(None, "not an MCAP file (it does not start with the MCAP magic bytes)".into()));
+        }
+        clip.rewind()?;
+        Ok(clip)
     }
+
+    fn open_file(path: &Path) -> Result<BufReader<File>, CameraError> {
+        let file = File::open(path)
+            .map_err(|source| CameraError::Io { path: path.display().to_string(), source })?;
+        Ok(BufReader::with_capacity(READ_SIZE, file))
+    }
+}
+
+impl State {
+    fn io(&self, source: std::io::Error) -> CameraError {
+        CameraError::Io { path: self.path.display().to_string(), source }
+    }
+
+    fn error(&self, frame: Option<u64>, reason: String) -> CameraError {
+        CameraError::Mcap { path: self.path.clone(), frame, reason }
+    }
+
+    /// Handles one record; returns the frame if it was an image on our topic.
+    fn on_record(&mut self, opcode: u8, data: &[u8]) -> Result<Option<Frame>, CameraError> {
+        let record = mcap::parse_record(opcode, data).map_err(|e| {
+            self.error(Some(self.frames), format!("corrupt record (opcode {opcode:#04x}): {e}"))
+        })?;
+        match record {
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, header.name);
+            }
+            Record::Channel(ch) => {
+                let is_image = self.schemas.get(&ch.schema_id).is_some_and(|s| is_image_schema(s));
+                if is_image {
+                    self.image_topics.insert(ch.topic.clone());
+                }
+                if ch.topic == self.topic {
+                    if is_image && ch.message_encoding != ros2::MESSAGE_ENCODING {
+                        return Err(self.error(
+                            None,
+                            format!(
+                                "topic {} has message encoding {:?}; only {:?} is read",
+                                ch.topic,
+                                ch.message_encoding,
+                                ros2::MESSAGE_ENCODING
+                            ),
+                        ));
+                    }
+                    self.channels.insert(ch.id, is_image);
+                }
+            }
+            Record::Message { header, data } => match self.channels.get(&header.channel_id) {
+                Some(true) => {
+                    let frame = self.frames;
+                    let msg = ros2::decode_image(&data).map_err(|r| self.error(Some(frame), r))?;
+                    if msg.format().is_none() {
+                        return Err(CameraError::UnsupportedEncoding {
+                            path: self.path.clone(),
+                            frame,
+                            encoding: msg.encoding,
+                        });
+                    }
+                    let mut f = msg.to_frame(frame).map_err(|r| self.error(Some(frame), r))?;
+                    // Bags from drivers that leave the header empty: log time is the next best.
+                    if f.stamp_ns == 0 {
+                        f.stamp_ns = header.log_time;
+                    }
+                    self.frames += 1;
+                    return Ok(Some(f));
+                }
+                Some(false) => {
+                    return Err(self.error(
+                        None,
+                        format!("topic {} is not a {} topic", self.topic, ros2::IMAGE_SCHEMA_NAME),
+                    ));
+                }
+                None => {}
+            },
+            _ => {}
+        }
+        Ok(None)
+    }
+}
+
+/// `sensor_msgs/msg/Image` as ROS 2 names it, or ROS 1's `sensor_msgs/Image`.
+fn is_image_schema(name: &str) -> bool {
+    name == ros2::IMAGE_SCHEMA_NAME || name == "sensor_msgs/Image"
+}
+
+fn new_reader() -> LinearReader {
+    LinearReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(RECORD_LENGTH_LIMIT),
+    )
+}
+
+/// Reads until `buf` is full or the end of the file.
+fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
 }
 
 impl Clip for McapImages {
     fn read(&mut self) -> Result<Option<Frame>, CameraError> {
+        loop {
+            let event = match self.reader.next_event() {
+                None => break,
+                Some(Ok(e)) => e,
+                Some(Err(e)) => {
+                    let reason = match e {
+                        mcap::McapError::UnexpectedEof => {
+                            "truncated: the file ends inside a record (a recording that was cut off \
+                             replays up to its last complete chunk)"
+                                .to_string()
+                        }
+                        e => format!("corrupt: {e}"),
+                    };
+                    return Err(self.state.error(Some(self.state.frames), reason));
+                }
+            };
+            match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    let buf = self.reader.insert(need.clamp(1, READ_SIZE));
+                    let n = match read_full(&mut self.file, buf) {
+                        Ok(n) => n,
+                        Err(e) => return Err(self.state.io(e)),
+                    };
+                    self.reader.notify_read(n);
+                }
+                LinearReadEvent::Record { opcode, data } => {
+                    if let Some(frame) = self.state.on_record(opcode, data)? {
+                        return Ok(Some(frame));
+                    }
+                }
+            }
+        }
+        let st = &self.state;
+        if st.frames == 0 {
+            let seen = if st.image_topics.is_empty() {
+                "none".to_string()
+            } else {
+                st.image_topics.iter().cloned().collect::<Vec<_>>().join(", ")
+            };
+            let reason = format!(
+                "no {} messages on topic {}; image topics in the file: {seen}",
+                ros2::IMAGE_SCHEMA_NAME,
+                st.topic
+            );
+            return Err(st.error(None, reason));
+        }
         Ok(None)
     }
+
     fn rewind(&mut self) -> Result<(), CameraError> {
+        self.file = Self::open_file(&self.state.path)?;
+        self.reader = new_reader();
+        let st = &mut self.state;
+        st.schemas.clear();
+        st.channels.clear();
+        st.image_topics.clear();
+        st.frames = 0;
         Ok(())
     }
+
     fn describe(&self) -> String {
-        format!("mcap {}", self.path.display())
+        format!("mcap {} topic {}", self.state.path.display(), self.state.topic)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::camera::recorder::McapRecorder;
+    use crate::camera::replay::{Pace, Paced, ReplayOptions};
+    use crate::camera::{FrameSource, PixelFormat};
+
+    fn tmp(name: &str) -> PathBuf {
+        std::env::temp_dir().join(format!("aar-hil-mcap-{name}-{}.mcap", std::process::id()))
+    }
+
+    fn frames(n: u64, w: u32, h: u32, format: PixelFormat) -> Vec<Frame> {
+        (0..n)
+            .map(|i| {
+                let len = (w * h) as usize * format.bytes_per_pixel();
+                let data: Vec<u8> = (0..len).map(|k| (k as u64 * 31 + i * 7) as u8).collect();
+                Frame::new(i, w, h, format, data, 1_000_000_000 + i * 33_333_333).unwrap()
+            })
+            .collect()
+    }
+
+    fn record(path: &Path, frames: &[Frame]) {
+        let mut rec = McapRecorder::create(path, None).unwrap();
+        for f in frames {
+            rec.write(f).unwrap();
+        }
+        assert_eq!(rec.finish().unwrap(), frames.len() as u64);
+    }
+
+    fn read_all(path: &Path, topic: &str) -> (Vec<Frame>, Option<CameraError>) {
+        let mut clip = McapImages::open(path, topic).unwrap();
+        let mut out = Vec::new();
+        loop {
+            match clip.read() {
+                Ok(Some(f)) => out.push(f),
+                Ok(None) => return (out, None),
+                Err(e) => return (out, Some(e)),
+            }
+        }
+    }
+
+    #[test]
+    fn our_recording_replays_frame_for_frame() {
+        let path = tmp("roundtrip");
+        for format in [PixelFormat::Bgr8, PixelFormat::BayerRg8, PixelFormat::Mono8] {
+            let want = frames(5, 64, 48, format);
+            record(&path, &want);
+            let (got, err) = read_all(&path, "/camera/image");
+            assert!(err.is_none(), "{err:?}");
+            assert_eq!(got.len(), want.len());
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!(
+                    (g.seq, g.stamp_ns, g.format, g.width, g.height),
+                    (w.seq, w.stamp_ns, format, 64, 48)
+                );
+                assert_eq!(g.data, w.data);
+            }
+        }
+        // Looping goes round again with time still increasing.
+        let opts = ReplayOptions { pace: Pace::Fast, looping: true, ..ReplayOptions::default() };
+        let mut src = Paced::new(McapImages::open(&path, "/camera/image").unwrap(), &opts);
+        let stamps: Vec<u64> = (0..12).map(|_| src.next_frame().unwrap().unwrap().stamp_ns).collect();
+        assert!(stamps.windows(2).all(|w| w[1] > w[0]), "{stamps:?}");
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    /// A file as another tool would write it: zstd, its own topic, rgb8, padded rows.
+    #[test]
+    fn a_foreign_recording_with_rgb8_on_another_topic_is_read() {
+        let path = tmp("foreign");
+        let file = std::io::BufWriter::new(File::create(&path).unwrap());
+        let mut w =
+            mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).create(file).unwrap();
+        let schema =
+            w.add_schema("sensor_msgs/msg/Image", "ros2msg", ros2::image_schema().as_bytes()).unwrap();
+        let other = w.add_schema("std_msgs/msg/String", "ros2msg", b"string data").unwrap();
+        let ch = w.add_channel(schema, "/front/image_raw", "cdr", &BTreeMap::new()).unwrap();
+        let ch2 = w.add_channel(other, "/chatter", "cdr", &BTreeMap::new()).unwrap();
+        // 2x1 rgb8 with 2 bytes of row padding, written by hand in CDR.
+        let mut msg = vec![0, 1, 0, 0];
+        msg.extend_from_slice(&7i32.to_le_bytes());
+        msg.extend_from_slice(&5u32.to_le_bytes());
+        msg.extend_from_slice(&4u32.to_le_bytes());
+        msg.extend_from_slice(b"cam\0");
+        msg.extend_from_slice(&1u32.to_le_bytes()); // height
+        msg.extend_from_slice(&2u32.to_le_bytes()); // width
+        msg.extend_from_slice(&5u32.to_le_bytes());
+        msg.extend_from_slice(b"rgb8\0");
+        msg.extend_from_slice(&[0, 0, 0]); // is_bigendian + pad to 4
+        msg.extend_from_slice(&8u32.to_le_bytes()); // step
+        msg.extend_from_slice(&8u32.to_le_bytes());
+        msg.extend_from_slice(&[10, 20, 30, 40, 50, 60, 0, 0]);
+        for seq in 0..3 {
+            let h =
+                mcap::records::MessageHeader { channel_id: ch2, sequence: seq, log_time: 1, publish_time: 1 };
+            w.write_to_known_channel(&h, b"\x00\x01\x00\x00\x02\x00\x00\x00x\x00").unwrap();
+            let h =
+                mcap::records::MessageHeader { channel_id: ch, sequence: seq, log_time: 9, publish_time: 9 };
+            w.write_to_known_channel(&h, &msg).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        let (got, err) = read_all(&path, "/front/image_raw");
+        assert!(err.is_none(), "{err:?}");
+        assert_eq!(got.len(), 3);
+        assert_eq!((got[0].width, got[0].height, got[0].format), (2, 1, PixelFormat::Bgr8));
+        assert_eq!(&got[0].data[..], &[30, 20, 10, 60, 50, 40]);
+        assert_eq!(got[0].stamp_ns, 7_000_000_005);
+
+        let (_, err) = read_all(&path, "/camera/image");
+        let err = err.unwrap().to_string();
+        assert!(err.contains("no sensor_msgs/msg/Image messages on topic /camera/image"), "{err}");
+        assert!(err.contains("/front/image_raw"), "{err}");
+        let (_, err) = read_all(&path, "/chatter");
+        assert!(err.unwrap().to_string().contains("not a sensor_msgs/msg/Image topic"));
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn unsupported_encoding_names_the_file_and_frame() {
+        let path = tmp("yuv");
+        let file = std::io::BufWriter::new(File::create(&path).unwrap());
+        let mut w = mcap::WriteOptions::new().create(file).unwrap();
+        let schema = w.add_schema("sensor_msgs/msg/Image", "ros2msg", b"").unwrap();
+        let ch = w.add_channel(schema, "/camera/image", "cdr", &BTreeMap::new()).unwrap();
+        let good = ros2::encode_image(&frames(1, 2, 2, PixelFormat::Mono8)[0], "c");
+        let mut bad = good.clone();
+        // "mono8" → "yuyv8" keeps the layout.
+        let at = bad.windows(5).position(|w| w == b"mono8").unwrap();
+        bad[at..at + 5].copy_from_slice(b"yuyv8");
+        for (i, m) in [&good, &good, &bad].iter().enumerate() {
+            let h = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: i as u32,
+                log_time: 0,
+                publish_time: 0,
+            };
+            w.write_to_known_channel(&h, m).unwrap();
+        }
+        w.finish().unwrap();
+        drop(w);
+        let (got, err) = read_all(&path, "/camera/image");
+        assert_eq!(got.len(), 2);
+        let err = err.unwrap().to_string();
+        assert!(
+            err.contains(path.to_str().unwrap()) && err.contains("(frame 2)") && err.contains("yuyv8"),
+            "{err}"
+        );
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn truncated_and_foreign_files_are_errors() {
+        let path = tmp("trunc");
+        let want = frames(6, 320, 240, PixelFormat::Bgr8); // ~230 kB each: several chunks
+        record(&path, &want);
+        let bytes = std::fs::read(&path).unwrap();
+        // Cut in the middle: the frames before the cut come back, then the truncation.
+        std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
+        let (got, err) = read_all(&path, "/camera/image");
+        assert!(!got.is_empty() && got.len() < want.len(), "{}", got.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!(g.data, w.data);
+        }
+        let err = err.unwrap().to_string();
+        assert!(err.contains("truncated") && err.contains(&format!("(frame {})", got.len())), "{err}");
+
+        std::fs::write(&path, b"PNG? no, just text").unwrap();
+        let err = McapImages::open(&path, "/camera/image").err().unwrap().to_string();
+        assert!(err.contains("not an MCAP file"), "{err}");
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    fn small_recording() -> Vec<u8> {
+        let path = tmp(&format!("small-{:?}", std::thread::current().id()));
+        record(&path, &frames(3, 16, 8, PixelFormat::Bgr8));
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        bytes
+    }
+
+    /// Reads a whole file the way replay does, bounded; never panics.
+    fn read_bytes(bytes: &[u8], name: &str) -> usize {
+        let path = tmp(name);
+        std::fs::write(&path, bytes).unwrap();
+        let mut n = 0;
+        if let Ok(mut clip) = McapImages::open(&path, "/camera/image") {
+            while let Ok(Some(_)) = clip.read() {
+                n += 1;
+                assert!(n < 1000);
+            }
+        }
+        std::fs::remove_file(&path).unwrap();
+        n
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+        #[test]
+        fn arbitrary_bytes_never_panic(mut bytes in proptest::collection::vec(any::<u8>(), 0..4096), magic: bool) {
+            if magic {
+                bytes.splice(0..0, mcap::MAGIC.iter().copied());
+            }
+            read_bytes(&bytes, "arb");
+        }
+
+        #[test]
+        fn corrupted_recordings_never_panic(
+            flips in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..8),
+            cut in any::<prop::sample::Index>(),
+        ) {
+            let mut bytes = small_recording();
+            for (at, v) in flips {
+                let i = at.index(bytes.len());
+                bytes[i] ^= v | 1;
+            }
+            let keep = cut.index(bytes.len() + 1);
+            bytes.truncate(keep.max(8));
+            prop_assert!(read_bytes(&bytes, "flip") <= 3);
+        }
     }
 }
