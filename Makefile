@@ -4,8 +4,8 @@
 # Both install what they need first (Debian 12 packages via apt, crates via cargo).
 
 # Debian packages the build and the tests need. Each line says who needs it.
-BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev
-TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri
+BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev libaravis-dev libusb-1.0-0-dev
+TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri aravis-tools aravis-tools-cli
 
 SHELL := /bin/bash
 CARGO ?= cargo

@@ -210,7 +210,8 @@ fn run_record(args: RecordArgs) -> ExitCode {
     let mut camera: Option<AravisCamera> = None;
     let mut replay: Option<Box<dyn aar_hil::camera::FrameSource>> = None;
     let opened = match (&aravis_cfg, &camera_cfg) {
-        (Some(a), _) => AravisCamera::open(a).map(|c| camera = Some(c)),
+        // About a second of frames may wait, so a scheduling stall loses none.
+        (Some(a), _) => AravisCamera::open_with_depth(a, 32).map(|c| camera = Some(c)),
         (None, Some(c)) => c.open().map(|s| replay = Some(s)),
         (None, None) => {
             eprintln!(

@@ -1,9 +1,13 @@
-//! The hand-over from a producer thread to the consumer: the latest frame only.
+//! The hand-over from a producer thread to the consumer: the latest frame(s).
 //!
 //! A stale frame is worthless to a pose estimator, so there is no queue that
-//! could grow: a new frame replaces one the consumer has not taken yet, and
-//! the replacement is counted as a frame dropped downstream.
+//! could grow: with the default depth of one, a new frame replaces one the
+//! consumer has not taken yet, and the replacement is counted as a frame
+//! dropped downstream. A recorder, which wants every frame and can ride out
+//! a short stall, asks for a few frames of depth; the oldest frame is then
+//! the one dropped (and counted) when the consumer falls that far behind.
 
+use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
@@ -21,7 +25,7 @@ pub enum Handover {
 
 #[derive(Default)]
 struct Slot {
-    latest: Option<Frame>,
+    frames: VecDeque<Frame>,
     /// Incremented per loss; the consumer reports each value once.
     losses: u64,
     /// `Some` while the producer has no camera, with the reason.
@@ -30,25 +34,39 @@ struct Slot {
     closed: bool,
 }
 
-/// One slot and a condition variable.
-#[derive(Default)]
+/// A bounded hand-over (depth frames, default 1) and a condition variable.
 pub struct Latest {
     slot: Mutex<Slot>,
     cond: Condvar,
+    depth: usize,
+}
+
+impl Default for Latest {
+    fn default() -> Self {
+        Self::with_depth(1)
+    }
 }
 
 impl Latest {
+    /// Keeps up to `depth` (at least 1) untaken frames.
+    #[must_use]
+    pub fn with_depth(depth: usize) -> Self {
+        Self { slot: Mutex::default(), cond: Condvar::new(), depth: depth.max(1) }
+    }
+
     fn lock(&self) -> MutexGuard<'_, Slot> {
         // A panicking producer leaves a consistent slot (plain stores), so poisoning is not fatal.
         self.slot.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Producer: publish a frame, replacing (and counting) an untaken one.
+    /// Producer: publish a frame, dropping (and counting) the oldest untaken one when full.
     pub fn publish(&self, frame: Frame) {
         let mut s = self.lock();
-        if s.latest.replace(frame).is_some() {
+        if s.frames.len() >= self.depth {
+            s.frames.pop_front();
             s.dropped += 1;
         }
+        s.frames.push_back(frame);
         s.lost = None;
         self.cond.notify_all();
     }
@@ -78,7 +96,7 @@ impl Latest {
         let deadline = Instant::now() + timeout;
         let mut s = self.lock();
         loop {
-            if let Some(frame) = s.latest.take() {
+            if let Some(frame) = s.frames.pop_front() {
                 return Some(Handover::Frame(frame));
             }
             if s.losses != *seen_losses {
@@ -122,5 +140,19 @@ mod tests {
         assert!(matches!(l.wait(&mut seen, Duration::ZERO), Some(Handover::Timeout(Some(_)))));
         l.close();
         assert!(l.wait(&mut seen, Duration::ZERO).is_none());
+    }
+
+    #[test]
+    fn a_deeper_handover_keeps_the_newest_frames_in_order() {
+        let l = Latest::with_depth(3);
+        let mut seen = 0;
+        for i in 0..5 {
+            l.publish(frame(i));
+        }
+        assert_eq!(l.dropped(), 2);
+        for want in 2..5 {
+            let Some(Handover::Frame(f)) = l.wait(&mut seen, Duration::ZERO) else { panic!() };
+            assert_eq!(f.seq, want);
+        }
     }
 }

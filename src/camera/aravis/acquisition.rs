@@ -45,13 +45,7 @@ pub(super) fn run(cfg: AravisConfig, shared: Arc<Shared>) {
                     *rb = Some(session.read_back.clone());
                 }
                 ids.reset();
-                let reason = stream(&cfg, &shared, session, &mut ids);
-                if shared.stop.load(Ordering::Relaxed) {
-                    break;
-                }
-                Counters::add(&shared.counters.losses, 1);
-                warn!(camera = %cfg.address, %reason, "camera lost; reconnecting");
-                shared.latest.report_lost(format!("camera lost: {reason}"));
+                stream(&cfg, &shared, session, &mut ids);
             }
             Err(e) => {
                 // Report each new reason once; the same one again is a debug line.
@@ -219,8 +213,8 @@ fn read_back(camera: &Camera, payload: usize) -> Result<ReadBack, String> {
     })
 }
 
-/// Streams until the camera is lost or a stop is requested; returns why it ended.
-fn stream(cfg: &AravisConfig, shared: &Shared, session: Session, ids: &mut FrameIds) -> String {
+/// Streams until the camera is lost (reported here) or a stop is requested.
+fn stream(cfg: &AravisConfig, shared: &Shared, session: Session, ids: &mut FrameIds) {
     let Session { camera, stream, control_lost, .. } = session;
     let gv_stream = stream.downcast_ref::<GvStream>().cloned();
     let c = &shared.counters;
@@ -290,13 +284,22 @@ fn stream(cfg: &AravisConfig, shared: &Shared, session: Session, ids: &mut Frame
         }
     };
     fold_stats(&mut seen_underruns, &mut seen_resent, &mut seen_missing);
-    // On a lost camera this times out on the control channel; nothing to do about it.
-    if let Err(e) = camera.stop_acquisition() {
-        debug!(camera = %cfg.address, error = %e, "AcquisitionStop failed");
+    if shared.stop.load(Ordering::Relaxed) {
+        if let Err(e) = camera.stop_acquisition() {
+            debug!(camera = %cfg.address, error = %e, "AcquisitionStop failed");
+        }
+    } else {
+        // Say so before any cleanup: on a vanished camera each control
+        // request first runs into the GVCP retry timeouts (seconds). A camera
+        // that is still there is stopped by the reconnect's settings pass.
+        Counters::add(&shared.counters.losses, 1);
+        warn!(camera = %cfg.address, %reason, "camera lost; reconnecting");
+        shared.latest.report_lost(format!("camera lost: {reason}"));
     }
+    let t = Instant::now();
     drop(stream);
     drop(camera);
-    reason
+    debug!(camera = %cfg.address, took = ?t.elapsed(), "stream and camera closed");
 }
 
 /// Copies a completed buffer into a frame; RGB8 is reordered to BGR.

@@ -60,11 +60,18 @@ pub struct AravisCamera {
 
 impl AravisCamera {
     /// Starts acquisition in the background and returns at once; whether the
-    /// camera is there shows in [`FrameSource::next_frame`].
+    /// camera is there shows in [`FrameSource::next_frame`]. The consumer
+    /// gets the latest frame only.
     pub fn open(cfg: &AravisConfig) -> Result<Self, CameraError> {
+        Self::open_with_depth(cfg, 1)
+    }
+
+    /// Like [`Self::open`], but up to `depth` untaken frames wait for the
+    /// consumer (a recorder that must not lose frames to a short stall).
+    pub fn open_with_depth(cfg: &AravisConfig, depth: usize) -> Result<Self, CameraError> {
         init_aravis();
         let shared = Arc::new(Shared {
-            latest: Latest::default(),
+            latest: Latest::with_depth(depth),
             counters: counters::Counters::default(),
             read_back: Mutex::new(None),
             stop: AtomicBool::new(false),

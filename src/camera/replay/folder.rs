@@ -127,12 +127,13 @@ impl Clip for ImageFolder {
     }
 }
 
-/// A decoded image: 8-bit grey or BGR.
-struct Decoded {
-    width: u32,
-    height: u32,
-    format: PixelFormat,
-    data: Vec<u8>,
+/// A decoded image: 8-bit grey or BGR, rows packed.
+#[derive(Debug)]
+pub struct Decoded {
+    pub width: u32,
+    pub height: u32,
+    pub format: PixelFormat,
+    pub data: Vec<u8>,
 }
 
 fn decode(path: &Path, frame: u64) -> Result<Decoded, CameraError> {
@@ -141,8 +142,8 @@ fn decode(path: &Path, frame: u64) -> Result<Decoded, CameraError> {
     decode_bytes(&bytes).map_err(|reason| CameraError::Decode { path: path.to_path_buf(), frame, reason })
 }
 
-/// Decodes PNG or JPEG bytes; the error says why in words.
-fn decode_bytes(bytes: &[u8]) -> Result<Decoded, String> {
+/// Decodes PNG or JPEG bytes; the error says why in words. Public for the fuzz target.
+pub fn decode_bytes(bytes: &[u8]) -> Result<Decoded, String> {
     let cv = |e: opencv::Error| format!("OpenCV: {e}");
     let buf = Vector::<u8>::from_slice(bytes);
     let mat = imgcodecs::imdecode(&buf, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
@@ -169,7 +170,8 @@ fn decode_bytes(bytes: &[u8]) -> Result<Decoded, String> {
 
 /// Parses `timestamps.csv`: header `frame,stamp_ns`, then one row per frame
 /// index `0..n`, in any order, with stamps that never decrease by index.
-fn parse_timestamps(text: &str, n: usize, path: &Path) -> Result<Vec<u64>, CameraError> {
+/// Public for the fuzz target.
+pub fn parse_timestamps(text: &str, n: usize, path: &Path) -> Result<Vec<u64>, CameraError> {
     let bad =
         |line: usize, reason: String| CameraError::BadSideFile { path: path.to_path_buf(), line, reason };
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).filter(|(_, l)| !l.is_empty());

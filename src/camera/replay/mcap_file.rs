@@ -44,6 +44,9 @@ struct State {
     image_topics: BTreeSet<String>,
     /// Image messages handed out in this pass.
     frames: u64,
+    /// The file's image headers carry no time (some drivers leave them
+    /// empty): use the message log time instead.
+    use_log_time: bool,
 }
 
 impl McapImages {
@@ -56,6 +59,7 @@ impl McapImages {
             channels: HashMap::new(),
             image_topics: BTreeSet::new(),
             frames: 0,
+            use_log_time: false,
         };
         let mut clip = Self { file: Self::open_file(path)?, reader: new_reader(), state };
         let mut magic = [0u8; 8];
@@ -65,6 +69,13 @@ impl McapImages {
                 .state
                 .error(None, "not an MCAP file (it does not start with the MCAP magic bytes)".into()));
         }
+        clip.rewind()?;
+        // Two zero header stamps in a row: the headers are empty. (One zero
+        // is a legitimate first stamp, e.g. an image folder recorded from t = 0.)
+        // Errors are left for `read` to report at the frame they belong to.
+        let first_two: Vec<u64> =
+            (0..2).map_while(|_| clip.read().ok().flatten().map(|f| f.stamp_ns)).collect();
+        clip.state.use_log_time = !first_two.is_empty() && first_two.iter().all(|&s| s == 0);
         clip.rewind()?;
         Ok(clip)
     }
@@ -126,8 +137,7 @@ impl State {
                         });
                     }
                     let mut f = msg.to_frame(frame).map_err(|r| self.error(Some(frame), r))?;
-                    // Bags from drivers that leave the header empty: log time is the next best.
-                    if f.stamp_ns == 0 {
+                    if self.use_log_time {
                         f.stamp_ns = header.log_time;
                     }
                     self.frames += 1;
@@ -358,6 +368,32 @@ mod tests {
         assert!(err.contains("/front/image_raw"), "{err}");
         let (_, err) = read_all(&path, "/chatter");
         assert!(err.unwrap().to_string().contains("not a sensor_msgs/msg/Image topic"));
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn empty_headers_fall_back_to_log_time_but_a_zero_first_stamp_does_not() {
+        let path = tmp("logtime");
+        let write = |stamps: &[u64]| {
+            let file = std::io::BufWriter::new(File::create(&path).unwrap());
+            let mut w = mcap::WriteOptions::new().create(file).unwrap();
+            let schema = w.add_schema("sensor_msgs/msg/Image", "ros2msg", b"").unwrap();
+            let ch = w.add_channel(schema, "/camera/image", "cdr", &BTreeMap::new()).unwrap();
+            for (i, &stamp) in stamps.iter().enumerate() {
+                let f = Frame::new(i as u64, 2, 2, PixelFormat::Mono8, vec![1u8; 4], stamp).unwrap();
+                let log_time = 1000 * (i as u64 + 1);
+                let h =
+                    mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time, publish_time: 0 };
+                w.write_to_known_channel(&h, &ros2::encode_image(&f, "")).unwrap();
+            }
+            w.finish().unwrap();
+        };
+        write(&[0, 0, 0]);
+        let stamps: Vec<u64> = read_all(&path, "/camera/image").0.iter().map(|f| f.stamp_ns).collect();
+        assert_eq!(stamps, vec![1000, 2000, 3000]);
+        write(&[0, 50, 90]);
+        let stamps: Vec<u64> = read_all(&path, "/camera/image").0.iter().map(|f| f.stamp_ns).collect();
+        assert_eq!(stamps, vec![0, 50, 90]);
         std::fs::remove_file(&path).unwrap();
     }
 

@@ -1,0 +1,108 @@
+//! Replay throughput: reading a 700x540 BGR8 MCAP recording (our recorder's
+//! format: ROS 2 Image in CDR, LZ4 chunks) as fast as possible. The issue
+//! asks for more than 1000 frames/s on the 2-core CI machine.
+//!
+//! Baseline in the same run: reading the same file's bytes with `std::fs::read`
+//! (page cache to memory), the floor any reader pays.
+//!
+//! Run: `cargo bench --bench replay`. Besides criterion's report it prints
+//! the median frames/s of its own passes, so the figure is one line.
+
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use criterion::{Criterion, Throughput};
+
+use aar_hil::camera::recorder::McapRecorder;
+use aar_hil::camera::replay::{self, Pace, ReplayOptions};
+use aar_hil::camera::{Frame, PixelFormat};
+
+const W: u32 = 700;
+const H: u32 = 540;
+const FRAMES: u64 = 300;
+
+/// A sky-like gradient that moves from frame to frame, with low-bit sensor
+/// noise, so that chunks compress about as well as real footage does.
+fn make_recording(path: &Path) {
+    let mut rec = McapRecorder::create(path, None).unwrap();
+    let mut state = 0x9e37_79b9_u32;
+    for i in 0..FRAMES {
+        let mut data = Vec::with_capacity((W * H * 3) as usize);
+        for y in 0..H {
+            for x in 0..W {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                let noise = (state >> 29) as u8;
+                let g = ((x + y + i as u32 * 3) / 5) as u8;
+                data.extend_from_slice(&[
+                    200u8.wrapping_sub(g / 4) ^ noise,
+                    150u8.wrapping_add(g / 8) ^ noise,
+                    g ^ noise,
+                ]);
+            }
+        }
+        let frame = Frame::new(i, W, H, PixelFormat::Bgr8, data, i * 33_333_333).unwrap();
+        rec.write(&frame).unwrap();
+    }
+    rec.finish().unwrap();
+}
+
+fn replay_all(path: &Path) -> u64 {
+    let opts = ReplayOptions { pace: Pace::Fast, ..ReplayOptions::default() };
+    let mut src = replay::open(path, &opts).unwrap();
+    let mut n = 0;
+    while let Some(f) = src.next_frame().unwrap() {
+        black_box(&f.data);
+        n += 1;
+    }
+    assert_eq!(n, FRAMES);
+    n
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let path: PathBuf =
+        std::env::temp_dir().join(format!("aar-hil-bench-replay-{}.mcap", std::process::id()));
+    make_recording(&path);
+    let size = std::fs::metadata(&path).unwrap().len();
+    println!(
+        "recording: {FRAMES} frames {W}x{H} bgr8, {:.1} MB on disk ({:.1} MB raw)",
+        size as f64 / 1e6,
+        (FRAMES * u64::from(W * H * 3)) as f64 / 1e6
+    );
+
+    let mut c = Criterion::default().sample_size(10).configure_from_args();
+    let mut group = c.benchmark_group("replay_700x540_bgr8");
+    group.throughput(Throughput::Elements(FRAMES));
+    group.bench_function("baseline_fs_read", |b| b.iter(|| black_box(std::fs::read(&path).unwrap().len())));
+    group.bench_function("mcap_replay_fast", |b| b.iter(|| black_box(replay_all(&path))));
+    group.finish();
+
+    let passes: Vec<f64> = (0..7)
+        .map(|_| {
+            let t = Instant::now();
+            let n = replay_all(&path);
+            n as f64 / t.elapsed().as_secs_f64()
+        })
+        .collect();
+    let base: Vec<f64> = (0..7)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(std::fs::read(&path).unwrap().len());
+            FRAMES as f64 / t.elapsed().as_secs_f64()
+        })
+        .collect();
+    println!(
+        "median of 7 passes: mcap replay {:.0} frames/s; baseline fs::read of the same file {:.0} frames/s",
+        median(passes),
+        median(base)
+    );
+    c.final_summary();
+    let _ = std::fs::remove_file(&path);
+}

@@ -1,0 +1,302 @@
+//! The Aravis source against the real GigE Vision emulator
+//! (`arv-fake-gv-camera-0.8`, Debian package aravis-tools) on 127.0.0.1:
+//! frame rate, settings read back, recording and replay, disconnect and
+//! reconnect, and a 60 s recording at the Manta's format and rate.
+//!
+//! Every test starts its own emulator and kills only that process (a Drop
+//! guard, so also on failure). The emulators all bind 127.0.0.1:3956, so the
+//! tests run one at a time: a nextest test group (`.config/nextest.toml`)
+//! and, for plain `cargo test`, an exclusive file lock.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use aar_hil::camera::aravis::AravisCamera;
+use aar_hil::camera::config::{AravisConfig, Region};
+use aar_hil::camera::recorder::{self, McapRecorder};
+use aar_hil::camera::replay::{self, Pace, ReplayOptions};
+use aar_hil::camera::{CameraError, Frame, FrameSource, PixelFormat, bayer};
+
+const EMULATOR: &str = "arv-fake-gv-camera-0.8";
+
+/// Holds the emulator lock for the life of a test.
+struct EmulatorLock(#[allow(dead_code)] File);
+
+fn lock_emulator() -> EmulatorLock {
+    let path = std::env::temp_dir().join("aar-hil-gige-emulator.lock");
+    let file = File::options().create(true).truncate(false).write(true).open(&path).unwrap();
+    file.lock().unwrap();
+    EmulatorLock(file)
+}
+
+/// One emulator process, killed (by its PID) when dropped.
+struct Emulator {
+    child: Child,
+}
+
+impl Emulator {
+    fn start(serial: &str) -> Self {
+        let child = Command::new(EMULATOR)
+            .args(["-i", "127.0.0.1", "-s", serial])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {EMULATOR} (Debian package aravis-tools): {e}"));
+        Self { child }
+    }
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The rig's format and rate, on the emulator's sensor cut to the Manta's 1292x964.
+fn manta_like() -> AravisConfig {
+    AravisConfig {
+        address: "127.0.0.1".into(),
+        pixel_format: "BayerRG8".into(),
+        exposure_us: 5000.0,
+        frame_rate_hz: 30.0,
+        region: Some(Region { x: 0, y: 0, width: 1292, height: 964 }),
+        ..AravisConfig::default()
+    }
+}
+
+/// The next frame, skipping loss reports, within `limit`.
+fn first_frame(cam: &mut AravisCamera, limit: Duration) -> Frame {
+    let t0 = Instant::now();
+    loop {
+        assert!(t0.elapsed() < limit, "no frame from the emulator within {limit:?}");
+        match cam.next_frame() {
+            Ok(Some(f)) => return f,
+            Ok(None) => panic!("the camera source ended"),
+            Err(CameraError::Lost { .. }) => {}
+            Err(e) => panic!("{e}"),
+        }
+    }
+}
+
+#[test]
+fn emulator_streams_at_30_fps_with_the_configured_settings() {
+    let _lock = lock_emulator();
+    let _emu = Emulator::start("AARFPS");
+    let cfg = AravisConfig { packet_size_bytes: Some(4000), ..manta_like() };
+    let mut cam = AravisCamera::open(&cfg).unwrap();
+    let first = first_frame(&mut cam, Duration::from_secs(10));
+    assert_eq!((first.width, first.height, first.format), (1292, 964, PixelFormat::BayerRg8));
+
+    let rb = cam.read_back().expect("settings read back at connection");
+    println!("read back: {rb:?}");
+    assert_eq!(rb.pixel_format, "BayerRG8");
+    assert_eq!(rb.region, [0, 0, 1292, 964]);
+    assert!((rb.exposure_us - 5000.0).abs() < 1.0, "{}", rb.exposure_us);
+    assert!((rb.frame_rate_hz - 30.0).abs() < 0.1, "{}", rb.frame_rate_hz);
+    assert_eq!(rb.packet_size_bytes, Some(4000));
+    assert_eq!(rb.payload_bytes, 1292 * 964);
+    // The emulator has no FixedRate trigger source, so it must be left free-running.
+    assert_eq!(rb.trigger, "free run");
+
+    let window = Duration::from_secs(4);
+    let t0 = Instant::now();
+    let (mut n, mut last_stamp) = (0u64, first.stamp_ns);
+    while t0.elapsed() < window {
+        let f = cam.next_frame().unwrap().unwrap();
+        assert!(f.stamp_ns > last_stamp, "timestamps must increase");
+        last_stamp = f.stamp_ns;
+        n += 1;
+    }
+    let fps = n as f64 / t0.elapsed().as_secs_f64();
+    let counters = cam.counters();
+    println!("received {n} frames in {:?}: {fps:.2} frames/s; counters {counters:?}", t0.elapsed());
+    assert!(fps >= 25.0, "{fps:.2} frames/s");
+    assert!(counters.completed >= n);
+
+    // An emulator frame demosaics to BGR of the same size.
+    let bgr = bayer::to_bgr(&first).unwrap();
+    assert_eq!((bgr.width, bgr.height, bgr.data.len()), (1292, 964, 1292 * 964 * 3));
+}
+
+/// Passes frames through and keeps them, to compare with the replay.
+struct Tee<'a> {
+    inner: &'a mut dyn FrameSource,
+    seen: Vec<Frame>,
+}
+
+impl FrameSource for Tee<'_> {
+    fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
+        let f = self.inner.next_frame()?;
+        if let Some(f) = &f {
+            self.seen.push(f.clone());
+        }
+        Ok(f)
+    }
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+}
+
+fn tmp_file(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("aar-hil-emu-{name}-{}.mcap", std::process::id()))
+}
+
+#[test]
+fn a_recording_from_the_emulator_replays_frame_for_frame() {
+    let _lock = lock_emulator();
+    let _emu = Emulator::start("AARREC");
+    let mut cam = AravisCamera::open(&manta_like()).unwrap();
+    first_frame(&mut cam, Duration::from_secs(10));
+    let path = tmp_file("replay");
+    let mut tee = Tee { inner: &mut cam, seen: Vec::new() };
+    let rec = McapRecorder::create(&path, None).unwrap();
+    let stats = recorder::record(&mut tee, rec, Some(Duration::from_secs(2)), &|| false).unwrap();
+    println!("recorded {stats:?}");
+    assert_eq!(stats.dropped_in_recorder, 0);
+    assert_eq!(stats.frames_written, tee.seen.len() as u64);
+    assert!(stats.frames_written >= 45, "{stats:?}");
+
+    let opts = ReplayOptions { pace: Pace::Fast, ..ReplayOptions::default() };
+    let mut replayed = replay::open(&path, &opts).unwrap();
+    for (i, want) in tee.seen.iter().enumerate() {
+        let got = replayed.next_frame().unwrap().unwrap_or_else(|| panic!("replay ended at frame {i}"));
+        assert_eq!(got.stamp_ns, want.stamp_ns, "frame {i} timestamp");
+        assert_eq!((got.width, got.height, got.format), (want.width, want.height, want.format));
+        assert!(got.data == want.data, "frame {i} pixels differ");
+    }
+    assert!(replayed.next_frame().unwrap().is_none());
+    std::fs::remove_file(&path).unwrap();
+}
+
+#[test]
+fn a_killed_emulator_is_reported_and_frames_resume_after_its_restart() {
+    let t_start = Instant::now();
+    let _lock = lock_emulator();
+    println!("lock after {:?}", t_start.elapsed());
+    let emu = Emulator::start("AARDIS");
+    let cfg = AravisConfig {
+        frame_timeout_ms: 1000,
+        reconnect_initial_ms: 200,
+        reconnect_max_ms: 1000,
+        region: Some(Region { x: 0, y: 0, width: 640, height: 480 }),
+        ..manta_like()
+    };
+    let mut cam = AravisCamera::open(&cfg).unwrap();
+    first_frame(&mut cam, Duration::from_secs(10));
+    println!("first frame after {:?}", t_start.elapsed());
+    for _ in 0..10 {
+        cam.next_frame().unwrap().unwrap();
+    }
+
+    drop(emu);
+    let killed_at = Instant::now();
+    let reason = loop {
+        assert!(killed_at.elapsed() < Duration::from_secs(10), "the loss was not reported");
+        match cam.next_frame() {
+            Ok(Some(_)) => {} // frames already in flight
+            Err(CameraError::Lost { reason, .. }) => break reason,
+            other => panic!("unexpected {other:?}"),
+        }
+    };
+    let reported_after = killed_at.elapsed();
+    println!("loss reported {reported_after:?} after the kill: {reason}");
+
+    let _emu = Emulator::start("AARDIS");
+    let restarted_at = Instant::now();
+    let mut lost_reports = 0;
+    let frame = loop {
+        assert!(restarted_at.elapsed() < Duration::from_secs(10), "frames did not resume within 10 s");
+        match cam.next_frame() {
+            Ok(Some(f)) => break f,
+            Err(CameraError::Lost { reason, .. }) => {
+                lost_reports += 1;
+                println!("  while reconnecting: {reason}");
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    };
+    let resumed_after = restarted_at.elapsed();
+    let counters = cam.counters();
+    println!(
+        "frames resumed {resumed_after:?} after the restart ({lost_reports} more loss reports); frame {}x{}; counters {counters:?}",
+        frame.width, frame.height
+    );
+    assert!(counters.losses >= 1 && counters.connects >= 2, "{counters:?}");
+    // And it keeps streaming.
+    for _ in 0..5 {
+        cam.next_frame().unwrap().unwrap();
+    }
+    let t = Instant::now();
+    drop(cam);
+    println!("source closed in {:?}", t.elapsed());
+}
+
+/// The shipped rig config, pointed at the emulator with the Manta's region.
+fn emulator_config(dir: &Path) -> PathBuf {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hil.toml");
+    let text = std::fs::read_to_string(shipped).unwrap();
+    let text = text.replace(
+        "address = \"192.168.10.20\"",
+        "address = \"127.0.0.1\"\nregion = { x = 0, y = 0, width = 1292, height = 964 }",
+    );
+    assert!(text.contains("127.0.0.1"));
+    let path = dir.join(format!("aar-hil-emu-{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn json_u64(line: &str, key: &str) -> u64 {
+    let at = line.find(&format!("\"{key}\":")).unwrap_or_else(|| panic!("{key} not in {line}"));
+    let rest = &line[at + key.len() + 3..];
+    rest[..rest.find(|c: char| !c.is_ascii_digit()).unwrap_or(rest.len())].parse().unwrap()
+}
+
+/// The acceptance figure: 60 s at 30 fps, 1292x964 BayerRG8, no frame dropped in the recorder.
+#[test]
+fn sixty_seconds_of_bayer_at_30_fps_record_without_a_drop() {
+    let _lock = lock_emulator();
+    let _emu = Emulator::start("AAR60S");
+    let dir = std::env::temp_dir();
+    let config = emulator_config(&dir);
+    let out = tmp_file("60s");
+    let t0 = Instant::now();
+    let output = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["-q", "record", "--duration", "60", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    println!("{stdout}{}", String::from_utf8_lossy(&output.stderr));
+    assert!(output.status.success(), "{:?}", output.status);
+    println!("record took {:?}", t0.elapsed());
+    let line = stdout.lines().last().unwrap();
+    let written = json_u64(line, "frames_written");
+    assert_eq!(json_u64(line, "dropped_in_recorder"), 0, "{line}");
+    assert_eq!(json_u64(line, "dropped_downstream"), 0, "{line}");
+    assert_eq!(
+        json_u64(line, "completed"),
+        written,
+        "every frame the camera delivered is in the file: {line}"
+    );
+    assert!(written >= 60 * 25, "{written} frames in 60 s");
+    let size = std::fs::metadata(&out).unwrap().len();
+    // The file holds every one of them, with increasing camera timestamps.
+    let t1 = Instant::now();
+    let opts = ReplayOptions { pace: Pace::Fast, ..ReplayOptions::default() };
+    let mut replayed = replay::open(&out, &opts).unwrap();
+    let (mut n, mut last) = (0u64, 0u64);
+    while let Some(f) = replayed.next_frame().unwrap() {
+        assert!(f.stamp_ns > last && f.format == PixelFormat::BayerRg8 && f.width == 1292);
+        last = f.stamp_ns;
+        n += 1;
+    }
+    assert_eq!(n, written);
+    println!("{written} frames, {size} bytes; read back in {:?}", t1.elapsed());
+    std::fs::remove_file(&out).unwrap();
+    std::fs::remove_file(&config).unwrap();
+}
