@@ -22,9 +22,10 @@ const W: u32 = 700;
 const H: u32 = 540;
 const FRAMES: u64 = 300;
 
-/// A sky-like gradient that moves from frame to frame, with low-bit sensor
-/// noise, so that chunks compress about as well as real footage does.
-fn make_recording(path: &Path) {
+/// A sky-like gradient that moves from frame to frame; with `noise`, the low
+/// 3 bits carry pseudo-random sensor noise, which LZ4 cannot compress (the
+/// worst case: the file is nearly as big as the pixels).
+fn make_recording(path: &Path, noise: bool) {
     let mut rec = McapRecorder::create(path, None).unwrap();
     let mut state = 0x9e37_79b9_u32;
     for i in 0..FRAMES {
@@ -34,7 +35,7 @@ fn make_recording(path: &Path) {
                 state ^= state << 13;
                 state ^= state >> 17;
                 state ^= state << 5;
-                let noise = (state >> 29) as u8;
+                let noise = if noise { (state >> 29) as u8 } else { 0 };
                 let g = ((x + y + i as u32 * 3) / 5) as u8;
                 data.extend_from_slice(&[
                     200u8.wrapping_sub(g / 4) ^ noise,
@@ -67,42 +68,48 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    let path: PathBuf =
-        std::env::temp_dir().join(format!("aar-hil-bench-replay-{}.mcap", std::process::id()));
-    make_recording(&path);
-    let size = std::fs::metadata(&path).unwrap().len();
-    println!(
-        "recording: {FRAMES} frames {W}x{H} bgr8, {:.1} MB on disk ({:.1} MB raw)",
-        size as f64 / 1e6,
-        (FRAMES * u64::from(W * H * 3)) as f64 / 1e6
-    );
-
     let mut c = Criterion::default().sample_size(10).configure_from_args();
-    let mut group = c.benchmark_group("replay_700x540_bgr8");
-    group.throughput(Throughput::Elements(FRAMES));
-    group.bench_function("baseline_fs_read", |b| b.iter(|| black_box(std::fs::read(&path).unwrap().len())));
-    group.bench_function("mcap_replay_fast", |b| b.iter(|| black_box(replay_all(&path))));
-    group.finish();
-
-    let passes: Vec<f64> = (0..7)
-        .map(|_| {
-            let t = Instant::now();
-            let n = replay_all(&path);
-            n as f64 / t.elapsed().as_secs_f64()
-        })
-        .collect();
-    let base: Vec<f64> = (0..7)
-        .map(|_| {
-            let t = Instant::now();
-            black_box(std::fs::read(&path).unwrap().len());
-            FRAMES as f64 / t.elapsed().as_secs_f64()
-        })
-        .collect();
-    println!(
-        "median of 7 passes: mcap replay {:.0} frames/s; baseline fs::read of the same file {:.0} frames/s",
-        median(passes),
-        median(base)
-    );
+    let mut figures = Vec::new();
+    for (name, noise) in [("rendered", false), ("noisy", true)] {
+        let path: PathBuf =
+            std::env::temp_dir().join(format!("aar-hil-bench-replay-{name}-{}.mcap", std::process::id()));
+        make_recording(&path, noise);
+        let size = std::fs::metadata(&path).unwrap().len();
+        println!(
+            "{name} recording: {FRAMES} frames {W}x{H} bgr8, {:.1} MB on disk ({:.1} MB of pixels)",
+            size as f64 / 1e6,
+            (FRAMES * u64::from(W * H * 3)) as f64 / 1e6
+        );
+        let mut group = c.benchmark_group(format!("replay_700x540_bgr8_{name}"));
+        group.throughput(Throughput::Elements(FRAMES));
+        group.bench_function("baseline_fs_read", |b| {
+            b.iter(|| black_box(std::fs::read(&path).unwrap().len()))
+        });
+        group.bench_function("mcap_replay_fast", |b| b.iter(|| black_box(replay_all(&path))));
+        group.finish();
+        let passes: Vec<f64> = (0..7)
+            .map(|_| {
+                let t = Instant::now();
+                let n = replay_all(&path);
+                n as f64 / t.elapsed().as_secs_f64()
+            })
+            .collect();
+        let base: Vec<f64> = (0..7)
+            .map(|_| {
+                let t = Instant::now();
+                black_box(std::fs::read(&path).unwrap().len());
+                FRAMES as f64 / t.elapsed().as_secs_f64()
+            })
+            .collect();
+        figures.push(format!(
+            "{name}: median of 7 passes: mcap replay {:.0} frames/s; baseline fs::read of the same file {:.0} frames/s",
+            median(passes),
+            median(base)
+        ));
+        let _ = std::fs::remove_file(&path);
+    }
     c.final_summary();
-    let _ = std::fs::remove_file(&path);
+    for f in figures {
+        println!("{f}");
+    }
 }

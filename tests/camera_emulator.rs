@@ -285,18 +285,35 @@ fn sixty_seconds_of_bayer_at_30_fps_record_without_a_drop() {
     );
     assert!(written >= 60 * 25, "{written} frames in 60 s");
     let size = std::fs::metadata(&out).unwrap().len();
-    // The file holds every one of them, with increasing camera timestamps.
-    let t1 = Instant::now();
-    let opts = ReplayOptions { pace: Pace::Fast, ..ReplayOptions::default() };
-    let mut replayed = replay::open(&out, &opts).unwrap();
-    let (mut n, mut last) = (0u64, 0u64);
-    while let Some(f) = replayed.next_frame().unwrap() {
-        assert!(f.stamp_ns > last && f.format == PixelFormat::BayerRg8 && f.width == 1292);
-        last = f.stamp_ns;
-        n += 1;
-    }
-    assert_eq!(n, written);
-    println!("{written} frames, {size} bytes; read back in {:?}", t1.elapsed());
+    // The file's summary counts every one of them on the image topic. (The
+    // frame-for-frame check is the 2 s test: decoding 1.2 GB here in a debug
+    // build would take longer than the recording.)
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a finished file has a summary");
+    let stats = summary.stats.expect("statistics record");
+    let image_channel = summary.channels.values().find(|c| c.topic == "/camera/image").unwrap().id;
+    assert_eq!(stats.channel_message_counts.get(&image_channel).copied(), Some(written));
+    let span_s = (stats.message_end_time - stats.message_start_time) as f64 / 1e9;
+    println!("{written} frames, {size} bytes, log times spanning {span_s:.2} s");
+    assert!(span_s > 58.0, "{span_s}");
     std::fs::remove_file(&out).unwrap();
     std::fs::remove_file(&config).unwrap();
+}
+
+#[test]
+fn cameras_lists_the_emulator_with_its_serial_and_address() {
+    let _lock = lock_emulator();
+    let _emu = Emulator::start("AARLIST");
+    let t0 = Instant::now();
+    let listed = loop {
+        let out = Command::new(env!("CARGO_BIN_EXE_aar-hil")).args(["-q", "cameras"]).output().unwrap();
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        if text.contains("AARLIST") || t0.elapsed() > Duration::from_secs(10) {
+            break text;
+        }
+    };
+    println!("{listed}");
+    let line = listed.lines().find(|l| l.contains("serial AARLIST")).expect("the emulator is listed");
+    assert!(line.starts_with("Aravis\tFake\t") && line.contains("\t127.0.0.1\t"), "{line}");
 }

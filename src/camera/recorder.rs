@@ -14,8 +14,15 @@
 //! Chunks are written whole (the writer buffers each chunk and does not seek
 //! back to patch it), so the bytes on disk are always a valid prefix: a
 //! killed recorder loses at most the chunk it was filling (about 1 MiB, one
-//! full-size frame). LZ4 keeps compression well ahead of 37 MB/s of BayerRG8
-//! on one core and decompression fast enough for >1000 frames/s replay.
+//! full-size frame).
+//!
+//! Compression is Zstandard at level 1 on the writer thread alone (no zstd
+//! worker threads: the 2-core rig also runs the vision pipeline). Measured
+//! with `benches/replay.rs` against LZ4, the other MCAP codec: replaying a
+//! clean rendered 700x540 BGR8 recording ran at ~2900 frames/s with zstd
+//! and ~1150 with LZ4 (whose frame checksum, which the `mcap` crate always
+//! writes, took 30% of the time); on incompressible noise LZ4 was faster
+//! (~440 against ~250 frames/s), both far above a camera's 30 fps.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -82,7 +89,10 @@ impl McapRecorder {
         let mcap_err = |e: mcap::McapError| create(std::io::Error::other(e.to_string()));
         let file = File::create(path).map_err(create)?;
         let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Lz4))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            // zstd's NbWorkers = 0: compress on the calling (writer) thread.
+            .compression_threads(0)
             .profile("ros2")
             .library(concat!("aar-hil ", env!("CARGO_PKG_VERSION")))
             .disable_seeking(true);

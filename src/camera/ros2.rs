@@ -243,20 +243,22 @@ impl ImageMsg<'_> {
                 self.encoding
             ));
         }
-        let mut pixels = if step == row {
-            self.data[..row * rows].to_vec()
+        // The common case (packed rows, no reordering) is one copy straight
+        // into the frame's shared buffer.
+        let pixels: std::sync::Arc<[u8]> = if step == row && !swap_rb {
+            std::sync::Arc::from(&self.data[..row * rows])
         } else {
             let mut v = Vec::with_capacity(row * rows);
             for y in 0..rows {
                 v.extend_from_slice(&self.data[y * step..y * step + row]);
             }
-            v
-        };
-        if swap_rb {
-            for px in pixels.chunks_exact_mut(3) {
-                px.swap(0, 2);
+            if swap_rb {
+                for px in v.chunks_exact_mut(3) {
+                    px.swap(0, 2);
+                }
             }
-        }
+            v.into()
+        };
         Frame::new(seq, self.width, self.height, format, pixels, self.stamp_ns).map_err(|e| e.to_string())
     }
 }

@@ -433,7 +433,21 @@ mod tests {
     #[test]
     fn truncated_and_foreign_files_are_errors() {
         let path = tmp("trunc");
-        let want = frames(6, 320, 240, PixelFormat::Bgr8); // ~230 kB each: several chunks
+        // ~230 kB of noise each (incompressible): several chunks, spread over the file.
+        let mut state = 0x1234_5678_u32;
+        let want: Vec<Frame> = (0..6)
+            .map(|i| {
+                let data: Vec<u8> = (0..320 * 240 * 3)
+                    .map(|_| {
+                        state ^= state << 13;
+                        state ^= state >> 17;
+                        state ^= state << 5;
+                        (state >> 24) as u8
+                    })
+                    .collect();
+                Frame::new(i, 320, 240, PixelFormat::Bgr8, data, i).unwrap()
+            })
+            .collect();
         record(&path, &want);
         let bytes = std::fs::read(&path).unwrap();
         // Cut in the middle: the frames before the cut come back, then the truncation.
