@@ -204,6 +204,21 @@ fn a_killed_emulator_is_reported_and_frames_resume_after_its_restart() {
     let reported_after = killed_at.elapsed();
     println!("loss reported {reported_after:?} after the kill: {reason}");
 
+    // While it is away the source keeps returning control to the caller,
+    // with the reason, and keeps retrying in the background.
+    let away = Instant::now();
+    let mut outage_reports = Vec::new();
+    while away.elapsed() < Duration::from_secs(3) {
+        let t = Instant::now();
+        match cam.next_frame() {
+            Err(CameraError::Lost { reason, .. }) => outage_reports.push((t.elapsed(), reason)),
+            other => panic!("unexpected while the emulator is away: {other:?}"),
+        }
+        assert!(t.elapsed() < Duration::from_millis(2500), "next_frame blocked {:?}", t.elapsed());
+    }
+    println!("while away: {outage_reports:?}");
+    assert!(!outage_reports.is_empty());
+
     let _emu = Emulator::start("AARDIS");
     let restarted_at = Instant::now();
     let mut lost_reports = 0;

@@ -372,6 +372,26 @@ mod tests {
     }
 
     #[test]
+    fn camera_info_goes_alongside_when_the_model_is_known() {
+        let path = tmp("info");
+        let model = crate::calibration::model::CameraModel::from_hfov(64, 48, 40.0);
+        let mut rec = McapRecorder::create(&path, Some(&model)).unwrap();
+        for f in frames(4, 64, 48, PixelFormat::Bgr8) {
+            rec.write(&f).unwrap();
+        }
+        rec.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let info = summary.channels.values().find(|c| c.topic == "/camera/camera_info").unwrap();
+        assert_eq!(info.schema.as_ref().unwrap().name, "sensor_msgs/msg/CameraInfo");
+        assert_eq!(info.message_encoding, "cdr");
+        assert_eq!(summary.stats.unwrap().channel_message_counts[&info.id], 4);
+        // The image topic still replays on its own.
+        assert_eq!(read_all(&path, "/camera/image").0.len(), 4);
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
     fn empty_headers_fall_back_to_log_time_but_a_zero_first_stamp_does_not() {
         let path = tmp("logtime");
         let write = |stamps: &[u64]| {
