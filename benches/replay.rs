@@ -1,6 +1,9 @@
 //! Replay throughput: reading a 700x540 BGR8 MCAP recording (our recorder's
-//! format: ROS 2 Image in CDR, LZ4 chunks) as fast as possible. The issue
-//! asks for more than 1000 frames/s on the 2-core CI machine.
+//! format: ROS 2 Image in CDR, zstd chunks) as fast as possible. The issue
+//! asks for more than 1000 frames/s on the 2-core CI machine. Two recordings:
+//! "rendered" (a clean moving gradient, like the synthetic camera's frames)
+//! and "noisy" (the same with 3 bits of noise in every byte, the worst case
+//! for any compressor).
 //!
 //! Baseline in the same run: reading the same file's bytes with `std::fs::read`
 //! (page cache to memory), the floor any reader pays.

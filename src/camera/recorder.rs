@@ -18,11 +18,13 @@
 //!
 //! Compression is Zstandard at level 1 on the writer thread alone (no zstd
 //! worker threads: the 2-core rig also runs the vision pipeline). Measured
-//! with `benches/replay.rs` against LZ4, the other MCAP codec: replaying a
-//! clean rendered 700x540 BGR8 recording ran at ~2900 frames/s with zstd
-//! and ~1150 with LZ4 (whose frame checksum, which the `mcap` crate always
-//! writes, took 30% of the time); on incompressible noise LZ4 was faster
-//! (~440 against ~250 frames/s), both far above a camera's 30 fps.
+//! with `benches/replay.rs` on the shared 2-core machine (load 5-7), replaying
+//! a clean rendered 700x540 BGR8 recording ran at ~2900 frames/s with zstd
+//! against ~1150 with LZ4, whose frame checksum (the `mcap` crate always
+//! writes it) took 30% of the time; at load ~4 zstd reached ~5500 frames/s.
+//! On footage whose every pixel carries 3 bits of noise both codecs manage
+//! only ~250-440 frames/s (entropy decoding, or LZ4's checksum), still far
+//! above a camera's 30 fps.
 
 use std::collections::BTreeMap;
 use std::fs::File;
