@@ -85,7 +85,7 @@ fn first_frame(cam: &mut AravisCamera, limit: Duration) -> Frame {
 fn emulator_streams_at_30_fps_with_the_configured_settings() {
     let _lock = lock_emulator();
     let _emu = Emulator::start("AARFPS");
-    let cfg = AravisConfig { packet_size_bytes: Some(4000), ..manta_like() };
+    let cfg = AravisConfig { packet_size_bytes: Some(4000), gain_db: 3.0, ..manta_like() };
     let mut cam = AravisCamera::open(&cfg).unwrap();
     let first = first_frame(&mut cam, Duration::from_secs(10));
     assert_eq!((first.width, first.height, first.format), (1292, 964, PixelFormat::BayerRg8));
@@ -95,6 +95,7 @@ fn emulator_streams_at_30_fps_with_the_configured_settings() {
     assert_eq!(rb.pixel_format, "BayerRG8");
     assert_eq!(rb.region, [0, 0, 1292, 964]);
     assert!((rb.exposure_us - 5000.0).abs() < 1.0, "{}", rb.exposure_us);
+    assert!((rb.gain_db - 3.0).abs() < 0.01, "{}", rb.gain_db);
     assert!((rb.frame_rate_hz - 30.0).abs() < 0.1, "{}", rb.frame_rate_hz);
     assert_eq!(rb.packet_size_bytes, Some(4000));
     assert_eq!(rb.payload_bytes, 1292 * 964);
