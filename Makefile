@@ -4,9 +4,9 @@
 # Both install what they need first (Debian 12 packages via apt, crates via cargo).
 
 # Debian packages the build and the tests need. Each line says who needs it.
-BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev fonts-dejavu-core
+BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev libaravis-dev libusb-1.0-0-dev fonts-dejavu-core
 # opencv-doc: the chessboard photographs (left01.jpg...) of tests/calibration_photos.rs.
-TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri opencv-doc
+TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri opencv-doc aravis-tools aravis-tools-cli
 
 SHELL := /bin/bash
 CARGO ?= cargo

@@ -15,7 +15,8 @@
 //! ```
 //!
 //! ## Layout
-//! - [`camera`]: `Frame` and the `FrameSource` trait every source implements.
+//! - [`camera`]: `Frame`, the `FrameSource` trait every source implements, and the sources:
+//!   the Aravis GigE camera, replay of image folders and MCAP recordings, FlightGear's window.
 //! - [`calibration`]: camera model and files, chessboard calibration, undistortion, screen homography.
 //! - [`config`]: the typed config tree, validated once at load.
 //! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.

@@ -4,9 +4,27 @@
 //! recorded footage and the synthetic renderer implement it. The trait is
 //! blocking on purpose: Aravis objects are `Send` but not `Sync`, so one
 //! thread owns a camera, and the other sources are simplest as plain loops.
+//!
+//! - [`frame`]: `Frame` and `PixelFormat`.
+//! - [`bayer`]: Bayer mosaic to BGR with OpenCV (the conversion code OpenCV names the other way round).
+//! - [`aravis`]: the GigE Vision camera through Aravis, with reconnects and counters.
+//! - [`latest`]: the latest-frame hand-over between threads.
+//! - [`replay`]: image folders and MCAP recordings as sources, paced and looped.
+//! - [`recorder`]: recordings in MCAP (ROS 2 `sensor_msgs/msg/Image` in CDR).
+//! - [`ros2`]: the CDR encoding of the ROS 2 messages recordings hold.
+//! - [`config`]: the `[camera]` config section.
 
+pub mod aravis;
+pub mod bayer;
+pub mod config;
 pub mod frame;
+pub mod latest;
+pub mod recorder;
+pub mod replay;
+pub mod ros2;
 pub mod x11;
+
+use std::path::PathBuf;
 
 pub use frame::{Frame, PixelFormat};
 
@@ -20,7 +38,8 @@ pub trait FrameSource: Send {
     fn describe(&self) -> String;
 }
 
-/// What a frame source can fail with. Each variant names what is at fault.
+/// What a frame source can fail with. Each variant names what is at fault:
+/// the file and, where it applies, the frame index (0-based, in source order).
 #[derive(Debug, thiserror::Error)]
 pub enum CameraError {
     /// A frame whose buffer does not match its width, height and format.
@@ -33,4 +52,38 @@ pub enum CameraError {
         #[source]
         source: std::io::Error,
     },
+    /// An image folder without a single PNG or JPEG file.
+    #[error("{}: no PNG or JPEG images in this folder", path.display())]
+    EmptyFolder { path: PathBuf },
+    /// An image in a folder whose size differs from the folder's first image.
+    #[error(
+        "{} (frame {frame}): {width}x{height} differs from the first image's {first_width}x{first_height}",
+        path.display()
+    )]
+    SizeMismatch { path: PathBuf, frame: u64, width: u32, height: u32, first_width: u32, first_height: u32 },
+    /// A file that could not be decoded as an image.
+    #[error("{} (frame {frame}): {reason}", path.display())]
+    Decode { path: PathBuf, frame: u64, reason: String },
+    /// A malformed side file, e.g. `timestamps.csv` (`line` is 1-based).
+    #[error("{}:{line}: {reason}", path.display())]
+    BadSideFile { path: PathBuf, line: usize, reason: String },
+    /// A truncated or corrupt MCAP file, or one without usable images.
+    /// `frame` is the index of the image message at fault, when there is one.
+    #[error("{}{}: {reason}", path.display(), frame.map(|f| format!(" (frame {f})")).unwrap_or_default())]
+    Mcap { path: PathBuf, frame: Option<u64>, reason: String },
+    /// An image message whose `encoding` this program cannot turn into a [`PixelFormat`].
+    #[error(
+        "{} (frame {frame}): unsupported image encoding {encoding:?} (supported: mono8, bgr8, rgb8, bayer_rggb8)",
+        path.display()
+    )]
+    UnsupportedEncoding { path: PathBuf, frame: u64, encoding: String },
+    /// The camera is lost or cannot be opened; the source keeps retrying.
+    #[error("camera {camera}: {reason}")]
+    Lost { camera: String, reason: String },
+    /// A bad `[camera]` setting (the key is named).
+    #[error("{key}: {reason}")]
+    Config { key: String, reason: String },
+    /// An OpenCV call failed on a frame.
+    #[error("frame {seq}: OpenCV {op}: {reason}")]
+    OpenCv { seq: u64, op: &'static str, reason: String },
 }
