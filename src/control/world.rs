@@ -174,6 +174,10 @@ pub struct ControlWorld {
     boom_cmd: BoomPose,
     /// Telescope reference while docking, m.
     extension_ref_m: f64,
+    /// The latest tanker acceleration command (APF), tanker frame, m/s².
+    tanker_cmd: Vector3<f64>,
+    /// Whether the estimate behind the latest command was fresh.
+    fresh: bool,
     truth: Truth,
     pub stats: RunStats,
 }
@@ -226,6 +230,8 @@ impl ControlWorld {
             wind,
             boom_cmd: trail,
             extension_ref_m: trail.extension_m,
+            tanker_cmd: Vector3::zeros(),
+            fresh: false,
             truth: Truth {
                 receptacle_m: Vector3::zeros(),
                 tip_m: Vector3::zeros(),
@@ -302,10 +308,20 @@ impl ControlWorld {
         Truth { receptacle_m, tip_m, tip_distance_m, radial_miss_m: (rel - along * axis).norm(), closure_mps }
     }
 
-    /// Advances the world by one `dt_s` with this step's measurement.
+    /// Advances the world by one `dt_s` with this step's measurement:
+    /// [`ControlWorld::command`] then [`ControlWorld::advance`].
     pub fn step(&mut self, measurement: Option<RelativePoseMeasurement>) {
+        self.command(measurement);
+        self.advance();
+    }
+
+    /// Takes in a measurement (if any) and computes the tanker and boom
+    /// commands from the estimate, without moving anything. The daemon calls
+    /// this the moment a vision measurement arrives, so the command computed
+    /// from a frame does not wait for the next physics step; the physics then
+    /// applies the latest command at its fixed rate.
+    pub fn command(&mut self, measurement: Option<RelativePoseMeasurement>) {
         let dt = self.cfg.dt_s;
-        let t = self.t_s;
         if let Some(m) = measurement {
             self.estimator.update(m.t_s, &m.receptacle_in_tanker_m(&self.mount));
         }
@@ -314,13 +330,13 @@ impl ControlWorld {
         let phase = self.scenario.phase();
 
         // Tanker: APF on the estimate; without a fresh pose it holds its speed.
-        let tanker_cmd = match est {
+        self.tanker_cmd = match est {
             Some((p, v, true)) if phase != Phase::Approach => self.apf.command(&(-p), &(-v)),
             _ => Vector3::zeros(),
         };
-        let receiver_cmd = track_hold(&self.cfg.receiver, &self.receiver, &self.receiver_nominal_m);
 
-        // Boom command by phase.
+        // Boom command by phase. The telescope reference advances only in
+        // physics steps, so commanding twice in one step does not speed it up.
         let sc = &self.cfg.scenario;
         match (phase, est) {
             (Phase::BoomRelease | Phase::Docking, Some((p, _, true))) => {
@@ -329,8 +345,7 @@ impl ControlWorld {
                 let stroke = self.cfg.boom.stroke_m;
                 let extension_m = if phase == Phase::Docking {
                     let target = (aim.extension_m + sc.overtravel_m).clamp(0.0, stroke);
-                    self.extension_ref_m = (self.extension_ref_m + sc.docking_speed_mps * dt).min(target);
-                    self.extension_ref_m
+                    (self.extension_ref_m + sc.docking_speed_mps * dt).min(target)
                 } else {
                     (aim.extension_m - sc.standoff_m).clamp(0.0, stroke)
                 };
@@ -340,6 +355,20 @@ impl ControlWorld {
             (Phase::BoomRelease | Phase::Docking | Phase::Contact, _) => {}
             _ => self.boom_cmd = self.trail,
         }
+        self.fresh = fresh;
+    }
+
+    /// Moves the world by one `dt_s` under the latest commands.
+    pub fn advance(&mut self) {
+        let dt = self.cfg.dt_s;
+        let t = self.t_s;
+        let phase = self.scenario.phase();
+        if phase == Phase::Docking {
+            self.extension_ref_m = self.boom_cmd.extension_m;
+        }
+        let tanker_cmd = self.tanker_cmd;
+        let fresh = self.fresh;
+        let receiver_cmd = track_hold(&self.cfg.receiver, &self.receiver, &self.receiver_nominal_m);
 
         // Winds: the boom meets the tanker's air about one boom length aft of
         // the pivot, the receiver at its along-track separation.
