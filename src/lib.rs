@@ -24,6 +24,7 @@
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`sim`]: the `sim` mode's orchestration.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
+//! - [`vision`]: frame to pose: Itti saliency, HSI LEDs, Munkres matching, GLSDC/LHM.
 
 pub mod calibration;
 pub mod camera;
@@ -33,4 +34,5 @@ pub mod geometry;
 pub mod scripted;
 pub mod shutdown;
 pub mod sim;
+pub mod vision;
 pub mod world;

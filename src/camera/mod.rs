@@ -6,6 +6,7 @@
 //! thread owns a camera, and the other sources are simplest as plain loops.
 
 pub mod frame;
+pub mod synthetic;
 
 pub use frame::{Frame, PixelFormat};
 

@@ -1,0 +1,188 @@
+//! `[vision]`: thresholds and limits of the visual measurement. Every key is
+//! optional; the defaults are the paper's where it gives them.
+
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+use crate::config::{Validate, Validator};
+
+/// The `[vision]` config section.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct VisionConfig {
+    /// LED segmentation: the largest circular hue distance from pure red,
+    /// as a fraction of the hue circle (H/360). The paper's "H 0.1" (VII-A):
+    /// accepts H/360 <= 0.1 and, across the wraparound at red, >= 0.9.
+    pub hue_tolerance: f64,
+    /// LED segmentation: the smallest HSI saturation, eq. (3). Paper: 0.9.
+    pub min_saturation: f64,
+    /// Intensity (eq. 4) from which an LED's over-exposed core counts as LED
+    /// although its saturation is ~0, if it touches red pixels.
+    pub core_min_intensity: f64,
+    /// Blob filters: smallest and largest area, pixels.
+    pub min_blob_area_px: u32,
+    pub max_blob_area_px: u32,
+    /// Blob filter: smallest area / bounding-box area (a disk is ~0.785).
+    pub min_fill_ratio: f64,
+    /// Blob filter: largest bounding-box aspect ratio (long side / short side).
+    pub max_aspect_ratio: f64,
+    /// At most this many blobs (the largest) go on to matching.
+    pub max_blobs: usize,
+    /// Run the Itti saliency and restrict segmentation to its region of interest.
+    pub saliency_enabled: bool,
+    /// The salient region is the connected set of saliency cells above this
+    /// fraction of the maximum that contains the winner (VI-C's threshold segmentation).
+    pub roi_threshold: f64,
+    /// Margin added around the salient region, pixels.
+    pub roi_margin_px: u32,
+    /// Matching gate while tracking: a blob farther than this from an LED's
+    /// predicted position is not matched to it, pixels.
+    pub track_gate_px: f64,
+    /// Matching gate during acquisition, as a fraction of the constellation's
+    /// predicted image size.
+    pub acquire_gate_fraction: f64,
+    /// After the pose, an LED whose reprojection residual exceeds this is
+    /// dropped and the pose solved again, pixels.
+    pub residual_gate_px: f64,
+    /// A pose whose RMS reprojection error exceeds this is rejected, pixels.
+    pub max_rms_px: f64,
+    /// Fewest matched LEDs for a pose (the paper's 4, VII-A).
+    pub min_leds: usize,
+    /// Fewest matched LEDs to declare the first lock.
+    pub acquire_min_leds: usize,
+    /// Frames the last pose is held (status `held`) before the track counts
+    /// as lost and acquisition restarts.
+    pub hold_max_frames: u32,
+    /// GLSDC iteration cap and relative step tolerance.
+    pub glsdc_max_iterations: usize,
+    pub glsdc_tolerance: f64,
+    /// LHM iteration cap and relative error tolerance (acquisition only).
+    pub lhm_max_iterations: usize,
+    pub lhm_tolerance: f64,
+    /// The rough pose guess acquisition starts from: `cam_from_rcv` as
+    /// tx, ty, tz (m), rx, ry, rz (Rodrigues, rad). Default: the receiver 30 m
+    /// ahead of the camera at the boom's 30° elevation.
+    pub initial_pose: Option<[f64; 6]>,
+    /// A marker layout CSV (header `x,y,z`); relative paths are relative to
+    /// the working directory. Takes precedence over `markers_m`.
+    pub markers_csv: Option<PathBuf>,
+    /// The marker layout inline, metres; default: the shipped seven LEDs.
+    pub markers_m: Option<Vec<[f64; 3]>>,
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        Self {
+            hue_tolerance: 0.1,
+            min_saturation: 0.9,
+            core_min_intensity: 0.95,
+            min_blob_area_px: 3,
+            max_blob_area_px: 4000,
+            min_fill_ratio: 0.3,
+            max_aspect_ratio: 3.0,
+            max_blobs: 16,
+            saliency_enabled: true,
+            roi_threshold: 0.2,
+            roi_margin_px: 24,
+            track_gate_px: 12.0,
+            acquire_gate_fraction: 0.35,
+            residual_gate_px: 2.5,
+            max_rms_px: 1.5,
+            min_leds: 4,
+            acquire_min_leds: 6,
+            hold_max_frames: 15,
+            glsdc_max_iterations: 50,
+            glsdc_tolerance: 1e-10,
+            lhm_max_iterations: 200,
+            lhm_tolerance: 1e-8,
+            initial_pose: None,
+            markers_csv: None,
+            markers_m: None,
+        }
+    }
+}
+
+impl Validate for VisionConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.in_range("hue_tolerance", self.hue_tolerance, 0.0, 0.5);
+        v.in_range("min_saturation", self.min_saturation, 0.0, 1.0);
+        v.in_range("core_min_intensity", self.core_min_intensity, 0.0, 1.0);
+        v.check(self.min_blob_area_px >= 1, "min_blob_area_px", self.min_blob_area_px, "must be >= 1");
+        v.check(
+            self.max_blob_area_px >= self.min_blob_area_px,
+            "max_blob_area_px",
+            self.max_blob_area_px,
+            "must be >= min_blob_area_px",
+        );
+        v.in_range("min_fill_ratio", self.min_fill_ratio, 0.0, 1.0);
+        v.check(
+            self.max_aspect_ratio.is_finite() && self.max_aspect_ratio >= 1.0,
+            "max_aspect_ratio",
+            self.max_aspect_ratio,
+            "must be a finite number >= 1",
+        );
+        v.check((1..=64).contains(&self.max_blobs), "max_blobs", self.max_blobs, "must be between 1 and 64");
+        v.in_range("roi_threshold", self.roi_threshold, 0.0, 1.0);
+        v.positive("track_gate_px", self.track_gate_px);
+        v.in_range("acquire_gate_fraction", self.acquire_gate_fraction, 0.01, 2.0);
+        v.positive("residual_gate_px", self.residual_gate_px);
+        v.positive("max_rms_px", self.max_rms_px);
+        v.check(self.min_leds >= 4, "min_leds", self.min_leds, "must be >= 4 (GLSDC needs 4 LEDs, VII-A)");
+        v.check(
+            self.acquire_min_leds >= self.min_leds,
+            "acquire_min_leds",
+            self.acquire_min_leds,
+            "must be >= min_leds",
+        );
+        v.check(
+            self.glsdc_max_iterations >= 1,
+            "glsdc_max_iterations",
+            self.glsdc_max_iterations,
+            "must be >= 1",
+        );
+        v.positive("glsdc_tolerance", self.glsdc_tolerance);
+        v.check(self.lhm_max_iterations >= 1, "lhm_max_iterations", self.lhm_max_iterations, "must be >= 1");
+        v.positive("lhm_tolerance", self.lhm_tolerance);
+        if let Some(p) = &self.initial_pose {
+            v.check(p.iter().all(|x| x.is_finite()), "initial_pose", p, "must be six finite numbers");
+            v.check(
+                p[2] > 0.0,
+                "initial_pose",
+                p,
+                "tz (the range) must be > 0: the receiver is in front of the camera",
+            );
+        }
+        if let Some(rows) = &self.markers_m {
+            let layout = super::MarkerLayout::from_rows(rows);
+            if let Err(problem) = layout.check() {
+                v.check(false, "markers_m", rows.len(), problem);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_bad_values_are_all_named() {
+        let mut v = Validator::new();
+        VisionConfig::default().validate(&mut v);
+        assert!(v.issues().is_empty(), "{:?}", v.issues());
+        let bad = VisionConfig {
+            hue_tolerance: 0.7,
+            min_leds: 3,
+            initial_pose: Some([0.0, 0.0, -5.0, 0.0, 0.0, 0.0]),
+            markers_m: Some(vec![[0.0; 3]; 2]),
+            ..VisionConfig::default()
+        };
+        let mut v = Validator::new();
+        v.section("vision", |v| bad.validate(v));
+        let keys: Vec<&str> = v.issues().iter().map(|i| i.key.as_str()).collect();
+        for k in ["vision.hue_tolerance", "vision.min_leds", "vision.initial_pose", "vision.markers_m"] {
+            assert!(keys.contains(&k), "{k} missing from {keys:?}");
+        }
+    }
+}

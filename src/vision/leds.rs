@@ -1,0 +1,464 @@
+//! LED segmentation (Duan & Zhang 2015, III-A-1): HSI thresholds, morphology,
+//! connected components, blob filters and intensity-weighted sub-pixel
+//! centroids.
+//!
+//! Colour test. The paper's HSI (eq. 1-4): H₁ = acos(½[(R−G)+(R−B)] /
+//! √((R−G)² + (R−B)(G−B))), H = H₁ if B ≤ G else 360° − H₁, S = (max−min)/max,
+//! I = max/255. Red sits at H = 0, where the hue wraps around: a red with a
+//! blue tint (B > G) has H/360 close to 1, and a one-sided `H ≤ 0.1` test
+//! rejects it. The test here is on the circular distance to red,
+//! min(H, 360° − H) ≤ 360°·`hue_tolerance`, which equals H₁ ≤ 360°·tolerance
+//! whatever the sign of B − G. [`is_red`] evaluates that without `acos`, as
+//! cos H₁ ≥ cos(limit) in integer-exact arithmetic; a test checks it against
+//! the literal formulas ([`hsi`]).
+//!
+//! Over-exposure. A bright LED's core saturates to white (S ≈ 0), which would
+//! leave a red ring. Pixels with I ≥ `core_min_intensity` join the mask, and a
+//! component is kept only if red pixels make up part of it, so a white sun
+//! glint (no red ring) is not an LED.
+//!
+//! Centroids. Connected-component centroids are binary means; they err by
+//! ~0.1 px on small blobs. The centroid here weights each pixel of a window
+//! around the blob by its red channel above the local background (the
+//! median of the window's border), which takes the blob's glow into account;
+//! reference/vision.md §3.3 measured ≈0.025 px for this on rendered spots.
+
+use nalgebra::Point2;
+use opencv::core::{self, Mat, Rect, Scalar};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::{CvContext, VisionConfig, VisionError};
+
+/// HSI of one pixel by the paper's formulas (eq. 1-4): hue in degrees
+/// [0, 360) (`None` for grey, where eq. 1 is 0/0), saturation and intensity in [0, 1].
+#[must_use]
+pub fn hsi(r: u8, g: u8, b: u8) -> (Option<f64>, f64, f64) {
+    let (r, g, b) = (f64::from(r), f64::from(g), f64::from(b));
+    let max = r.max(g).max(b);
+    let min = r.min(g).min(b);
+    let den = ((r - g) * (r - g) + (r - b) * (g - b)).sqrt();
+    let h = (den > 0.0).then(|| {
+        let h1 = (0.5 * ((r - g) + (r - b)) / den).clamp(-1.0, 1.0).acos().to_degrees();
+        if b <= g { h1 } else { 360.0 - h1 }
+    });
+    let s = if max > 0.0 { (max - min) / max } else { 0.0 };
+    (h, s, max / 255.0)
+}
+
+/// Precomputed thresholds of the colour test.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RedTest {
+    /// cos of the hue limit, and whether the limit is below 90°.
+    cos_limit: f64,
+    min_saturation: f64,
+    core_min: u8,
+}
+
+impl RedTest {
+    #[must_use]
+    pub fn new(hue_tolerance: f64, min_saturation: f64, core_min_intensity: f64) -> Self {
+        let limit = (hue_tolerance * 360.0).to_radians();
+        Self {
+            cos_limit: limit.cos(),
+            min_saturation,
+            core_min: (core_min_intensity * 255.0).ceil().clamp(0.0, 255.0) as u8,
+        }
+    }
+
+    /// The paper's red test: circular hue distance to red within the
+    /// tolerance and S ≥ the minimum saturation.
+    #[must_use]
+    #[inline]
+    pub fn is_red(&self, r: u8, g: u8, b: u8) -> bool {
+        let (ri, gi, bi) = (i32::from(r), i32::from(g), i32::from(b));
+        let max = ri.max(gi).max(bi);
+        let min = ri.min(gi).min(bi);
+        if max == 0 || f64::from(max - min) < self.min_saturation * f64::from(max) {
+            return false;
+        }
+        // cos H₁ = num / den with num = ½(2R − G − B); compare 2·num with 2·den.
+        let num2 = f64::from(2 * ri - gi - bi);
+        let den2_sq = 4.0 * f64::from((ri - gi) * (ri - gi) + (ri - bi) * (gi - bi));
+        if den2_sq <= 0.0 {
+            return false;
+        }
+        let c = self.cos_limit;
+        if c >= 0.0 {
+            num2 >= 0.0 && num2 * num2 >= c * c * den2_sq
+        } else {
+            num2 >= 0.0 || num2 * num2 <= c * c * den2_sq
+        }
+    }
+
+    /// An over-exposed pixel (I = max/255 at or above the core threshold).
+    #[must_use]
+    #[inline]
+    pub fn is_core(&self, r: u8, g: u8, b: u8) -> bool {
+        r.max(g).max(b) >= self.core_min
+    }
+}
+
+/// A BGR8 image borrowed from a frame.
+#[derive(Debug, Clone, Copy)]
+pub struct BgrView<'a> {
+    pub data: &'a [u8],
+    pub width: usize,
+    pub height: usize,
+}
+
+impl BgrView<'_> {
+    #[inline]
+    fn px(&self, x: usize, y: usize) -> (u8, u8, u8) {
+        let i = 3 * (y * self.width + x);
+        (self.data[i + 2], self.data[i + 1], self.data[i])
+    }
+}
+
+/// One detected LED candidate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blob {
+    /// Intensity-weighted centroid, full-frame pixels (still distorted).
+    pub centroid_px: Point2<f64>,
+    /// The plain (binary) connected-component centroid, for comparison.
+    pub binary_centroid_px: Point2<f64>,
+    /// Estimated 1-σ noise of the centroid per axis, pixels.
+    pub sigma_px: f64,
+    pub area_px: u32,
+    /// Bounding box, full-frame pixels.
+    pub bbox: Rect,
+    /// Sum of the centroid weights (red DN above background).
+    pub signal: f64,
+}
+
+/// Floor of the centroid noise estimate: the weighted centroid's own bias on
+/// rendered spots (reference/vision.md §3.3), so no LED gets infinite weight.
+const SIGMA_FLOOR_PX: f64 = 0.02;
+
+/// The segmentation stage with its buffers, allocated once.
+pub struct LedDetector {
+    test: RedTest,
+    min_area: u32,
+    max_area: u32,
+    min_fill: f64,
+    max_aspect: f64,
+    max_blobs: usize,
+    mask: Mat,
+    red: Vec<bool>,
+    closed: Mat,
+    labels: Mat,
+    stats: Mat,
+    centroids: Mat,
+    kernel: Mat,
+    border: Vec<i32>,
+}
+
+impl LedDetector {
+    pub fn new(cfg: &VisionConfig) -> Result<Self, VisionError> {
+        let kernel = imgproc::get_structuring_element(
+            imgproc::MORPH_RECT,
+            core::Size::new(3, 3),
+            core::Point::new(-1, -1),
+        )
+        .stage("leds: kernel")?;
+        Ok(Self {
+            test: RedTest::new(cfg.hue_tolerance, cfg.min_saturation, cfg.core_min_intensity),
+            min_area: cfg.min_blob_area_px,
+            max_area: cfg.max_blob_area_px,
+            min_fill: cfg.min_fill_ratio,
+            max_aspect: cfg.max_aspect_ratio,
+            max_blobs: cfg.max_blobs,
+            mask: Mat::default(),
+            red: Vec::new(),
+            closed: Mat::default(),
+            labels: Mat::default(),
+            stats: Mat::default(),
+            centroids: Mat::default(),
+            kernel,
+            border: Vec::new(),
+        })
+    }
+
+    /// The binary LED mask of the last call (ROI-sized), for debug output.
+    #[must_use]
+    pub fn mask(&self) -> &Mat {
+        &self.closed
+    }
+
+    /// Finds the LED blobs inside `roi` (clipped to the image), largest
+    /// signal first, at most `max_blobs`.
+    pub fn detect(&mut self, img: &BgrView<'_>, roi: Rect) -> Result<Vec<Blob>, VisionError> {
+        let roi = clip(roi, img.width, img.height);
+        if roi.width <= 0 || roi.height <= 0 {
+            return Ok(Vec::new());
+        }
+        let (w, h) = (roi.width as usize, roi.height as usize);
+        let (x0, y0) = (roi.x as usize, roi.y as usize);
+        // 1. Colour test per pixel (eq. 1-4) plus over-exposed cores.
+        self.mask = Mat::new_rows_cols_with_default(roi.height, roi.width, core::CV_8UC1, Scalar::all(0.0))
+            .stage("leds: mask")?;
+        self.red.clear();
+        self.red.resize(w * h, false);
+        {
+            let m = self.mask.data_bytes_mut().stage("leds: mask data")?;
+            for y in 0..h {
+                let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
+                for x in 0..w {
+                    let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
+                    if self.test.is_red(r, g, b) {
+                        m[y * w + x] = 255;
+                        self.red[y * w + x] = true;
+                    } else if self.test.is_core(r, g, b) {
+                        m[y * w + x] = 255;
+                    }
+                }
+            }
+        }
+        // 2. Morphology: a 3x3 closing joins a ring around a core and fills pinholes.
+        imgproc::morphology_ex(
+            &self.mask,
+            &mut self.closed,
+            imgproc::MORPH_CLOSE,
+            &self.kernel,
+            core::Point::new(-1, -1),
+            1,
+            core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )
+        .stage("leds: close")?;
+        // 3. Connected components.
+        let n = imgproc::connected_components_with_stats(
+            &self.closed,
+            &mut self.labels,
+            &mut self.stats,
+            &mut self.centroids,
+            8,
+            core::CV_32S,
+        )
+        .stage("leds: components")?;
+        let labels = self.labels.data_typed::<i32>().stage("leds: labels")?;
+        let mut candidates = Vec::new();
+        let mut blobs = Vec::new();
+        for label in 1..n {
+            let s = |k: i32| self.stats.at_2d::<i32>(label, k).map(|v| *v);
+            let (bx, by, bw, bh, area) = (
+                s(imgproc::CC_STAT_LEFT).stage("leds: stats")?,
+                s(imgproc::CC_STAT_TOP).stage("leds: stats")?,
+                s(imgproc::CC_STAT_WIDTH).stage("leds: stats")?,
+                s(imgproc::CC_STAT_HEIGHT).stage("leds: stats")?,
+                s(imgproc::CC_STAT_AREA).stage("leds: stats")?,
+            );
+            let area_u = area.max(0) as u32;
+            // 4. Blob filters: area, shape, and enough genuinely red pixels.
+            if area_u < self.min_area || area_u > self.max_area {
+                continue;
+            }
+            let fill = f64::from(area) / f64::from(bw * bh);
+            let aspect = f64::from(bw.max(bh)) / f64::from(bw.min(bh).max(1));
+            if fill < self.min_fill || aspect > self.max_aspect {
+                continue;
+            }
+            let mut red_count = 0u32;
+            for y in by..by + bh {
+                for x in bx..bx + bw {
+                    let i = y as usize * w + x as usize;
+                    if labels[i] == label && self.red[i] {
+                        red_count += 1;
+                    }
+                }
+            }
+            if red_count < 2 || f64::from(red_count) < 0.1 * f64::from(area) {
+                continue;
+            }
+            let cx = *self.centroids.at_2d::<f64>(label, 0).stage("leds: centroids")?;
+            let cy = *self.centroids.at_2d::<f64>(label, 1).stage("leds: centroids")?;
+            let bbox = Rect::new(bx + roi.x, by + roi.y, bw, bh);
+            let binary = Point2::new(cx + f64::from(roi.x), cy + f64::from(roi.y));
+            candidates.push((bbox, binary, area_u));
+        }
+        for (bbox, binary, area) in candidates {
+            if let Some(b) = weighted_centroid(&mut self.border, img, bbox, binary, area) {
+                blobs.push(b);
+            }
+        }
+        blobs.sort_by(|a, b| b.signal.total_cmp(&a.signal));
+        blobs.truncate(self.max_blobs);
+        Ok(blobs)
+    }
+}
+
+/// 5. The intensity-weighted centroid in a window of the blob's bounding
+/// box grown by half its size (at least 2 px), weights = red channel
+/// above the border median, counted only above 3 σ of the border noise.
+fn weighted_centroid(
+    border: &mut Vec<i32>,
+    img: &BgrView<'_>,
+    bbox: Rect,
+    binary: Point2<f64>,
+    area: u32,
+) -> Option<Blob> {
+    let m = (bbox.width.max(bbox.height) / 2).max(2);
+    let win = clip(
+        Rect::new(bbox.x - m, bbox.y - m, bbox.width + 2 * m, bbox.height + 2 * m),
+        img.width,
+        img.height,
+    );
+    let (x0, y0, x1, y1) =
+        (win.x as usize, win.y as usize, (win.x + win.width) as usize, (win.y + win.height) as usize);
+    border.clear();
+    for x in x0..x1 {
+        border.push(i32::from(img.px(x, y0).0));
+        border.push(i32::from(img.px(x, y1 - 1).0));
+    }
+    for y in y0 + 1..y1 - 1 {
+        border.push(i32::from(img.px(x0, y).0));
+        border.push(i32::from(img.px(x1 - 1, y).0));
+    }
+    border.sort_unstable();
+    let bg = f64::from(*border.get(border.len() / 2)?);
+    let mut dev: Vec<i32> = border.iter().map(|v| (f64::from(*v) - bg).abs() as i32).collect();
+    dev.sort_unstable();
+    let sigma_bg = (1.4826 * f64::from(*dev.get(dev.len() / 2)?)).max(0.5);
+    let threshold = 3.0 * sigma_bg;
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    let mut used = 0usize;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let wgt = f64::from(img.px(x, y).0) - bg;
+            if wgt > threshold {
+                sw += wgt;
+                sx += wgt * x as f64;
+                sy += wgt * y as f64;
+                used += 1;
+            }
+        }
+    }
+    if sw <= 0.0 || used == 0 {
+        return None;
+    }
+    let c = Point2::new(sx / sw, sy / sw);
+    // σ_c² = σ_bg² Σ (x − x_c)² / (Σ w)², averaged over both axes.
+    let mut spread = 0.0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            if f64::from(img.px(x, y).0) - bg > threshold {
+                spread += ((x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2)) / 2.0;
+            }
+        }
+    }
+    let sigma_px = (sigma_bg * spread.sqrt() / sw).max(SIGMA_FLOOR_PX);
+    Some(Blob { centroid_px: c, binary_centroid_px: binary, sigma_px, area_px: area, bbox, signal: sw })
+}
+
+/// Clips a rectangle to the image.
+#[must_use]
+pub fn clip(r: Rect, width: usize, height: usize) -> Rect {
+    let (w, h) = (width as i32, height as i32);
+    let x0 = r.x.clamp(0, w);
+    let y0 = r.y.clamp(0, h);
+    let x1 = (r.x + r.width).clamp(0, w);
+    let y1 = (r.y + r.height).clamp(0, h);
+    Rect::new(x0, y0, (x1 - x0).max(0), (y1 - y0).max(0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circular_red(h: Option<f64>, s: f64, tol: f64, smin: f64) -> bool {
+        h.is_some_and(|h| h.min(360.0 - h) <= tol * 360.0) && s >= smin
+    }
+
+    #[test]
+    fn hsi_matches_the_paper_and_wraps_around_red() {
+        let (h, s, i) = hsi(255, 0, 0);
+        assert_eq!((h, s, i), (Some(0.0), 1.0, 1.0));
+        // A blue-tinted red lands near 360° (reference/vision.md §3.2 table).
+        let (h, s, _) = hsi(255, 0, 30);
+        assert!((h.unwrap() / 360.0 - 0.983).abs() < 0.001 && s == 1.0, "{h:?}");
+        let t = RedTest::new(0.1, 0.9, 0.95);
+        assert!(t.is_red(255, 0, 30), "wraparound red must pass");
+        assert!(t.is_red(200, 20, 60));
+        assert!(!t.is_red(255, 40, 40), "S = 0.84 fails");
+        assert!(!t.is_red(255, 255, 255) && t.is_core(255, 255, 255));
+        assert_eq!(hsi(80, 80, 80).0, None);
+    }
+
+    #[test]
+    fn fast_test_equals_the_formulas_on_a_colour_sweep() {
+        for &(tol, smin) in &[(0.1, 0.9), (0.05, 0.5), (0.3, 0.2)] {
+            let t = RedTest::new(tol, smin, 0.95);
+            for r in (0..=255).step_by(5) {
+                for g in (0..=255).step_by(5) {
+                    for b in (0..=255).step_by(5) {
+                        let (h, s, _) = hsi(r as u8, g as u8, b as u8);
+                        let exact = circular_red(h, s, tol, smin);
+                        // Exactly on the boundary, rounding may go either way.
+                        let near = h.is_some_and(|h| (h.min(360.0 - h) - tol * 360.0).abs() < 1e-6)
+                            || (s - smin).abs() < 1e-9;
+                        if !near {
+                            assert_eq!(t.is_red(r as u8, g as u8, b as u8), exact, "{r},{g},{b} tol {tol}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Grey background 100 DN; each spot an opaque disk (x, y, radius px,
+    /// (r, g, b)) with a 0.5 px blurred edge, plus a white core of `bloom` DN.
+    fn render(w: usize, h: usize, spots: &[(f64, f64, f64, [f64; 3], f64)]) -> Vec<u8> {
+        let mut img = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let mut c = [100.0, 100.0, 100.0];
+                for &(sx, sy, radius, col, bloom) in spots {
+                    let r2 = (x as f64 - sx).powi(2) + (y as f64 - sy).powi(2);
+                    let a = 1.0 / (1.0 + (1.702 * (r2.sqrt() - radius) / 0.5).exp());
+                    let white = bloom / (1.0 + (1.702 * (r2.sqrt() - 0.5 * radius) / 0.5).exp());
+                    for k in 0..3 {
+                        c[k] = c[k] * (1.0 - a) + col[k] * a + white;
+                    }
+                }
+                let i = 3 * (y * w + x);
+                img[i] = c[2].round().clamp(0.0, 255.0) as u8;
+                img[i + 1] = c[1].round().clamp(0.0, 255.0) as u8;
+                img[i + 2] = c[0].round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn weighted_centroids_are_sub_pixel_with_blue_tint_and_overexposure() {
+        let (w, h) = (120, 80);
+        let spots = [
+            (20.3, 20.7, 2.0, [255.0, 0.0, 30.0], 0.0), // blue-tinted red (H ≈ 0.98)
+            (60.62, 40.18, 5.0, [255.0, 10.0, 20.0], 600.0), // over-exposed: white core, red ring
+            (95.45, 60.9, 1.6, [255.0, 10.0, 10.0], 0.0),
+        ];
+        let img = render(w, h, &spots);
+        let mut d = LedDetector::new(&VisionConfig::default()).unwrap();
+        let view = BgrView { data: &img, width: w, height: h };
+        let blobs = d.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        assert_eq!(blobs.len(), 3, "{blobs:?}");
+        for &(sx, sy, ..) in &spots {
+            let b = blobs.iter().min_by(|a, b| {
+                let da = (a.centroid_px - Point2::new(sx, sy)).norm();
+                let db = (b.centroid_px - Point2::new(sx, sy)).norm();
+                da.total_cmp(&db)
+            });
+            let err = (b.unwrap().centroid_px - Point2::new(sx, sy)).norm();
+            assert!(err < 0.08, "spot ({sx},{sy}): weighted centroid off by {err} px");
+        }
+    }
+
+    #[test]
+    fn white_glint_and_grey_are_not_leds() {
+        let (w, h) = (80, 60);
+        let img = render(w, h, &[(40.0, 30.0, 6.0, [255.0, 250.0, 235.0], 400.0)]);
+        let mut d = LedDetector::new(&VisionConfig::default()).unwrap();
+        let view = BgrView { data: &img, width: w, height: h };
+        assert!(d.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap().is_empty());
+    }
+}

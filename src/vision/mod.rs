@@ -1,0 +1,68 @@
+//! Visual measurement: from a frame to the receiver's pose (Duan & Zhang 2015,
+//! sections III and VI-C).
+//!
+//! The stages, one file each and each callable alone:
+//! - [`saliency`]: Itti-Koch-Niebur saliency and the region of interest (VI-C).
+//! - [`leds`]: HSI colour segmentation (eq. 1-4), morphology, connected
+//!   components, blob filters and intensity-weighted sub-pixel centroids.
+//! - [`matching`]: Munkres assignment of blobs to LEDs (eq. 11-12), gated.
+//! - [`pose`]: GLSDC (eq. 19-24) and LHM (eq. 13-18).
+//! - [`pipeline`]: the per-frame tracker that strings them together, with
+//!   acquisition, tracking, hold and loss.
+//! - [`markers`]: the LED layout (receiver marker frame, metres).
+//! - [`config`]: the `[vision]` config section.
+//!
+//! Conventions: pixel centres are integers (OpenCV's: pixel `i` covers
+//! `[i-0.5, i+0.5]`), camera axes are OpenCV's (x right, y down, z forward),
+//! and the pose is `cam_from_rcv`, marker coordinates to camera coordinates.
+
+pub mod config;
+pub mod debug;
+pub mod leds;
+pub mod markers;
+pub mod matching;
+pub mod pipeline;
+pub mod pose;
+pub mod saliency;
+
+pub use config::VisionConfig;
+pub use markers::MarkerLayout;
+pub use pipeline::{Measurement, Pipeline, TrackStatus};
+
+/// What the vision stages can fail with. Expected misses (too few LEDs) are
+/// not errors: they are a [`TrackStatus`] of the measurement.
+#[derive(Debug, thiserror::Error)]
+pub enum VisionError {
+    /// The frame does not have the size the camera model was calibrated for.
+    #[error(
+        "frame {seq}: {width}x{height} does not match the camera model's {expected_width}x{expected_height}"
+    )]
+    FrameSize { seq: u64, width: u32, height: u32, expected_width: u32, expected_height: u32 },
+    /// The frame's pixel format is not one the pipeline can read.
+    #[error("frame {seq}: pixel format {format:?} is not supported by the vision pipeline (needs Bgr8)")]
+    Format { seq: u64, format: crate::camera::PixelFormat },
+    /// A marker layout file could not be read or parsed.
+    #[error("{path}: {message}")]
+    Markers { path: String, message: String },
+    /// A debug image could not be written.
+    #[error("{path}: cannot write debug image")]
+    DebugImage { path: String },
+    /// An OpenCV call failed (out of memory, bad argument): names the stage.
+    #[error("{stage}: OpenCV: {source}")]
+    OpenCv {
+        stage: &'static str,
+        #[source]
+        source: opencv::Error,
+    },
+}
+
+/// Attaches the stage name to an OpenCV error.
+pub(crate) trait CvContext<T> {
+    fn stage(self, stage: &'static str) -> Result<T, VisionError>;
+}
+
+impl<T> CvContext<T> for opencv::Result<T> {
+    fn stage(self, stage: &'static str) -> Result<T, VisionError> {
+        self.map_err(|source| VisionError::OpenCv { stage, source })
+    }
+}

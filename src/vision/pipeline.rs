@@ -1,0 +1,443 @@
+//! The per-frame tracker: saliency ROI → LED blobs → undistorted centroids →
+//! Munkres matching against the predicted pose → GLSDC pose, with the
+//! paper's hold rule (VII-A: with fewer than 4 LEDs the last pose is kept).
+//!
+//! States. *Searching* (no lock): acquisition matches the blobs against the
+//! projection of a rough prior (the configured initial pose, or the last good
+//! pose after a loss). Because the prior may be 20° and 25 % of range off,
+//! acquisition tries a few seeds around it (range ×0.8, ×1, ×1.25; rolls of
+//! 0°, ±10°, ±20° about the line of sight), and from each runs a short
+//! match → LHM+GLSDC → re-match loop whose gate shrinks from a fraction of the
+//! constellation's image size down to the tracking gate. The seed that
+//! matches the most LEDs with the smallest residual wins if it matches at
+//! least `acquire_min_leds` within `max_rms_px`. *Tracking*: the last pose
+//! predicts the LEDs, the gate is `track_gate_px`, GLSDC starts from the last
+//! pose. Matched LEDs whose residual exceeds `residual_gate_px` are dropped
+//! and the pose solved again (a distractor that slipped inside the gate).
+//! If the pose fails, the last pose is *held* for up to `hold_max_frames`,
+//! then the track is *lost* and acquisition restarts from the last pose.
+//!
+//! Region. With saliency on, the blobs are searched in its ROI; the whole
+//! frame is used when the map is flat, when the predicted LEDs are not all
+//! inside the ROI, or when the ROI gave too few LEDs for a pose.
+
+use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
+use opencv::core::{Mat, Rect};
+use opencv::prelude::*;
+
+use super::leds::{BgrView, Blob, LedDetector};
+use super::matching::match_gated;
+use super::pose::glsdc::{self, GlsdcSettings};
+use super::pose::lhm::{self, LhmSettings};
+use super::pose::{Pinhole, from_rodrigues, nominal_cam_from_rcv};
+use super::saliency::{Plane, Saliency};
+use super::{CvContext, MarkerLayout, VisionConfig, VisionError};
+use crate::calibration::CameraModel;
+use crate::camera::{Frame, PixelFormat};
+
+/// The state a measurement reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TrackStatus {
+    /// A pose was measured in this frame.
+    Tracking,
+    /// Too few LEDs (or a rejected pose): the last pose is repeated.
+    Held,
+    /// No pose: never locked, or held for too long.
+    Lost,
+}
+
+impl TrackStatus {
+    /// The telemetry spelling: `tracking`, `held`, `lost`.
+    #[must_use]
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TrackStatus::Tracking => "tracking",
+            TrackStatus::Held => "held",
+            TrackStatus::Lost => "lost",
+        }
+    }
+}
+
+/// The result of one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    pub seq: u64,
+    pub stamp_ns: u64,
+    pub status: TrackStatus,
+    /// LEDs matched and used for the pose in this frame (0 when held or lost).
+    pub markers: usize,
+    /// `cam_from_rcv`: measured (tracking) or repeated (held); `None` when lost.
+    pub cam_from_rcv: Option<Isometry3<f64>>,
+    /// RMS reprojection error of the pose over the LEDs used, pixels.
+    pub rms_px: f64,
+    /// Covariance of (δω rad, δt m) from GLSDC, when tracking.
+    pub covariance: Option<Matrix6<f64>>,
+    /// LED candidates found.
+    pub blobs: usize,
+    /// The saliency ROI (`None`: flat map or saliency off).
+    pub roi: Option<Rect>,
+    /// Whether the whole frame was searched.
+    pub full_frame: bool,
+    /// GLSDC iterations of this frame's pose.
+    pub iterations: usize,
+}
+
+/// What the last frame looked like inside, for `--debug-dir`.
+#[derive(Debug, Clone, Default)]
+pub struct DebugView {
+    pub saliency: Option<Plane>,
+    pub roi: Option<Rect>,
+    /// The region searched and the LED mask there.
+    pub region: Rect,
+    pub mask: Mat,
+    pub blobs: Vec<Blob>,
+    /// The LEDs reprojected with this frame's pose, distorted frame pixels.
+    pub reprojected: Vec<Point2<f64>>,
+}
+
+#[derive(Debug, Clone)]
+enum Track {
+    Searching { prior: Isometry3<f64> },
+    Tracking { pose: Isometry3<f64>, held: u32 },
+}
+
+/// A solved frame.
+#[derive(Debug, Clone)]
+struct Solved {
+    pose: Isometry3<f64>,
+    used: usize,
+    rms_px: f64,
+    covariance: Matrix6<f64>,
+    iterations: usize,
+}
+
+/// The vision pipeline: construct once, call [`Pipeline::process`] per frame.
+pub struct Pipeline {
+    cfg: VisionConfig,
+    model: CameraModel,
+    k: Pinhole,
+    layout: MarkerLayout,
+    saliency: Saliency,
+    leds: LedDetector,
+    track: Track,
+    glsdc: GlsdcSettings,
+    lhm: LhmSettings,
+    debug: DebugView,
+    keep_debug: bool,
+}
+
+/// The default rough pose: the receiver 30 m ahead at the boom's 30° elevation.
+#[must_use]
+pub fn default_initial_pose() -> Isometry3<f64> {
+    nominal_cam_from_rcv(30.0, 30f64.to_radians())
+}
+
+impl Pipeline {
+    /// A pipeline for one camera and LED layout. `initial` overrides the
+    /// config's `initial_pose` (e.g. from `--initial-pose`).
+    pub fn new(
+        cfg: &VisionConfig,
+        model: &CameraModel,
+        layout: MarkerLayout,
+        initial: Option<Isometry3<f64>>,
+    ) -> Result<Self, VisionError> {
+        layout.check().map_err(|message| VisionError::Markers { path: "marker layout".into(), message })?;
+        let prior = initial
+            .or_else(|| cfg.initial_pose.map(|p| from_rodrigues([p[0], p[1], p[2]], [p[3], p[4], p[5]])))
+            .unwrap_or_else(default_initial_pose);
+        Ok(Self {
+            cfg: cfg.clone(),
+            model: model.clone(),
+            k: Pinhole::of(model),
+            layout,
+            saliency: Saliency::new(cfg.roi_threshold, cfg.roi_margin_px),
+            leds: LedDetector::new(cfg)?,
+            track: Track::Searching { prior },
+            glsdc: GlsdcSettings { max_iterations: cfg.glsdc_max_iterations, tolerance: cfg.glsdc_tolerance },
+            lhm: LhmSettings { max_iterations: cfg.lhm_max_iterations, tolerance: cfg.lhm_tolerance },
+            debug: DebugView::default(),
+            keep_debug: false,
+        })
+    }
+
+    /// Keep the inner images of each frame for [`Pipeline::debug_view`].
+    pub fn set_keep_debug(&mut self, keep: bool) {
+        self.keep_debug = keep;
+    }
+
+    /// The last frame's inner images (empty unless `set_keep_debug(true)`).
+    #[must_use]
+    pub fn debug_view(&self) -> &DebugView {
+        &self.debug
+    }
+
+    /// The LED layout in use.
+    #[must_use]
+    pub fn layout(&self) -> &MarkerLayout {
+        &self.layout
+    }
+
+    /// Measures one frame. A frame of the wrong size or format is an error
+    /// for that frame only; the track state is left as it was.
+    pub fn process(&mut self, frame: &Frame) -> Result<Measurement, VisionError> {
+        if frame.width != self.model.width || frame.height != self.model.height {
+            return Err(VisionError::FrameSize {
+                seq: frame.seq,
+                width: frame.width,
+                height: frame.height,
+                expected_width: self.model.width,
+                expected_height: self.model.height,
+            });
+        }
+        if frame.format != PixelFormat::Bgr8 {
+            return Err(VisionError::Format { seq: frame.seq, format: frame.format });
+        }
+        let (w, h) = (frame.width as usize, frame.height as usize);
+        let view = BgrView { data: &frame.data, width: w, height: h };
+        let whole = Rect::new(0, 0, w as i32, h as i32);
+
+        let (roi, saliency_map) = if self.cfg.saliency_enabled {
+            let flat =
+                Mat::new_rows_cols_with_data(h as i32, (3 * w) as i32, &frame.data[..]).stage("frame")?;
+            let bgr = flat.reshape(3, h as i32).stage("frame")?;
+            let s = self.saliency.compute(&bgr)?;
+            (s.roi, self.keep_debug.then_some(s.map))
+        } else {
+            (None, None)
+        };
+
+        let prior = match &self.track {
+            Track::Searching { prior } => *prior,
+            Track::Tracking { pose, .. } => *pose,
+        };
+        let tracking = matches!(self.track, Track::Tracking { .. });
+        // Use the ROI only if it holds every LED the prediction puts in the frame.
+        let mut region = roi.unwrap_or(whole);
+        if tracking && let Some(r) = roi {
+            let margin = self.cfg.track_gate_px;
+            let inside = self.layout.leds_m.iter().all(|p| {
+                self.model.project(&(prior * p)).is_none_or(|q| {
+                    q.x - margin >= f64::from(r.x)
+                        && q.y - margin >= f64::from(r.y)
+                        && q.x + margin <= f64::from(r.x + r.width)
+                        && q.y + margin <= f64::from(r.y + r.height)
+                })
+            });
+            if !inside {
+                region = whole;
+            }
+        }
+        let mut result = self.detect_and_solve(&view, region, &prior, tracking)?;
+        if result.0.is_none() && region != whole {
+            region = whole;
+            result = self.detect_and_solve(&view, region, &prior, tracking)?;
+        }
+        let (solved, blobs) = result;
+
+        if self.keep_debug {
+            self.debug = DebugView {
+                saliency: saliency_map,
+                roi,
+                region,
+                mask: self.leds.mask().try_clone().stage("debug: mask")?,
+                reprojected: solved
+                    .as_ref()
+                    .map(|s| {
+                        self.layout.leds_m.iter().filter_map(|p| self.model.project(&(s.pose * p))).collect()
+                    })
+                    .unwrap_or_default(),
+                blobs: blobs.clone(),
+            };
+        }
+
+        let base = Measurement {
+            seq: frame.seq,
+            stamp_ns: frame.stamp_ns,
+            status: TrackStatus::Lost,
+            markers: 0,
+            cam_from_rcv: None,
+            rms_px: 0.0,
+            covariance: None,
+            blobs: blobs.len(),
+            roi,
+            full_frame: region == whole,
+            iterations: 0,
+        };
+        Ok(match (solved, &mut self.track) {
+            (Some(s), _) => {
+                self.track = Track::Tracking { pose: s.pose, held: 0 };
+                Measurement {
+                    status: TrackStatus::Tracking,
+                    markers: s.used,
+                    cam_from_rcv: Some(s.pose),
+                    rms_px: s.rms_px,
+                    covariance: Some(s.covariance),
+                    iterations: s.iterations,
+                    ..base
+                }
+            }
+            (None, Track::Tracking { pose, held }) => {
+                *held += 1;
+                if *held > self.cfg.hold_max_frames {
+                    self.track = Track::Searching { prior };
+                    base
+                } else {
+                    Measurement { status: TrackStatus::Held, cam_from_rcv: Some(*pose), ..base }
+                }
+            }
+            (None, Track::Searching { .. }) => base,
+        })
+    }
+
+    /// Blobs in `region`, undistorted, and the pose from them.
+    fn detect_and_solve(
+        &mut self,
+        view: &BgrView<'_>,
+        region: Rect,
+        prior: &Isometry3<f64>,
+        tracking: bool,
+    ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
+        let blobs = self.leds.detect(view, region)?;
+        let points: Vec<Point2<f64>> =
+            blobs.iter().map(|b| self.model.undistort_pixel(b.centroid_px)).collect();
+        let weights: Vec<f64> = blobs.iter().map(|b| 1.0 / (b.sigma_px * b.sigma_px)).collect();
+        let solved = if tracking {
+            self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
+        } else {
+            self.acquire(prior, &points, &weights)
+        };
+        Ok((solved, blobs))
+    }
+
+    /// Undistorted predicted pixels of every LED.
+    fn predict(&self, pose: &Isometry3<f64>) -> Vec<Option<Point2<f64>>> {
+        self.layout.leds_m.iter().map(|p| self.k.project(&(pose * p))).collect()
+    }
+
+    /// Match → pose → drop residual outliers → pose, from `start`.
+    fn refine(
+        &self,
+        start: &Isometry3<f64>,
+        points: &[Point2<f64>],
+        weights: &[f64],
+        gate_px: f64,
+        min_leds: usize,
+        use_lhm: bool,
+    ) -> Option<Solved> {
+        let matches = match_gated(&self.predict(start), points, gate_px);
+        let mut pairs: Vec<(usize, usize)> =
+            matches.iter().enumerate().filter_map(|(led, m)| m.map(|b| (led, b))).collect();
+        let mut start = *start;
+        if use_lhm && pairs.len() >= min_leds {
+            let (obj, img, _) = self.gather(&pairs, points, weights);
+            if let Ok(e) = lhm::solve(&self.k, &obj, &img, Some(&start.rotation), &self.lhm) {
+                start = e.cam_from_rcv;
+            }
+        }
+        for _ in 0..3 {
+            if pairs.len() < min_leds {
+                return None;
+            }
+            let (obj, img, w) = self.gather(&pairs, points, weights);
+            let r = glsdc::solve(&self.k, &obj, &img, &w, &start, &self.glsdc).ok()?;
+            let pose = r.estimate.cam_from_rcv;
+            // Residual gate: drop the worst LED beyond it and solve again.
+            let worst = pairs
+                .iter()
+                .enumerate()
+                .map(|(i, &(led, b))| {
+                    let res = self
+                        .k
+                        .project(&(pose * self.layout.leds_m[led]))
+                        .map_or(f64::INFINITY, |q| (q - points[b]).norm());
+                    (i, res)
+                })
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            match worst {
+                Some((i, res)) if res > self.cfg.residual_gate_px => {
+                    pairs.remove(i);
+                    start = pose;
+                }
+                _ => {
+                    if r.estimate.rms_px > self.cfg.max_rms_px {
+                        return None;
+                    }
+                    return Some(Solved {
+                        pose,
+                        used: pairs.len(),
+                        rms_px: r.estimate.rms_px,
+                        covariance: r.covariance,
+                        iterations: r.estimate.iterations,
+                    });
+                }
+            }
+        }
+        None
+    }
+
+    fn gather(
+        &self,
+        pairs: &[(usize, usize)],
+        points: &[Point2<f64>],
+        weights: &[f64],
+    ) -> (Vec<Point3<f64>>, Vec<Point2<f64>>, Vec<f64>) {
+        let obj = pairs.iter().map(|&(led, _)| self.layout.leds_m[led]).collect();
+        let img = pairs.iter().map(|&(_, b)| points[b]).collect();
+        let w = pairs.iter().map(|&(_, b)| weights[b]).collect();
+        (obj, img, w)
+    }
+
+    /// First lock from a rough prior (see the module doc).
+    fn acquire(&self, prior: &Isometry3<f64>, points: &[Point2<f64>], weights: &[f64]) -> Option<Solved> {
+        if points.len() < self.cfg.acquire_min_leds {
+            return None;
+        }
+        let t = prior.translation.vector;
+        let axis = nalgebra::Unit::new_normalize(if t.norm() > 1e-9 { t } else { Vector3::z() });
+        let mut best: Option<Solved> = None;
+        for scale in [1.0, 0.8, 1.25] {
+            for roll_deg in [0.0f64, 10.0, -10.0, 20.0, -20.0] {
+                let roll = UnitQuaternion::from_axis_angle(&axis, roll_deg.to_radians());
+                let mut pose = Isometry3::from_parts((t * scale).into(), roll * prior.rotation);
+                let size = self.image_size_px(&pose);
+                let mut gate = (self.cfg.acquire_gate_fraction * size).max(self.cfg.track_gate_px);
+                let mut found = None;
+                for _ in 0..8 {
+                    let Some(s) = self.refine(&pose, points, weights, gate, self.cfg.min_leds, true) else {
+                        break;
+                    };
+                    pose = s.pose;
+                    let at_track_gate = gate <= self.cfg.track_gate_px;
+                    gate = (gate * 0.5).max(self.cfg.track_gate_px);
+                    if at_track_gate {
+                        found = Some(s);
+                        break;
+                    }
+                }
+                if let Some(s) = found
+                    && s.used >= self.cfg.acquire_min_leds
+                    && best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px))
+                {
+                    let done = s.used == self.layout.len() && s.rms_px < 0.5 * self.cfg.max_rms_px;
+                    best = Some(s);
+                    if done {
+                        return best;
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// The largest distance between two predicted LEDs, pixels.
+    fn image_size_px(&self, pose: &Isometry3<f64>) -> f64 {
+        let pred: Vec<Point2<f64>> = self.predict(pose).into_iter().flatten().collect();
+        let mut d: f64 = 0.0;
+        for a in &pred {
+            for b in &pred {
+                d = d.max((a - b).norm());
+            }
+        }
+        d
+    }
+}

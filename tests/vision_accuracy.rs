@@ -1,0 +1,109 @@
+//! Accuracy of the whole pipeline on approach footage rendered by the
+//! synthetic camera (issue 5): 31 m down to 9 m, 700x540, 41° hfov, sensor
+//! noise, lens distortion, the seven shipped LEDs (~1.9 m spread); once
+//! clean and once with a red beacon and a sun glint in view.
+//!
+//! Bounds asserted: lateral (x, y) RMS error ≤ 1 cm, range (z) RMS ≤ 3 cm,
+//! no frame after lock with a position error above 0.15 m.
+
+use std::time::Duration;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::camera::FrameSource;
+use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::vision::pose::from_rodrigues;
+use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+/// A moderately distorted lens (barrel), as a calibration would report it.
+fn model() -> CameraModel {
+    let mut m = CameraModel::from_hfov(700, 540, 41.0);
+    m.dist = [-0.12, 0.08, 0.0005, -0.0003, 0.0];
+    m
+}
+
+struct Run {
+    errors: Vec<(f64, Vector3<f64>)>,
+    locked_at: Option<usize>,
+    statuses: Vec<TrackStatus>,
+}
+
+fn run(scene: Scene, frames: usize, seed: u64, initial: Option<Isometry3<f64>>) -> Run {
+    let model = model();
+    let poses = approach_poses(frames, 31.0, 9.0);
+    let mut cam = SyntheticCamera::new(&model, scene, poses, Duration::from_millis(33), seed).unwrap();
+    let mut pipe = Pipeline::new(&VisionConfig::default(), &model, MarkerLayout::default(), initial).unwrap();
+    let dump = std::env::var_os("AAR_DUMP_DIR");
+    let mut out = Run { errors: Vec::new(), locked_at: None, statuses: Vec::new() };
+    while let Some(frame) = cam.next_frame().unwrap() {
+        let truth = cam.truth(frame.seq).unwrap();
+        if let Some(d) = &dump {
+            pipe.set_keep_debug(true);
+            let m = pipe.process(&frame).unwrap();
+            aar_hil::vision::debug::write_debug(std::path::Path::new(d), &frame, pipe.debug_view()).unwrap();
+            eprintln!("{} {:?} {} blobs {} roi {:?} full {}", frame.seq, m.status, m.markers, m.blobs, m.roi, m.full_frame);
+        }
+        let m = pipe.process(&frame).unwrap();
+        out.statuses.push(m.status);
+        if m.status == TrackStatus::Tracking && out.locked_at.is_none() {
+            out.locked_at = Some(frame.seq as usize);
+        }
+        if out.locked_at.is_some() {
+            let est = m.cam_from_rcv.expect("after lock every frame has a pose (tracking or held)");
+            let e = est.translation.vector - truth.translation.vector;
+            out.errors.push((truth.translation.vector.z, e));
+        }
+    }
+    out
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    (s / n.max(1) as f64).sqrt()
+}
+
+fn check(name: &str, r: &Run, frames: usize) {
+    let lat = rms(r.errors.iter().flat_map(|(_, e)| [e.x, e.y]));
+    let rng = rms(r.errors.iter().map(|(_, e)| e.z));
+    let worst = r.errors.iter().map(|(_, e)| e.norm()).fold(0.0, f64::max);
+    let tracking = r.statuses.iter().filter(|s| **s == TrackStatus::Tracking).count();
+    eprintln!(
+        "{name}: locked at frame {:?}, {tracking}/{frames} tracking, lateral RMS {:.4} m, range RMS {:.4} m, worst {:.4} m",
+        r.locked_at, lat, rng, worst
+    );
+    assert_eq!(r.locked_at, Some(0), "{name}: first lock must come on the first frame");
+    assert!(lat <= 0.01, "{name}: lateral RMS {lat} m > 1 cm");
+    assert!(rng <= 0.03, "{name}: range RMS {rng} m > 3 cm");
+    assert!(worst <= 0.15, "{name}: a frame after lock is off by {worst} m");
+}
+
+const FRAMES: usize = 40;
+
+#[test]
+fn clean_approach_meets_the_bounds() {
+    let r = run(Scene::default(), FRAMES, 11, None);
+    check("clean", &r, FRAMES);
+}
+
+#[test]
+fn approach_with_red_beacon_and_sun_glint_meets_the_bounds() {
+    let r = run(Scene::with_distractors(), FRAMES, 12, None);
+    check("distractors", &r, FRAMES);
+}
+
+#[test]
+fn first_lock_from_a_guess_20_degrees_and_25_percent_off() {
+    let truth = approach_poses(FRAMES, 31.0, 9.0)[0];
+    for (k, (axis, scale)) in [(Vector3::x(), 1.25), (Vector3::y(), 0.75), (Vector3::z(), 1.25), (-Vector3::z(), 0.75)]
+        .into_iter()
+        .enumerate()
+    {
+        let rot = UnitQuaternion::from_scaled_axis(axis * 20f64.to_radians()) * truth.rotation;
+        let t = truth.translation.vector * scale;
+        let guess = from_rodrigues(t.into(), rot.scaled_axis().into());
+        let r = run(Scene::with_distractors(), 4, 20 + k as u64, Some(guess));
+        assert_eq!(r.locked_at, Some(0), "guess {k}: no lock on the first frame ({:?})", r.statuses);
+        let e0 = r.errors[0].1.norm();
+        assert!(e0 < 0.15, "guess {k}: first lock off by {e0} m");
+    }
+}
