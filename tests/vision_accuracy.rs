@@ -41,7 +41,10 @@ fn run(scene: Scene, frames: usize, seed: u64, initial: Option<Isometry3<f64>>) 
             pipe.set_keep_debug(true);
             let m = pipe.process(&frame).unwrap();
             aar_hil::vision::debug::write_debug(std::path::Path::new(d), &frame, pipe.debug_view()).unwrap();
-            eprintln!("{} {:?} {} blobs {} roi {:?} full {}", frame.seq, m.status, m.markers, m.blobs, m.roi, m.full_frame);
+            eprintln!(
+                "{} {:?} {} blobs {} roi {:?} full {}",
+                frame.seq, m.status, m.markers, m.blobs, m.roi, m.full_frame
+            );
         }
         let m = pipe.process(&frame).unwrap();
         out.statuses.push(m.status);
@@ -94,9 +97,10 @@ fn approach_with_red_beacon_and_sun_glint_meets_the_bounds() {
 #[test]
 fn first_lock_from_a_guess_20_degrees_and_25_percent_off() {
     let truth = approach_poses(FRAMES, 31.0, 9.0)[0];
-    for (k, (axis, scale)) in [(Vector3::x(), 1.25), (Vector3::y(), 0.75), (Vector3::z(), 1.25), (-Vector3::z(), 0.75)]
-        .into_iter()
-        .enumerate()
+    for (k, (axis, scale)) in
+        [(Vector3::x(), 1.25), (Vector3::y(), 0.75), (Vector3::z(), 1.25), (-Vector3::z(), 0.75)]
+            .into_iter()
+            .enumerate()
     {
         let rot = UnitQuaternion::from_scaled_axis(axis * 20f64.to_radians()) * truth.rotation;
         let t = truth.translation.vector * scale;

@@ -52,6 +52,10 @@ pub struct RedTest {
     /// cos of the hue limit, and whether the limit is below 90°.
     cos_limit: f64,
     min_saturation: f64,
+    /// The saturation test in 1/1024 fixed point, for the fast rejection.
+    s_min_q10: u32,
+    /// A hue within 60° of red has R as its largest channel.
+    red_is_max: bool,
     core_min: u8,
 }
 
@@ -62,6 +66,8 @@ impl RedTest {
         Self {
             cos_limit: limit.cos(),
             min_saturation,
+            s_min_q10: (min_saturation * 1024.0).floor().clamp(0.0, 1024.0) as u32,
+            red_is_max: hue_tolerance <= 1.0 / 6.0,
             core_min: (core_min_intensity * 255.0).ceil().clamp(0.0, 255.0) as u8,
         }
     }
@@ -71,6 +77,12 @@ impl RedTest {
     #[must_use]
     #[inline]
     pub fn is_red(&self, r: u8, g: u8, b: u8) -> bool {
+        // Fast rejection of clearly unsaturated pixels (most of a frame):
+        // (max − min)·1024 < ⌊1024·S_min⌋·max implies S < S_min.
+        let (mx, mn) = (u32::from(r.max(g).max(b)), u32::from(r.min(g).min(b)));
+        if (mx - mn) * 1024 < self.s_min_q10 * mx {
+            return false;
+        }
         let (ri, gi, bi) = (i32::from(r), i32::from(g), i32::from(b));
         let max = ri.max(gi).max(bi);
         let min = ri.min(gi).min(bi);
@@ -205,6 +217,10 @@ impl LedDetector {
                 let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
                 for x in 0..w {
                     let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
+                    // Most pixels are neither red (R not the largest) nor over-exposed.
+                    if self.test.red_is_max && (r < g || r < b) && r.max(g).max(b) < self.test.core_min {
+                        continue;
+                    }
                     if self.test.is_red(r, g, b) {
                         m[y * w + x] = 255;
                         self.red[y * w + x] = true;

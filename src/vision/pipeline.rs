@@ -17,9 +17,11 @@
 //! If the pose fails, the last pose is *held* for up to `hold_max_frames`,
 //! then the track is *lost* and acquisition restarts from the last pose.
 //!
-//! Region. With saliency on, the blobs are searched in its ROI; the whole
-//! frame is used when the map is flat, when the predicted LEDs are not all
-//! inside the ROI, or when the ROI gave too few LEDs for a pose.
+//! Region. With saliency on, acquisition searches its ROI; while tracking,
+//! the search window is the box around the predicted LEDs (grown by the gate
+//! and 8 px), provided the ROI contains it. The whole frame is used when the
+//! map is flat, when the predicted LEDs are not inside the ROI, or when the
+//! region gave no pose.
 
 use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
@@ -211,20 +213,31 @@ impl Pipeline {
             Track::Tracking { pose, .. } => *pose,
         };
         let tracking = matches!(self.track, Track::Tracking { .. });
-        // Use the ROI only if it holds every LED the prediction puts in the frame.
+        // While tracking, search the window around the predicted LEDs, if the
+        // saliency ROI holds it; otherwise (or with no ROI) the whole frame.
         let mut region = roi.unwrap_or(whole);
-        if tracking && let Some(r) = roi {
-            let margin = self.cfg.track_gate_px;
-            let inside = self.layout.leds_m.iter().all(|p| {
-                self.model.project(&(prior * p)).is_none_or(|q| {
-                    q.x - margin >= f64::from(r.x)
-                        && q.y - margin >= f64::from(r.y)
-                        && q.x + margin <= f64::from(r.x + r.width)
-                        && q.y + margin <= f64::from(r.y + r.height)
-                })
-            });
-            if !inside {
-                region = whole;
+        if tracking {
+            region = whole;
+            let pred: Vec<Point2<f64>> =
+                self.layout.leds_m.iter().filter_map(|p| self.model.project(&(prior * p))).collect();
+            if let (Some(r), false) = (roi, pred.is_empty()) {
+                let m = self.cfg.track_gate_px + 8.0;
+                let x0 = pred.iter().map(|q| q.x).fold(f64::INFINITY, f64::min) - m;
+                let y0 = pred.iter().map(|q| q.y).fold(f64::INFINITY, f64::min) - m;
+                let x1 = pred.iter().map(|q| q.x).fold(f64::NEG_INFINITY, f64::max) + m;
+                let y1 = pred.iter().map(|q| q.y).fold(f64::NEG_INFINITY, f64::max) + m;
+                let inside = x0 >= f64::from(r.x)
+                    && y0 >= f64::from(r.y)
+                    && x1 <= f64::from(r.x + r.width)
+                    && y1 <= f64::from(r.y + r.height);
+                if inside {
+                    region = Rect::new(
+                        x0.floor() as i32,
+                        y0.floor() as i32,
+                        (x1 - x0).ceil() as i32,
+                        (y1 - y0).ceil() as i32,
+                    );
+                }
             }
         }
         let mut result = self.detect_and_solve(&view, region, &prior, tracking)?;

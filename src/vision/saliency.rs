@@ -26,7 +26,8 @@
 //! BY(c,s) = |BY(c) ⊖ (−BY(s))| (Itti's double-opponent form, eq. 2-3 of the
 //! 1998 paper, with ⊖ the interpolation of s to c's size and a pointwise
 //! difference), O(c,s,θ) = |O(c,θ) ⊖ O(s,θ)|. Each is reduced to level 4
-//! (Gaussian reduction) and normalised there by N(.) ([`normalize`]), so N's
+//! (by the area mean, fused with the difference for speed) and normalised
+//! there by N(.) ([`normalize`]), so N's
 //! neighbourhood is the same size for every map. Conspicuity maps:
 //! Ī = Σ N(I(c,s)), C̄ = Σ [N(RG(c,s)) + N(BY(c,s))], Ō = Σ_θ N(Σ N(O(c,s,θ))),
 //! and the saliency map S = (N(Ī) + N(C̄) + N(Ō))/3 at level 4.
@@ -98,17 +99,17 @@ pub fn pyr_down(src: &Plane) -> Plane {
     const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
     let (w, h) = (src.width, src.height);
     let (ow, oh) = (w.div_ceil(2), h.div_ceil(2));
-    // Horizontal pass on the kept columns.
+    // Horizontal pass on the kept columns, over a row padded by reflection.
     let mut tmp = vec![0.0f32; ow * h];
+    let mut pad = vec![0.0f32; w + 4];
     for y in 0..h {
         let row = &src.data[y * w..(y + 1) * w];
-        for ox in 0..ow {
-            let x = 2 * ox as isize;
-            let mut acc = 0.0;
-            for (k, kv) in K.iter().enumerate() {
-                acc += kv * row[reflect(x + k as isize - 2, w)];
-            }
-            tmp[y * ow + ox] = acc;
+        for (i, p) in pad.iter_mut().enumerate() {
+            *p = row[reflect(i as isize - 2, w)];
+        }
+        for (ox, d) in tmp[y * ow..(y + 1) * ow].iter_mut().enumerate() {
+            let s = &pad[2 * ox..2 * ox + 5];
+            *d = K[0] * s[0] + K[1] * s[1] + K[2] * s[2] + K[3] * s[3] + K[4] * s[4];
         }
     }
     let mut out = Plane::zeros(ow, oh);
@@ -260,15 +261,17 @@ impl GaborTaps {
 fn filter_h(src: &Plane, taps: &[f32; 7]) -> Plane {
     let (w, h) = (src.width, src.height);
     let mut out = Plane::zeros(w, h);
+    let mut pad = vec![0.0f32; w + 6];
     for y in 0..h {
         let row = &src.data[y * w..(y + 1) * w];
+        for (i, p) in pad.iter_mut().enumerate() {
+            *p = row[reflect(i as isize - 3, w)];
+        }
         let dst = &mut out.data[y * w..(y + 1) * w];
-        for (x, d) in dst.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for (k, t) in taps.iter().enumerate() {
-                acc += t * row[reflect(x as isize + k as isize - 3, w)];
+        for (k, t) in taps.iter().enumerate() {
+            for (d, s) in dst.iter_mut().zip(&pad[k..k + w]) {
+                *d += t * s;
             }
-            *d = acc;
         }
     }
     out
@@ -318,19 +321,58 @@ const CENTRES: [usize; 3] = [2, 3, 4];
 const DELTAS: [usize; 2] = [3, 4];
 
 /// |centre ⊖ (sign · surround)|, reduced to level 4 and normalised by N(.).
-fn feature_map(pyr: &[Plane], c: usize, s: usize, sign: f32) -> Plane {
+///
+/// Fused for speed: the surround is interpolated bilinearly to the centre's
+/// size (rows first, then a vertical blend per centre row), the absolute
+/// difference taken, and the result reduced to level 4 by the area mean over
+/// 2x2 (c = 3) or 4x4 (c = 2) cells, in one pass.
+fn feature_map(pyr: &[Plane], c: usize, s: usize, sign: f32, out_w: usize, out_h: usize) -> Plane {
     let centre = &pyr[c - 2];
-    let up = upsample(&pyr[s - 2], centre.width, centre.height);
-    let mut m = Plane {
-        width: centre.width,
-        height: centre.height,
-        data: centre.data.iter().zip(&up.data).map(|(a, b)| (a - sign * b).abs()).collect(),
-    };
-    for _ in c..4 {
-        m = pyr_down(&m);
+    let src = &pyr[s - 2];
+    let (cw, ch) = (centre.width, centre.height);
+    // The surround's rows, interpolated horizontally to the centre's width.
+    let sx = src.width as f32 / cw as f32;
+    let mut hrows = vec![0.0f32; src.height * cw];
+    for x in 0..cw {
+        let fx = ((x as f32 + 0.5) * sx - 0.5).clamp(0.0, (src.width - 1) as f32);
+        let x0 = fx.floor() as usize;
+        let x1 = (x0 + 1).min(src.width - 1);
+        let wx = fx - x0 as f32;
+        for y in 0..src.height {
+            let r = &src.data[y * src.width..];
+            hrows[y * cw + x] = sign * (r[x0] + wx * (r[x1] - r[x0]));
+        }
     }
-    normalize(&mut m);
-    m
+    let f = 1usize << (4 - c);
+    let mut out = Plane::zeros(out_w, out_h);
+    let mut count = vec![0u16; out_w * out_h];
+    let sy = src.height as f32 / ch as f32;
+    let mut diff = vec![0.0f32; cw];
+    for y in 0..ch {
+        let fy = ((y as f32 + 0.5) * sy - 0.5).clamp(0.0, (src.height - 1) as f32);
+        let y0 = fy.floor() as usize;
+        let y1 = (y0 + 1).min(src.height - 1);
+        let wy = fy - y0 as f32;
+        let (r0, r1) = (&hrows[y0 * cw..(y0 + 1) * cw], &hrows[y1 * cw..(y1 + 1) * cw]);
+        let crow = &centre.data[y * cw..(y + 1) * cw];
+        for (((d, a), b), cv) in diff.iter_mut().zip(r0).zip(r1).zip(crow) {
+            *d = (cv - (a + wy * (b - a))).abs();
+        }
+        let oy = (y / f).min(out_h - 1);
+        let orow = &mut out.data[oy * out_w..(oy + 1) * out_w];
+        let crow = &mut count[oy * out_w..(oy + 1) * out_w];
+        for ((o, n), chunk) in orow.iter_mut().zip(crow.iter_mut()).zip(diff.chunks(f)) {
+            *o += chunk.iter().sum::<f32>();
+            *n += chunk.len() as u16;
+        }
+    }
+    for (v, n) in out.data.iter_mut().zip(&count) {
+        if *n > 0 {
+            *v /= f32::from(*n);
+        }
+    }
+    normalize(&mut out);
+    out
 }
 
 fn add_into(acc: &mut Plane, m: &Plane) {
@@ -430,17 +472,18 @@ impl Saliency {
                 po[t].push(o);
             }
         }
+        let (l4w, l4h) = (pi[2].width, pi[2].height);
         let mut i_bar = Plane::default();
         let mut c_bar = Plane::default();
         let mut o_theta: [Plane; 4] = Default::default();
         for c in CENTRES {
             for d in DELTAS {
                 let s = c + d;
-                add_into(&mut i_bar, &feature_map(&pi, c, s, 1.0));
-                add_into(&mut c_bar, &feature_map(&prg, c, s, -1.0));
-                add_into(&mut c_bar, &feature_map(&pby, c, s, -1.0));
+                add_into(&mut i_bar, &feature_map(&pi, c, s, 1.0, l4w, l4h));
+                add_into(&mut c_bar, &feature_map(&prg, c, s, -1.0, l4w, l4h));
+                add_into(&mut c_bar, &feature_map(&pby, c, s, -1.0, l4w, l4h));
                 for (o, levels) in o_theta.iter_mut().zip(&po) {
-                    add_into(o, &feature_map(levels, c, s, 1.0));
+                    add_into(o, &feature_map(levels, c, s, 1.0, l4w, l4h));
                 }
             }
         }

@@ -1,0 +1,150 @@
+//! Per-frame cost of the vision pipeline on a 700x540 BGR frame, on one core
+//! (OpenCV is pinned to one thread), with a baseline measured in the same run.
+//!
+//! Run: `cargo bench --bench vision`. Issue 5's budget: whole pipeline median
+//! ≤ 3 ms, saliency ≤ 1.5 ms of it.
+//!
+//! Benchmarks:
+//! - `baseline/cvt_color_bgr2hsv`: OpenCV's full-frame BGR→HSV, a fixed
+//!   yardstick for the machine's speed.
+//! - `saliency`: the Itti saliency map and ROI of one frame.
+//! - `leds`: segmentation and centroids on the whole frame.
+//! - `pipeline/tracking`: `Pipeline::process` while tracking, on 30 frames of
+//!   an approach at ~20 m played forwards and backwards (a continuous motion).
+//! - `pipeline/acquisition`: the first lock from the default rough guess.
+//!
+//! After the timings it prints the measurement model the control loop's
+//! Monte Carlo needs: per-axis noise of the position vs range, and the
+//! dropout rate, over full 30 fps approaches (see `measurement_model`).
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::camera::Frame;
+use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::vision::leds::{BgrView, LedDetector};
+use aar_hil::vision::saliency::Saliency;
+use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
+use criterion::{Criterion, criterion_group, criterion_main};
+use opencv::core::{Mat, Rect};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+fn model() -> CameraModel {
+    let mut m = CameraModel::from_hfov(700, 540, 41.0);
+    m.dist = [-0.12, 0.08, 0.0005, -0.0003, 0.0];
+    m
+}
+
+fn frames(scene: Scene, n: usize, from_m: f64, to_m: f64, seed: u64) -> (SyntheticCamera, Vec<Frame>) {
+    let model = model();
+    let cam =
+        SyntheticCamera::new(&model, scene, approach_poses(n, from_m, to_m), Duration::from_millis(33), seed)
+            .expect("synthetic camera");
+    let f = (0..n as u64).map(|i| cam.render(i, &cam.truth(i).expect("pose")).expect("render")).collect();
+    (cam, f)
+}
+
+fn bench(c: &mut Criterion) {
+    opencv::core::set_num_threads(1).expect("one OpenCV thread");
+    let cfg = VisionConfig::default();
+    // 30 frames around 20 m, 1.5 m/s closing at 30 fps: 5 cm per frame.
+    let (_, seq) = frames(Scene::with_distractors(), 30, 20.7, 19.25, 3);
+    let frame = &seq[0];
+    let mat = Mat::new_rows_cols_with_data(540, 700 * 3, &frame.data[..]).expect("mat");
+    let bgr = mat.reshape(3, 540).expect("bgr").try_clone().expect("bgr");
+
+    c.bench_function("baseline/cvt_color_bgr2hsv", |b| {
+        let mut hsv = Mat::default();
+        b.iter(|| imgproc::cvt_color(black_box(&bgr), &mut hsv, imgproc::COLOR_BGR2HSV, 0).expect("cvt"));
+    });
+    c.bench_function("saliency", |b| {
+        let mut s = Saliency::new(cfg.roi_threshold, cfg.roi_margin_px);
+        b.iter(|| black_box(s.compute(black_box(&bgr)).expect("saliency")));
+    });
+    c.bench_function("leds/whole_frame", |b| {
+        let mut d = LedDetector::new(&cfg).expect("detector");
+        let view = BgrView { data: &frame.data, width: 700, height: 540 };
+        b.iter(|| black_box(d.detect(&view, Rect::new(0, 0, 700, 540)).expect("detect")));
+    });
+    c.bench_function("pipeline/tracking", |b| {
+        let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+        let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
+        let mut i = 0;
+        b.iter(|| {
+            let m = p.process(&seq[order[i % order.len()]]).expect("process");
+            i += 1;
+            black_box(m)
+        });
+        let m = p.process(&seq[order[i % order.len()]]).expect("process");
+        assert_eq!(m.status, TrackStatus::Tracking, "the benchmark must measure tracking");
+    });
+    c.bench_function("pipeline/acquisition", |b| {
+        b.iter_with_setup(
+            || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
+            |mut p| black_box(p.process(frame).expect("process")),
+        );
+    });
+    measurement_model();
+}
+
+/// Per-axis std of the position error vs range, and the dropout rate, over
+/// three full approaches (31 → 9 m at 1.5 m/s closing, 30 fps: 440 frames
+/// each; seeds 1-3), with both distractors in view. Dropout = frames whose
+/// status is not `tracking`.
+fn measurement_model() {
+    let cfg = VisionConfig::default();
+    let bins = [(9.0, 13.0), (13.0, 17.0), (17.0, 21.0), (21.0, 25.0), (25.0, 29.0), (29.0, 31.01)];
+    let mut errs: Vec<Vec<[f64; 3]>> = vec![Vec::new(); bins.len()];
+    let (mut total, mut dropped) = (0usize, 0usize);
+    for seed in 1..=3 {
+        let (cam, seq) = frames(Scene::with_distractors(), 440, 31.0, 9.0, seed);
+        let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+        for f in &seq {
+            let m = p.process(f).expect("process");
+            total += 1;
+            let truth = cam.truth(f.seq).expect("truth");
+            match (m.status, m.cam_from_rcv) {
+                (TrackStatus::Tracking, Some(pose)) => {
+                    let e = pose.translation.vector - truth.translation.vector;
+                    let z = truth.translation.vector.z;
+                    if let Some(b) = bins.iter().position(|(lo, hi)| (*lo..*hi).contains(&z)) {
+                        errs[b].push([e.x, e.y, e.z]);
+                    }
+                }
+                _ => dropped += 1,
+            }
+        }
+    }
+    println!("\nmeasurement model (3 approaches x 440 frames, distractors in view):");
+    println!("| range m | frames | std x m | std y m | std z m | mean z m |");
+    println!("|---|---|---|---|---|---|");
+    for ((lo, hi), e) in bins.iter().zip(&errs) {
+        let n = e.len().max(1) as f64;
+        let mean: [f64; 3] = std::array::from_fn(|k| e.iter().map(|v| v[k]).sum::<f64>() / n);
+        let std: [f64; 3] = std::array::from_fn(|k| {
+            (e.iter().map(|v| (v[k] - mean[k]).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt()
+        });
+        println!(
+            "| {lo:.0}-{:.0} | {} | {:.5} | {:.5} | {:.4} | {:+.4} |",
+            hi.floor(),
+            e.len(),
+            std[0],
+            std[1],
+            std[2],
+            mean[2]
+        );
+    }
+    println!(
+        "dropout: {dropped} of {total} frames not tracking ({:.2} %)",
+        100.0 * dropped as f64 / total as f64
+    );
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(40).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    targets = bench
+}
+criterion_main!(benches);
