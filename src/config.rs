@@ -37,6 +37,9 @@ pub struct Config {
     /// Where frames come from (`record`, `run`); absent in configs that need no camera.
     #[serde(default)]
     pub camera: Option<crate::camera::config::CameraConfig>,
+    /// The visual measurement's thresholds and limits; every key has a default.
+    #[serde(default)]
+    pub vision: crate::vision::VisionConfig,
 }
 
 impl Config {
@@ -67,6 +70,7 @@ impl Validate for Config {
         v.section("scenario", |v| self.scenario.validate(v));
         v.section("flightgear", |v| self.flightgear.validate(v));
         v.section("camera", |v| self.camera.iter().for_each(|c| c.validate(v)));
+        v.section("vision", |v| self.vision.validate(v));
     }
 }
 

@@ -24,6 +24,7 @@
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`sim`]: the `sim` mode's orchestration.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
+//! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
 //! - [`vision`]: frame to pose: Itti saliency, HSI LEDs, Munkres matching, GLSDC/LHM.
 
 pub mod calibration;
@@ -31,6 +32,7 @@ pub mod camera;
 pub mod config;
 pub mod flightgear;
 pub mod geometry;
+pub mod replay;
 pub mod scripted;
 pub mod shutdown;
 pub mod sim;

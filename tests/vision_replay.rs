@@ -1,0 +1,107 @@
+//! `aar-hil replay` end to end on a PNG folder rendered by the synthetic
+//! camera, with a calibration file, a marker CSV, a debug directory, and
+//! bad frames in the folder (black, a different size).
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use opencv::core::{Mat, Vector};
+use opencv::imgcodecs;
+use opencv::prelude::*;
+
+fn write_png(path: &Path, data: &[u8], w: i32, h: i32) {
+    let m = Mat::new_rows_cols_with_data(h, 3 * w, data).unwrap();
+    let m = m.reshape(3, h).unwrap();
+    assert!(imgcodecs::imwrite(path.to_str().unwrap(), &m, &Vector::new()).unwrap());
+}
+
+#[test]
+fn replay_writes_one_row_per_frame_with_the_issue_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let mut model = CameraModel::from_hfov(700, 540, 41.0);
+    model.dist = [-0.12, 0.08, 0.0005, -0.0003, 0.0];
+    let cal = dir.path().join("camera.yml");
+    model.save_opencv(&cal, Some(0.2)).unwrap();
+    let poses = approach_poses(120, 31.0, 9.0)[..8].to_vec();
+    let cam = SyntheticCamera::new(&model, Scene::with_distractors(), poses, Duration::from_millis(33), 5).unwrap();
+    for i in 0..8u64 {
+        let f = cam.render(i, &cam.truth(i).unwrap()).unwrap();
+        write_png(&frames.join(format!("f{:03}.png", 2 * i)), &f.data, 700, 540);
+    }
+    // A black frame between f004 and f006, and a frame of another size at the
+    // end (the folder reader ends a clip at its first unreadable image).
+    write_png(&frames.join("f005.png"), &vec![0u8; 700 * 540 * 3], 700, 540);
+    write_png(&frames.join("f099.png"), &vec![90u8; 320 * 240 * 3], 320, 240);
+    let csv = dir.path().join("out.csv");
+    let debug = dir.path().join("debug");
+    let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .arg("replay")
+        .arg(&frames)
+        .arg("--calibration")
+        .arg(&cal)
+        .arg("--markers")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/markers.csv"))
+        .arg("--telemetry")
+        .arg(&csv)
+        .arg("--debug-dir")
+        .arg(&debug)
+        .args(["--debug-frames", "2"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(stdout.contains("\"frames\":10"), "{stdout}\n{text}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 10);
+    let status: Vec<&str> = rows.iter().map(|r| r[2]).collect();
+    assert_eq!(status[0], "tracking", "{status:?}");
+    assert_eq!(status[3], "held", "the black frame holds the last pose: {status:?}");
+    assert_eq!(status[9], "lost", "the odd-sized frame is a per-frame error: {status:?}");
+    assert!(rows[9].last().unwrap().contains("320"), "{:?}", rows[9]);
+    for (i, r) in rows.iter().enumerate() {
+        if r[2] == "tracking" {
+            assert_eq!(r[3], "7", "row {i}: {r:?}");
+            let tz: f64 = r[6].parse().unwrap();
+            let truth = cam.truth([0, 1, 2, 0, 3, 4, 5, 6, 7, 0][i]).unwrap().translation.vector.z;
+            assert!((tz - truth).abs() < 0.1, "row {i}: tz {tz} vs {truth}");
+        }
+    }
+    assert_eq!(status.iter().filter(|s| **s == "tracking").count(), 8, "{status:?}");
+    for name in ["000000_saliency.png", "000000_mask.png", "000000_overlay.png", "000001_overlay.png"] {
+        assert!(debug.join(name).is_file(), "{name} missing");
+    }
+    assert!(!debug.join("000002_overlay.png").exists());
+}
+
+#[test]
+fn missing_inputs_exit_2_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["replay", "/nonexistent/frames", "--telemetry"])
+        .arg(dir.path().join("t.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/frames"));
+    let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["replay", ".", "--calibration", "/nonexistent/cam.yml", "--telemetry"])
+        .arg(dir.path().join("t.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/cam.yml"));
+    let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["replay", ".", "--initial-pose", "1,2,-3,0,0,0", "--telemetry", "x.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
