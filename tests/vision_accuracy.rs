@@ -28,25 +28,20 @@ struct Run {
     statuses: Vec<TrackStatus>,
 }
 
-fn run(scene: Scene, frames: usize, seed: u64, initial: Option<Isometry3<f64>>) -> Run {
+fn run(scene: Scene, poses: Vec<Isometry3<f64>>, seed: u64, initial: Option<Isometry3<f64>>) -> Run {
     let model = model();
-    let poses = approach_poses(frames, 31.0, 9.0);
     let mut cam = SyntheticCamera::new(&model, scene, poses, Duration::from_millis(33), seed).unwrap();
     let mut pipe = Pipeline::new(&VisionConfig::default(), &model, MarkerLayout::default(), initial).unwrap();
+    // AAR_DUMP_DIR=dir writes the debug PNGs of every frame, to look at.
     let dump = std::env::var_os("AAR_DUMP_DIR");
     let mut out = Run { errors: Vec::new(), locked_at: None, statuses: Vec::new() };
     while let Some(frame) = cam.next_frame().unwrap() {
         let truth = cam.truth(frame.seq).unwrap();
-        if let Some(d) = &dump {
-            pipe.set_keep_debug(true);
-            let m = pipe.process(&frame).unwrap();
-            aar_hil::vision::debug::write_debug(std::path::Path::new(d), &frame, pipe.debug_view()).unwrap();
-            eprintln!(
-                "{} {:?} {} blobs {} roi {:?} full {}",
-                frame.seq, m.status, m.markers, m.blobs, m.roi, m.full_frame
-            );
-        }
+        pipe.set_keep_debug(dump.is_some());
         let m = pipe.process(&frame).unwrap();
+        if let Some(d) = &dump {
+            aar_hil::vision::debug::write_debug(std::path::Path::new(d), &frame, pipe.debug_view()).unwrap();
+        }
         out.statuses.push(m.status);
         if m.status == TrackStatus::Tracking && out.locked_at.is_none() {
             out.locked_at = Some(frame.seq as usize);
@@ -84,19 +79,21 @@ const FRAMES: usize = 40;
 
 #[test]
 fn clean_approach_meets_the_bounds() {
-    let r = run(Scene::default(), FRAMES, 11, None);
+    let r = run(Scene::default(), approach_poses(FRAMES, 31.0, 9.0), 11, None);
     check("clean", &r, FRAMES);
 }
 
 #[test]
 fn approach_with_red_beacon_and_sun_glint_meets_the_bounds() {
-    let r = run(Scene::with_distractors(), FRAMES, 12, None);
+    let r = run(Scene::with_distractors(), approach_poses(FRAMES, 31.0, 9.0), 12, None);
     check("distractors", &r, FRAMES);
 }
 
 #[test]
 fn first_lock_from_a_guess_20_degrees_and_25_percent_off() {
-    let truth = approach_poses(FRAMES, 31.0, 9.0)[0];
+    // The first frames of a 30 fps approach (1.5 m/s closing: 440 frames).
+    let poses = approach_poses(440, 31.0, 9.0);
+    let truth = poses[0];
     for (k, (axis, scale)) in
         [(Vector3::x(), 1.25), (Vector3::y(), 0.75), (Vector3::z(), 1.25), (-Vector3::z(), 0.75)]
             .into_iter()
@@ -105,8 +102,9 @@ fn first_lock_from_a_guess_20_degrees_and_25_percent_off() {
         let rot = UnitQuaternion::from_scaled_axis(axis * 20f64.to_radians()) * truth.rotation;
         let t = truth.translation.vector * scale;
         let guess = from_rodrigues(t.into(), rot.scaled_axis().into());
-        let r = run(Scene::with_distractors(), 4, 20 + k as u64, Some(guess));
+        let r = run(Scene::with_distractors(), poses[..4].to_vec(), 20 + k as u64, Some(guess));
         assert_eq!(r.locked_at, Some(0), "guess {k}: no lock on the first frame ({:?})", r.statuses);
+        assert!(r.statuses.iter().all(|s| *s == TrackStatus::Tracking), "guess {k}: {:?}", r.statuses);
         let e0 = r.errors[0].1.norm();
         assert!(e0 < 0.15, "guess {k}: first lock off by {e0} m");
     }

@@ -28,7 +28,8 @@ fn replay_writes_one_row_per_frame_with_the_issue_columns() {
     let cal = dir.path().join("camera.yml");
     model.save_opencv(&cal, Some(0.2)).unwrap();
     let poses = approach_poses(120, 31.0, 9.0)[..8].to_vec();
-    let cam = SyntheticCamera::new(&model, Scene::with_distractors(), poses, Duration::from_millis(33), 5).unwrap();
+    let cam =
+        SyntheticCamera::new(&model, Scene::with_distractors(), poses, Duration::from_millis(33), 5).unwrap();
     for i in 0..8u64 {
         let f = cam.render(i, &cam.truth(i).unwrap()).unwrap();
         write_png(&frames.join(format!("f{:03}.png", 2 * i)), &f.data, 700, 540);

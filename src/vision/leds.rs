@@ -193,7 +193,7 @@ impl LedDetector {
 
     /// The binary LED mask of the last call (ROI-sized), for debug output.
     #[must_use]
-    pub fn mask(&self) -> &Mat {
+    pub fn closed_mask(&self) -> &Mat {
         &self.closed
     }
 
@@ -256,7 +256,7 @@ impl LedDetector {
         let mut candidates = Vec::new();
         let mut blobs = Vec::new();
         for label in 1..n {
-            let s = |k: i32| self.stats.at_2d::<i32>(label, k).map(|v| *v);
+            let s = |k: i32| self.stats.at_2d::<i32>(label, k).copied();
             let (bx, by, bw, bh, area) = (
                 s(imgproc::CC_STAT_LEFT).stage("leds: stats")?,
                 s(imgproc::CC_STAT_TOP).stage("leds: stats")?,
@@ -303,8 +303,8 @@ impl LedDetector {
     }
 }
 
-/// 5. The intensity-weighted centroid in a window of the blob's bounding
-/// box grown by half its size (at least 2 px), weights = red channel
+/// Step 5, the intensity-weighted centroid in a window of the blob's bounding
+/// box grown by half its size (at least 2 px): weights are the red channel
 /// above the border median, counted only above 3 σ of the border noise.
 fn weighted_centroid(
     border: &mut Vec<i32>,

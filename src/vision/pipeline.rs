@@ -252,7 +252,7 @@ impl Pipeline {
                 saliency: saliency_map,
                 roi,
                 region,
-                mask: self.leds.mask().try_clone().stage("debug: mask")?,
+                mask: self.leds.closed_mask().try_clone().stage("debug: mask")?,
                 reprojected: solved
                     .as_ref()
                     .map(|s| {

@@ -1,0 +1,82 @@
+//! Bad frames never panic and never give a NaN pose: black, saturated, a
+//! different size, another pixel format, frames without LEDs. Loss and
+//! re-acquisition: after more than `hold_max_frames` frames without LEDs the
+//! track is lost, and it locks again when the LEDs come back.
+
+use std::time::Duration;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::camera::{Frame, PixelFormat};
+use aar_hil::vision::pose::is_finite;
+use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
+
+fn model() -> CameraModel {
+    CameraModel::from_hfov(700, 540, 41.0)
+}
+
+fn check_finite(m: &aar_hil::vision::Measurement) {
+    if let Some(p) = &m.cam_from_rcv {
+        assert!(is_finite(p), "non-finite pose in frame {}", m.seq);
+    }
+    assert!(m.rms_px.is_finite());
+}
+
+#[test]
+fn bad_frames_before_lock_are_lost_or_clear_errors() {
+    let mut p = Pipeline::new(&VisionConfig::default(), &model(), MarkerLayout::default(), None).unwrap();
+    for (seq, value) in [(0u64, 0u8), (1, 255), (2, 128)] {
+        let f = Frame::new(seq, 700, 540, PixelFormat::Bgr8, vec![value; 700 * 540 * 3], 0).unwrap();
+        let m = p.process(&f).unwrap();
+        assert_eq!(m.status, TrackStatus::Lost, "uniform {value}");
+        assert!(m.cam_from_rcv.is_none());
+    }
+    let small = Frame::new(3, 320, 240, PixelFormat::Bgr8, vec![0u8; 320 * 240 * 3], 0).unwrap();
+    let e = p.process(&small).unwrap_err();
+    assert!(matches!(e, VisionError::FrameSize { seq: 3, width: 320, .. }), "{e}");
+    assert!(e.to_string().contains("320x240") && e.to_string().contains("700x540"), "{e}");
+    let mono = Frame::new(4, 700, 540, PixelFormat::Mono8, vec![0u8; 700 * 540], 0).unwrap();
+    assert!(matches!(p.process(&mono), Err(VisionError::Format { seq: 4, .. })));
+}
+
+#[test]
+fn held_then_lost_then_reacquired() {
+    let cfg = VisionConfig::default();
+    let poses = approach_poses(200, 25.0, 15.0);
+    let good = SyntheticCamera::new(&model(), Scene::default(), poses.clone(), Duration::from_millis(33), 9)
+        .unwrap();
+    let dark = Scene { leds_m: Vec::new(), ..Scene::default() };
+    let none = SyntheticCamera::new(&model(), dark, poses.clone(), Duration::from_millis(33), 9).unwrap();
+    let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).unwrap();
+    let hold = cfg.hold_max_frames as u64;
+    let mut statuses = Vec::new();
+    for seq in 0..(3 + hold + 3 + 3) {
+        // Frames 3 .. 3 + hold + 3: the LEDs are off (the receiver's lights
+        // fail); then also one black and one saturated frame inside the gap.
+        let frame = if (3..3 + hold + 3).contains(&seq) {
+            match seq {
+                5 => Frame::new(seq, 700, 540, PixelFormat::Bgr8, vec![0u8; 700 * 540 * 3], 0).unwrap(),
+                6 => Frame::new(seq, 700, 540, PixelFormat::Bgr8, vec![255u8; 700 * 540 * 3], 0).unwrap(),
+                _ => none.render(seq, &poses[seq as usize]).unwrap(),
+            }
+        } else {
+            good.render(seq, &poses[seq as usize]).unwrap()
+        };
+        let m = p.process(&frame).unwrap();
+        check_finite(&m);
+        statuses.push(m.status);
+        if m.status == TrackStatus::Tracking {
+            let e =
+                (m.cam_from_rcv.unwrap().translation.vector - poses[seq as usize].translation.vector).norm();
+            assert!(e < 0.15, "frame {seq}: error {e} m");
+        }
+    }
+    let t = TrackStatus::Tracking;
+    assert_eq!(&statuses[..3], &[t, t, t]);
+    // Held for hold_max_frames frames, then lost.
+    assert!(statuses[3..3 + hold as usize].iter().all(|s| *s == TrackStatus::Held), "{statuses:?}");
+    assert_eq!(statuses[3 + hold as usize], TrackStatus::Lost, "{statuses:?}");
+    // Re-acquired on the first frame with LEDs again.
+    let back = (3 + hold + 3) as usize;
+    assert!(statuses[back..].iter().all(|s| *s == t), "{statuses:?}");
+}
