@@ -104,8 +104,9 @@ pub fn pyr_down(src: &Plane) -> Plane {
     let mut pad = vec![0.0f32; w + 4];
     for y in 0..h {
         let row = &src.data[y * w..(y + 1) * w];
-        for (i, p) in pad.iter_mut().enumerate() {
-            *p = row[reflect(i as isize - 2, w)];
+        pad[2..w + 2].copy_from_slice(row);
+        for i in [0, 1, w + 2, w + 3] {
+            pad[i] = row[reflect(i as isize - 2, w)];
         }
         for (ox, d) in tmp[y * ow..(y + 1) * ow].iter_mut().enumerate() {
             let s = &pad[2 * ox..2 * ox + 5];
@@ -185,40 +186,42 @@ pub fn normalize(map: &mut Plane) {
     let inv = 1.0 / max;
     map.data.iter_mut().for_each(|v| *v *= inv);
     let (w, h) = (map.width, map.height);
+    // The map inside a border of −∞, so every cell has 8 neighbours.
+    let pw = w + 2;
+    let mut padded = vec![f32::NEG_INFINITY; pw * (h + 2)];
+    for y in 0..h {
+        padded[(y + 1) * pw + 1..(y + 1) * pw + 1 + w].copy_from_slice(&map.data[y * w..(y + 1) * w]);
+    }
     let mut sum = 0.0f64;
     let mut count = 0usize;
     let mut global_seen = false;
-    for y in 0..h {
-        for x in 0..w {
-            let v = map.data[y * w + x];
-            if v <= LOCAL_MAX_FLOOR {
+    for y in 1..=h {
+        let (up, row, down) = (
+            &padded[(y - 1) * pw..y * pw],
+            &padded[y * pw..(y + 1) * pw],
+            &padded[(y + 1) * pw..(y + 2) * pw],
+        );
+        for x in 1..=w {
+            let v = row[x];
+            // Strictly above the neighbours before it in raster order, at least
+            // the neighbours after it.
+            if v <= LOCAL_MAX_FLOOR
+                || v <= row[x - 1]
+                || v < row[x + 1]
+                || v <= up[x - 1]
+                || v <= up[x]
+                || v <= up[x + 1]
+                || v < down[x - 1]
+                || v < down[x]
+                || v < down[x + 1]
+            {
                 continue;
             }
-            let mut is_max = true;
-            'n: for dy in -1isize..=1 {
-                for dx in -1isize..=1 {
-                    if dx == 0 && dy == 0 {
-                        continue;
-                    }
-                    let (nx, ny) = (x as isize + dx, y as isize + dy);
-                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
-                        continue;
-                    }
-                    let nv = map.data[ny as usize * w + nx as usize];
-                    let before = dy < 0 || (dy == 0 && dx < 0);
-                    if nv > v || (before && nv == v) {
-                        is_max = false;
-                        break 'n;
-                    }
-                }
-            }
-            if is_max {
-                if v >= 1.0 && !global_seen {
-                    global_seen = true;
-                } else {
-                    sum += f64::from(v);
-                    count += 1;
-                }
+            if v >= 1.0 && !global_seen {
+                global_seen = true;
+            } else {
+                sum += f64::from(v);
+                count += 1;
             }
         }
     }
@@ -264,8 +267,9 @@ fn filter_h(src: &Plane, taps: &[f32; 7]) -> Plane {
     let mut pad = vec![0.0f32; w + 6];
     for y in 0..h {
         let row = &src.data[y * w..(y + 1) * w];
-        for (i, p) in pad.iter_mut().enumerate() {
-            *p = row[reflect(i as isize - 3, w)];
+        pad[3..w + 3].copy_from_slice(row);
+        for i in [0, 1, 2, w + 3, w + 4, w + 5] {
+            pad[i] = row[reflect(i as isize - 3, w)];
         }
         let dst = &mut out.data[y * w..(y + 1) * w];
         for (k, t) in taps.iter().enumerate() {
@@ -355,8 +359,9 @@ fn feature_map(pyr: &[Plane], c: usize, s: usize, sign: f32, out_w: usize, out_h
         let wy = fy - y0 as f32;
         let (r0, r1) = (&hrows[y0 * cw..(y0 + 1) * cw], &hrows[y1 * cw..(y1 + 1) * cw]);
         let crow = &centre.data[y * cw..(y + 1) * cw];
-        for (((d, a), b), cv) in diff.iter_mut().zip(r0).zip(r1).zip(crow) {
-            *d = (cv - (a + wy * (b - a))).abs();
+        let (r0, r1, crow, diff) = (&r0[..cw], &r1[..cw], &crow[..cw], &mut diff[..cw]);
+        for x in 0..cw {
+            diff[x] = (crow[x] - (r0[x] + wy * (r1[x] - r0[x]))).abs();
         }
         let oy = (y / f).min(out_h - 1);
         let orow = &mut out.data[oy * out_w..(oy + 1) * out_w];
