@@ -89,6 +89,14 @@ fn run_glsdc(c: &Case) -> Isometry3<f64> {
         .cam_from_rcv
 }
 
+fn run_glsdc_unweighted(c: &Case) -> Isometry3<f64> {
+    let w = vec![1.0; c.objects.len()];
+    glsdc::solve(&k(), &c.objects, &c.images, &w, &c.start, &GlsdcSettings::default())
+        .expect("glsdc")
+        .estimate
+        .cam_from_rcv
+}
+
 fn run_lhm(c: &Case) -> Isometry3<f64> {
     let s = LhmSettings { max_iterations: 2000, tolerance: 1e-12 };
     lhm::solve(&k(), &c.objects, &c.images, None, &s).expect("lhm").cam_from_rcv
@@ -112,8 +120,12 @@ fn run_opencv(c: &Case) -> Isometry3<f64> {
 
 type Solver = fn(&Case) -> Isometry3<f64>;
 
-const METHODS: [(&str, Solver); 3] =
-    [("GLSDC", run_glsdc), ("LHM", run_lhm), ("OpenCV SQPNP+LM", run_opencv)];
+const METHODS: [(&str, Solver); 4] = [
+    ("GLSDC", run_glsdc),
+    ("GLSDC unweighted", run_glsdc_unweighted),
+    ("LHM", run_lhm),
+    ("OpenCV SQPNP+LM", run_opencv),
+];
 
 /// Median time of one call, µs, over batches of the given cases.
 fn median_us(f: Solver, cases: &[Case]) -> f64 {

@@ -143,8 +143,9 @@ pub struct Blob {
     pub signal: f64,
 }
 
-/// Floor of the centroid noise estimate: the weighted centroid's own bias on
-/// rendered spots (reference/vision.md §3.3), so no LED gets infinite weight.
+/// Added in quadrature to the centroid noise estimate: the weighted
+/// centroid's own bias on rendered spots (reference/vision.md §3.3), which
+/// pixel noise does not capture, so no LED gets an outsized weight.
 const SIGMA_FLOOR_PX: f64 = 0.02;
 
 /// The segmentation stage with its buffers, allocated once.
@@ -362,7 +363,7 @@ fn weighted_centroid(
             }
         }
     }
-    let sigma_px = (sigma_bg * spread.sqrt() / sw).max(SIGMA_FLOOR_PX);
+    let sigma_px = (sigma_bg * spread.sqrt() / sw).hypot(SIGMA_FLOOR_PX);
     Some(Blob { centroid_px: c, binary_centroid_px: binary, sigma_px, area_px: area, bbox, signal: sw })
 }
 
