@@ -20,7 +20,8 @@
 //! - orientation O(θ), θ ∈ {0°, 45°, 90°, 135°}: the even (cosine) Gabor
 //!   filter of I, envelope σ = 1.2 px, wavelength 4 px, on 7x7 taps. The
 //!   isotropic envelope makes each of these separable (0°, 90° directly; 45°
-//!   and 135° as cos·cos ∓ sin·sin), so they cost 8 one-dimensional passes.
+//!   and 135° as cos·cos ∓ sin·sin), so they cost 8 one-dimensional passes
+//!   (OpenCV's `sepFilter2D`, checked against plain Rust passes in a test).
 //!
 //! Feature maps (42): I(c,s) = |I(c) ⊖ I(s)|, RG(c,s) = |RG(c) ⊖ (−RG(s))|,
 //! BY(c,s) = |BY(c) ⊖ (−BY(s))| (Itti's double-opponent form, eq. 2-3 of the
@@ -261,6 +262,7 @@ impl GaborTaps {
     }
 }
 
+#[cfg(test)]
 fn filter_h(src: &Plane, taps: &[f32; 7]) -> Plane {
     let (w, h) = (src.width, src.height);
     let mut out = Plane::zeros(w, h);
@@ -281,6 +283,7 @@ fn filter_h(src: &Plane, taps: &[f32; 7]) -> Plane {
     out
 }
 
+#[cfg(test)]
 fn filter_v(src: &Plane, taps: &[f32; 7]) -> Plane {
     let (w, h) = (src.width, src.height);
     let mut out = Plane::zeros(w, h);
@@ -297,16 +300,48 @@ fn filter_v(src: &Plane, taps: &[f32; 7]) -> Plane {
     out
 }
 
-/// The four orientation responses of one intensity level.
-fn gabor4(i: &Plane, g: &GaborTaps) -> [Plane; 4] {
-    let h_env_cos = filter_h(i, &g.env_cos);
-    let h_env = filter_h(i, &g.env);
-    let h_dc = filter_h(i, &g.diag_cos);
-    let h_ds = filter_h(i, &g.diag_sin);
-    let o0 = filter_v(&h_env_cos, &g.env);
-    let o90 = filter_v(&h_env, &g.env_cos);
-    let cc = filter_v(&h_dc, &g.diag_cos);
-    let ss = filter_v(&h_ds, &g.diag_sin);
+/// The four orientation responses of one intensity level, with OpenCV's
+/// `sepFilter2D` (SIMD; correlation with BORDER_REFLECT_101, as
+/// [`filter_h`]/[`filter_v`]; the sine factor's sign flip cancels between
+/// its two passes).
+fn gabor4(i: &Plane, g: &GaborTaps) -> Result<[Plane; 4], VisionError> {
+    let (w, h) = (i.width, i.height);
+    let src = Mat::new_rows_cols_with_data(h as i32, w as i32, &i.data).stage("saliency: gabor")?;
+    let sep = |kx: &[f32; 7], ky: &[f32; 7]| -> Result<Plane, VisionError> {
+        let (mx, my) =
+            (Mat::from_slice(kx).stage("saliency: gabor")?, Mat::from_slice(ky).stage("saliency: gabor")?);
+        let mut dst = Mat::default();
+        imgproc::sep_filter_2d(
+            &src,
+            &mut dst,
+            core::CV_32F,
+            &mx,
+            &my,
+            core::Point::new(-1, -1),
+            0.0,
+            core::BORDER_DEFAULT,
+        )
+        .stage("saliency: gabor")?;
+        Ok(Plane { width: w, height: h, data: dst.data_typed::<f32>().stage("saliency: gabor")?.to_vec() })
+    };
+    let o0 = sep(&g.env_cos, &g.env)?;
+    let o90 = sep(&g.env, &g.env_cos)?;
+    let cc = sep(&g.diag_cos, &g.diag_cos)?;
+    let ss = sep(&g.diag_sin, &g.diag_sin)?;
+    let o45 = Plane { width: w, height: h, data: cc.data.iter().zip(&ss.data).map(|(a, b)| a - b).collect() };
+    let o135 =
+        Plane { width: w, height: h, data: cc.data.iter().zip(&ss.data).map(|(a, b)| a + b).collect() };
+    Ok([o0, o45, o90, o135])
+}
+
+/// The same responses with the plain Rust passes; the reference
+/// [`gabor4`] is tested against.
+#[cfg(test)]
+fn gabor4_reference(i: &Plane, g: &GaborTaps) -> [Plane; 4] {
+    let o0 = filter_v(&filter_h(i, &g.env_cos), &g.env);
+    let o90 = filter_v(&filter_h(i, &g.env), &g.env_cos);
+    let cc = filter_v(&filter_h(i, &g.diag_cos), &g.diag_cos);
+    let ss = filter_v(&filter_h(i, &g.diag_sin), &g.diag_sin);
     let o45 = Plane {
         width: cc.width,
         height: cc.height,
@@ -436,27 +471,27 @@ impl Saliency {
         let (w, h) = (self.quarter.cols() as usize, self.quarter.rows() as usize);
         let px = self.quarter.data_bytes().stage("saliency: level 2")?;
         // Level-2 channels.
+        let px = &px[..3 * w * h];
         let mut i2 = Plane::zeros(w, h);
-        for (k, v) in i2.data.iter_mut().enumerate() {
-            *v = (f32::from(px[3 * k]) + f32::from(px[3 * k + 1]) + f32::from(px[3 * k + 2])) / (3.0 * 255.0);
+        for (v, p) in i2.data.iter_mut().zip(px.chunks_exact(3)) {
+            *v = (f32::from(p[0]) + f32::from(p[1]) + f32::from(p[2])) * (1.0 / (3.0 * 255.0));
         }
-        let i_max = i2.max();
+        let i_min = i2.max() / 10.0;
         let mut rg2 = Plane::zeros(w, h);
         let mut by2 = Plane::zeros(w, h);
-        for k in 0..w * h {
-            let i = i2.data[k];
-            if i <= i_max / 10.0 || i <= 0.0 {
+        for (((p, &i), rg), by) in px.chunks_exact(3).zip(&i2.data).zip(&mut rg2.data).zip(&mut by2.data) {
+            if i <= i_min || i <= 0.0 {
                 continue;
             }
-            let b = f32::from(px[3 * k]) / 255.0 / i;
-            let g = f32::from(px[3 * k + 1]) / 255.0 / i;
-            let r = f32::from(px[3 * k + 2]) / 255.0 / i;
-            let rr = (r - (g + b) / 2.0).max(0.0);
-            let gg = (g - (r + b) / 2.0).max(0.0);
-            let bb = (b - (r + g) / 2.0).max(0.0);
-            let yy = ((r + g) / 2.0 - (r - g).abs() / 2.0 - b).max(0.0);
-            rg2.data[k] = rr - gg;
-            by2.data[k] = bb - yy;
+            // r, g, b in [0, 1], divided by I.
+            let inv = 1.0 / (255.0 * i);
+            let (b, g, r) = (f32::from(p[0]) * inv, f32::from(p[1]) * inv, f32::from(p[2]) * inv);
+            let rr = (r - (g + b) * 0.5).max(0.0);
+            let gg = (g - (r + b) * 0.5).max(0.0);
+            let bb = (b - (r + g) * 0.5).max(0.0);
+            let yy = ((r + g) * 0.5 - (r - g).abs() * 0.5 - b).max(0.0);
+            *rg = rr - gg;
+            *by = bb - yy;
         }
         // Pyramids, levels 2..=8 (index 0 = level 2).
         let pyramid = |base: Plane| -> Vec<Plane> {
@@ -473,7 +508,7 @@ impl Saliency {
         // Orientation pyramids, one per angle: O(σ, θ) = Gabor_θ(I(σ)).
         let mut po: [Vec<Plane>; 4] = Default::default();
         for level in &pi {
-            for (t, o) in gabor4(level, &self.gabor).into_iter().enumerate() {
+            for (t, o) in gabor4(level, &self.gabor)?.into_iter().enumerate() {
                 po[t].push(o);
             }
         }
@@ -595,6 +630,24 @@ mod tests {
         assert_eq!((dst.cols() as usize, dst.rows() as usize), (ours.width, ours.height));
         for (a, b) in ours.data.iter().zip(theirs) {
             assert!((a - b).abs() < 1e-3, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn opencv_gabor_equals_the_rust_passes() {
+        let (w, h) = (41usize, 29usize);
+        let p = Plane {
+            width: w,
+            height: h,
+            data: (0..w * h).map(|k| ((k * 7919) % 97) as f32 / 97.0).collect(),
+        };
+        let g = GaborTaps::new(1.2, 4.0);
+        let fast = gabor4(&p, &g).unwrap();
+        let slow = gabor4_reference(&p, &g);
+        for (a, b) in fast.iter().zip(&slow) {
+            for (x, y) in a.data.iter().zip(&b.data) {
+                assert!((x - y).abs() < 1e-4, "{x} vs {y}");
+            }
         }
     }
 
