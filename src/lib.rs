@@ -16,7 +16,8 @@
 //!
 //! ## Layout
 //! - [`camera`]: `Frame`, the `FrameSource` trait every source implements, and the sources:
-//!   the Aravis GigE camera, replay of image folders and MCAP recordings, FlightGear's window.
+//!   the Aravis GigE camera, replay of image folders and MCAP recordings, the synthetic
+//!   renderer, FlightGear's window.
 //! - [`calibration`]: camera model and files, chessboard calibration, undistortion, screen homography.
 //! - [`config`]: the typed config tree, validated once at load.
 //! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.
@@ -27,6 +28,8 @@
 //! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
+//! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
+//! - [`vision`]: frame to pose: Itti saliency, HSI LEDs, Munkres matching, GLSDC/LHM.
 
 pub mod calibration;
 pub mod camera;
@@ -35,8 +38,10 @@ pub mod control;
 pub mod flightgear;
 pub mod geometry;
 pub mod notify;
+pub mod replay;
 pub mod report;
 pub mod shutdown;
 pub mod sim;
 pub mod telemetry;
+pub mod vision;
 pub mod world;

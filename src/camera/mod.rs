@@ -13,6 +13,7 @@
 //! - [`recorder`]: recordings in MCAP (ROS 2 `sensor_msgs/msg/Image` in CDR).
 //! - [`ros2`]: the CDR encoding of the ROS 2 messages recordings hold.
 //! - [`config`]: the `[camera]` config section.
+//! - [`synthetic`]: the rendered tanker camera (scene, LEDs, distractors, noise, distortion).
 
 pub mod aravis;
 pub mod bayer;
@@ -22,6 +23,7 @@ pub mod latest;
 pub mod recorder;
 pub mod replay;
 pub mod ros2;
+pub mod synthetic;
 pub mod x11;
 
 use std::path::PathBuf;
