@@ -24,7 +24,7 @@
 //! - [`world`]: the world snapshot (tanker, receiver, boom) every stage reads.
 //! - [`control`]: turbulence, boom, stationkeeping, the docking scenario and Monte Carlo.
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
-//! - [`sim`]: the `sim` mode's orchestration.
+//! - [`daemon`]: the closed loop (source, vision, control, FlightGear) that `sim` and `run` drive.
 //! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
@@ -35,13 +35,13 @@ pub mod calibration;
 pub mod camera;
 pub mod config;
 pub mod control;
+pub mod daemon;
 pub mod flightgear;
 pub mod geometry;
 pub mod notify;
 pub mod replay;
 pub mod report;
 pub mod shutdown;
-pub mod sim;
 pub mod telemetry;
 pub mod vision;
 pub mod world;

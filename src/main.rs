@@ -14,7 +14,7 @@ use aar_hil::calibration::calibrate::{self, ImageProgress};
 use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
 use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::config::{Config, ConfigError};
-use aar_hil::sim::{self, SimOptions};
+use aar_hil::daemon::{self, DaemonOptions, SourceKind};
 
 #[derive(Parser)]
 #[command(
@@ -35,16 +35,19 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the digital simulation and send it to FlightGear over UDP multiplayer.
+    /// Run the digital simulation: the paper's closed loop with no hardware.
     ///
-    /// The receiver flies level (240 m/s, 4000 m on shipped defaults) with its
-    /// receptacle starting 33.5 m behind and 8 m below the tanker; the tanker's
-    /// APF stationkeeping closes to the docking point, the boom is released
-    /// below 29.5 m and docks. Turbulence, the boom, the controllers and the
-    /// scenario come from the [control] config. Without --duration the run
-    /// ends when the scenario does and prints a JSON summary as its last line.
-    /// FlightGear is optional (packets to a host that is not listening are
-    /// counted and warned about once a minute).
+    /// The synthetic camera renders the simulated world's true state through
+    /// the nominal 700x540, 41 deg camera; the vision pipeline measures the
+    /// receiver's pose from the seven LEDs; the controllers act on that
+    /// measurement ([control] pose_source = "true" uses the truth instead).
+    /// The receiver flies level (240 m/s, 4000 m on shipped defaults) with
+    /// its receptacle starting 33.5 m behind and 8 m below the tanker; APF
+    /// stationkeeping closes to the docking point, the boom is released below
+    /// 29.5 m and docks. Writes telemetry.csv and the report's plots to --out
+    /// and prints a JSON summary as its last line. Without --duration the run
+    /// ends when the scenario does. FlightGear is optional (packets to a host
+    /// that is not listening are counted and warned about once a minute).
     Sim(SimArgs),
     /// Draw PNG plots from a telemetry CSV (written by sim or replay).
     ///
@@ -292,9 +295,15 @@ struct SimArgs {
     /// check what FlightGear shows against what was sent.
     #[arg(long)]
     hold: bool,
-    /// Write a per-tick telemetry CSV (phase, poses, boom, tip distance) here.
-    #[arg(long, value_name = "PATH")]
-    telemetry: Option<PathBuf>,
+    /// Directory for telemetry.csv and the report's PNG plots.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Skip drawing the report at the end.
+    #[arg(long)]
+    no_report: bool,
+    /// Frame rate of the synthetic camera, Hz.
+    #[arg(long, default_value_t = 30.0)]
+    frame_rate: f64,
 }
 
 fn parse_duration(s: &str) -> Result<Duration, String> {
@@ -390,28 +399,31 @@ fn run_sim(args: SimArgs) -> ExitCode {
         Ok(rt) => rt,
         Err(code) => return code,
     };
-    let opts = SimOptions {
+    let opts = DaemonOptions {
+        source: SourceKind::SyntheticWorld,
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: args.hold,
-        telemetry: args.telemetry,
+        out_dir: args.out.clone(),
+        model: None,
+        frame_rate_hz: args.frame_rate,
+        mode: "sim",
     };
     let result = rt.block_on(async {
         let shutdown = aar_hil::shutdown::on_signals()?;
-        sim::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
+        daemon::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
     });
     match result {
         Ok(summary) => {
-            println!(
-                "{{\"sim_time_s\":{:.3},\"separation_m\":{:.3},\"packets_sent\":{},\"refused\":{},\"final_state\":\"{}\",\"docked\":{},\"miss_m\":{:.4}}}",
-                summary.sim_time_s,
-                summary.separation_m,
-                summary.sender.packets_sent,
-                summary.sender.refused,
-                summary.final_state,
-                summary.docked,
-                summary.miss_m
-            );
+            if !args.no_report {
+                match aar_hil::report::run(&summary.telemetry, &args.out) {
+                    Ok(files) => {
+                        tracing::info!(plots = files.len(), dir = %args.out.display(), "report written")
+                    }
+                    Err(e) => eprintln!("warning: report not written: {e}"),
+                }
+            }
+            print_line(&summary.to_json());
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -419,6 +431,12 @@ fn run_sim(args: SimArgs) -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// Prints one line to stdout; a closed pipe (`| head`) is not an error worth a panic.
+fn print_line(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{line}");
 }
 
 fn print_progress(p: ImageProgress<'_>) {

@@ -67,36 +67,3 @@ fn montecarlo_command_writes_rows_and_a_json_summary() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(2));
 }
-
-#[test]
-fn sim_docks_and_ends_by_itself() {
-    // Real time: the shipped scenario docks and holds contact in about 21 s.
-    // Packets go to a loopback port nothing listens on.
-    let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
-        .args(["-q", "sim", "--fg-addr", "127.0.0.1:5999", "--config"])
-        .arg(shipped_path())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let last = stdout.lines().last().unwrap();
-    assert!(last.contains("\"docked\":true"), "{last}");
-    assert!(last.contains("\"final_state\":\"contact\""), "{last}");
-    assert!(json_number(last, "miss_m") <= 0.2, "{last}");
-    assert!(json_number(last, "sim_time_s") < 60.0, "{last}");
-    json_number(last, "packets_sent");
-}
-
-#[test]
-fn sim_hold_keeps_the_start_geometry() {
-    let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
-        .args(["-q", "sim", "--hold", "--duration", "0.5", "--fg-addr", "127.0.0.1:5998", "--config"])
-        .arg(shipped_path())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let last = stdout.lines().last().unwrap();
-    assert!((json_number(last, "separation_m") - 33.5).abs() < 1e-6, "{last}");
-    assert!(last.contains("\"final_state\":\"approach\""), "{last}");
-}

@@ -75,8 +75,10 @@ fn start_daemon(
     ]);
     let daemon = Daemon(
         common::aar_hil()
-            .args(["sim", "--hold", "--duration", "90", "-q", "--config"])
+            .args(["sim", "--hold", "--no-report", "--duration", "90", "-q", "--config"])
             .arg(&config)
+            .arg("--out")
+            .arg(dir.path())
             .args(["--fg-addr", &format!("127.0.0.1:{}", fg.mp_in), "--fg-addr", &tap_addr.to_string()])
             .stdout(Stdio::null())
             .spawn()

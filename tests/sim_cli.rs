@@ -11,11 +11,22 @@ use aar_hil::flightgear::mp::{self, Message};
 
 #[test]
 fn sends_both_aircraft_at_the_configured_rate_with_valid_packets() {
+    let out_dir = tempfile::tempdir().unwrap();
     let sock = common::fgfs::bind_udp_low();
     let addr = sock.local_addr().unwrap();
     sock.set_read_timeout(Some(Duration::from_millis(200))).unwrap();
     let mut child = common::aar_hil()
-        .args(["sim", "-q", "--duration", "3", "--fg-addr", &addr.to_string()])
+        .args([
+            "sim",
+            "-q",
+            "--no-report",
+            "--out",
+            out_dir.path().to_str().unwrap(),
+            "--duration",
+            "3",
+            "--fg-addr",
+            &addr.to_string(),
+        ])
         .stdout(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -74,10 +85,20 @@ fn sends_both_aircraft_at_the_configured_rate_with_valid_packets() {
 
 #[test]
 fn a_flightgear_that_is_not_listening_never_stops_the_daemon() {
+    let out_dir = tempfile::tempdir().unwrap();
     // Bind and drop: nothing listens on this port afterwards.
     let closed = common::fgfs::bind_udp_low().local_addr().unwrap();
     let out = common::aar_hil()
-        .args(["sim", "--duration", "3", "--fg-addr", &closed.to_string()])
+        .args([
+            "sim",
+            "--no-report",
+            "--out",
+            out_dir.path().to_str().unwrap(),
+            "--duration",
+            "3",
+            "--fg-addr",
+            &closed.to_string(),
+        ])
         .env("RUST_LOG", "info")
         .env("NO_COLOR", "1")
         .output()

@@ -24,6 +24,7 @@ pub mod recorder;
 pub mod replay;
 pub mod ros2;
 pub mod synthetic;
+pub mod world_view;
 pub mod x11;
 
 use std::path::PathBuf;

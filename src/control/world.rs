@@ -270,6 +270,12 @@ impl ControlWorld {
         self.boom.pose()
     }
 
+    /// The boom command in force (from the latest [`ControlWorld::command`]).
+    #[must_use]
+    pub fn boom_command(&self) -> BoomPose {
+        self.boom_cmd
+    }
+
     #[must_use]
     pub fn mount(&self) -> &CameraMount {
         &self.mount
