@@ -258,6 +258,7 @@ pub async fn run(
     let (vision_tx, mut vision_rx) = watch::channel::<Option<VisionOut>>(None);
     let vision_thread = {
         let (frames, counters) = (frames.clone(), counters.clone());
+        let model_size = (model.width, model.height);
         std::thread::Builder::new()
             .name("vision".into())
             .spawn(move || {
@@ -272,7 +273,17 @@ pub async fn run(
                         Handover::Timeout(_) => continue,
                     };
                     let t0 = Instant::now();
-                    let result = if frame.format == PixelFormat::Bgr8 {
+                    let result = if (frame.width, frame.height) != (model_size.0, model_size.1) {
+                        // Checked before demosaicing: a frame of the wrong size
+                        // costs nothing but its error row.
+                        Err(VisionError::FrameSize {
+                            seq: frame.seq,
+                            width: frame.width,
+                            height: frame.height,
+                            expected_width: model_size.0,
+                            expected_height: model_size.1,
+                        })
+                    } else if frame.format == PixelFormat::Bgr8 {
                         pipeline.process(&frame)
                     } else {
                         crate::camera::bayer::to_bgr(&frame)

@@ -97,6 +97,13 @@ enum Command {
     /// frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz (cam_from_rcv: metres
     /// and a Rodrigues vector). Exit 2 on a missing or malformed input file.
     Replay(ReplayArgs),
+    /// Run the rig: the configured camera ([camera] of --config: the Aravis
+    /// GigE camera filming FlightGear's screen, or a replay) feeds the
+    /// vision, the controllers act on the measured pose, FlightGear is driven
+    /// over UDP multiplayer. Telemetry and plots go to --out. Under systemd
+    /// (Type=notify) it reports READY after the first processed frame and
+    /// feeds the watchdog only while frames are processed.
+    Run(RunArgs),
 }
 
 #[derive(Args)]
@@ -281,6 +288,26 @@ fn parse_pose(s: &str) -> Result<[f64; 6], String> {
 }
 
 #[derive(Args)]
+struct RunArgs {
+    /// Config file; needs a [camera] section.
+    #[arg(long, default_value = "config/hil.toml")]
+    config: PathBuf,
+    /// Camera model (OpenCV FileStorage or ROS camera_info YAML); default:
+    /// calibration/nominal-700x540.yml's nominal camera.
+    #[arg(long, value_name = "FILE.yml")]
+    calibration: Option<PathBuf>,
+    /// Stop after this long (default: when the scenario ends, or on SIGTERM).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration)]
+    duration: Option<Duration>,
+    /// FlightGear MP input HOST:PORT (repeatable); replaces flightgear.hosts.
+    #[arg(long = "fg-addr", value_name = "HOST:PORT", value_parser = parse_fg_addr)]
+    fg_addr: Vec<String>,
+    /// Directory for telemetry.csv and the report.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
 struct SimArgs {
     /// Config file.
     #[arg(long, default_value = "config/sim.toml")]
@@ -342,6 +369,7 @@ fn main() -> ExitCode {
     init_logging(cli.verbose, cli.quiet);
     match cli.command {
         Command::Sim(args) => run_sim(args),
+        Command::Run(args) => run_rig(args),
         Command::Replay(args) => run_replay(args),
         Command::Calibrate(args) => run_calibrate(args),
         Command::CalibrateScreen(args) => run_calibrate_screen(args),
@@ -422,6 +450,68 @@ fn run_sim(args: SimArgs) -> ExitCode {
                     }
                     Err(e) => eprintln!("warning: report not written: {e}"),
                 }
+            }
+            print_line(&summary.to_json());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run_rig(args: RunArgs) -> ExitCode {
+    let cfg = match load(&args.config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let Some(camera) = cfg.camera.clone() else {
+        eprintln!(
+            "error: {}: no [camera] section: the rig needs a camera (or a replay)",
+            args.config.display()
+        );
+        return ExitCode::from(2);
+    };
+    let model = match &args.calibration {
+        Some(p) => match aar_hil::calibration::CameraModel::load(p) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => None,
+    };
+    let source = match camera.open() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: camera: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let rt = match runtime() {
+        Ok(rt) => rt,
+        Err(code) => return code,
+    };
+    let opts = DaemonOptions {
+        source: SourceKind::External(source),
+        duration: args.duration,
+        fg_hosts: args.fg_addr,
+        hold: false,
+        out_dir: args.out.clone(),
+        model,
+        frame_rate_hz: 30.0,
+        mode: "run",
+    };
+    let result = rt.block_on(async {
+        let shutdown = aar_hil::shutdown::on_signals()?;
+        daemon::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
+    });
+    match result {
+        Ok(summary) => {
+            if let Err(e) = aar_hil::report::run(&summary.telemetry, &args.out) {
+                eprintln!("warning: report not written: {e}");
             }
             print_line(&summary.to_json());
             ExitCode::SUCCESS

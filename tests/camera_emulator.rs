@@ -8,10 +8,11 @@
 //! tests run one at a time: a nextest test group (`.config/nextest.toml`)
 //! and, for plain `cargo test`, an exclusive file lock.
 
-use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
+
+mod common;
 
 use aar_hil::camera::aravis::AravisCamera;
 use aar_hil::camera::config::{AravisConfig, Region};
@@ -19,41 +20,7 @@ use aar_hil::camera::recorder::{self, McapRecorder};
 use aar_hil::camera::replay::{self, Pace, ReplayOptions};
 use aar_hil::camera::{CameraError, Frame, FrameSource, PixelFormat, bayer};
 
-const EMULATOR: &str = "arv-fake-gv-camera-0.8";
-
-/// Holds the emulator lock for the life of a test.
-struct EmulatorLock(#[allow(dead_code)] File);
-
-fn lock_emulator() -> EmulatorLock {
-    let path = std::env::temp_dir().join("aar-hil-gige-emulator.lock");
-    let file = File::options().create(true).truncate(false).write(true).open(&path).unwrap();
-    file.lock().unwrap();
-    EmulatorLock(file)
-}
-
-/// One emulator process, killed (by its PID) when dropped.
-struct Emulator {
-    child: Child,
-}
-
-impl Emulator {
-    fn start(serial: &str) -> Self {
-        let child = Command::new(EMULATOR)
-            .args(["-i", "127.0.0.1", "-s", serial])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("cannot start {EMULATOR} (Debian package aravis-tools): {e}"));
-        Self { child }
-    }
-}
-
-impl Drop for Emulator {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
+use common::emulator::{Emulator, lock_emulator};
 
 /// The rig's format and rate, on the emulator's sensor cut to the Manta's 1292x964.
 fn manta_like() -> AravisConfig {

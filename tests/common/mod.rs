@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)] // each test binary uses a different part
 
+pub mod emulator;
 pub mod fgfs;
 pub mod xvfb;
 

@@ -1,0 +1,43 @@
+//! The GigE Vision emulator (`arv-fake-gv-camera-0.8`, Debian package
+//! aravis-tools) on 127.0.0.1, for tests that need a real GigE peer.
+//! Emulator tests share the address: nextest runs them in one group, and a
+//! file lock serialises them under plain `cargo test` too.
+
+use std::fs::File;
+use std::process::{Child, Command, Stdio};
+
+const EMULATOR: &str = "arv-fake-gv-camera-0.8";
+
+/// Holds the emulator lock for the life of a test.
+pub struct EmulatorLock(#[allow(dead_code)] File);
+
+pub fn lock_emulator() -> EmulatorLock {
+    let path = std::env::temp_dir().join("aar-hil-gige-emulator.lock");
+    let file = File::options().create(true).truncate(false).write(true).open(&path).unwrap();
+    file.lock().unwrap();
+    EmulatorLock(file)
+}
+
+/// One emulator process, killed (by its PID) when dropped.
+pub struct Emulator {
+    child: Child,
+}
+
+impl Emulator {
+    pub fn start(serial: &str) -> Self {
+        let child = Command::new(EMULATOR)
+            .args(["-i", "127.0.0.1", "-s", serial])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start {EMULATOR} (Debian package aravis-tools): {e}"));
+        Self { child }
+    }
+}
+
+impl Drop for Emulator {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
