@@ -270,6 +270,27 @@ mod tests {
         assert!(err.contains("flightgear.rate_hz"), "{err}");
     }
 
+    proptest::proptest! {
+        #[test]
+        fn loading_is_total_on_arbitrary_text(text in "\\PC{0,400}") {
+            let _ = Config::from_toml_str(&text, Path::new("fuzz.toml"));
+        }
+
+        /// The shipped file with one byte changed or cut short: a config or
+        /// an error naming the file, never a panic.
+        #[test]
+        fn loading_is_total_on_mutated_configs(at in 0usize..20_000, byte in proptest::prelude::any::<u8>(), cut in proptest::prelude::any::<bool>()) {
+            let mut bytes = sim_text().into_bytes();
+            let at = at % bytes.len();
+            if cut { bytes.truncate(at) } else { bytes[at] = byte }
+            if let Ok(text) = String::from_utf8(bytes)
+                && let Err(e) = Config::from_toml_str(&text, Path::new("m.toml"))
+            {
+                proptest::prop_assert!(e.to_string().starts_with("m.toml: "), "{}", e);
+            }
+        }
+    }
+
     #[test]
     fn missing_file_is_a_read_error_naming_it() {
         let err = Config::load(Path::new("/nonexistent/aar.toml")).unwrap_err().to_string();
