@@ -340,7 +340,7 @@ pub async fn run(
     // Control loop (this task).
     let mut control = ControlLoop {
         truth_history: VecDeque::new(),
-        latencies_ms: Vec::new(),
+        latencies: LatencyHistogram::default(),
         frames_tracking: 0,
         measurements_dropped: 0,
         telemetry_dropped: 0,
@@ -499,7 +499,7 @@ struct ControlLoop {
     /// Recent truths by simulation time, to score each frame against the
     /// truth it was rendered from.
     truth_history: VecDeque<CameraTruth>,
-    latencies_ms: Vec<f64>,
+    latencies: LatencyHistogram,
     frames_tracking: u64,
     measurements_dropped: u64,
     telemetry_dropped: u64,
@@ -554,7 +554,7 @@ impl ControlLoop {
             world.command(measurement);
         }
         let latency_ms = out.received_at.elapsed().as_secs_f64() * 1e3;
-        self.latencies_ms.push(latency_ms);
+        self.latencies.record(latency_ms);
 
         let boom = world.boom_pose();
         let marker_error_px = match (truth, out.cam_from_rcv) {
@@ -606,12 +606,75 @@ impl ControlLoop {
     }
 
     fn latency_percentiles(&self) -> (f64, f64) {
-        if self.latencies_ms.is_empty() {
-            return (f64::NAN, f64::NAN);
+        (self.latencies.quantile_ms(0.5), self.latencies.quantile_ms(0.99))
+    }
+}
+
+/// Frame-to-command latencies in fixed 10 µs bins up to 100 ms (and one
+/// overflow bin), so a run of any length keeps constant memory and still
+/// gives p50/p99 to 10 µs.
+struct LatencyHistogram {
+    bins: Vec<u32>,
+    overflow: u64,
+    max_ms: f64,
+    count: u64,
+}
+
+impl LatencyHistogram {
+    const BIN_MS: f64 = 0.01;
+    const BINS: usize = 10_000;
+
+    fn record(&mut self, ms: f64) {
+        self.count += 1;
+        self.max_ms = self.max_ms.max(ms);
+        let i = (ms.max(0.0) / Self::BIN_MS) as usize;
+        match self.bins.get_mut(i) {
+            Some(b) => *b = b.saturating_add(1),
+            None => self.overflow += 1,
         }
-        let mut v = self.latencies_ms.clone();
-        v.sort_by(f64::total_cmp);
-        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-        (at(0.5), at(0.99))
+    }
+
+    /// The upper edge of the bin holding quantile `q`; NaN before any sample.
+    fn quantile_ms(&self, q: f64) -> f64 {
+        if self.count == 0 {
+            return f64::NAN;
+        }
+        let rank = ((self.count - 1) as f64 * q).round() as u64 + 1;
+        let mut seen = 0u64;
+        for (i, &n) in self.bins.iter().enumerate() {
+            seen += u64::from(n);
+            if seen >= rank {
+                return (i + 1) as f64 * Self::BIN_MS;
+            }
+        }
+        self.max_ms
+    }
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        Self { bins: vec![0; Self::BINS], overflow: 0, max_ms: 0.0, count: 0 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn histogram_quantiles_to_the_bin() {
+        let mut h = LatencyHistogram::default();
+        assert!(h.quantile_ms(0.5).is_nan());
+        for i in 1..=100 {
+            h.record(f64::from(i) * 0.1); // 0.1 .. 10.0 ms
+        }
+        // The sample at index round((n-1)q) of the sorted values, to one bin
+        // (the upper edge): 5.1 ms and 9.9 ms.
+        let (p50, p99) = (h.quantile_ms(0.5), h.quantile_ms(0.99));
+        assert!((5.1..=5.1 + 0.01 + 1e-9).contains(&p50), "{p50}");
+        assert!((9.9..=9.9 + 0.01 + 1e-9).contains(&p99), "{p99}");
+        h.record(500.0);
+        assert_eq!(h.overflow, 1);
+        assert_eq!(h.quantile_ms(1.0), 500.0);
     }
 }
