@@ -36,6 +36,7 @@ use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
 
 use crate::calibration::CameraModel;
+use crate::camera::aravis::counters::CounterSnapshot;
 use crate::camera::latest::{Handover, Latest};
 use crate::camera::synthetic::Scene;
 use crate::camera::world_view::{CameraTruth, WorldView, body_from_marker};
@@ -95,16 +96,24 @@ pub struct RunSummary {
     pub latency_ms_p99: f64,
     pub sender: SenderStats,
     pub telemetry: PathBuf,
+    /// The camera's stream counters at the end, where the source has them.
+    pub camera: Option<CounterSnapshot>,
 }
 
 impl RunSummary {
     /// One line of JSON.
     #[must_use]
     pub fn to_json(&self) -> String {
+        let camera = self.camera.map_or(String::new(), |c| {
+            format!(
+                ",\"camera\":{{\"completed\":{},\"failed\":{},\"underruns\":{},\"missing_packets\":{},\"resent_packets\":{},\"dropped_downstream\":{}}}",
+                c.completed, c.failed, c.underruns, c.missing_packets, c.resent_packets, c.dropped_downstream
+            )
+        });
         format!(
             "{{\"final_state\":\"{}\",\"docked\":{},\"miss_m\":{:.4},\"frames\":{},\"frames_tracking\":{},\
 \"latency_ms_p50\":{:.3},\"latency_ms_p99\":{:.3},\"sim_time_s\":{:.3},\"separation_m\":{:.3},\
-\"frames_dropped\":{},\"measurements_dropped\":{},\"telemetry_dropped\":{},\"packets_sent\":{},\"refused\":{}}}",
+\"frames_dropped\":{},\"measurements_dropped\":{},\"telemetry_dropped\":{},\"packets_sent\":{},\"refused\":{}{camera}}}",
             self.final_state,
             self.docked,
             self.miss_m,
@@ -160,7 +169,12 @@ struct VisionOut {
 #[derive(Default)]
 struct Counters {
     frames: AtomicU64,
+    /// Measurements the vision handed over (control may see fewer: the
+    /// hand-over keeps only the latest).
+    measurements: AtomicU64,
     camera_lost: AtomicBool,
+    /// The source's own counters (GigE stream health), refreshed per frame.
+    camera: std::sync::Mutex<Option<CounterSnapshot>>,
 }
 
 fn rodrigues(p: &Isometry3<f64>) -> [f64; 6] {
@@ -237,6 +251,11 @@ pub async fn run(
                         Ok(Some(frame)) => {
                             backoff = Duration::from_millis(100);
                             counters.camera_lost.store(false, Ordering::Relaxed);
+                            if let Some(c) = source.counters()
+                                && let Ok(mut slot) = counters.camera.lock()
+                            {
+                                *slot = Some(c);
+                            }
                             frames.publish(frame);
                         }
                         Ok(None) => break,
@@ -317,6 +336,7 @@ pub async fn run(
                             error: Some(e.to_string()),
                         },
                     };
+                    counters.measurements.fetch_add(1, Ordering::Relaxed);
                     if vision_tx.send(Some(out)).is_err() {
                         break;
                     }
@@ -342,9 +362,8 @@ pub async fn run(
         truth_history: VecDeque::new(),
         latencies: LatencyHistogram::default(),
         frames_tracking: 0,
-        measurements_dropped: 0,
+        measurements_seen: 0,
         telemetry_dropped: 0,
-        last_seq: None,
         k: Pinhole::of(&model),
         layout,
         use_truth: cfg.control.pose_source == PoseSource::True,
@@ -428,6 +447,17 @@ pub async fn run(
                 latency_ms_p99 = format!("{p99:.2}"),
                 "running"
             );
+            if let Some(c) = counters.camera.lock().ok().and_then(|c| *c) {
+                info!(
+                    completed = c.completed,
+                    failed = c.failed,
+                    underruns = c.underruns,
+                    missing_packets = c.missing_packets,
+                    resent_packets = c.resent_packets,
+                    dropped_downstream = c.dropped_downstream,
+                    "camera"
+                );
+            }
             notifier.status(&format!("mode={} fps={fps:.1} state={state}", opts.mode));
         }
         if deadline.is_none() && !opts.hold && world.scenario().finished {
@@ -468,12 +498,17 @@ pub async fn run(
         frames: counters.frames.load(Ordering::Relaxed),
         frames_tracking: control.frames_tracking,
         frames_dropped_source: frames.dropped(),
-        measurements_dropped: control.measurements_dropped,
+        // Handed over by vision but replaced before control took them.
+        measurements_dropped: counters
+            .measurements
+            .load(Ordering::Relaxed)
+            .saturating_sub(control.measurements_seen),
         telemetry_dropped: control.telemetry_dropped,
         latency_ms_p50: p50,
         latency_ms_p99: p99,
         sender,
         telemetry: opts.out_dir.join("telemetry.csv"),
+        camera: counters.camera.lock().ok().and_then(|c| *c),
     })
 }
 
@@ -501,9 +536,9 @@ struct ControlLoop {
     truth_history: VecDeque<CameraTruth>,
     latencies: LatencyHistogram,
     frames_tracking: u64,
-    measurements_dropped: u64,
+    /// Measurements control took from the hand-over.
+    measurements_seen: u64,
     telemetry_dropped: u64,
-    last_seq: Option<u64>,
     k: Pinhole,
     layout: MarkerLayout,
     use_truth: bool,
@@ -530,13 +565,7 @@ impl ControlLoop {
         tele: &SyncSender<FrameRecord>,
         hold: bool,
     ) {
-        if let Some(prev) = self.last_seq
-            && out.seq > prev + 1
-        {
-            // Frames the vision finished but control never saw (watch replaced them).
-            self.measurements_dropped += out.seq - prev - 1;
-        }
-        self.last_seq = Some(out.seq);
+        self.measurements_seen += 1;
         let truth = self.truth_at(out.stamp_ns).copied();
         let measurement = match (out.status, out.cam_from_rcv) {
             (TrackStatus::Tracking, Some(p)) => Some(RelativePoseMeasurement {

@@ -242,6 +242,10 @@ struct RecordArgs {
     /// settings come from [camera.aravis] when present, else defaults.
     #[arg(long, value_name = "ADDRESS")]
     camera: Option<String>,
+    /// Camera model (OpenCV FileStorage or ROS camera_info YAML) to record
+    /// alongside as sensor_msgs/msg/CameraInfo on /camera/camera_info.
+    #[arg(long, value_name = "FILE.yml")]
+    calibration: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -783,7 +787,17 @@ fn run_record(args: RecordArgs) -> ExitCode {
         (None, Some(r)) => r.as_mut(),
         (None, None) => return ExitCode::from(1),
     };
-    let recorder = match McapRecorder::create(&args.out, None) {
+    let model = match &args.calibration {
+        Some(p) => match aar_hil::calibration::CameraModel::load(p) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => None,
+    };
+    let recorder = match McapRecorder::create(&args.out, model.as_ref()) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");

@@ -156,3 +156,32 @@ fn sigint_finishes_the_file_properly() {
     check_frames(&frames, &images);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_camera_model_is_recorded_alongside_as_camera_info() {
+    let (dir, config, _images) = setup("info");
+    let out = dir.join("with-info.mcap");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("calibration/nominal-700x540.yml");
+    let status = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["-q", "record", "--duration", "1", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&out)
+        .arg("--calibration")
+        .arg(&model)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let bytes = std::fs::read(&out).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a finished file has a summary");
+    let info = summary
+        .channels
+        .values()
+        .find(|c| c.topic == "/camera/camera_info")
+        .expect("a /camera/camera_info channel");
+    assert_eq!(info.schema.as_ref().map(|s| s.name.as_str()), Some("sensor_msgs/msg/CameraInfo"));
+    let stats = summary.stats.expect("statistics");
+    assert!(stats.channel_message_counts.get(&info.id).copied().unwrap_or(0) >= 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -39,6 +39,13 @@ pub trait FrameSource: Send {
 
     /// A short human-readable name for logs, e.g. `aravis 192.168.1.20`.
     fn describe(&self) -> String;
+
+    /// The stream's health counters, for sources that have them (the GigE
+    /// camera: completed, failed and underrun buffers, missing and resent
+    /// packets, frames dropped downstream).
+    fn counters(&self) -> Option<aravis::counters::CounterSnapshot> {
+        None
+    }
 }
 
 /// What a frame source can fail with. Each variant names what is at fault:

@@ -124,6 +124,10 @@ impl FrameSource for AravisCamera {
     fn describe(&self) -> String {
         format!("aravis {}", self.address)
     }
+
+    fn counters(&self) -> Option<counters::CounterSnapshot> {
+        Some(AravisCamera::counters(self))
+    }
 }
 
 impl Drop for AravisCamera {
