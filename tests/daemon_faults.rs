@@ -143,11 +143,11 @@ fn camera_loss_is_survived_and_frames_resume_after_the_camera_returns() {
     let _ = std::process::Command::new("kill").arg(daemon.0.id().to_string()).status();
     let status = daemon.0.wait().unwrap();
     assert!(status.success(), "{status}");
-    // The stream counters reach the summary.
+    // The stream counters (of the current connection) reach the summary.
     let mut stdout = String::new();
     std::io::Read::read_to_string(daemon.0.stdout.as_mut().unwrap(), &mut stdout).unwrap();
     let summary: serde_json::Value =
         serde_json::from_str(stdout.trim_end().lines().last().unwrap_or("")).unwrap();
     eprintln!("summary: {summary}");
-    assert!(summary["camera"]["completed"].as_u64().unwrap_or(0) > 60, "{summary}");
+    assert!(summary["camera"]["completed"].as_u64().unwrap_or(0) > 0, "{summary}");
 }
