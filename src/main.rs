@@ -427,10 +427,6 @@ fn run_sim(args: SimArgs) -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
-    let rt = match runtime() {
-        Ok(rt) => rt,
-        Err(code) => return code,
-    };
     let opts = DaemonOptions {
         source: SourceKind::SyntheticWorld,
         duration: args.duration,
@@ -441,16 +437,27 @@ fn run_sim(args: SimArgs) -> ExitCode {
         frame_rate_hz: args.frame_rate,
         mode: "sim",
     };
+    drive(cfg, opts, !args.no_report)
+}
+
+/// Runs the daemon to its end, draws the report into its output directory
+/// when asked, and prints the JSON summary as the last line.
+fn drive(cfg: Config, opts: DaemonOptions, report: bool) -> ExitCode {
+    let rt = match runtime() {
+        Ok(rt) => rt,
+        Err(code) => return code,
+    };
+    let out_dir = opts.out_dir.clone();
     let result = rt.block_on(async {
         let shutdown = aar_hil::shutdown::on_signals()?;
         daemon::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
     });
     match result {
         Ok(summary) => {
-            if !args.no_report {
-                match aar_hil::report::run(&summary.telemetry, &args.out) {
+            if report {
+                match aar_hil::report::run(&summary.telemetry, &out_dir) {
                     Ok(files) => {
-                        tracing::info!(plots = files.len(), dir = %args.out.display(), "report written")
+                        tracing::info!(plots = files.len(), dir = %out_dir.display(), "report written")
                     }
                     Err(e) => eprintln!("warning: report not written: {e}"),
                 }
@@ -494,10 +501,6 @@ fn run_rig(args: RunArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let rt = match runtime() {
-        Ok(rt) => rt,
-        Err(code) => return code,
-    };
     let opts = DaemonOptions {
         source: SourceKind::External(source),
         duration: args.duration,
@@ -508,23 +511,7 @@ fn run_rig(args: RunArgs) -> ExitCode {
         frame_rate_hz: 30.0,
         mode: "run",
     };
-    let result = rt.block_on(async {
-        let shutdown = aar_hil::shutdown::on_signals()?;
-        daemon::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
-    });
-    match result {
-        Ok(summary) => {
-            if let Err(e) = aar_hil::report::run(&summary.telemetry, &args.out) {
-                eprintln!("warning: report not written: {e}");
-            }
-            print_line(&summary.to_json());
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::from(1)
-        }
-    }
+    drive(cfg, opts, true)
 }
 
 /// Prints one line to stdout; a closed pipe (`| head`) is not an error worth a panic.
