@@ -94,6 +94,24 @@ enum Command {
     /// frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz (cam_from_rcv: metres
     /// and a Rodrigues vector). Exit 2 on a missing or malformed input file.
     Replay(ReplayArgs),
+    /// Write the receiver aircraft FlightGear draws for the rig (the F-16
+    /// with the configured LEDs and receptacle marking) into DIR/aar-receiver.
+    ///
+    /// The LED layout comes from [vision] (markers_csv), the receptacle from
+    /// [control.scenario] receptacle_in_receiver_m. Start FlightGear with
+    /// --fg-aircraft=DIR and use Aircraft/aar-receiver/Models/aar-receiver.xml
+    /// as the receiver's MP model. Prints the files written.
+    FgScene(FgSceneArgs),
+}
+
+#[derive(Args)]
+struct FgSceneArgs {
+    /// Config file (TOML).
+    #[arg(long, default_value = "config/sim.toml")]
+    config: PathBuf,
+    /// Aircraft directory to write into (FlightGear's --fg-aircraft).
+    #[arg(long, value_name = "DIR", default_value = "flightgear/Aircraft")]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -341,6 +359,27 @@ fn main() -> ExitCode {
         Command::Margins(args) => run_margins(args),
         Command::Cameras => run_cameras(),
         Command::Record(args) => run_record(args),
+        Command::FgScene(args) => run_fg_scene(args),
+    }
+}
+
+fn run_fg_scene(args: FgSceneArgs) -> ExitCode {
+    let cfg = match load(&args.config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    use aar_hil::flightgear::scene::{ReceiverScene, SceneError};
+    match ReceiverScene::from_config(&cfg).and_then(|scene| scene.write_dir(&args.out)) {
+        Ok(files) => {
+            for f in &files {
+                println!("{}", f.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if matches!(e, SceneError::Markers(_)) { 2 } else { 1 })
+        }
     }
 }
 

@@ -6,9 +6,11 @@
 //! - [`scene`]: the receiver model with LEDs that FlightGear draws for the rig.
 //! - [`sender`]: the tokio task that owns the sockets, the rate and the errors.
 //! - [`view`]: FlightGear's own viewpoint driven to the tanker camera pose.
+//! - [`camera_pose`]: the tanker camera as FlightGear's own-aircraft pose, and the true `cam_from_rcv`.
 //! - [`config`]: the `[flightgear]` config section.
 
 pub mod aircraft;
+pub mod camera_pose;
 pub mod config;
 pub mod mp;
 pub mod properties;

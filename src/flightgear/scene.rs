@@ -23,8 +23,40 @@
 //! marking would against the sky.
 
 use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
+
+use crate::config::Config;
+use crate::vision::{MarkerLayout, VisionError};
+
+/// The F-16 model Debian's FlightGear data ships (FG_ROOT-relative).
+pub const F16_MODEL: &str = "AI/Aircraft/f16/Models/f-16.xml";
+/// LED sphere radius, m. Checked live (tests/fg_scene_live.rs): at
+/// config/fg-loop.toml's 18 m start range the camera looks 18° down onto the
+/// spine, which foreshortens the layout's fore-aft spacing to about a third,
+/// and 0.12 m LEDs (12 px discs through the nominal 41°, 700 px camera,
+/// f = 936 px) merged in pairs; 0.07 m gives 7 px discs (about 38 px, well
+/// above the vision's 3 px minimum blob) that stay apart.
+pub const LED_RADIUS_M: f64 = 0.035;
+/// Radius of the white receptacle marking, m.
+pub const RECEPTACLE_RADIUS_M: f64 = 0.25;
+/// The aircraft directory's name; the MP model path is
+/// `Aircraft/<this>/Models/<this>.xml`.
+pub const AIRCRAFT_NAME: &str = "aar-receiver";
+
+/// Why the receiver aircraft could not be generated.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("marker layout: {0}")]
+    Markers(#[from] VisionError),
+    #[error("{path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// What the generator needs.
 #[derive(Debug, Clone)]
@@ -57,6 +89,49 @@ fn model_to_ac(p: &Vector3<f64>) -> Vector3<f64> {
 }
 
 impl ReceiverScene {
+    /// The scene of a config: the LED layout of `[vision]` (its
+    /// `markers_csv`, else its inline list, else the shipped default, as
+    /// `replay` reads it) and `[control.scenario] receptacle_in_receiver_m`.
+    pub fn from_config(cfg: &Config) -> Result<Self, SceneError> {
+        let layout = match &cfg.vision.markers_csv {
+            Some(p) => MarkerLayout::load_csv(p)?,
+            None => cfg.vision.markers_m.as_deref().map(MarkerLayout::from_rows).unwrap_or_default(),
+        };
+        Ok(Self {
+            leds_marker_m: layout.leds_m.iter().map(|p| p.coords).collect(),
+            receptacle_body_m: Vector3::from(cfg.control.scenario.receptacle_in_receiver_m),
+            led_radius_m: LED_RADIUS_M,
+            receptacle_radius_m: RECEPTACLE_RADIUS_M,
+            base_model: F16_MODEL.to_string(),
+        })
+    }
+
+    /// The files of the aircraft directory, relative to it, with their text.
+    #[must_use]
+    pub fn files(&self) -> Vec<(PathBuf, String)> {
+        let models = Path::new(AIRCRAFT_NAME).join("Models");
+        vec![
+            (models.join(format!("{AIRCRAFT_NAME}.xml")), self.model_xml()),
+            (models.join("markers.ac"), self.markers_ac()),
+        ]
+    }
+
+    /// Writes `<out>/aar-receiver/Models/{aar-receiver.xml,markers.ac}`;
+    /// returns the paths written.
+    pub fn write_dir(&self, out: &Path) -> Result<Vec<PathBuf>, SceneError> {
+        let mut written = Vec::new();
+        for (rel, text) in self.files() {
+            let path = out.join(rel);
+            let io = |source| SceneError::Write { path: path.clone(), source };
+            if let Some(dir) = path.parent() {
+                std::fs::create_dir_all(dir).map_err(io)?;
+            }
+            std::fs::write(&path, text).map_err(io)?;
+            written.push(path);
+        }
+        Ok(written)
+    }
+
     /// The model XML.
     #[must_use]
     pub fn model_xml(&self) -> String {

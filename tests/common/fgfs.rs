@@ -58,6 +58,8 @@ pub struct Fgfs {
     pub mp_out: u16,
     pub telnet: u16,
     pub log: PathBuf,
+    /// The X display FlightGear draws on, e.g. `:100`.
+    pub display: String,
 }
 
 impl Fgfs {
@@ -80,7 +82,14 @@ impl Fgfs {
             .iter()
             .filter_map(|k| value(k).and_then(|v| v.parse().ok()))
             .collect();
-        let fg = Fgfs { pids, mp_in, mp_out, telnet, log: value("FG_LOG").unwrap_or_default().into() };
+        let fg = Fgfs {
+            pids,
+            mp_in,
+            mp_out,
+            telnet,
+            log: value("FG_LOG").unwrap_or_default().into(),
+            display: value("DISPLAY").unwrap_or_default(),
+        };
         assert!(
             out.status.success() && fg.pids.len() == 3,
             "fgfs-headless.sh failed ({}):\n{stdout}\n{}",

@@ -1,0 +1,366 @@
+//! The rig's FlightGear scene against a real FlightGear 2020.3 under Xvfb:
+//! the formation goes out as MP packets (the library's own packet builder and
+//! encoder, from the control world's start snapshot of `config/fg-loop.toml`),
+//! FlightGear's own aircraft is driven to the tanker camera's pose, its
+//! window is captured with the X11 frame source, and the real vision
+//! pipeline measures the receiver in those frames. Then the receiver is
+//! stepped sideways a few times and the time from the packet that moved it
+//! to the first captured frame that shows it moved is measured.
+//!
+//! Figures are printed (`--no-capture` shows them). With
+//! `AAR_HIL_DOCS_DIR=docs` the overlay of one measured frame is written
+//! there as `fg-scene-overlay.png`; with `AAR_HIL_FG_FRAMES_DIR=DIR` the
+//! first captured frame (PPM) and the vision's debug images go to DIR.
+
+mod common;
+
+use std::net::UdpSocket;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::camera::Frame;
+use aar_hil::camera::x11::{WindowSelect, X11Capture};
+use aar_hil::config::Config;
+use aar_hil::control::episode::Episode;
+use aar_hil::control::measurement::CameraMount;
+use aar_hil::control::world::RunSetup;
+use aar_hil::flightgear::camera_pose::{displayed_camera_pose, true_cam_from_rcv};
+use aar_hil::flightgear::mp;
+use aar_hil::flightgear::scene::ReceiverScene;
+use aar_hil::flightgear::sender::MpClock;
+use aar_hil::flightgear::view::ViewDriver;
+use aar_hil::flightgear::{FlightGearConfig, aircraft};
+use aar_hil::geometry::Geodetic;
+use aar_hil::vision::{self, Pipeline, TrackStatus};
+use aar_hil::world::WorldState;
+use common::fgfs::{Fgfs, repo};
+use nalgebra::{Point2, Point3, Vector3};
+
+const CONFIG: &str = "config/fg-loop.toml";
+/// The nominal camera of the vision (paper: 41° horizontal field of view).
+const WIDTH: u32 = 700;
+const HEIGHT: u32 = 540;
+const HFOV_DEG: f64 = 41.0;
+
+fn load_config() -> Config {
+    Config::load(&repo().join(CONFIG)).unwrap()
+}
+
+/// The committed aircraft directory is what `aar-hil fg-scene` makes of the
+/// FlightGear-loop config: regenerate into a temporary directory and compare.
+#[test]
+fn committed_receiver_aircraft_matches_the_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::aar_hil()
+        .current_dir(repo())
+        .args(["fg-scene", "--config", CONFIG, "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let files = ReceiverScene::from_config(&load_config()).unwrap().files();
+    assert_eq!(files.len(), 2);
+    for (rel, _) in files {
+        let fresh = std::fs::read_to_string(dir.path().join(&rel)).unwrap();
+        let committed = std::fs::read_to_string(repo().join("flightgear/Aircraft").join(&rel))
+            .unwrap_or_else(|e| panic!("flightgear/Aircraft/{}: {e}", rel.display()));
+        assert!(
+            fresh == committed,
+            "flightgear/Aircraft/{} is stale: run `aar-hil fg-scene --config {CONFIG}`",
+            rel.display()
+        );
+    }
+}
+
+/// Sends both MP entries of the shared world at the configured rate, and
+/// notes when each new world (a generation) first went out.
+struct MpFeed {
+    shared: Arc<Mutex<(WorldState, u64)>>,
+    first_sent: Arc<Mutex<Vec<(u64, Instant)>>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl MpFeed {
+    fn start(cfg: &FlightGearConfig, world: WorldState, anchor: Geodetic, to: u16) -> MpFeed {
+        let shared = Arc::new(Mutex::new((world, 0u64)));
+        let first_sent = Arc::new(Mutex::new(Vec::new()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (cfg, s, f, st) = (cfg.clone(), shared.clone(), first_sent.clone(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+            let clock = MpClock::start();
+            let period = Duration::from_secs_f64(1.0 / cfg.rate_hz);
+            let mut last_gen = u64::MAX;
+            let mut buf = Vec::new();
+            // Bounded: the test stops it, and it ends by itself after 5 minutes.
+            let end = Instant::now() + Duration::from_secs(300);
+            while !st.load(Ordering::Relaxed) && Instant::now() < end {
+                let (w, generation) = *s.lock().unwrap();
+                for p in aircraft::packets(&cfg, &w, &anchor, clock.now_s()) {
+                    mp::encode_position(&p, cfg.protocol, &mut buf).unwrap();
+                    let _ = sock.send_to(&buf, ("127.0.0.1", to));
+                }
+                if generation != last_gen {
+                    f.lock().unwrap().push((generation, Instant::now()));
+                    last_gen = generation;
+                }
+                std::thread::sleep(period);
+            }
+        });
+        MpFeed { shared, first_sent, stop, thread: Some(thread) }
+    }
+
+    /// Replaces the world; returns its generation.
+    fn set(&self, world: WorldState) -> u64 {
+        let mut g = self.shared.lock().unwrap();
+        g.0 = world;
+        g.1 += 1;
+        g.1
+    }
+
+    /// Waits (bounded) until generation `g` went out; when it did.
+    fn sent_at(&self, g: u64) -> Instant {
+        for _ in 0..200 {
+            if let Some((_, t)) = self.first_sent.lock().unwrap().iter().find(|(h, _)| *h == g) {
+                return *t;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        panic!("generation {g} never sent");
+    }
+}
+
+impl Drop for MpFeed {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Mean pixel of the saturated red (LED) pixels within the box of half-size
+/// `half_px` around `around` (the whole frame for `None`), and how many there
+/// are. The box keeps the boom's red stripes out, and makes this cheap
+/// enough to run on every grab.
+fn red_centroid(frame: &Frame, around: Option<(Point2<f64>, f64)>) -> (Point2<f64>, usize) {
+    let (w, h) = (frame.width as usize, frame.height as usize);
+    let (x0, x1, y0, y1) = match around {
+        None => (0, w, 0, h),
+        Some((c, r)) => {
+            let clamp = |v: f64, hi: usize| (v.max(0.0) as usize).min(hi);
+            (clamp(c.x - r, w), clamp(c.x + r, w), clamp(c.y - r, h), clamp(c.y + r, h))
+        }
+    };
+    let (mut sx, mut sy, mut n) = (0usize, 0usize, 0usize);
+    for y in y0..y1 {
+        let row = &frame.data[(y * w + x0) * 3..(y * w + x1) * 3];
+        for (dx, px) in row.chunks_exact(3).enumerate() {
+            if px[2] > 150 && px[1] < 80 && px[0] < 80 {
+                sx += x0 + dx;
+                sy += y;
+                n += 1;
+            }
+        }
+    }
+    let n_f = n.max(1) as f64;
+    (Point2::new(sx as f64 / n_f, sy as f64 / n_f), n)
+}
+
+/// Mean image position of the LEDs for a world, by the nominal camera model.
+fn predicted_centroid(
+    world: &WorldState,
+    mount: &CameraMount,
+    receptacle: &Vector3<f64>,
+    leds: &[Point3<f64>],
+    model: &CameraModel,
+) -> Point2<f64> {
+    let pose = true_cam_from_rcv(world, mount, receptacle);
+    let pts: Vec<Point2<f64>> = leds.iter().filter_map(|p| model.project(&(pose * p))).collect();
+    let n = pts.len() as f64;
+    Point2::new(pts.iter().map(|p| p.x).sum::<f64>() / n, pts.iter().map(|p| p.y).sum::<f64>() / n)
+}
+
+/// Writes a BGR frame as a binary PPM (for looking at what FlightGear drew).
+fn save_ppm(frame: &Frame, path: &Path) {
+    let mut bytes = format!("P6\n{} {}\n255\n", frame.width, frame.height).into_bytes();
+    bytes.extend(frame.data.chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]));
+    std::fs::write(path, bytes).unwrap();
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn flightgear_draws_what_the_vision_measures() {
+    let cfg = load_config();
+    let aircraft_dir = repo().join("flightgear/Aircraft");
+    let fg = Fgfs::start(&[
+        "--models",
+        "--geometry",
+        &format!("{WIDTH}x{HEIGHT}"),
+        "--fps",
+        "30",
+        "--",
+        &format!("--fg-aircraft={}", aircraft_dir.display()),
+        "--prop:/sim/menubar/visibility=false",
+    ]);
+
+    // The formation at the scenario's start, held still.
+    let episode =
+        Episode::new(&cfg, &RunSetup { turbulence_seed: 1, initial_offset_m: Vector3::zeros() }, 1).unwrap();
+    let world = episode.world.snapshot(true);
+    let anchor = world.tanker.position;
+    let mount = CameraMount::new(&cfg.control.camera);
+    let receptacle = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
+    let feed = MpFeed::start(&cfg.flightgear, world, anchor, fg.mp_in);
+
+    let mut view = ViewDriver::connect(&format!("127.0.0.1:{}", fg.telnet), HFOV_DEG).unwrap();
+    let (at, attitude) = displayed_camera_pose(&cfg.flightgear, &world, &anchor, &mount);
+    view.set_pose(&at, &attitude).unwrap();
+
+    let mut capture = X11Capture::open(Some(&fg.display), &WindowSelect::Root, None, 200.0).unwrap();
+    // MP models load in the background: wait (bounded) until LEDs show.
+    let t0 = Instant::now();
+    loop {
+        let frame = capture.grab().unwrap();
+        if red_centroid(&frame, None).1 >= 50 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(45), "no LEDs drawn after 45 s; log {:?}", fg.log);
+        view.set_pose(&at, &attitude).unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    eprintln!("LEDs drawn {:.1} s after the first packet", t0.elapsed().as_secs_f64());
+    std::thread::sleep(Duration::from_millis(500));
+    let frames_dir = std::env::var("AAR_HIL_FG_FRAMES_DIR").ok();
+    if let Some(dir) = &frames_dir {
+        save_ppm(&capture.grab().unwrap(), &Path::new(dir).join("fg-scene-first.ppm"));
+    }
+
+    // The vision on captured frames, from the config's rough initial pose.
+    let model = CameraModel::from_hfov(WIDTH, HEIGHT, HFOV_DEG);
+    let truth = true_cam_from_rcv(&world, &mount, &receptacle);
+    let true_range_m = truth.translation.vector.norm();
+    let (t, r) = (truth.translation.vector, truth.rotation.scaled_axis());
+    eprintln!(
+        "true cam_from_rcv at the start: t = [{:.3}, {:.3}, {:.3}] m, rodrigues [{:.4}, {:.4}, {:.4}]",
+        t.x, t.y, t.z, r.x, r.y, r.z
+    );
+    let layout = aar_hil::replay::layout(None, &cfg.vision).unwrap();
+    let mut pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), None).unwrap();
+    pipeline.set_keep_debug(true);
+    let frames: usize = 20;
+    let (mut tracked, mut all_seven) = (0, 0);
+    let mut range_err = Vec::new();
+    let mut rot_err_deg = Vec::new();
+    let truth_px: Vec<String> = layout
+        .leds_m
+        .iter()
+        .filter_map(|p| model.project(&(truth * p)))
+        .map(|p| format!("({:.0}, {:.0})", p.x, p.y))
+        .collect();
+    eprintln!("LEDs where the true pose puts them: {}", truth_px.join(" "));
+    let t_vision = Instant::now();
+    let mut overlay_written = false;
+    let debug_dir = tempfile::tempdir().unwrap();
+    for _ in 0..frames {
+        let frame = capture.grab().unwrap();
+        let m = pipeline.process(&frame).unwrap();
+        eprintln!(
+            "frame {}: {} blobs, {:?}, {} LEDs, rms {:.2} px, range {:?}",
+            frame.seq,
+            m.blobs,
+            m.status,
+            m.markers,
+            m.rms_px,
+            m.cam_from_rcv.map(|p| p.translation.vector.norm())
+        );
+        if m.status == TrackStatus::Tracking {
+            tracked += 1;
+            all_seven += usize::from(m.markers == 7);
+            let pose = m.cam_from_rcv.unwrap();
+            let range_m = pose.translation.vector.norm();
+            rot_err_deg.push(pose.rotation.angle_to(&truth.rotation).to_degrees());
+            range_err.push((range_m - true_range_m) / true_range_m);
+            if !overlay_written && (m.markers == 7 || frames_dir.is_some()) {
+                let dd = frames_dir.as_deref().map_or(debug_dir.path(), Path::new);
+                vision::debug::write_debug(dd, &frame, pipeline.debug_view()).unwrap();
+                let overlay = dd.join(format!("{:06}_overlay.png", frame.seq));
+                if let Ok(docs) = std::env::var("AAR_HIL_DOCS_DIR") {
+                    let dst = Path::new(&docs).join("fg-scene-overlay.png");
+                    std::fs::copy(&overlay, &dst).unwrap();
+                    eprintln!("overlay written to {}", dst.display());
+                }
+                overlay_written = true;
+            }
+        }
+    }
+    let vision_hz = frames as f64 / t_vision.elapsed().as_secs_f64();
+    let fg_fps = fg.telnet().get_f64("/sim/frame-rate");
+    let mean_err = range_err.iter().sum::<f64>() / range_err.len().max(1) as f64;
+    eprintln!("attitude error against the true pose, deg: {rot_err_deg:.2?}");
+    eprintln!(
+        "true range {true_range_m:.3} m; tracked {tracked}/{frames}, all 7 LEDs in {all_seven}; \
+         mean range error {:+.2} % (max |{:.2}| %); capture+vision {vision_hz:.1} Hz; FlightGear {fg_fps} fps",
+        mean_err * 100.0,
+        range_err.iter().fold(0.0f64, |a, e| a.max(e.abs())) * 100.0
+    );
+    assert!(tracked >= frames - 2, "tracked only {tracked} of {frames} frames");
+    assert!(all_seven >= frames / 2, "all 7 LEDs matched in only {all_seven} frames");
+    assert!(range_err.iter().all(|e| e.abs() < 0.05), "range errors {range_err:?}");
+    assert!(rot_err_deg.iter().all(|e| *e < 2.0), "attitude errors {rot_err_deg:?} deg");
+
+    // Packet-to-frame latency: step the receiver 1 m sideways and back.
+    let step = |d_m: f64| {
+        let mut w = world;
+        let ned = w.tanker.attitude.ned_from_body() * Vector3::new(0.0, d_m, 0.0);
+        w.receiver.position = world.receiver.position.offset_ned(&ned);
+        w
+    };
+    let leds = &layout.leds_m;
+    let mut latencies_ms = Vec::new();
+    let mut grabs = 0u32;
+    let mut polling = Duration::ZERO;
+    let mut grab_time = Duration::ZERO;
+    for trial in 0..6 {
+        let (from, to) = if trial % 2 == 0 { (step(0.0), step(1.0)) } else { (step(1.0), step(0.0)) };
+        let c_from = predicted_centroid(&from, &mount, &receptacle, leds, &model);
+        let c_to = predicted_centroid(&to, &mount, &receptacle, leds, &model);
+        std::thread::sleep(Duration::from_millis(600)); // settle at `from`
+        let g = feed.set(to);
+        let sent = feed.sent_at(g);
+        let half = (c_to - c_from).norm() / 2.0;
+        let window = Some((nalgebra::center(&c_from, &c_to), 4.0 * half + 40.0));
+        let poll_start = Instant::now();
+        let deadline = poll_start + Duration::from_secs(3);
+        let seen = loop {
+            let t_grab = Instant::now();
+            let frame = capture.grab().unwrap();
+            grab_time += t_grab.elapsed();
+            grabs += 1;
+            let (c, n) = red_centroid(&frame, window);
+            if n > 0 && (c - c_from).norm() > half && (c - c_to).norm() < half {
+                break frame.received_at;
+            }
+            assert!(Instant::now() < deadline, "trial {trial}: the move never showed (centroid {c})");
+        };
+        polling += poll_start.elapsed();
+        latencies_ms.push(seen.saturating_duration_since(sent).as_secs_f64() * 1e3);
+    }
+    let grab_hz = f64::from(grabs) / polling.as_secs_f64();
+    let mut sorted = latencies_ms.clone();
+    eprintln!(
+        "packet-to-frame latency (half of a 1 m step shown): median {:.0} ms, all {latencies_ms:.0?} ms; \
+         window grabs while polling {grab_hz:.0} Hz ({:.1} ms per grab)",
+        median(&mut sorted),
+        grab_time.as_secs_f64() * 1e3 / f64::from(grabs)
+    );
+    assert!(median(&mut sorted) < 1000.0);
+}
