@@ -60,6 +60,8 @@ pub fn pose_commands(at: &Geodetic, attitude: &Attitude) -> String {
 
 /// The `set` lines that make the cockpit view an ideal camera: eye at the
 /// reference point, no view offsets, the given horizontal field of view.
+/// (`field-of-view` is horizontal: checked live in tests/fg_scene_live.rs,
+/// where the vision with the 41° nominal model measures the range to 0.2 %.)
 #[must_use]
 pub fn camera_view_commands(hfov_deg: f64) -> String {
     let mut s = String::new();
