@@ -3,7 +3,8 @@
 //! encoder, from the control world's start snapshot of `config/fg-loop.toml`),
 //! FlightGear's own aircraft is driven to the tanker camera's pose, its
 //! window is captured with the X11 frame source, and the real vision
-//! pipeline measures the receiver in those frames. Then the receiver is
+//! pipeline measures the receiver in those frames, at the scenario's start
+//! and at the docking point. Then the receiver is
 //! stepped sideways a few times and the time from the packet that moved it
 //! to the first captured frame that shows it moved is measured.
 //!
@@ -316,6 +317,38 @@ fn flightgear_draws_what_the_vision_measures() {
     assert!(all_seven >= frames / 2, "all 7 LEDs matched in only {all_seven} frames");
     assert!(range_err.iter().all(|e| e.abs() < 0.05), "range errors {range_err:?}");
     assert!(rot_err_deg.iter().all(|e| *e < 2.0), "attitude errors {rot_err_deg:?} deg");
+
+    // The docking point (the end of the approach) is in view too, past the
+    // boom: a fresh pipeline from that pose with its range 10 % long.
+    let sc = &cfg.control.scenario;
+    let forward_m = sc.receiver_behind_m - sc.docking_behind_m;
+    let mut docked = world;
+    let ned = world.tanker.attitude.ned_from_body() * Vector3::new(forward_m, 0.0, 0.0);
+    docked.receiver.position = world.receiver.position.offset_ned(&ned);
+    let dock_truth = true_cam_from_rcv(&docked, &mount, &receptacle);
+    let dock_range_m = dock_truth.translation.vector.norm();
+    let mut dock_prior = dock_truth;
+    dock_prior.translation.vector *= 1.1;
+    let g = feed.set(docked);
+    feed.sent_at(g);
+    std::thread::sleep(Duration::from_millis(800));
+    let mut dock_pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(dock_prior)).unwrap();
+    let mut dock_err = Vec::new();
+    let mut dock_leds = Vec::new();
+    for _ in 0..6 {
+        let m = dock_pipeline.process(&capture.grab().unwrap()).unwrap();
+        if let (TrackStatus::Tracking, Some(p)) = (m.status, m.cam_from_rcv) {
+            dock_err.push((p.translation.vector.norm() - dock_range_m) / dock_range_m * 100.0);
+            dock_leds.push(m.markers);
+        }
+    }
+    eprintln!(
+        "docking point: true range {dock_range_m:.3} m; range errors {dock_err:.2?} %, LEDs {dock_leds:?}"
+    );
+    assert!(dock_err.len() >= 5 && dock_err.iter().all(|e| e.abs() < 5.0), "{dock_err:?}");
+    assert!(dock_leds.iter().all(|n| *n >= 6), "LEDs matched at the docking point: {dock_leds:?}");
+    let g = feed.set(world);
+    feed.sent_at(g);
 
     // Packet-to-frame latency: step the receiver 1 m sideways and back.
     let step = |d_m: f64| {
