@@ -4,9 +4,9 @@
 //! FlightGear's own aircraft is driven to the tanker camera's pose, its
 //! window is captured with the X11 frame source, and the real vision
 //! pipeline measures the receiver in those frames, at the scenario's start
-//! and at the docking point. Then the receiver is
-//! stepped sideways a few times and the time from the packet that moved it
-//! to the first captured frame that shows it moved is measured.
+//! and at the docking point. Then the receiver is stepped sideways a few
+//! times and the time from the packet that moved it to the first captured
+//! frame that shows it moved is measured.
 //!
 //! Figures are printed (`--no-capture` shows them). With
 //! `AAR_HIL_DOCS_DIR=docs` the overlay of one measured frame is written
