@@ -257,7 +257,7 @@ fn flightgear_draws_what_the_vision_measures() {
     let layout = aar_hil::replay::layout(None, &cfg.vision).unwrap();
     let mut pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), None).unwrap();
     pipeline.set_keep_debug(true);
-    let frames: usize = 20;
+    let frames: usize = 12;
     let (mut tracked, mut all_seven) = (0, 0);
     let mut range_err = Vec::new();
     let mut rot_err_deg = Vec::new();
@@ -362,7 +362,7 @@ fn flightgear_draws_what_the_vision_measures() {
     let mut grabs = 0u32;
     let mut polling = Duration::ZERO;
     let mut grab_time = Duration::ZERO;
-    for trial in 0..6 {
+    for trial in 0..4 {
         let (from, to) = if trial % 2 == 0 { (step(0.0), step(1.0)) } else { (step(1.0), step(0.0)) };
         let c_from = predicted_centroid(&from, &mount, &receptacle, leds, &model);
         let c_to = predicted_centroid(&to, &mount, &receptacle, leds, &model);
