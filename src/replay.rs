@@ -22,6 +22,7 @@ use nalgebra::Isometry3;
 
 use crate::calibration::CameraModel;
 use crate::calibration::model_file::ModelFileError;
+use crate::camera::FrameSource;
 use crate::camera::replay::{self, Pace, ReplayOptions};
 use crate::camera::{CameraError, bayer};
 use crate::vision::pose::rodrigues;
@@ -112,7 +113,12 @@ pub fn run(job: &ReplayJob, mut progress: impl FnMut(&ReplaySummary)) -> Result<
     let layout = layout(job.markers.as_deref(), &job.vision)?;
     let mut pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;
     let opts = ReplayOptions { pace: Pace::Fast, ..ReplayOptions::default() };
-    let mut source = replay::open(&job.source, &opts).map_err(ReplayError::Source)?;
+    // Decode ahead on a second thread while this one measures (8 frames of
+    // 700x540 BGR are 9 MB).
+    let mut source = crate::camera::prefetch::Prefetch::new(
+        replay::open(&job.source, &opts).map_err(ReplayError::Source)?,
+        8,
+    );
     if let Some(d) = &job.debug_dir {
         std::fs::create_dir_all(d).map_err(|source| ReplayError::Output { path: d.clone(), source })?;
     }
