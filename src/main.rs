@@ -531,7 +531,12 @@ fn run_rig(args: RunArgs) -> ExitCode {
                 return ExitCode::from(2);
             }
         },
-        None => None,
+        None => {
+            tracing::warn!(
+                "no --calibration: using the nominal 700x540, 41 degree camera; frames of another size are rejected"
+            );
+            None
+        }
     };
     let source = match camera.open() {
         Ok(s) => s,
