@@ -5,12 +5,13 @@
 //! Scales. Itti's dyadic Gaussian pyramid has levels σ = 0..8 (1:1 to 1:256),
 //! and the centre-surround pairs only ever use centres c ∈ {2, 3, 4} and
 //! surrounds s = c + δ, δ ∈ {3, 4}, so levels 0 and 1 never enter a feature
-//! map. The frame is therefore reduced to level 2 by two 5x5 Gaussian
-//! `pyrDown`s (OpenCV, on the 8-bit frame) and the channels are computed
-//! there; levels 3-8 follow by the same reduction ([`pyr_down`]). Computing
-//! the colour normalisation after the first two reductions instead of before
-//! them is the one departure from the paper, and it only changes how sharply
-//! one-pixel colour detail enters level 2.
+//! map, and Itti computes the saliency map itself at level 4 (1:16). The
+//! frame is therefore reduced to level 2 by two 5x5 Gaussian `pyrDown`s
+//! (OpenCV, on the 8-bit frame) and the channels are computed there; levels
+//! 3-8 follow by the same reduction (OpenCV's `pyrDown` on the float maps).
+//! Computing the colour normalisation after the first two reductions instead
+//! of before them is the one departure from the paper, and it only changes
+//! how sharply one-pixel colour detail enters level 2.
 //!
 //! Channels at each level, from r, g, b in [0, 1]:
 //! - intensity I = (r + g + b)/3;
@@ -21,17 +22,25 @@
 //!   filter of I, envelope σ = 1.2 px, wavelength 4 px, on 7x7 taps. The
 //!   isotropic envelope makes each of these separable (0°, 90° directly; 45°
 //!   and 135° as cos·cos ∓ sin·sin), so they cost 8 one-dimensional passes
-//!   (OpenCV's `sepFilter2D`, checked against plain Rust passes in a test).
+//!   (OpenCV's `sepFilter2D`).
 //!
 //! Feature maps (42): I(c,s) = |I(c) ⊖ I(s)|, RG(c,s) = |RG(c) ⊖ (−RG(s))|,
 //! BY(c,s) = |BY(c) ⊖ (−BY(s))| (Itti's double-opponent form, eq. 2-3 of the
-//! 1998 paper, with ⊖ the interpolation of s to c's size and a pointwise
-//! difference), O(c,s,θ) = |O(c,θ) ⊖ O(s,θ)|. Each is reduced to level 4
-//! (by the area mean, fused with the difference for speed) and normalised
-//! there by N(.) ([`normalize`]), so N's
-//! neighbourhood is the same size for every map. Conspicuity maps:
+//! 1998 paper, with ⊖ the bilinear interpolation of s to c's size and a
+//! pointwise difference), O(c,s,θ) = |O(c,θ) ⊖ O(s,θ)|. Each is reduced to
+//! level 4 by the area mean and normalised there by N(.) ([`normalize`]), so
+//! N's neighbourhood is the same size for every map. Conspicuity maps:
 //! Ī = Σ N(I(c,s)), C̄ = Σ [N(RG(c,s)) + N(BY(c,s))], Ō = Σ_θ N(Σ N(O(c,s,θ))),
 //! and the saliency map S = (N(Ī) + N(C̄) + N(Ō))/3 at level 4.
+//!
+//! Speed (issue 5: at most 1.5 ms per 700x540 frame on one core). The steps
+//! are fused so that every level-2 map is read a small number of times: the
+//! interpolation, difference and area mean of a feature map are one pass
+//! over the centre's rows ([`centre_surround`]); N(.) only measures its gain
+//! (1 − m̄)²/max ([`normalization_gain`]), which is applied while the map is
+//! added into its conspicuity map. All image buffers are allocated on the
+//! first frame (and again only if the frame size changes), none per frame.
+//! `tests` check the result against the plain step-by-step computation.
 //!
 //! Region of interest. Winner-take-all without the neuron dynamics (which
 //! only matter for scan paths): the winner is the maximum of S; the region is
@@ -46,6 +55,9 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::{CvContext, VisionError};
+
+#[cfg(test)]
+mod reference;
 
 /// A single-channel float image, row-major.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -70,94 +82,55 @@ impl Plane {
     /// Largest value (0 for an empty plane).
     #[must_use]
     pub fn max(&self) -> f32 {
-        self.data.iter().copied().fold(0.0, f32::max)
+        lane_max(&self.data)
+    }
+
+    /// Resizes in place to `width` x `height`, all zeros, keeping the allocation.
+    fn reset(&mut self, width: usize, height: usize) {
+        self.width = width;
+        self.height = height;
+        self.data.clear();
+        self.data.resize(width * height, 0.0);
     }
 }
 
-/// Index reflection as OpenCV's BORDER_REFLECT_101 (gfedcb|abcdefgh|gfedcba).
+/// The larger of a and b, as one `maxps` (the maps hold no NaN: they are
+/// sums and differences of finite pixel values).
 #[inline]
-fn reflect(i: isize, n: usize) -> usize {
-    let n = n as isize;
-    if n == 1 {
-        return 0;
-    }
-    let mut i = i;
-    while i < 0 || i >= n {
-        if i < 0 {
-            i = -i;
-        }
-        if i >= n {
-            i = 2 * (n - 1) - i;
-        }
-    }
-    i as usize
+fn fmax(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
 }
 
-/// One Gaussian pyramid step: the 5-tap binomial [1 4 6 4 1]/16 in both
-/// directions, then every second pixel; size ⌈w/2⌉ x ⌈h/2⌉ (as OpenCV's pyrDown).
-#[must_use]
-pub fn pyr_down(src: &Plane) -> Plane {
-    const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
-    let (w, h) = (src.width, src.height);
-    let (ow, oh) = (w.div_ceil(2), h.div_ceil(2));
-    // Horizontal pass on the kept columns, over a row padded by reflection.
-    let mut tmp = vec![0.0f32; ow * h];
-    let mut pad = vec![0.0f32; w + 4];
-    for y in 0..h {
-        let row = &src.data[y * w..(y + 1) * w];
-        pad[2..w + 2].copy_from_slice(row);
-        for i in [0, 1, w + 2, w + 3] {
-            pad[i] = row[reflect(i as isize - 2, w)];
-        }
-        for (ox, d) in tmp[y * ow..(y + 1) * ow].iter_mut().enumerate() {
-            let s = &pad[2 * ox..2 * ox + 5];
-            *d = K[0] * s[0] + K[1] * s[1] + K[2] * s[2] + K[3] * s[3] + K[4] * s[4];
+/// max(0, values), in eight independent lanes so that it vectorises.
+fn lane_max(v: &[f32]) -> f32 {
+    let (chunks, rest) = v.as_chunks::<8>();
+    let mut m = [0.0f32; 8];
+    for c in chunks {
+        for k in 0..8 {
+            m[k] = fmax(m[k], c[k]);
         }
     }
-    let mut out = Plane::zeros(ow, oh);
-    for oy in 0..oh {
-        let y = 2 * oy as isize;
-        let rows: [usize; 5] = std::array::from_fn(|k| reflect(y + k as isize - 2, h));
-        let dst = &mut out.data[oy * ow..(oy + 1) * ow];
-        for (k, kv) in K.iter().enumerate() {
-            let r = &tmp[rows[k] * ow..(rows[k] + 1) * ow];
-            for (d, s) in dst.iter_mut().zip(r) {
-                *d += kv * s;
-            }
-        }
-    }
-    out
+    rest.iter().chain(&m).copied().fold(0.0, fmax)
 }
 
-/// Bilinear interpolation of `src` to `width` x `height` (pixel centres
-/// aligned as in OpenCV's resize).
-#[must_use]
-pub fn upsample(src: &Plane, width: usize, height: usize) -> Plane {
-    let sx = src.width as f32 / width as f32;
-    let sy = src.height as f32 / height as f32;
-    let xs: Vec<(usize, usize, f32)> = (0..width)
-        .map(|x| {
-            let fx = ((x as f32 + 0.5) * sx - 0.5).clamp(0.0, (src.width - 1) as f32);
-            let x0 = fx.floor() as usize;
-            (x0, (x0 + 1).min(src.width - 1), fx - x0 as f32)
-        })
-        .collect();
-    let mut out = Plane::zeros(width, height);
-    for y in 0..height {
-        let fy = ((y as f32 + 0.5) * sy - 0.5).clamp(0.0, (src.height - 1) as f32);
-        let y0 = fy.floor() as usize;
-        let y1 = (y0 + 1).min(src.height - 1);
-        let wy = fy - y0 as f32;
-        let r0 = &src.data[y0 * src.width..(y0 + 1) * src.width];
-        let r1 = &src.data[y1 * src.width..(y1 + 1) * src.width];
-        let dst = &mut out.data[y * width..(y + 1) * width];
-        for (d, &(x0, x1, wx)) in dst.iter_mut().zip(&xs) {
-            let top = r0[x0] + wx * (r0[x1] - r0[x0]);
-            let bottom = r1[x0] + wx * (r1[x1] - r1[x0]);
-            *d = top + wy * (bottom - top);
+/// Σ values in f64, in eight lanes (vectorises; the order differs from a
+/// plain left-to-right sum only by rounding).
+fn lane_sum(v: &[f32]) -> f64 {
+    let (chunks, rest) = v.as_chunks::<8>();
+    let mut s = [0.0f64; 8];
+    for c in chunks {
+        for k in 0..8 {
+            s[k] += f64::from(c[k]);
         }
     }
-    out
+    rest.iter().map(|&x| f64::from(x)).sum::<f64>() + s.iter().sum::<f64>()
+}
+
+/// acc += gain · map.
+fn add_scaled(acc: &mut [f32], gain: f32, map: &[f32]) {
+    for (a, m) in acc.iter_mut().zip(map) {
+        *a += gain * m;
+    }
 }
 
 /// The fraction of the global maximum a local maximum must exceed to count
@@ -179,56 +152,61 @@ pub const LOCAL_MAX_FLOOR: f32 = 0.05;
 /// One strong peak is kept at full height; many similar peaks give m̄ ≈ 1
 /// and suppress the map.
 pub fn normalize(map: &mut Plane) {
+    let gain = normalization_gain(map, &mut NormScratch::default());
+    map.data.iter_mut().for_each(|v| *v *= gain);
+}
+
+/// Reusable buffers of [`normalization_gain`].
+#[derive(Default)]
+struct NormScratch {
+    /// The map inside a border of −∞, so every cell has 8 neighbours.
+    padded: Vec<f32>,
+    /// Each cell's value if it is a local maximum, else 0.
+    peaks: Vec<f32>,
+}
+
+/// The factor (1 − m̄)²/max by which [`normalize`] multiplies `map`: steps
+/// 1-3 of N(.) on the unscaled map (the local maxima do not change under
+/// scaling; the floor becomes [`LOCAL_MAX_FLOOR`]·max, and the first cell in
+/// raster order that holds the maximum is always a local maximum, so
+/// leaving out one instance of it is subtracting max once).
+fn normalization_gain(map: &Plane, s: &mut NormScratch) -> f32 {
     let max = map.max();
     if max <= 1e-12 {
-        map.data.iter_mut().for_each(|v| *v = 0.0);
-        return;
+        return 0.0;
     }
-    let inv = 1.0 / max;
-    map.data.iter_mut().for_each(|v| *v *= inv);
     let (w, h) = (map.width, map.height);
-    // The map inside a border of −∞, so every cell has 8 neighbours.
     let pw = w + 2;
-    let mut padded = vec![f32::NEG_INFINITY; pw * (h + 2)];
-    for y in 0..h {
-        padded[(y + 1) * pw + 1..(y + 1) * pw + 1 + w].copy_from_slice(&map.data[y * w..(y + 1) * w]);
+    s.padded.clear();
+    s.padded.resize(pw * (h + 2), f32::NEG_INFINITY);
+    for (dst, src) in s.padded.chunks_exact_mut(pw).skip(1).zip(map.data.chunks_exact(w)) {
+        dst[1..=w].copy_from_slice(src);
     }
-    let mut sum = 0.0f64;
-    let mut count = 0usize;
-    let mut global_seen = false;
-    for y in 1..=h {
-        let (up, row, down) = (
-            &padded[(y - 1) * pw..y * pw],
-            &padded[y * pw..(y + 1) * pw],
-            &padded[(y + 1) * pw..(y + 2) * pw],
-        );
-        for x in 1..=w {
-            let v = row[x];
+    s.peaks.clear();
+    s.peaks.resize(w * h, 0.0);
+    let floor = LOCAL_MAX_FLOOR * max;
+    for (y, out) in s.peaks.chunks_exact_mut(w).enumerate() {
+        let (up, row, down) =
+            (&s.padded[y * pw..][..pw], &s.padded[(y + 1) * pw..][..pw], &s.padded[(y + 2) * pw..][..pw]);
+        let (u0, u1, u2) = (&up[..w], &up[1..=w], &up[2..w + 2]);
+        let (l, v, r) = (&row[..w], &row[1..=w], &row[2..w + 2]);
+        let (d0, d1, d2) = (&down[..w], &down[1..=w], &down[2..w + 2]);
+        for x in 0..w {
             // Strictly above the neighbours before it in raster order, at least
             // the neighbours after it.
-            if v <= LOCAL_MAX_FLOOR
-                || v <= row[x - 1]
-                || v < row[x + 1]
-                || v <= up[x - 1]
-                || v <= up[x]
-                || v <= up[x + 1]
-                || v < down[x - 1]
-                || v < down[x]
-                || v < down[x + 1]
-            {
-                continue;
-            }
-            if v >= 1.0 && !global_seen {
-                global_seen = true;
-            } else {
-                sum += f64::from(v);
-                count += 1;
-            }
+            let before = fmax(fmax(l[x], u0[x]), fmax(u1[x], u2[x]));
+            let after = fmax(fmax(r[x], d0[x]), fmax(d1[x], d2[x]));
+            let c = v[x];
+            out[x] = if c > floor && c > before && c >= after { c } else { 0.0 };
         }
     }
-    let m_bar = if count > 0 { (sum / count as f64) as f32 } else { 0.0 };
-    let gain = (1.0 - m_bar) * (1.0 - m_bar);
-    map.data.iter_mut().for_each(|v| *v *= gain);
+    let count = s.peaks.iter().map(|&p| u32::from(p > 0.0)).sum::<u32>();
+    let m_bar = if count > 1 {
+        ((lane_sum(&s.peaks) - f64::from(max)) / ((count - 1) as f64 * f64::from(max))) as f32
+    } else {
+        0.0
+    };
+    (1.0 - m_bar) * (1.0 - m_bar) / max
 }
 
 /// Even Gabor kernels as 1-D factors: envelope e(x), e(x)cos(kx) for 0° and
@@ -260,166 +238,189 @@ impl GaborTaps {
         }
         Self { env, env_cos, diag_cos: f(&|x| (a * x).cos()), diag_sin: f(&|x| (a * x).sin()) }
     }
-}
 
-#[cfg(test)]
-fn filter_h(src: &Plane, taps: &[f32; 7]) -> Plane {
-    let (w, h) = (src.width, src.height);
-    let mut out = Plane::zeros(w, h);
-    let mut pad = vec![0.0f32; w + 6];
-    for y in 0..h {
-        let row = &src.data[y * w..(y + 1) * w];
-        pad[3..w + 3].copy_from_slice(row);
-        for i in [0, 1, 2, w + 3, w + 4, w + 5] {
-            pad[i] = row[reflect(i as isize - 3, w)];
-        }
-        let dst = &mut out.data[y * w..(y + 1) * w];
-        for (k, t) in taps.iter().enumerate() {
-            for (d, s) in dst.iter_mut().zip(&pad[k..k + w]) {
-                *d += t * s;
-            }
-        }
+    /// The (row, column) kernel pairs of O(0°), O(90°), cos·cos and sin·sin.
+    fn pairs(&self) -> [(&[f32; 7], &[f32; 7]); 4] {
+        [
+            (&self.env_cos, &self.env),
+            (&self.env, &self.env_cos),
+            (&self.diag_cos, &self.diag_cos),
+            (&self.diag_sin, &self.diag_sin),
+        ]
     }
-    out
-}
-
-#[cfg(test)]
-fn filter_v(src: &Plane, taps: &[f32; 7]) -> Plane {
-    let (w, h) = (src.width, src.height);
-    let mut out = Plane::zeros(w, h);
-    for y in 0..h {
-        let dst = &mut out.data[y * w..(y + 1) * w];
-        for (k, t) in taps.iter().enumerate() {
-            let r = reflect(y as isize + k as isize - 3, h);
-            let row = &src.data[r * w..(r + 1) * w];
-            for (d, s) in dst.iter_mut().zip(row) {
-                *d += t * s;
-            }
-        }
-    }
-    out
-}
-
-/// The four orientation responses of one intensity level, with OpenCV's
-/// `sepFilter2D` (SIMD; correlation with BORDER_REFLECT_101, as
-/// [`filter_h`]/[`filter_v`]; the sine factor's sign flip cancels between
-/// its two passes).
-fn gabor4(i: &Plane, g: &GaborTaps) -> Result<[Plane; 4], VisionError> {
-    let (w, h) = (i.width, i.height);
-    let src = Mat::new_rows_cols_with_data(h as i32, w as i32, &i.data).stage("saliency: gabor")?;
-    let sep = |kx: &[f32; 7], ky: &[f32; 7]| -> Result<Plane, VisionError> {
-        let (mx, my) =
-            (Mat::from_slice(kx).stage("saliency: gabor")?, Mat::from_slice(ky).stage("saliency: gabor")?);
-        let mut dst = Mat::default();
-        imgproc::sep_filter_2d(
-            &src,
-            &mut dst,
-            core::CV_32F,
-            &mx,
-            &my,
-            core::Point::new(-1, -1),
-            0.0,
-            core::BORDER_DEFAULT,
-        )
-        .stage("saliency: gabor")?;
-        Ok(Plane { width: w, height: h, data: dst.data_typed::<f32>().stage("saliency: gabor")?.to_vec() })
-    };
-    let o0 = sep(&g.env_cos, &g.env)?;
-    let o90 = sep(&g.env, &g.env_cos)?;
-    let cc = sep(&g.diag_cos, &g.diag_cos)?;
-    let ss = sep(&g.diag_sin, &g.diag_sin)?;
-    let o45 = Plane { width: w, height: h, data: cc.data.iter().zip(&ss.data).map(|(a, b)| a - b).collect() };
-    let o135 =
-        Plane { width: w, height: h, data: cc.data.iter().zip(&ss.data).map(|(a, b)| a + b).collect() };
-    Ok([o0, o45, o90, o135])
-}
-
-/// The same responses with the plain Rust passes; the reference
-/// [`gabor4`] is tested against.
-#[cfg(test)]
-fn gabor4_reference(i: &Plane, g: &GaborTaps) -> [Plane; 4] {
-    let o0 = filter_v(&filter_h(i, &g.env_cos), &g.env);
-    let o90 = filter_v(&filter_h(i, &g.env), &g.env_cos);
-    let cc = filter_v(&filter_h(i, &g.diag_cos), &g.diag_cos);
-    let ss = filter_v(&filter_h(i, &g.diag_sin), &g.diag_sin);
-    let o45 = Plane {
-        width: cc.width,
-        height: cc.height,
-        data: cc.data.iter().zip(&ss.data).map(|(a, b)| a - b).collect(),
-    };
-    let o135 = Plane {
-        width: cc.width,
-        height: cc.height,
-        data: cc.data.iter().zip(&ss.data).map(|(a, b)| a + b).collect(),
-    };
-    [o0, o45, o90, o135]
 }
 
 /// Centre levels and surround offsets (Itti 1998: c ∈ {2,3,4}, δ ∈ {3,4}).
 const CENTRES: [usize; 3] = [2, 3, 4];
 const DELTAS: [usize; 2] = [3, 4];
+/// Pyramid levels kept: 2..=8, index = level − 2.
+const LEVELS: usize = 7;
+/// Channel maps per level: I, RG, BY, O(0°), O(45°), O(90°), O(135°).
+const CHANNELS: usize = 7;
+/// The sign each channel's surround enters its centre-surround difference
+/// with: the double-opponent RG and BY compare the centre with the surround's
+/// opposite (Itti 1998, eq. 2-3).
+const SURROUND_SIGN: [f32; CHANNELS] = [1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0];
 
-/// |centre ⊖ (sign · surround)|, reduced to level 4 and normalised by N(.).
-///
-/// Fused for speed: the surround is interpolated bilinearly to the centre's
-/// size (rows first, then a vertical blend per centre row), the absolute
-/// difference taken, and the result reduced to level 4 by the area mean over
-/// 2x2 (c = 3) or 4x4 (c = 2) cells, in one pass.
-fn feature_map(pyr: &[Plane], c: usize, s: usize, sign: f32, out_w: usize, out_h: usize) -> Plane {
-    let centre = &pyr[c - 2];
-    let src = &pyr[s - 2];
-    let (cw, ch) = (centre.width, centre.height);
-    // The surround's rows, interpolated horizontally to the centre's width.
-    let sx = src.width as f32 / cw as f32;
-    let mut hrows = vec![0.0f32; src.height * cw];
-    for x in 0..cw {
-        let fx = ((x as f32 + 0.5) * sx - 0.5).clamp(0.0, (src.width - 1) as f32);
-        let x0 = fx.floor() as usize;
-        let x1 = (x0 + 1).min(src.width - 1);
-        let wx = fx - x0 as f32;
-        for y in 0..src.height {
-            let r = &src.data[y * src.width..];
-            hrows[y * cw + x] = sign * (r[x0] + wx * (r[x1] - r[x0]));
-        }
-    }
-    let f = 1usize << (4 - c);
-    let mut out = Plane::zeros(out_w, out_h);
-    let mut count = vec![0u16; out_w * out_h];
-    let sy = src.height as f32 / ch as f32;
-    let mut diff = vec![0.0f32; cw];
-    for y in 0..ch {
-        let fy = ((y as f32 + 0.5) * sy - 0.5).clamp(0.0, (src.height - 1) as f32);
-        let y0 = fy.floor() as usize;
-        let y1 = (y0 + 1).min(src.height - 1);
-        let wy = fy - y0 as f32;
-        let (r0, r1) = (&hrows[y0 * cw..(y0 + 1) * cw], &hrows[y1 * cw..(y1 + 1) * cw]);
-        let crow = &centre.data[y * cw..(y + 1) * cw];
-        let (r0, r1, crow, diff) = (&r0[..cw], &r1[..cw], &crow[..cw], &mut diff[..cw]);
-        for x in 0..cw {
-            diff[x] = (crow[x] - (r0[x] + wy * (r1[x] - r0[x]))).abs();
-        }
-        let oy = (y / f).min(out_h - 1);
-        let orow = &mut out.data[oy * out_w..(oy + 1) * out_w];
-        let crow = &mut count[oy * out_w..(oy + 1) * out_w];
-        for ((o, n), chunk) in orow.iter_mut().zip(crow.iter_mut()).zip(diff.chunks(f)) {
-            *o += chunk.iter().sum::<f32>();
-            *n += chunk.len() as u16;
-        }
-    }
-    for (v, n) in out.data.iter_mut().zip(&count) {
-        if *n > 0 {
-            *v /= f32::from(*n);
-        }
-    }
-    normalize(&mut out);
-    out
+/// Reusable buffers of [`centre_surround`].
+#[derive(Default)]
+struct CsScratch {
+    /// Per centre column: the surround's two columns and the weight of the second.
+    x_taps: Vec<(usize, usize, f32)>,
+    /// The surround's rows, interpolated to the centre's width and signed.
+    rows: Vec<f32>,
+    /// Σ |centre − surround| over the current group of centre rows.
+    acc: Vec<f32>,
 }
 
-fn add_into(acc: &mut Plane, m: &Plane) {
-    if acc.data.is_empty() {
-        *acc = m.clone();
+/// The level-4 map of |centre ⊖ (sign · surround)| into `out`: the surround
+/// interpolated bilinearly to the centre's size (pixel centres aligned as in
+/// OpenCV's `resize`), the absolute difference, and the area mean over
+/// f x f centre cells (f = 4 for c = 2, 2 for c = 3, 1 for c = 4), fused into
+/// one pass over the centre's rows: the surround's few rows are first
+/// interpolated horizontally, then each centre row blends two of them,
+/// differences and adds into a row accumulator that is reduced by f every f
+/// rows.
+#[allow(clippy::too_many_arguments)]
+fn centre_surround(
+    centre: &[f32],
+    (cw, ch): (usize, usize),
+    surround: &[f32],
+    (sw, sh): (usize, usize),
+    sign: f32,
+    f: usize,
+    s: &mut CsScratch,
+    out: &mut Plane,
+) {
+    let sx = sw as f32 / cw as f32;
+    s.x_taps.clear();
+    s.x_taps.extend((0..cw).map(|x| {
+        let fx = ((x as f32 + 0.5) * sx - 0.5).clamp(0.0, (sw - 1) as f32);
+        let x0 = fx as usize;
+        (x0, (x0 + 1).min(sw - 1), fx - x0 as f32)
+    }));
+    s.rows.clear();
+    s.rows.resize(sh * cw, 0.0);
+    for (dst, src) in s.rows.chunks_exact_mut(cw).zip(surround.chunks_exact(sw)) {
+        for (d, &(x0, x1, wx)) in dst.iter_mut().zip(&s.x_taps) {
+            *d = sign * (src[x0] + wx * (src[x1] - src[x0]));
+        }
+    }
+    let (ow, oh) = (cw.div_ceil(f), ch.div_ceil(f));
+    out.reset(ow, oh);
+    s.acc.clear();
+    s.acc.resize(cw, 0.0);
+    let sy = sh as f32 / ch as f32;
+    for (y, crow) in centre.chunks_exact(cw).enumerate() {
+        let fy = ((y as f32 + 0.5) * sy - 0.5).clamp(0.0, (sh - 1) as f32);
+        let y0 = fy as usize;
+        let y1 = (y0 + 1).min(sh - 1);
+        let wy = fy - y0 as f32;
+        let (r0, r1) = (&s.rows[y0 * cw..][..cw], &s.rows[y1 * cw..][..cw]);
+        for (((a, &c), &p), &q) in s.acc.iter_mut().zip(crow).zip(r0).zip(r1) {
+            *a += (c - (p + wy * (q - p))).abs();
+        }
+        if (y + 1) % f == 0 || y + 1 == ch {
+            // The mean over the group's rows and f columns (fewer at the
+            // right and bottom edges of an odd-sized level).
+            let n_rows = y % f + 1;
+            let inv_full = 1.0 / (f * n_rows) as f32;
+            let orow = &mut out.data[(y / f) * ow..][..ow];
+            if f == 1 {
+                for (o, a) in orow.iter_mut().zip(&s.acc) {
+                    *o = a * inv_full;
+                }
+            } else {
+                for (o, cells) in orow.iter_mut().zip(s.acc.chunks(f)) {
+                    let sum = cells.iter().sum::<f32>();
+                    *o = if cells.len() == f { sum * inv_full } else { sum / (cells.len() * n_rows) as f32 };
+                }
+            }
+            s.acc.fill(0.0);
+        }
+    }
+}
+
+/// OpenCV's `pyrDown` from one float map into the next level's buffer.
+fn cv_pyr_down(src: &[f32], (w, h): (usize, usize), dst: &mut [f32], (dw, dh): (usize, usize)) -> CvResult {
+    const STAGE: &str = "saliency: pyramid";
+    let s = Mat::new_rows_cols_with_data(h as i32, w as i32, src).stage(STAGE)?;
+    let mut d = Mat::new_rows_cols_with_data_mut(dh as i32, dw as i32, dst).stage(STAGE)?;
+    let before = d.data();
+    imgproc::pyr_down(&s, &mut d, Size::new(dw as i32, dh as i32), core::BORDER_DEFAULT).stage(STAGE)?;
+    kept_buffer(before, &d, STAGE)
+}
+
+/// OpenCV writes into a caller's buffer only if the output header already
+/// has the right size and type; otherwise it allocates silently, and the
+/// result would be lost. This turns that into an error.
+fn kept_buffer(before: *const u8, d: &impl MatTraitConst, stage: &'static str) -> CvResult {
+    if std::ptr::eq(before, d.data()) {
+        Ok(())
     } else {
-        acc.data.iter_mut().zip(&m.data).for_each(|(a, b)| *a += b);
+        Err(VisionError::OpenCv {
+            stage,
+            source: opencv::Error::new(core::StsInternal, "output was reallocated".to_string()),
+        })
+    }
+}
+
+type CvResult = Result<(), VisionError>;
+
+/// Everything [`Saliency::compute`] works in, sized for one frame size.
+struct Buffers {
+    frame: (i32, i32),
+    half: Mat,
+    quarter: Mat,
+    /// Level sizes, index = level − 2.
+    dims: [(usize, usize); LEVELS],
+    /// maps[channel][level − 2], see [`CHANNELS`].
+    maps: Vec<Vec<Vec<f32>>>,
+    /// The Gabor kernels as OpenCV Mats, in [`GaborTaps::pairs`] order.
+    kernels: Vec<(Mat, Mat)>,
+    cs: CsScratch,
+    norm: NormScratch,
+    /// The current feature map, level 4.
+    feature: Plane,
+    /// Ī, C̄, Ō and the per-angle sums Σ N(O(c,s,θ)), level 4.
+    i_bar: Plane,
+    c_bar: Plane,
+    o_bar: Plane,
+    o_theta: [Plane; 4],
+    seen: Vec<bool>,
+    stack: Vec<(usize, usize)>,
+}
+
+impl Buffers {
+    fn new(frame: (i32, i32), gabor: &GaborTaps) -> Result<Self, VisionError> {
+        let mut dims = [((frame.0 as usize).div_ceil(4), (frame.1 as usize).div_ceil(4)); LEVELS];
+        for l in 1..LEVELS {
+            dims[l] = (dims[l - 1].0.div_ceil(2), dims[l - 1].1.div_ceil(2));
+        }
+        let maps = (0..CHANNELS).map(|_| dims.iter().map(|&(w, h)| vec![0.0; w * h]).collect()).collect();
+        let kernel = |k: &[f32; 7]| -> Result<Mat, VisionError> {
+            Mat::from_slice(k).and_then(|m| m.try_clone()).stage("saliency: gabor")
+        };
+        let kernels =
+            gabor.pairs().iter().map(|(kx, ky)| Ok((kernel(kx)?, kernel(ky)?))).collect::<Result<_, _>>()?;
+        let (w4, h4) = dims[2];
+        Ok(Self {
+            frame,
+            half: Mat::default(),
+            quarter: Mat::default(),
+            dims,
+            maps,
+            kernels,
+            cs: CsScratch::default(),
+            norm: NormScratch::default(),
+            feature: Plane::zeros(w4, h4),
+            i_bar: Plane::zeros(w4, h4),
+            c_bar: Plane::zeros(w4, h4),
+            o_bar: Plane::zeros(w4, h4),
+            o_theta: std::array::from_fn(|_| Plane::zeros(w4, h4)),
+            seen: vec![false; w4 * h4],
+            stack: Vec::with_capacity(w4 * h4),
+        })
     }
 }
 
@@ -439,8 +440,7 @@ pub struct Saliency {
     roi_threshold: f32,
     roi_margin_px: i32,
     gabor: GaborTaps,
-    half: Mat,
-    quarter: Mat,
+    buf: Option<Buffers>,
 }
 
 impl Saliency {
@@ -450,8 +450,7 @@ impl Saliency {
             roi_threshold: roi_threshold as f32,
             roi_margin_px: roi_margin_px as i32,
             gabor: GaborTaps::new(1.2, 4.0),
-            half: Mat::default(),
-            quarter: Mat::default(),
+            buf: None,
         }
     }
 
@@ -464,86 +463,156 @@ impl Saliency {
         if fw < 64 || fh < 64 {
             return Ok(SaliencyResult::default());
         }
+        if self.buf.as_ref().is_none_or(|b| b.frame != (fw, fh)) {
+            self.buf = Some(Buffers::new((fw, fh), &self.gabor)?);
+        }
+        let Some(b) = self.buf.as_mut() else { return Ok(SaliencyResult::default()) };
+        let map = b.saliency_map(bgr)?;
+        let (roi, winner) = self.region(&map, fw, fh);
+        Ok(SaliencyResult { map, roi, winner })
+    }
+}
+
+impl Buffers {
+    fn saliency_map(
+        &mut self,
+        bgr: &(impl MatTraitConst + core::ToInputArray),
+    ) -> Result<Plane, VisionError> {
         imgproc::pyr_down(bgr, &mut self.half, Size::default(), core::BORDER_DEFAULT)
             .stage("saliency: pyrDown")?;
         imgproc::pyr_down(&self.half, &mut self.quarter, Size::default(), core::BORDER_DEFAULT)
             .stage("saliency: pyrDown")?;
-        let (w, h) = (self.quarter.cols() as usize, self.quarter.rows() as usize);
+        self.level2_channels()?;
+        self.pyramids()?;
+        self.orientations()?;
+        Ok(self.combine())
+    }
+
+    /// I, RG and BY at level 2 from the 8-bit BGR level 2. With s = b + g + r
+    /// in 0..765, I = s/765 and r/(255 I) = 3r/s, so the normalised opponent
+    /// values are the raw ones times 3/s.
+    fn level2_channels(&mut self) -> CvResult {
+        let (w, h) = self.dims[0];
         let px = self.quarter.data_bytes().stage("saliency: level 2")?;
-        // Level-2 channels.
-        let px = &px[..3 * w * h];
-        let mut i2 = Plane::zeros(w, h);
-        for (v, p) in i2.data.iter_mut().zip(px.chunks_exact(3)) {
-            *v = (f32::from(p[0]) + f32::from(p[1]) + f32::from(p[2])) * (1.0 / (3.0 * 255.0));
+        let (px, _) = px.as_chunks::<3>();
+        let px = &px[..w * h];
+        let [i2, rg2, by2, ..] = &mut self.maps[..] else { return Ok(()) };
+        let (i2, rg2, by2) = (&mut i2[0], &mut rg2[0], &mut by2[0]);
+        for (i, p) in i2.iter_mut().zip(px) {
+            *i = (f32::from(p[0]) + f32::from(p[1]) + f32::from(p[2])) * (1.0 / 765.0);
         }
-        let i_min = i2.max() / 10.0;
-        let mut rg2 = Plane::zeros(w, h);
-        let mut by2 = Plane::zeros(w, h);
-        for (((p, &i), rg), by) in px.chunks_exact(3).zip(&i2.data).zip(&mut rg2.data).zip(&mut by2.data) {
-            if i <= i_min || i <= 0.0 {
-                continue;
-            }
-            // r, g, b in [0, 1], divided by I.
-            let inv = 1.0 / (255.0 * i);
-            let (b, g, r) = (f32::from(p[0]) * inv, f32::from(p[1]) * inv, f32::from(p[2]) * inv);
+        let i_min = lane_max(i2) / 10.0;
+        for (((rg, by), &i), p) in rg2.iter_mut().zip(by2.iter_mut()).zip(i2.iter()).zip(px) {
+            let (b, g, r) = (f32::from(p[0]), f32::from(p[1]), f32::from(p[2]));
+            let inv = if i > i_min { 3.0 / (b + g + r) } else { 0.0 };
             let rr = (r - (g + b) * 0.5).max(0.0);
             let gg = (g - (r + b) * 0.5).max(0.0);
             let bb = (b - (r + g) * 0.5).max(0.0);
             let yy = ((r + g) * 0.5 - (r - g).abs() * 0.5 - b).max(0.0);
-            *rg = rr - gg;
-            *by = bb - yy;
+            *rg = (rr - gg) * inv;
+            *by = (bb - yy) * inv;
         }
-        // Pyramids, levels 2..=8 (index 0 = level 2).
-        let pyramid = |base: Plane| -> Vec<Plane> {
-            let mut p = vec![base];
-            for _ in 3..=8 {
-                let next = pyr_down(p.last().expect("pyramid starts non-empty"));
-                p.push(next);
-            }
-            p
-        };
-        let pi = pyramid(i2);
-        let prg = pyramid(rg2);
-        let pby = pyramid(by2);
-        // Orientation pyramids, one per angle: O(σ, θ) = Gabor_θ(I(σ)).
-        let mut po: [Vec<Plane>; 4] = Default::default();
-        for level in &pi {
-            for (t, o) in gabor4(level, &self.gabor)?.into_iter().enumerate() {
-                po[t].push(o);
+        Ok(())
+    }
+
+    /// Levels 3-8 of I, RG and BY.
+    fn pyramids(&mut self) -> CvResult {
+        for levels in &mut self.maps[..3] {
+            for l in 1..LEVELS {
+                let (done, rest) = levels.split_at_mut(l);
+                cv_pyr_down(&done[l - 1], self.dims[l - 1], &mut rest[0], self.dims[l])?;
             }
         }
-        let (l4w, l4h) = (pi[2].width, pi[2].height);
-        let mut i_bar = Plane::default();
-        let mut c_bar = Plane::default();
-        let mut o_theta: [Plane; 4] = Default::default();
+        Ok(())
+    }
+
+    /// O(σ, θ) = Gabor_θ(I(σ)) at every level: four `sepFilter2D`s (0°, 90°,
+    /// cos·cos into the 45° buffer, sin·sin into the 135° one), then
+    /// 45° = cc − ss and 135° = cc + ss in place. (OpenCV correlates with
+    /// BORDER_REFLECT_101; the sine factor's sign flip cancels between its two
+    /// passes.)
+    fn orientations(&mut self) -> CvResult {
+        const STAGE: &str = "saliency: gabor";
+        let (intensity, rest) = self.maps.split_at_mut(3);
+        let [o0, o45, o90, o135] = rest else { return Ok(()) };
+        for l in 0..LEVELS {
+            let (w, h) = (self.dims[l].0 as i32, self.dims[l].1 as i32);
+            let src = Mat::new_rows_cols_with_data(h, w, &intensity[0][l]).stage(STAGE)?;
+            let outs: [&mut Vec<f32>; 4] = [&mut o0[l], &mut o90[l], &mut o45[l], &mut o135[l]];
+            for (dst, (kx, ky)) in outs.into_iter().zip(&self.kernels) {
+                let mut d = Mat::new_rows_cols_with_data_mut(h, w, dst).stage(STAGE)?;
+                let before = d.data();
+                imgproc::sep_filter_2d(
+                    &src,
+                    &mut d,
+                    core::CV_32F,
+                    kx,
+                    ky,
+                    core::Point::new(-1, -1),
+                    0.0,
+                    core::BORDER_DEFAULT,
+                )
+                .stage(STAGE)?;
+                kept_buffer(before, &d, STAGE)?;
+            }
+            for (cc, ss) in o45[l].iter_mut().zip(o135[l].iter_mut()) {
+                (*cc, *ss) = (*cc - *ss, *cc + *ss);
+            }
+        }
+        Ok(())
+    }
+
+    /// The 42 feature maps, N(.) and the sums into S.
+    fn combine(&mut self) -> Plane {
+        let Self { dims, maps, cs, norm, feature, i_bar, c_bar, o_bar, o_theta, .. } = self;
+        for p in [&mut *i_bar, &mut *c_bar, &mut *o_bar].into_iter().chain(o_theta.iter_mut()) {
+            p.data.fill(0.0);
+        }
         for c in CENTRES {
             for d in DELTAS {
                 let s = c + d;
-                add_into(&mut i_bar, &feature_map(&pi, c, s, 1.0, l4w, l4h));
-                add_into(&mut c_bar, &feature_map(&prg, c, s, -1.0, l4w, l4h));
-                add_into(&mut c_bar, &feature_map(&pby, c, s, -1.0, l4w, l4h));
-                for (o, levels) in o_theta.iter_mut().zip(&po) {
-                    add_into(o, &feature_map(levels, c, s, 1.0, l4w, l4h));
+                for (ch, levels) in maps.iter().enumerate() {
+                    let (c_map, s_map) = (&levels[c - 2], &levels[s - 2]);
+                    let f = 1 << (4 - c);
+                    centre_surround(
+                        c_map,
+                        dims[c - 2],
+                        s_map,
+                        dims[s - 2],
+                        SURROUND_SIGN[ch],
+                        f,
+                        cs,
+                        feature,
+                    );
+                    let gain = normalization_gain(feature, norm);
+                    let acc = match ch {
+                        0 => &mut *i_bar,
+                        1 | 2 => &mut *c_bar,
+                        _ => &mut o_theta[ch - 3],
+                    };
+                    add_scaled(&mut acc.data, gain, &feature.data);
                 }
             }
         }
-        let mut o_bar = Plane::default();
-        for mut o in o_theta {
-            normalize(&mut o);
-            add_into(&mut o_bar, &o);
+        for o in o_theta.iter() {
+            add_scaled(&mut o_bar.data, normalization_gain(o, norm), &o.data);
         }
-        normalize(&mut i_bar);
-        normalize(&mut c_bar);
-        normalize(&mut o_bar);
-        let mut map = i_bar;
-        map.data.iter_mut().zip(&c_bar.data).zip(&o_bar.data).for_each(|((s, c), o)| *s = (*s + c + o) / 3.0);
-        let (roi, winner) = self.region(&map, fw, fh);
-        Ok(SaliencyResult { map, roi, winner })
+        let gains = [&*i_bar, &*c_bar, &*o_bar].map(|p| normalization_gain(p, norm) / 3.0);
+        let mut map = Plane::zeros(i_bar.width, i_bar.height);
+        for (((s, i), c), o) in map.data.iter_mut().zip(&i_bar.data).zip(&c_bar.data).zip(&o_bar.data) {
+            *s = gains[0] * i + gains[1] * c + gains[2] * o;
+        }
+        map
     }
+}
 
+impl Saliency {
     /// Winner-take-all and the thresholded region around the winner.
-    fn region(&self, map: &Plane, frame_w: i32, frame_h: i32) -> (Option<Rect>, Option<(usize, usize)>) {
+    fn region(&mut self, map: &Plane, frame_w: i32, frame_h: i32) -> (Option<Rect>, Option<(usize, usize)>) {
         let (w, h) = (map.width, map.height);
+        let (limit_frac, m) = (self.roi_threshold, self.roi_margin_px);
+        let Some(b) = self.buf.as_mut() else { return (None, None) };
+        let (seen, stack) = (&mut b.seen, &mut b.stack);
         let Some((k, &max)) = map.data.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else {
             return (None, None);
         };
@@ -552,9 +621,11 @@ impl Saliency {
             return (None, None);
         }
         let winner = (k % w, k / w);
-        let limit = self.roi_threshold * max;
-        let mut seen = vec![false; w * h];
-        let mut stack = vec![winner];
+        let limit = limit_frac * max;
+        seen.clear();
+        seen.resize(w * h, false);
+        stack.clear();
+        stack.push(winner);
         seen[k] = true;
         let (mut x0, mut y0, mut x1, mut y1) = (winner.0, winner.1, winner.0, winner.1);
         while let Some((x, y)) = stack.pop() {
@@ -576,7 +647,6 @@ impl Saliency {
         // A level-4 cell covers 16x16 frame pixels.
         let scale_x = f64::from(frame_w) / w as f64;
         let scale_y = f64::from(frame_h) / h as f64;
-        let m = self.roi_margin_px;
         let rx0 = (x0 as f64 * scale_x) as i32 - m;
         let ry0 = (y0 as f64 * scale_y) as i32 - m;
         let rx1 = ((x1 + 1) as f64 * scale_x).ceil() as i32 + m;
@@ -618,35 +688,79 @@ mod tests {
     }
 
     #[test]
-    fn pyr_down_matches_opencv() {
+    fn pyr_down_matches_the_plain_pass() {
         let (w, h) = (37usize, 23usize);
         let data: Vec<f32> = (0..w * h).map(|k| ((k * 7919) % 255) as f32).collect();
-        let p = Plane { width: w, height: h, data: data.clone() };
-        let ours = pyr_down(&p);
-        let src = Mat::new_rows_cols_with_data(h as i32, w as i32, &data).unwrap();
-        let mut dst = Mat::default();
-        imgproc::pyr_down(&src, &mut dst, Size::default(), core::BORDER_DEFAULT).unwrap();
-        let theirs = dst.data_typed::<f32>().unwrap();
-        assert_eq!((dst.cols() as usize, dst.rows() as usize), (ours.width, ours.height));
-        for (a, b) in ours.data.iter().zip(theirs) {
+        let slow = reference::pyr_down(&Plane { width: w, height: h, data: data.clone() });
+        let mut fast = vec![0.0; slow.data.len()];
+        cv_pyr_down(&data, (w, h), &mut fast, (slow.width, slow.height)).unwrap();
+        for (a, b) in fast.iter().zip(&slow.data) {
             assert!((a - b).abs() < 1e-3, "{a} vs {b}");
         }
     }
 
     #[test]
-    fn opencv_gabor_equals_the_rust_passes() {
-        let (w, h) = (41usize, 29usize);
-        let p = Plane {
-            width: w,
-            height: h,
-            data: (0..w * h).map(|k| ((k * 7919) % 97) as f32 / 97.0).collect(),
-        };
+    fn opencv_gabor_equals_the_plain_passes() {
+        let mut b = Buffers::new((700, 540), &GaborTaps::new(1.2, 4.0)).unwrap();
+        for (l, level) in b.maps[0].iter_mut().enumerate() {
+            for (k, v) in level.iter_mut().enumerate() {
+                *v = ((k * 7919 + l) % 97) as f32 / 97.0;
+            }
+        }
+        b.orientations().unwrap();
         let g = GaborTaps::new(1.2, 4.0);
-        let fast = gabor4(&p, &g).unwrap();
-        let slow = gabor4_reference(&p, &g);
-        for (a, b) in fast.iter().zip(&slow) {
-            for (x, y) in a.data.iter().zip(&b.data) {
-                assert!((x - y).abs() < 1e-4, "{x} vs {y}");
+        for l in 0..LEVELS {
+            let (w, h) = b.dims[l];
+            let slow = reference::gabor4(&Plane { width: w, height: h, data: b.maps[0][l].clone() }, &g);
+            for (t, o) in slow.iter().enumerate() {
+                for (x, y) in b.maps[3 + t][l].iter().zip(&o.data) {
+                    assert!((x - y).abs() < 1e-4, "level {}, angle {t}: {x} vs {y}", l + 2);
+                }
+            }
+        }
+    }
+
+    /// The fused, buffered computation gives the map of the plain one.
+    #[test]
+    fn fast_map_equals_the_plain_computation() {
+        let (w, h) = (700usize, 540usize);
+        let mut rng = 12345u64;
+        let mut noise = || {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (rng >> 56) as u8
+        };
+        // Sky-like gradient with noise, a red and a white blob, a dark bar.
+        let mut img = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let i = 3 * (y * w + x);
+                let base = [180 - (y / 6) as u8, 150 - (y / 8) as u8, 120 - (y / 10) as u8];
+                for k in 0..3 {
+                    img[i + k] = base[k].saturating_add(noise() / 16);
+                }
+                if (x as i32 - 420).pow(2) + (y as i32 - 200).pow(2) < 36 {
+                    img[i..i + 3].copy_from_slice(&[30, 30, 250]);
+                }
+                if (x as i32 - 250).pow(2) + (y as i32 - 330).pow(2) < 16 {
+                    img[i..i + 3].copy_from_slice(&[255, 255, 255]);
+                }
+                if (300..320).contains(&y) && (100..400).contains(&x) {
+                    img[i..i + 3].copy_from_slice(&[40, 40, 40]);
+                }
+            }
+        }
+        let m = Mat::new_rows_cols_with_data(h as i32, (w * 3) as i32, &img).unwrap();
+        let m = m.reshape(3, h as i32).unwrap().try_clone().unwrap();
+        let slow = reference::saliency_map(&m);
+        let mut s = Saliency::new(0.3, 8);
+        for _ in 0..2 {
+            // The second frame runs on the buffers the first one left.
+            let fast = s.compute(&m).unwrap().map;
+            assert_eq!((fast.width, fast.height), (slow.width, slow.height));
+            let scale = slow.max();
+            assert!(scale > 1e-3, "the test frame must be salient");
+            for (a, b) in fast.data.iter().zip(&slow.data) {
+                assert!((a - b).abs() <= 1e-5 * scale, "{a} vs {b} (max {scale})");
             }
         }
     }
