@@ -42,9 +42,9 @@
 //! first frame (and again only if the frame size changes), none per frame.
 //! `tests` check the result against the plain step-by-step computation.
 //! Measured (`cargo bench --bench vision`, 700x540, one OpenCV thread, this
-//! 2-core Xeon at load ≈ 2): median 1.07 ms, of which the two 8-bit
-//! `pyrDown`s to level 2 are ≈ 0.36 ms and the Gabor filters ≈ 0.15 ms; the
-//! step-by-step version took 1.81 ms.
+//! 2-core Xeon at load ≈ 2): median 1.07 ms; the step-by-step version took
+//! 1.81 ms. Of the 1.07 ms, by timing the OpenCV calls alone, the two 8-bit
+//! `pyrDown`s to level 2 are ≈ 0.36 ms and the Gabor filters ≈ 0.15 ms.
 //!
 //! Region of interest. Winner-take-all without the neuron dynamics (which
 //! only matter for scan paths): the winner is the maximum of S; the region is
