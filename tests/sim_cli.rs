@@ -64,9 +64,13 @@ fn sends_both_aircraft_at_the_configured_rate_with_valid_packets() {
         for w in packets.windows(2) {
             let (a, b) = (&w[0].1.position, &w[1].1.position);
             assert!(b.time_s > a.time_s, "{cs}: time went from {} to {}", a.time_s, b.time_s);
-            // The MP clock advances in real time (allow scheduling jitter).
-            assert!((b.time_s - a.time_s - 0.05).abs() < 0.03, "{cs}: step {}", b.time_s - a.time_s);
         }
+        // The MP clock advances in real time: over the run it spans what the
+        // receiving clock spans (single steps jitter with the scheduler).
+        let (first, last) = (&packets[0], &packets[packets.len() - 1]);
+        let mp_span = last.1.position.time_s - first.1.position.time_s;
+        let rx_span = (last.0 - first.0).as_secs_f64();
+        assert!((mp_span - rx_span).abs() < 0.05, "{cs}: MP clock {mp_span:.3} s vs {rx_span:.3} s received");
         for (_, p) in packets {
             assert_eq!(p.position.lag_s, 1.0 / 20.0, "lag = 1/rate");
             assert_eq!(
