@@ -1,0 +1,225 @@
+//! The `aar-hil` command line: parse, set up logging, load the config, and
+//! hand over to the library. Exit status 2 means bad input (arguments or a
+//! config file); 1 means a failure while running.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Args, Parser, Subcommand};
+use tracing_subscriber::EnvFilter;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::calibration::calibrate::{self, ImageProgress};
+use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
+use aar_hil::calibration::screen::{self, ScreenBoard};
+use aar_hil::config::{Config, ConfigError};
+use aar_hil::daemon::{self, DaemonOptions, SourceKind};
+
+mod calibrate_cmd;
+mod fg_scene;
+mod montecarlo;
+mod record;
+mod replay_cmd;
+mod report_cmd;
+mod rig;
+mod sim;
+
+#[derive(Parser)]
+#[command(
+    name = "aar-hil",
+    version,
+    about = "Vision-based aerial refuelling hardware-in-the-loop daemon (Duan & Zhang, IEEE TIM 2015)"
+)]
+struct Cli {
+    /// More log output (-v debug, -vv trace). RUST_LOG overrides both flags.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Less log output (-q warnings only, -qq errors only).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true, conflicts_with = "verbose")]
+    quiet: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the digital simulation: the paper's closed loop with no hardware.
+    ///
+    /// The synthetic camera renders the simulated world's true state through
+    /// the nominal 700x540, 41 deg camera; the vision pipeline measures the
+    /// receiver's pose from the seven LEDs; the controllers act on that
+    /// measurement ([control] pose_source = "true" uses the truth instead).
+    /// The receiver flies level (240 m/s, 4000 m on shipped defaults) with
+    /// its receptacle starting 33.5 m behind and 8 m below the tanker; APF
+    /// stationkeeping closes to the docking point, the boom is released below
+    /// 29.5 m and docks. Writes telemetry.csv and the report's plots to --out
+    /// and prints a JSON summary as its last line. Without --duration the run
+    /// ends when the scenario does. FlightGear is optional (packets to a host
+    /// that is not listening are counted and warned about once a minute).
+    Sim(sim::SimArgs),
+    /// Draw PNG plots from a telemetry CSV (written by sim or replay).
+    ///
+    /// Pose error per axis (paper figs. 13-15), tanker-to-receptacle
+    /// distance (fig. 16), boom against commands (figs. 17-18), LED detection
+    /// error (fig. 11) and the latency histogram. Plots whose columns are
+    /// empty are skipped. Needs a TrueType font (Debian's fonts-dejavu-core).
+    Report(report_cmd::ReportArgs),
+    /// Calibrate the camera from chessboard images and write the camera model.
+    ///
+    /// Finds the board's inner corners in every image of DIR (OpenCV's
+    /// chessboard detector refined with cornerSubPix), calibrates pinhole +
+    /// k1 k2 p1 p2 k3, prints the RMS reprojection error overall and per
+    /// image (outliers flagged) and writes OpenCV FileStorage YAML. Exit 2 on
+    /// fewer than 5 usable views, images of differing sizes or an unreadable file.
+    Calibrate(calibrate_cmd::CalibrateArgs),
+    /// Find the screen homography H (FlightGear screen pixels to undistorted
+    /// camera pixels) from camera images of a chessboard shown full screen.
+    ///
+    /// Show the pattern from --write-pattern full screen on the monitor
+    /// (or any board whose corners' screen pixels you know: --square-px and
+    /// --first-corner-px), film it with the calibrated camera, then run this
+    /// with --images. H is written beside the camera model unless --out says otherwise.
+    CalibrateScreen(calibrate_cmd::CalibrateScreenArgs),
+    /// Run many docking attempts in parallel and report the success rate.
+    ///
+    /// Each run draws its own turbulence, vision-noise stream and initial
+    /// offset from --seed. Progress goes to stderr, one CSV row per run to
+    /// --csv, and a JSON summary is the last line on stdout.
+    Montecarlo(montecarlo::MonteCarloArgs),
+    /// Print the boom controller's LQR gains, loop margins and step responses.
+    Margins(montecarlo::MarginsArgs),
+    /// List the GigE Vision cameras that answer discovery: vendor, model, serial, address.
+    Cameras,
+    /// Record frames from the configured source (or --camera) into an MCAP file.
+    ///
+    /// Images go on /camera/image as ROS 2 sensor_msgs/msg/Image (CDR), so
+    /// Foxglove and ROS 2 bag tools open the file. SIGINT/SIGTERM finish the
+    /// file properly; a killed recorder leaves a file readable up to its last
+    /// complete chunk. Prints a JSON summary line at the end.
+    Record(record::RecordArgs),
+    /// Measure the receiver's pose in recorded footage, one CSV row per frame.
+    ///
+    /// Runs the vision pipeline (Itti saliency ROI, HSI LED segmentation,
+    /// Munkres matching, GLSDC pose) over an image folder (PNG/JPEG in name
+    /// order) or an .mcap recording, as fast as it can. The CSV starts with
+    /// frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz (cam_from_rcv: metres
+    /// and a Rodrigues vector). Exit 2 on a missing or malformed input file.
+    Replay(replay_cmd::ReplayArgs),
+    /// Run the rig: the configured camera ([camera] of --config: the Aravis
+    /// GigE camera filming FlightGear's screen, or a replay) feeds the
+    /// vision, the controllers act on the measured pose, FlightGear is driven
+    /// over UDP multiplayer. Telemetry and plots go to --out. Under systemd
+    /// (Type=notify) it reports READY after the first processed frame and
+    /// feeds the watchdog only while frames are processed.
+    Run(rig::RunArgs),
+    /// Write the receiver aircraft FlightGear draws for the rig (the F-16
+    /// with the configured LEDs and receptacle marking) into DIR/aar-receiver.
+    ///
+    /// The LED layout comes from [vision] (markers_csv), the receptacle from
+    /// [control.scenario] receptacle_in_receiver_m. Start FlightGear with
+    /// --fg-aircraft=DIR and use Aircraft/aar-receiver/Models/aar-receiver.xml
+    /// as the receiver's MP model. Prints the files written.
+    FgScene(fg_scene::FgSceneArgs),
+}
+
+fn parse_duration(s: &str) -> Result<Duration, String> {
+    let secs: f64 = s.parse().map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if !secs.is_finite() || secs <= 0.0 {
+        return Err(format!("{s}: must be a positive number of seconds"));
+    }
+    Ok(Duration::from_secs_f64(secs))
+}
+
+fn parse_fg_addr(s: &str) -> Result<String, String> {
+    aar_hil::flightgear::config::parse_host_port(s).map(|_| s.to_string())
+}
+
+fn init_logging(verbose: u8, quiet: u8) {
+    let level = match (verbose, quiet) {
+        (0, 0) => "info",
+        (1, _) => "debug",
+        (v, _) if v >= 2 => "trace",
+        (_, 1) => "warn",
+        _ => "error",
+    };
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
+    // Under systemd the journal adds its own timestamps and shows no colours.
+    let journald = std::env::var_os("JOURNAL_STREAM").is_some();
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    if journald {
+        builder.with_ansi(false).without_time().init();
+    } else {
+        builder.init();
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    init_logging(cli.verbose, cli.quiet);
+    match cli.command {
+        Command::Sim(args) => sim::run_sim(args),
+        Command::Run(args) => rig::run_rig(args),
+        Command::Replay(args) => replay_cmd::run_replay(args),
+        Command::Calibrate(args) => calibrate_cmd::run_calibrate(args),
+        Command::CalibrateScreen(args) => calibrate_cmd::run_calibrate_screen(args),
+        Command::Report(args) => report_cmd::run_report(args),
+        Command::Montecarlo(args) => montecarlo::run_montecarlo(args),
+        Command::Margins(args) => montecarlo::run_margins(args),
+        Command::Cameras => record::run_cameras(),
+        Command::Record(args) => record::run_record(args),
+        Command::FgScene(args) => fg_scene::run_fg_scene(args),
+    }
+}
+
+fn load(path: &std::path::Path) -> Result<Config, ExitCode> {
+    Config::load(path).map_err(|e: ConfigError| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, ExitCode> {
+    tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| {
+        eprintln!("error: cannot start the async runtime: {e}");
+        ExitCode::from(1)
+    })
+}
+
+/// Runs the daemon to its end, draws the report into its output directory
+/// when asked, and prints the JSON summary as the last line.
+fn drive(cfg: Config, opts: DaemonOptions, report: bool) -> ExitCode {
+    let rt = match runtime() {
+        Ok(rt) => rt,
+        Err(code) => return code,
+    };
+    let out_dir = opts.out_dir.clone();
+    let result = rt.block_on(async {
+        let shutdown = aar_hil::shutdown::on_signals()?;
+        daemon::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
+    });
+    match result {
+        Ok(summary) => {
+            if report {
+                match aar_hil::report::run(&summary.telemetry, &out_dir) {
+                    Ok(files) => {
+                        tracing::info!(plots = files.len(), dir = %out_dir.display(), "report written")
+                    }
+                    Err(e) => eprintln!("warning: report not written: {e}"),
+                }
+            }
+            print_line(&summary.to_json());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Prints one line to stdout; a closed pipe (`| head`) is not an error worth a panic.
+fn print_line(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{line}");
+}

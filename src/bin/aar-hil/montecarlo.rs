@@ -1,0 +1,140 @@
+//! `aar-hil montecarlo` and `margins`.
+
+use super::*;
+
+#[derive(Args)]
+pub(crate) struct MonteCarloArgs {
+    /// Config file.
+    #[arg(long, default_value = "config/sim.toml")]
+    config: PathBuf,
+    /// Number of runs.
+    #[arg(long, default_value_t = 1000)]
+    runs: usize,
+    /// Turbulence level: none, light, moderate or severe (overrides the config).
+    #[arg(long, value_parser = aar_hil::control::turbulence::TurbulenceLevel::parse)]
+    turbulence: aar_hil::control::turbulence::TurbulenceLevel,
+    /// Campaign seed; run i uses a seed derived from it.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Where to write one CSV row per run.
+    #[arg(long, default_value = "montecarlo.csv")]
+    csv: PathBuf,
+}
+
+#[derive(Args)]
+pub(crate) struct MarginsArgs {
+    /// Config file.
+    #[arg(long, default_value = "config/sim.toml")]
+    config: PathBuf,
+}
+
+pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
+    use aar_hil::control::montecarlo::{self, MonteCarloOptions};
+    let cfg = match load(&args.config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    if args.runs == 0 {
+        eprintln!("error: --runs must be at least 1");
+        return ExitCode::from(2);
+    }
+    let opts = MonteCarloOptions { runs: args.runs, level: args.turbulence, seed: args.seed };
+    let step = (args.runs / 20).max(1);
+    let start = std::time::Instant::now();
+    eprintln!(
+        "montecarlo: {} runs, turbulence {}, seed {}, {} threads",
+        args.runs,
+        args.turbulence.name(),
+        args.seed,
+        rayon::current_num_threads()
+    );
+    let progress = |done: usize, total: usize| {
+        if done.is_multiple_of(step) || done == total {
+            eprintln!("montecarlo: {done}/{total} runs ({:.1} s)", start.elapsed().as_secs_f64());
+        }
+    };
+    let (records, summary) = match montecarlo::run(&cfg, &opts, progress) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Err(e) = montecarlo::write_csv(&args.csv, &records) {
+        eprintln!("error: {e}");
+        return ExitCode::from(1);
+    }
+    eprintln!("montecarlo: wrote {} rows to {}", records.len(), args.csv.display());
+    println!("{}", summary.to_json(args.turbulence, args.seed));
+    ExitCode::SUCCESS
+}
+
+pub(crate) fn run_margins(args: MarginsArgs) -> ExitCode {
+    use aar_hil::control::margins;
+    let cfg = match load(&args.config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let c = &cfg.control;
+    let (design, m) = match margins::boom_margins(&c.boom, c.dt_s) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let trim = c.boom.geometry().pose_to_reach(&c.docking_point_m());
+    println!(
+        "docking trim: elevation {:.2} deg, azimuth {:.2} deg, extension {:.3} m; dt {} s",
+        trim.elevation_rad.to_degrees(),
+        trim.azimuth_rad.to_degrees(),
+        trim.extension_m,
+        c.dt_s
+    );
+    let names = ["elevation", "azimuth", "telescope"];
+    let steps = [1f64.to_radians(), 1f64.to_radians(), 0.3];
+    for i in 0..3 {
+        let g = design.gains[i];
+        let l = m[i];
+        println!(
+            "{:<9}  Ki {:>9.4}  Kp {:>9.4}  Kd {:>8.4}   GM {:>6.2} dB at {:>6.2} rad/s   PM {:>6.2} deg at {:>5.2} rad/s   delay margin {:.3} s   |z|max {:.4}",
+            names[i],
+            g.ki,
+            g.kp,
+            g.kd,
+            l.gain_margin_db,
+            l.phase_crossover_rps,
+            l.phase_margin_deg,
+            l.gain_crossover_rps,
+            l.delay_margin_s,
+            l.closed_loop_radius
+        );
+    }
+    for i in 0..3 {
+        match margins::step_response(&c.boom, trim, cfg.world.airspeed_mps, c.dt_s, i, steps[i], 10.0) {
+            Ok(s) => {
+                let (unit, input) = if i == 2 {
+                    ("m", format!("{:.3} m/s^2", s.peak_input))
+                } else {
+                    ("deg", format!("{:.2} deg", s.peak_input.to_degrees()))
+                };
+                let size = if i == 2 { s.step } else { s.step.to_degrees() };
+                println!(
+                    "step {:<9} {:.2} {unit}: overshoot {:.2} %, rise {:.3} s, 2% settling {:.3} s, steady-state error {:.3} %, peak input {input}, peak coupling {:.2e}",
+                    names[i],
+                    size,
+                    s.overshoot_pct,
+                    s.rise_s,
+                    s.settling_s,
+                    s.steady_state_error_pct,
+                    s.peak_cross_coupling
+                );
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    }
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,151 @@
+//! `aar-hil record` and `cameras`.
+
+use super::*;
+
+#[derive(Args)]
+pub(crate) struct RecordArgs {
+    /// Config file; its [camera] section says where frames come from.
+    #[arg(long, default_value = "config/hil.toml")]
+    config: PathBuf,
+    /// Record this many seconds (default: until the source ends or SIGINT/SIGTERM).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration)]
+    duration: Option<Duration>,
+    /// The MCAP file to write.
+    #[arg(long, value_name = "FILE.mcap")]
+    out: PathBuf,
+    /// Record this Aravis camera (IP address or serial) instead of the configured source;
+    /// settings come from [camera.aravis] when present, else defaults.
+    #[arg(long, value_name = "ADDRESS")]
+    camera: Option<String>,
+    /// Camera model (OpenCV FileStorage or ROS camera_info YAML) to record
+    /// alongside as sensor_msgs/msg/CameraInfo on /camera/camera_info.
+    #[arg(long, value_name = "FILE.yml")]
+    calibration: Option<PathBuf>,
+}
+
+pub(crate) fn run_cameras() -> ExitCode {
+    let cameras = aar_hil::camera::aravis::discover();
+    if cameras.is_empty() {
+        println!("no cameras found");
+    }
+    for c in &cameras {
+        println!(
+            "{vendor}\t{model}\tserial {serial}\t{address}\t(id {id}, {protocol})",
+            vendor = c.vendor,
+            model = c.model,
+            serial = c.serial,
+            address = c.address,
+            id = c.id,
+            protocol = c.protocol
+        );
+    }
+    ExitCode::SUCCESS
+}
+
+pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
+    use aar_hil::camera::aravis::AravisCamera;
+    use aar_hil::camera::config::SourceKind;
+    use aar_hil::camera::recorder::{self, McapRecorder};
+
+    let cfg = match load(&args.config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let camera_cfg = cfg.camera.clone();
+    let aravis_cfg = match (&args.camera, &camera_cfg) {
+        (Some(address), c) => {
+            let mut a = c.as_ref().and_then(|c| c.aravis.clone()).unwrap_or_default();
+            a.address = address.clone();
+            Some(a)
+        }
+        (None, Some(c)) if c.source == SourceKind::Aravis => c.aravis.clone(),
+        _ => None,
+    };
+    let mut camera: Option<AravisCamera> = None;
+    let mut replay: Option<Box<dyn aar_hil::camera::FrameSource>> = None;
+    let opened = match (&aravis_cfg, &camera_cfg) {
+        // About a second of frames may wait, so a scheduling stall loses none.
+        (Some(a), _) => AravisCamera::open_with_depth(a, 32).map(|c| camera = Some(c)),
+        (None, Some(c)) => c.open().map(|s| replay = Some(s)),
+        (None, None) => {
+            eprintln!(
+                "error: {}: no [camera] section; add one or pass --camera ADDRESS",
+                args.config.display()
+            );
+            return ExitCode::from(2);
+        }
+    };
+    if let Err(e) = opened {
+        eprintln!("error: {e}");
+        return ExitCode::from(1);
+    }
+    let source: &mut dyn aar_hil::camera::FrameSource = match (camera.as_mut(), replay.as_mut()) {
+        (Some(c), _) => c,
+        (None, Some(r)) => r.as_mut(),
+        (None, None) => return ExitCode::from(1),
+    };
+    let model = match &args.calibration {
+        Some(p) => match aar_hil::calibration::CameraModel::load(p) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => None,
+    };
+    let recorder = match McapRecorder::create(&args.out, model.as_ref()) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let rt = match runtime() {
+        Ok(rt) => rt,
+        Err(code) => return code,
+    };
+    let shutdown = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot install signal handlers: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");
+    let stats = recorder::record(source, recorder, args.duration, &|| shutdown.is_cancelled());
+    match stats {
+        Ok(s) => {
+            let counters = camera
+                .as_ref()
+                .map(|c| {
+                    let k = c.counters();
+                    format!(
+                        ",\"camera\":{{\"completed\":{},\"failed\":{},\"underruns\":{},\"missing_packets\":{},\"resent_packets\":{},\"missing_frame_ids\":{},\"dropped_downstream\":{},\"losses\":{}}}",
+                        k.completed,
+                        k.failed,
+                        k.underruns,
+                        k.missing_packets,
+                        k.resent_packets,
+                        k.missing_frame_ids,
+                        k.dropped_downstream,
+                        k.losses
+                    )
+                })
+                .unwrap_or_default();
+            println!(
+                "{{\"frames_written\":{},\"dropped_in_recorder\":{},\"source_errors\":{},\"elapsed_s\":{:.3},\"fps\":{:.2}{counters}}}",
+                s.frames_written,
+                s.dropped_in_recorder,
+                s.source_errors,
+                s.elapsed.as_secs_f64(),
+                s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9)
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

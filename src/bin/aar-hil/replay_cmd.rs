@@ -1,0 +1,93 @@
+//! `aar-hil replay`: the vision over recorded footage.
+
+use super::*;
+
+#[derive(Args)]
+pub(crate) struct ReplayArgs {
+    /// An image folder or an .mcap recording.
+    path: PathBuf,
+    /// Camera model (OpenCV FileStorage or ROS camera_info YAML). Default:
+    /// the nominal 700x540, 41° camera without distortion.
+    #[arg(long, value_name = "FILE.yml")]
+    calibration: Option<PathBuf>,
+    /// LED layout CSV with header x,y,z (metres, receiver marker frame).
+    /// Default: [vision] of --config, else the shipped seven LEDs.
+    #[arg(long, value_name = "FILE.csv")]
+    markers: Option<PathBuf>,
+    /// Rough first pose cam_from_rcv: tx,ty,tz (m), rx,ry,rz (Rodrigues, rad).
+    #[arg(long, value_name = "TX,TY,TZ,RX,RY,RZ", value_parser = parse_pose, allow_hyphen_values = true)]
+    initial_pose: Option<[f64; 6]>,
+    /// Where to write the per-frame CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    telemetry: PathBuf,
+    /// Write saliency map, LED mask and overlay PNGs of the first frames here.
+    #[arg(long, value_name = "DIR")]
+    debug_dir: Option<PathBuf>,
+    /// How many frames --debug-dir covers.
+    #[arg(long, default_value_t = 10)]
+    debug_frames: u64,
+    /// A config file whose [vision] section to use (default: built-in defaults).
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+pub(crate) fn parse_pose(s: &str) -> Result<[f64; 6], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|f| f.trim().parse::<f64>().map_err(|_| format!("{f:?} is not a number")))
+        .collect::<Result<_, _>>()?;
+    let p: [f64; 6] = v
+        .try_into()
+        .map_err(|v: Vec<f64>| format!("{} values given, expected 6: tx,ty,tz,rx,ry,rz", v.len()))?;
+    if p.iter().any(|x| !x.is_finite()) || p[2] <= 0.0 {
+        return Err("all six must be finite and tz (the range) > 0".into());
+    }
+    Ok(p)
+}
+
+pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
+    let vision = match &args.config {
+        Some(p) => match load(p) {
+            Ok(c) => c.vision,
+            Err(code) => return code,
+        },
+        None => aar_hil::vision::VisionConfig::default(),
+    };
+    if args.calibration.is_none() {
+        tracing::warn!("no --calibration: using the nominal 700x540, 41 degree camera without distortion");
+    }
+    let job = aar_hil::replay::ReplayJob {
+        source: args.path,
+        calibration: args.calibration,
+        markers: args.markers,
+        initial_pose: args
+            .initial_pose
+            .map(|p| aar_hil::vision::pose::from_rodrigues([p[0], p[1], p[2]], [p[3], p[4], p[5]])),
+        telemetry: args.telemetry,
+        debug_dir: args.debug_dir,
+        debug_frames: args.debug_frames,
+        vision,
+    };
+    let result = aar_hil::replay::run(&job, |s| {
+        tracing::info!(
+            frames = s.frames,
+            tracking = s.tracking,
+            held = s.held,
+            lost = s.lost,
+            "replay progress"
+        );
+    });
+    match result {
+        Ok(s) => {
+            println!(
+                "{{\"frames\":{},\"tracking\":{},\"held\":{},\"lost\":{},\"errors\":{}}}",
+                s.frames, s.tracking, s.held, s.lost, s.errors
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
+        }
+    }
+}

@@ -1,0 +1,70 @@
+//! `aar-hil run`: the rig, the configured camera through the daemon.
+
+use super::*;
+
+#[derive(Args)]
+pub(crate) struct RunArgs {
+    /// Config file; needs a [camera] section.
+    #[arg(long, default_value = "config/hil.toml")]
+    config: PathBuf,
+    /// Camera model (OpenCV FileStorage or ROS camera_info YAML); default:
+    /// calibration/nominal-700x540.yml's nominal camera.
+    #[arg(long, value_name = "FILE.yml")]
+    calibration: Option<PathBuf>,
+    /// Stop after this long (default: when the scenario ends, or on SIGTERM).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration)]
+    duration: Option<Duration>,
+    /// FlightGear MP input HOST:PORT (repeatable); replaces flightgear.hosts.
+    #[arg(long = "fg-addr", value_name = "HOST:PORT", value_parser = parse_fg_addr)]
+    fg_addr: Vec<String>,
+    /// Directory for telemetry.csv and the report.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+}
+
+pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
+    let cfg = match load(&args.config) {
+        Ok(c) => c,
+        Err(code) => return code,
+    };
+    let Some(camera) = cfg.camera.clone() else {
+        eprintln!(
+            "error: {}: no [camera] section: the rig needs a camera (or a replay)",
+            args.config.display()
+        );
+        return ExitCode::from(2);
+    };
+    let model = match &args.calibration {
+        Some(p) => match aar_hil::calibration::CameraModel::load(p) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => {
+            tracing::warn!(
+                "no --calibration: using the nominal 700x540, 41 degree camera; frames of another size are rejected"
+            );
+            None
+        }
+    };
+    let source = match camera.open() {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: camera: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let opts = DaemonOptions {
+        source: SourceKind::External(source),
+        duration: args.duration,
+        fg_hosts: args.fg_addr,
+        hold: false,
+        out_dir: args.out.clone(),
+        model,
+        frame_rate_hz: 30.0,
+        mode: "run",
+    };
+    drive(cfg, opts, true)
+}
