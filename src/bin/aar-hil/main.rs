@@ -179,6 +179,17 @@ fn load(path: &std::path::Path) -> Result<Config, ExitCode> {
     })
 }
 
+/// Loads a camera model file if one was named; a bad file is bad input (exit 2).
+fn load_model(path: Option<&std::path::Path>) -> Result<Option<CameraModel>, ExitCode> {
+    path.map(|p| {
+        CameraModel::load(p).map_err(|e| {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        })
+    })
+    .transpose()
+}
+
 fn runtime() -> Result<tokio::runtime::Runtime, ExitCode> {
     tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| {
         eprintln!("error: cannot start the async runtime: {e}");

@@ -84,15 +84,9 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
         (None, Some(r)) => r.as_mut(),
         (None, None) => return ExitCode::from(1),
     };
-    let model = match &args.calibration {
-        Some(p) => match aar_hil::calibration::CameraModel::load(p) {
-            Ok(m) => Some(m),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::from(2);
-            }
-        },
-        None => None,
+    let model = match load_model(args.calibration.as_deref()) {
+        Ok(m) => m,
+        Err(code) => return code,
     };
     let recorder = match McapRecorder::create(&args.out, model.as_ref()) {
         Ok(r) => r,

@@ -34,20 +34,15 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         );
         return ExitCode::from(2);
     };
-    let model = match &args.calibration {
-        Some(p) => match aar_hil::calibration::CameraModel::load(p) {
-            Ok(m) => Some(m),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::from(2);
-            }
-        },
-        None => {
+    let model = match load_model(args.calibration.as_deref()) {
+        Ok(Some(m)) => Some(m),
+        Ok(None) => {
             tracing::warn!(
                 "no --calibration: using the nominal 700x540, 41 degree camera; frames of another size are rejected"
             );
             None
         }
+        Err(code) => return code,
     };
     let source = match camera.open() {
         Ok(s) => s,
