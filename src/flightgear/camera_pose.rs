@@ -18,6 +18,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 
 use super::aircraft::relative_to;
 use super::config::{DisplayFrame, FlightGearConfig};
+use crate::camera::world_view::body_from_marker;
 use crate::control::measurement::CameraMount;
 use crate::geometry::{Attitude, Geodetic};
 use crate::world::{AircraftState, WorldState};
@@ -27,14 +28,6 @@ use crate::world::{AircraftState, WorldState};
 #[must_use]
 pub fn cam_from_fg_body() -> UnitQuaternion<f64> {
     let m = Matrix3::from_columns(&[Vector3::z(), Vector3::x(), Vector3::y()]);
-    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
-}
-
-/// Receiver marker axes (x right wing, y forward, z up) in receiver body axes
-/// (x forward, y right, z down).
-#[must_use]
-pub fn body_from_marker() -> UnitQuaternion<f64> {
-    let m = Matrix3::from_columns(&[Vector3::y(), Vector3::x(), -Vector3::z()]);
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
 }
 
