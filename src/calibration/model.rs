@@ -24,6 +24,19 @@ pub struct CameraModel {
 }
 
 impl CameraModel {
+    /// The nominal camera of the design: 700x540 pixels with the paper's 41°
+    /// horizontal field of view (section VI), no distortion.
+    #[must_use]
+    pub fn nominal() -> Self {
+        Self::from_hfov(700, 540, 41.0)
+    }
+
+    /// The horizontal field of view, degrees.
+    #[must_use]
+    pub fn hfov_deg(&self) -> f64 {
+        2.0 * (f64::from(self.width) / (2.0 * self.fx)).atan().to_degrees()
+    }
+
     /// An undistorted camera with a given horizontal field of view, centred
     /// principal point and square pixels.
     #[must_use]
