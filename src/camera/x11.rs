@@ -133,6 +133,12 @@ impl X11Capture {
         self.window
     }
 
+    /// The part of the window each frame holds.
+    #[must_use]
+    pub fn region(&self) -> Region {
+        self.region
+    }
+
     /// Reads the region now, without pacing.
     pub fn grab(&mut self) -> Result<Frame, CameraError> {
         let r = self.region;

@@ -31,6 +31,56 @@ pub struct FlightGearConfig {
     pub tanker: AircraftConfig,
     /// The receiver's MP entry.
     pub receiver: AircraftConfig,
+    /// FlightGear's own window as the camera (`sim --camera flightgear`).
+    #[serde(default)]
+    pub window: WindowConfig,
+}
+
+/// `[flightgear.window]`: how the daemon closes the loop through the window
+/// FlightGear draws, with no camera: it puts FlightGear's view at the tanker
+/// camera over the property server and reads the window from the X server.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WindowConfig {
+    /// FlightGear's property server, `HOST:PORT` (its `--telnet=…,PORT`;
+    /// `flightgear/fgfs-headless.sh` uses 5401).
+    pub telnet: String,
+    /// The X display FlightGear draws on; default `$DISPLAY`.
+    pub display: Option<String>,
+    /// Part of the name of the window to read; default the whole screen,
+    /// which under `fgfs-headless.sh` is FlightGear's window.
+    pub window_name: Option<String>,
+    /// Capture rate, frames/s.
+    pub rate_hz: f64,
+    /// Time from an MP packet sent to the captured frame that shows it, s.
+    /// A measurement is taken to be valid this long before it arrived.
+    /// Measured with FlightGear 2020.3 under Xvfb at `--fps 30`
+    /// (tests/fg_scene_live.rs): median 96 ms on a quiet machine, 142 ms
+    /// with the machine loaded.
+    pub latency_s: f64,
+}
+
+impl Default for WindowConfig {
+    fn default() -> Self {
+        Self {
+            telnet: "127.0.0.1:5401".into(),
+            display: None,
+            window_name: None,
+            rate_hz: 30.0,
+            latency_s: 0.12,
+        }
+    }
+}
+
+impl Validate for WindowConfig {
+    fn validate(&self, v: &mut Validator) {
+        if let Err(e) = parse_host_port(&self.telnet) {
+            v.check(false, "telnet", &self.telnet, e);
+        }
+        v.positive("rate_hz", self.rate_hz);
+        v.check(self.rate_hz <= 120.0, "rate_hz", self.rate_hz, "must be at most 120");
+        v.in_range("latency_s", self.latency_s, 0.0, 1.0);
+    }
 }
 
 /// See [`FlightGearConfig::display_frame`].
@@ -79,6 +129,7 @@ impl Validate for FlightGearConfig {
         v.check(self.rate_hz <= 100.0, "rate_hz", self.rate_hz, "must be at most 100");
         v.section("tanker", |v| self.tanker.validate(v));
         v.section("receiver", |v| self.receiver.validate(v));
+        v.section("window", |v| self.window.validate(v));
         v.check(
             self.tanker.callsign != self.receiver.callsign,
             "receiver.callsign",

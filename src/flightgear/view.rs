@@ -22,10 +22,18 @@
 
 use std::fmt::Write as _;
 use std::io::Write;
-use std::net::TcpStream;
-use std::time::Duration;
+use std::net::{TcpStream, ToSocketAddrs};
+use std::time::{Duration, Instant};
 
+use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
+use tracing::{info, warn};
+
+use super::FlightGearConfig;
+use super::camera_pose::displayed_camera_pose;
+use crate::control::measurement::CameraMount;
 use crate::geometry::{Attitude, Geodetic};
+use crate::world::WorldState;
 
 /// Properties written each frame, in this order.
 pub const POSE_PROPERTIES: [&str; 6] = [
@@ -82,17 +90,26 @@ pub fn camera_view_commands(hfov_deg: f64) -> String {
 /// A connection to FlightGear's property server that moves the viewpoint.
 pub struct ViewDriver {
     stream: TcpStream,
+    addr: String,
+    hfov_deg: f64,
 }
 
 impl ViewDriver {
-    /// Connects, switches to `data` mode (no prompts) and sets up the view.
+    /// Connects (giving up after 2 s), switches to `data` mode (no prompts)
+    /// and sets up the view.
     pub fn connect(addr: &str, hfov_deg: f64) -> std::io::Result<Self> {
-        let stream = TcpStream::connect(addr)?;
+        let stream = connect_within(addr, Duration::from_secs(2))?;
         stream.set_nodelay(true)?;
         stream.set_write_timeout(Some(Duration::from_secs(2)))?;
-        let mut d = Self { stream };
+        let mut d = Self { stream, addr: addr.to_string(), hfov_deg };
         d.send(&format!("data\r\n{}", camera_view_commands(hfov_deg)))?;
         Ok(d)
+    }
+
+    /// The property server's address.
+    #[must_use]
+    pub fn addr(&self) -> &str {
+        &self.addr
     }
 
     /// Moves the viewpoint. `set` has no reply in data mode, so this never
@@ -104,6 +121,67 @@ impl ViewDriver {
     fn send(&mut self, text: &str) -> std::io::Result<()> {
         self.stream.write_all(text.as_bytes())
     }
+}
+
+fn connect_within(addr: &str, timeout: Duration) -> std::io::Result<TcpStream> {
+    let mut last = None;
+    for a in addr.to_socket_addrs()? {
+        match TcpStream::connect_timeout(&a, timeout) {
+            Ok(s) => return Ok(s),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.unwrap_or_else(|| std::io::Error::other(format!("{addr}: no address"))))
+}
+
+/// Keeps FlightGear's view at the tanker camera of the latest world, on a
+/// thread of its own (the property server is a blocking socket).
+///
+/// The pose is sent with the MP packets' rate (`cfg.rate_hz`), computed by
+/// the same display rule as the packets ([`displayed_camera_pose`], with
+/// the same anchor: the tanker's position in the first world). In the
+/// formation display frame the tanker is pinned, so the pose changes only
+/// with the tanker's attitude; sending it at every tick anyway puts the view
+/// back if FlightGear was reset. When FlightGear goes away the thread warns
+/// once, retries every 2 s, and says when the view is back; it ends when
+/// `stop` fires or the world's sender is dropped.
+pub fn follow(
+    driver: ViewDriver,
+    cfg: FlightGearConfig,
+    mount: CameraMount,
+    world: watch::Receiver<WorldState>,
+    stop: CancellationToken,
+) -> std::io::Result<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new().name("view".into()).spawn(move || {
+        let period = Duration::from_secs_f64(1.0 / cfg.rate_hz);
+        let anchor = world.borrow().tanker.position;
+        let (addr, hfov_deg) = (driver.addr.clone(), driver.hfov_deg);
+        let mut driver = Some(driver);
+        let mut retry_at = Instant::now();
+        info!(addr, "FlightGear's view follows the tanker camera");
+        while !stop.is_cancelled() && world.has_changed().is_ok() {
+            let state = *world.borrow();
+            let (at, attitude) = displayed_camera_pose(&cfg, &state, &anchor, &mount);
+            match driver.as_mut() {
+                Some(d) => {
+                    if let Err(e) = d.set_pose(&at, &attitude) {
+                        warn!(addr, err = %e, "FlightGear's property server went away; retrying every 2 s");
+                        driver = None;
+                        retry_at = Instant::now() + Duration::from_secs(2);
+                    }
+                }
+                None if Instant::now() >= retry_at => match ViewDriver::connect(&addr, hfov_deg) {
+                    Ok(d) => {
+                        info!(addr, "FlightGear's property server is back");
+                        driver = Some(d);
+                    }
+                    Err(_) => retry_at = Instant::now() + Duration::from_secs(2),
+                },
+                None => {}
+            }
+            std::thread::sleep(period);
+        }
+    })
 }
 
 #[cfg(test)]
