@@ -29,7 +29,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{SyncSender, TrySendError, sync_channel};
 use std::time::{Duration, Instant};
 
-use nalgebra::{Isometry3, Point3, Translation3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use tokio::sync::watch;
 use tokio::time::MissedTickBehavior;
 use tokio_util::sync::CancellationToken;
@@ -39,13 +39,15 @@ use crate::calibration::CameraModel;
 use crate::camera::aravis::counters::CounterSnapshot;
 use crate::camera::latest::{Handover, Latest};
 use crate::camera::synthetic::Scene;
-use crate::camera::world_view::{CameraTruth, WorldView, body_from_marker};
+use crate::camera::world_view::{CameraTruth, WorldView};
 use crate::camera::{FrameSource, PixelFormat};
 use crate::config::Config;
 use crate::control::PoseSource;
 use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
+use crate::flightgear::camera_pose;
 use crate::flightgear::sender::{self, SenderError, SenderStats};
+use crate::flightgear::view::{self, ViewDriver};
 use crate::notify::Notifier;
 use crate::telemetry::{CsvWriter, FrameRecord};
 use crate::vision::pose::Pinhole;
@@ -55,9 +57,38 @@ use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionError};
 pub enum SourceKind {
     /// The digital simulation: the synthetic camera renders the world's truth.
     SyntheticWorld,
-    /// Any other source (the Aravis camera, a replay, FlightGear's window);
-    /// measurements are timed by their arrival.
+    /// Any other source (the Aravis camera, a replay); measurements are
+    /// timed by their arrival.
     External(Box<dyn FrameSource>),
+    /// FlightGear's own window: its view is kept at the tanker camera and
+    /// what it draws of the world is measured.
+    FlightGearWindow(FlightGearWindow),
+}
+
+/// The hardware-in-the-loop chain on one machine with no camera: the MP
+/// packets move the scene, FlightGear draws it from the tanker camera
+/// ([`view::follow`]), and its window is read as the camera.
+pub struct FlightGearWindow {
+    /// The window capture (`camera::x11::X11Capture`).
+    pub capture: Box<dyn FrameSource>,
+    /// FlightGear's property server, connected.
+    pub view: ViewDriver,
+    /// Packet-to-frame latency, s: a frame shows the world as it was this
+    /// long before the frame arrived.
+    pub latency_s: f64,
+}
+
+/// What world time a frame shows.
+#[derive(Debug, Clone, Copy)]
+enum FrameClock {
+    /// The synthetic camera stamps each frame with the simulation time it
+    /// shows (exact truth per frame).
+    Simulated,
+    /// The frame shows the world of `latency_s` before its arrival, as
+    /// FlightGear's window does.
+    Delayed { latency_s: f64 },
+    /// A camera of unknown latency: timed by arrival, no truth attached.
+    Arrival,
 }
 
 /// Options beyond the config file.
@@ -77,6 +108,19 @@ pub struct DaemonOptions {
     pub frame_rate_hz: f64,
     /// Mode name for logs and systemd STATUS.
     pub mode: &'static str,
+    /// Write the vision's debug images of some frames (`--debug-dir`).
+    pub debug: Option<DebugImages>,
+}
+
+/// Which frames' debug images (saliency map, LED mask, overlay with the
+/// detected and reprojected LEDs) the vision thread writes, and where.
+#[derive(Debug, Clone)]
+pub struct DebugImages {
+    pub dir: PathBuf,
+    /// One frame in this many (by frame sequence number).
+    pub every_frames: u64,
+    /// At most this many frames in all.
+    pub max_frames: u64,
 }
 
 /// What a finished run reports (the JSON last line of `sim`).
@@ -183,13 +227,11 @@ fn rodrigues(p: &Isometry3<f64>) -> [f64; 6] {
     [t.x, t.y, t.z, r.x, r.y, r.z]
 }
 
-/// The true `cam_from_rcv` of the world now: the receptacle (marker origin)
-/// in the camera frame, and the marker axes through the (level, same-heading)
-/// receiver body into the tanker and the camera.
-fn true_cam_from_rcv(world: &ControlWorld) -> Isometry3<f64> {
-    let cam_from_tanker = world.mount().tanker_from_cam.rotation.inverse();
-    let rotation = cam_from_tanker * body_from_marker();
-    Isometry3::from_parts(Translation3::from(world.truth_receptacle_in_cam_m()), rotation)
+/// The true `cam_from_rcv` of a world snapshot: the one definition the
+/// synthetic camera renders, FlightGear is shown and the telemetry scores
+/// against ([`camera_pose::true_cam_from_rcv`]).
+fn true_cam_from_rcv(world: &ControlWorld, receptacle_in_receiver_m: &Vector3<f64>) -> Isometry3<f64> {
+    camera_pose::true_cam_from_rcv(&world.snapshot(false), world.mount(), receptacle_in_receiver_m)
 }
 
 /// Runs the loop until the scenario ends, `opts.duration` passes, or
@@ -203,9 +245,10 @@ pub async fn run(
     let hosts = if opts.fg_hosts.is_empty() { cfg.flightgear.hosts.clone() } else { opts.fg_hosts.clone() };
     let setup = RunSetup { turbulence_seed: cfg.control.turbulence.seed, ..RunSetup::default() };
     let mut world = ControlWorld::new(&cfg.control, &cfg.world, &setup)?;
-    let model = opts.model.clone().unwrap_or_else(|| CameraModel::from_hfov(700, 540, 41.0));
+    let model = opts.model.clone().unwrap_or_else(CameraModel::nominal);
     let layout = crate::replay::layout(None, &cfg.vision)?;
-    let truth_pose = true_cam_from_rcv(&world);
+    let receptacle_in_receiver_m = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
+    let truth_pose = true_cam_from_rcv(&world, &receptacle_in_receiver_m);
     let mut pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(truth_pose))?;
 
     std::fs::create_dir_all(&opts.out_dir)
@@ -222,21 +265,27 @@ pub async fn run(
     // World snapshots for FlightGear, truth for the synthetic camera.
     let (world_tx, world_rx) = watch::channel(world.snapshot(opts.hold));
     let (truth_tx, truth_rx) = watch::channel(CameraTruth { t_s: world.t_s(), cam_from_rcv: truth_pose });
+    let view_world_rx = world_rx.clone();
     let sender = tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, world_rx, stop.clone()));
 
-    // Source thread.
-    let mut source: Box<dyn FrameSource> = match opts.source {
+    // Source thread (and, for FlightGear's window, the view that follows the tanker camera).
+    let mut view_thread = None;
+    let (mut source, clock): (Box<dyn FrameSource>, FrameClock) = match opts.source {
         SourceKind::SyntheticWorld => {
             let scene = Scene { leds_m: layout.leds_m.clone(), ..Scene::default() };
-            Box::new(WorldView::new(
-                &model,
-                scene,
-                truth_rx,
-                opts.frame_rate_hz,
-                cfg.control.turbulence.seed,
-            )?)
+            let view =
+                WorldView::new(&model, scene, truth_rx, opts.frame_rate_hz, cfg.control.turbulence.seed)?;
+            (Box::new(view), FrameClock::Simulated)
         }
-        SourceKind::External(s) => s,
+        SourceKind::External(s) => (s, FrameClock::Arrival),
+        SourceKind::FlightGearWindow(w) => {
+            let mount = *world.mount();
+            view_thread = Some(
+                view::follow(w.view, cfg.flightgear.clone(), mount, view_world_rx, stop.clone())
+                    .map_err(|source| DaemonError::Io { path: "view thread".into(), source })?,
+            );
+            (w.capture, FrameClock::Delayed { latency_s: w.latency_s })
+        }
     };
     let frames = Arc::new(Latest::default());
     let source_thread = {
@@ -275,8 +324,13 @@ pub async fn run(
 
     // Vision thread.
     let (vision_tx, mut vision_rx) = watch::channel::<Option<VisionOut>>(None);
+    if let Some(d) = &opts.debug {
+        std::fs::create_dir_all(&d.dir).map_err(|source| DaemonError::Io { path: d.dir.clone(), source })?;
+    }
     let vision_thread = {
         let (frames, counters) = (frames.clone(), counters.clone());
+        let debug = opts.debug.clone();
+        let mut debug_written = 0u64;
         let model_size = (model.width, model.height);
         std::thread::Builder::new()
             .name("vision".into())
@@ -291,6 +345,10 @@ pub async fn run(
                         }
                         Handover::Timeout(_) => continue,
                     };
+                    let keep_debug = debug.as_ref().is_some_and(|d| {
+                        debug_written < d.max_frames && frame.seq % d.every_frames.max(1) == 0
+                    });
+                    pipeline.set_keep_debug(keep_debug);
                     let t0 = Instant::now();
                     let result = if (frame.width, frame.height) != (model_size.0, model_size.1) {
                         // Checked before demosaicing: a frame of the wrong size
@@ -314,6 +372,25 @@ pub async fn run(
                     };
                     let vision_ms = t0.elapsed().as_secs_f64() * 1e3;
                     counters.frames.fetch_add(1, Ordering::Relaxed);
+                    if keep_debug
+                        && result.is_ok()
+                        && let Some(d) = &debug
+                    {
+                        // Written after the timing: debug frames are slow, not late.
+                        let written = match frame.format {
+                            PixelFormat::Bgr8 => Ok(None),
+                            _ => crate::camera::bayer::to_bgr(&frame).map(Some).map_err(|e| e.to_string()),
+                        }
+                        .and_then(|bgr| {
+                            let f = bgr.as_ref().unwrap_or(&frame);
+                            crate::vision::debug::write_debug(&d.dir, f, pipeline.debug_view())
+                                .map_err(|e| e.to_string())
+                        });
+                        match written {
+                            Ok(()) => debug_written += 1,
+                            Err(e) => warn!(dir = %d.dir.display(), err = e, "debug images not written"),
+                        }
+                    }
                     let out = match result {
                         Ok(m) => VisionOut {
                             seq: frame.seq,
@@ -368,6 +445,7 @@ pub async fn run(
         layout,
         use_truth: cfg.control.pose_source == PoseSource::True,
         ready_sent: false,
+        clock,
     };
     let tick_s = 1.0 / cfg.world.step_rate_hz;
     let substeps = (tick_s / cfg.control.dt_s).round().max(1.0) as usize;
@@ -422,7 +500,10 @@ pub async fn run(
             }
         }
         let _ = world_tx.send(world.snapshot(opts.hold));
-        let truth = CameraTruth { t_s: world.t_s(), cam_from_rcv: true_cam_from_rcv(&world) };
+        let truth = CameraTruth {
+            t_s: world.t_s(),
+            cam_from_rcv: true_cam_from_rcv(&world, &receptacle_in_receiver_m),
+        };
         control.remember_truth(truth);
         let _ = truth_tx.send(truth);
 
@@ -473,6 +554,9 @@ pub async fn run(
     join_within(source_thread, "source").await?;
     drop(vision_rx);
     join_within(vision_thread, "vision").await?;
+    if let Some(v) = view_thread {
+        join_within(v, "view").await?;
+    }
     drop(tele_tx);
     match tokio::task::spawn_blocking(move || telemetry_thread.join()).await {
         Ok(Ok(Ok(()))) => {}
@@ -543,6 +627,7 @@ struct ControlLoop {
     layout: MarkerLayout,
     use_truth: bool,
     ready_sent: bool,
+    clock: FrameClock,
 }
 
 impl ControlLoop {
@@ -553,9 +638,27 @@ impl ControlLoop {
         }
     }
 
-    fn truth_at(&self, stamp_ns: u64) -> Option<&CameraTruth> {
-        let t_s = stamp_ns as f64 * 1e-9;
-        self.truth_history.iter().rev().find(|c| (c.t_s - t_s).abs() < 1e-6)
+    /// When the world a frame shows was current (`now_s`: the world's time
+    /// as the measurement arrives), and the truth of that time if known.
+    fn shown_at(&self, stamp_ns: u64, now_s: f64) -> (f64, Option<CameraTruth>) {
+        match self.clock {
+            FrameClock::Simulated => {
+                let t_s = stamp_ns as f64 * 1e-9;
+                let truth = self.truth_history.iter().rev().find(|c| (c.t_s - t_s).abs() < 1e-6).copied();
+                (truth.map_or(now_s, |t| t.t_s), truth)
+            }
+            FrameClock::Delayed { latency_s } => {
+                let t_s = now_s - latency_s;
+                // The world step nearest to that time (history is in time order).
+                let truth = self
+                    .truth_history
+                    .iter()
+                    .min_by(|a, b| (a.t_s - t_s).abs().total_cmp(&(b.t_s - t_s).abs()))
+                    .copied();
+                (t_s, truth)
+            }
+            FrameClock::Arrival => (now_s, None),
+        }
     }
 
     fn on_measurement(
@@ -566,14 +669,11 @@ impl ControlLoop {
         hold: bool,
     ) {
         self.measurements_seen += 1;
-        let truth = self.truth_at(out.stamp_ns).copied();
+        let (shown_s, truth) = self.shown_at(out.stamp_ns, world.t_s());
         let measurement = match (out.status, out.cam_from_rcv) {
-            (TrackStatus::Tracking, Some(p)) => Some(RelativePoseMeasurement {
-                // The synthetic camera stamps frames with the simulation time
-                // they show; other sources are timed by their arrival.
-                t_s: truth.map_or(world.t_s(), |t| t.t_s),
-                receptacle_in_cam_m: p.translation.vector,
-            }),
+            (TrackStatus::Tracking, Some(p)) => {
+                Some(RelativePoseMeasurement { t_s: shown_s, receptacle_in_cam_m: p.translation.vector })
+            }
             _ => None,
         };
         if out.status == TrackStatus::Tracking {
@@ -689,6 +789,38 @@ impl Default for LatencyHistogram {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::world_view::body_from_marker;
+
+    /// The truth through ECEF (the FlightGear display's definition) is the
+    /// control world's own level-frame truth: the receptacle where
+    /// `truth_receptacle_in_cam_m` puts it, the marker axes through the
+    /// level receiver body into the camera.
+    #[test]
+    fn truth_through_ecef_is_the_control_worlds() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml");
+        let cfg = Config::load(&path).unwrap();
+        let mut world = ControlWorld::new(&cfg.control, &cfg.world, &RunSetup::default()).unwrap();
+        let rcpt = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
+        for step in 0..3000 {
+            world.command(None);
+            world.advance();
+            if step % 500 == 0 {
+                let p = true_cam_from_rcv(&world, &rcpt);
+                let gap_m = (p.translation.vector - world.truth_receptacle_in_cam_m()).norm();
+                assert!(gap_m < 1e-3, "t {:.1} s: {gap_m} m", world.t_s());
+                // Apart by the Earth's curvature between the two aircraft
+                // (about separation / radius = 35 m / 6371 km, 5e-6 rad) and
+                // the world's flat-earth offsets: measured 1.3e-5 rad.
+                let level = world.mount().tanker_from_cam.rotation.inverse() * body_from_marker();
+                assert!(
+                    p.rotation.angle_to(&level) < 5e-5,
+                    "t {:.1} s: {} rad",
+                    world.t_s(),
+                    p.rotation.angle_to(&level)
+                );
+            }
+        }
+    }
 
     #[test]
     fn histogram_quantiles_to_the_bin() {
