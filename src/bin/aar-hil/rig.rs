@@ -20,6 +20,16 @@ pub(crate) struct RunArgs {
     /// Directory for telemetry.csv and the report.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Write the vision's debug images (saliency map, LED mask, and an
+    /// overlay with the detected and reprojected LEDs) of some frames here.
+    #[arg(long, value_name = "DIR")]
+    debug_dir: Option<PathBuf>,
+    /// With --debug-dir: one frame in this many.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
+    debug_every: u64,
+    /// With --debug-dir: at most this many frames.
+    #[arg(long, default_value_t = 10)]
+    debug_frames: u64,
 }
 
 pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
@@ -60,6 +70,11 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         model,
         frame_rate_hz: 30.0,
         mode: "run",
+        debug: args.debug_dir.map(|dir| daemon::DebugImages {
+            dir,
+            every_frames: args.debug_every,
+            max_frames: args.debug_frames,
+        }),
     };
     drive(cfg, opts, true)
 }

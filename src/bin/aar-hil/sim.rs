@@ -20,12 +20,42 @@ pub(crate) struct SimArgs {
     /// Directory for telemetry.csv and the report's PNG plots.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Write the vision's debug images (saliency map, LED mask, and an
+    /// overlay with the detected and reprojected LEDs) of some frames here.
+    #[arg(long, value_name = "DIR")]
+    debug_dir: Option<PathBuf>,
+    /// With --debug-dir: one frame in this many.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
+    debug_every: u64,
+    /// With --debug-dir: at most this many frames.
+    #[arg(long, default_value_t = 10)]
+    debug_frames: u64,
     /// Skip drawing the report at the end.
     #[arg(long)]
     no_report: bool,
     /// Frame rate of the synthetic camera, Hz.
     #[arg(long, default_value_t = 30.0)]
     frame_rate: f64,
+    /// Where the frames come from: `synthetic` renders the world's truth;
+    /// `flightgear` reads FlightGear's window, after putting FlightGear's
+    /// view at the tanker camera ([flightgear.window] of the config; see
+    /// config/fg-loop.toml and flightgear/README.md).
+    #[arg(long, value_enum, default_value_t = CameraChoice::Synthetic)]
+    camera: CameraChoice,
+    /// X display FlightGear draws on (with --camera flightgear); replaces
+    /// flightgear.window.display.
+    #[arg(long, value_name = "DISPLAY")]
+    fg_display: Option<String>,
+    /// FlightGear's property server HOST:PORT (with --camera flightgear);
+    /// replaces flightgear.window.telnet.
+    #[arg(long, value_name = "HOST:PORT")]
+    fg_telnet: Option<String>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum CameraChoice {
+    Synthetic,
+    Flightgear,
 }
 
 pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
@@ -33,8 +63,20 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
+    let source = match args.camera {
+        CameraChoice::Synthetic => SourceKind::SyntheticWorld,
+        CameraChoice::Flightgear => {
+            let mut window = cfg.flightgear.window.clone();
+            window.display = args.fg_display.or(window.display);
+            window.telnet = args.fg_telnet.unwrap_or(window.telnet);
+            match flightgear_window(&window) {
+                Ok(w) => SourceKind::FlightGearWindow(w),
+                Err(code) => return code,
+            }
+        }
+    };
     let opts = DaemonOptions {
-        source: SourceKind::SyntheticWorld,
+        source,
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: args.hold,
@@ -42,6 +84,43 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         model: None,
         frame_rate_hz: args.frame_rate,
         mode: "sim",
+        debug: args.debug_dir.map(|dir| daemon::DebugImages {
+            dir,
+            every_frames: args.debug_every,
+            max_frames: args.debug_frames,
+        }),
     };
     drive(cfg, opts, !args.no_report)
+}
+
+/// Opens FlightGear's window and its property server for the loop through
+/// FlightGear, checking the window against the nominal camera it stands for.
+fn flightgear_window(
+    w: &aar_hil::flightgear::config::WindowConfig,
+) -> Result<daemon::FlightGearWindow, ExitCode> {
+    use aar_hil::camera::x11::{WindowSelect, X11Capture};
+    let model = CameraModel::nominal();
+    let select = w.window_name.clone().map_or(WindowSelect::Root, WindowSelect::NameContains);
+    let capture = X11Capture::open(w.display.as_deref(), &select, None, w.rate_hz).map_err(|e| {
+        eprintln!("error: FlightGear's window: {e} (start FlightGear first: flightgear/README.md)");
+        ExitCode::from(1)
+    })?;
+    let r = capture.region();
+    if (u32::from(r.width), u32::from(r.height)) != (model.width, model.height) {
+        eprintln!(
+            "error: FlightGear's window is {}x{}; the vision's camera is {}x{}: start FlightGear with \
+             --geometry {}x{} (and an X screen of that size)",
+            r.width, r.height, model.width, model.height, model.width, model.height
+        );
+        return Err(ExitCode::from(2));
+    }
+    let view = aar_hil::flightgear::view::ViewDriver::connect(&w.telnet, model.hfov_deg()).map_err(|e| {
+        eprintln!(
+            "error: FlightGear's property server at {}: {e} (start FlightGear with --telnet, \
+             e.g. flightgear/fgfs-headless.sh)",
+            w.telnet
+        );
+        ExitCode::from(1)
+    })?;
+    Ok(daemon::FlightGearWindow { capture: Box::new(capture), view, latency_s: w.latency_s })
 }
