@@ -1,0 +1,143 @@
+//! The whole hardware-in-the-loop chain on one machine, with no camera:
+//! `aar-hil sim --camera flightgear` against a real FlightGear 2020.3 under
+//! Xvfb. The daemon sends the formation as MP packets and puts FlightGear's
+//! view at the tanker camera; FlightGear draws the receiver with its LEDs;
+//! the daemon reads FlightGear's window as its camera, measures the pose
+//! with the vision, controls on that measurement, and moves the scene again.
+//!
+//! What it asserts, from the daemon's own telemetry: the loop ran at least
+//! 20 s of the scenario; after the first lock the vision tracked at least
+//! 90 % of the frames; over the approach (stationkeeping, boom release,
+//! docking) every measured range is within 5 % of the range the daemon sent
+//! FlightGear (the true pose of the world a frame shows, taken
+//! `[flightgear.window] latency_s` before it arrived); the scenario reached
+//! boom release. Only the processes this test started are stopped.
+//!
+//! Figures are printed (`--no-capture` shows them).
+
+mod common;
+
+use std::process::Stdio;
+use std::time::Instant;
+
+use aar_hil::telemetry::Table;
+use common::fgfs::{Fgfs, repo};
+
+fn json_number(line: &str, key: &str) -> f64 {
+    let at = line.find(&format!("\"{key}\":")).unwrap_or_else(|| panic!("{key} missing in {line}"));
+    let rest = &line[at + key.len() + 3..];
+    let end = rest.find([',', '}']).unwrap_or(rest.len());
+    rest[..end].trim_matches('"').parse().unwrap_or_else(|_| panic!("{key} in {line}"))
+}
+
+#[test]
+fn the_loop_closes_through_flightgears_window() {
+    let aircraft_dir = repo().join("flightgear/Aircraft");
+    let fg = Fgfs::start(&[
+        "--models",
+        "--geometry",
+        "700x540",
+        "--fps",
+        "30",
+        "--",
+        &format!("--fg-aircraft={}", aircraft_dir.display()),
+        "--prop:/sim/menubar/visibility=false",
+    ]);
+    let out_dir = tempfile::tempdir().unwrap();
+    let debug_dir = out_dir.path().join("debug");
+    let t0 = Instant::now();
+    // 30 s: the scenario docks at about 21 s on this config; --duration keeps
+    // the run at least 20 s long whatever happens.
+    let run = common::aar_hil()
+        .current_dir(repo())
+        .args(["sim", "--config", "config/fg-loop.toml", "--camera", "flightgear", "--duration", "30"])
+        .args(["--fg-display", &fg.display])
+        .args(["--fg-telnet", &format!("127.0.0.1:{}", fg.telnet)])
+        .args(["--fg-addr", &format!("127.0.0.1:{}", fg.mp_in)])
+        .arg("--out")
+        .arg(out_dir.path())
+        .arg("--debug-dir")
+        .arg(&debug_dir)
+        .args(["--debug-every", "150", "--debug-frames", "6", "--no-report"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    let wall_s = t0.elapsed().as_secs_f64();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "sim failed ({}):\n{stderr}", run.status);
+    let summary = stdout.lines().last().unwrap_or_default().to_string();
+    eprintln!("{summary}");
+    for l in stderr.lines().filter(|l| l.contains("transition") || l.contains("docked")) {
+        eprintln!("{l}");
+    }
+
+    let text = std::fs::read_to_string(out_dir.path().join("telemetry.csv")).unwrap();
+    let table = Table::parse(&text).unwrap();
+    let status = table.texts("status");
+    let scenario = table.texts("scenario");
+    let t_s = table.numbers("t_s");
+    let col = |c: &str| table.numbers(c);
+    let (tx, ty, tz) = (col("tx"), col("ty"), col("tz"));
+    let (gx, gy, gz) = (col("true_tx"), col("true_ty"), col("true_tz"));
+    let norm = |x: Option<f64>, y: Option<f64>, z: Option<f64>| Some((x? * x? + y? * y? + z? * z?).sqrt());
+
+    let sim_s = json_number(&summary, "sim_time_s");
+    let frames = json_number(&summary, "frames");
+    assert!(sim_s >= 20.0, "the loop ran only {sim_s} s");
+    let first_lock =
+        status.iter().position(|s| *s == "tracking").unwrap_or_else(|| panic!("never locked:\n{stderr}"));
+    let after = &status[first_lock..];
+    let tracked = after.iter().filter(|s| **s == "tracking").count();
+    let tracked_share = tracked as f64 / after.len() as f64;
+
+    let mut range_err_pct = Vec::new();
+    for i in first_lock..table.len() {
+        let approach = matches!(scenario[i], "stationkeeping" | "boom_release" | "docking");
+        if status[i] != "tracking" || !approach {
+            continue;
+        }
+        let measured = norm(tx[i], ty[i], tz[i]).unwrap();
+        let sent = norm(gx[i], gy[i], gz[i]).unwrap_or_else(|| panic!("row {i}: no true pose"));
+        range_err_pct.push(((measured - sent) / sent * 100.0, sent, t_s[i].unwrap_or(f64::NAN)));
+    }
+    let worst = range_err_pct.iter().fold(0.0f64, |a, e| a.max(e.0.abs()));
+    let mean = range_err_pct.iter().map(|e| e.0).sum::<f64>() / range_err_pct.len().max(1) as f64;
+    let ranges = range_err_pct.iter().map(|e| e.1);
+    let (near, far) = ranges.fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r), b.max(r)));
+    eprintln!(
+        "through FlightGear's window: {frames} frames in {sim_s:.1} s ({:.1} frames/s), wall {wall_s:.1} s; \
+         first lock at frame {first_lock} (t {:.2} s); tracked {tracked}/{} after lock ({:.1} %); \
+         approach range {far:.2} to {near:.2} m: error mean {mean:+.2} %, worst {worst:.2} % over {} frames; \
+         latency p50 {} ms p99 {} ms",
+        frames / sim_s,
+        t_s[first_lock].unwrap_or(f64::NAN),
+        after.len(),
+        tracked_share * 100.0,
+        range_err_pct.len(),
+        json_number(&summary, "latency_ms_p50"),
+        json_number(&summary, "latency_ms_p99"),
+    );
+    assert!(tracked_share >= 0.90, "tracked only {:.1} % of frames after lock", tracked_share * 100.0);
+    assert!(range_err_pct.len() >= 30, "only {} measured frames over the approach", range_err_pct.len());
+    let bad: Vec<_> = range_err_pct.iter().filter(|e| e.0.abs() > 5.0).collect();
+    assert!(bad.is_empty(), "range errors beyond 5 % (error %, range m, t s): {bad:.2?}");
+    assert!(
+        scenario.iter().any(|s| matches!(*s, "boom_release" | "docking" | "contact")),
+        "the scenario never reached boom release:\n{stderr}"
+    );
+    let overlays = std::fs::read_dir(&debug_dir)
+        .unwrap()
+        .filter(|e| e.as_ref().is_ok_and(|e| e.file_name().to_string_lossy().ends_with("_overlay.png")))
+        .count();
+    assert!(overlays >= 3, "{overlays} debug overlays written");
+    if let Ok(docs) = std::env::var("AAR_HIL_DOCS_DIR") {
+        // The frame of the boom release's neighbourhood: the sixth second.
+        let src = debug_dir.join("000300_overlay.png");
+        let dst = std::path::Path::new(&docs).join("fg-loop-overlay.png");
+        std::fs::copy(&src, &dst).unwrap();
+        eprintln!("overlay written to {}", dst.display());
+    }
+    drop(fg);
+}
