@@ -74,6 +74,22 @@ pub struct ReceiverScene {
     pub base_model: String,
 }
 
+/// Writes generated aircraft files (paths relative to `out`); returns the
+/// paths written.
+pub fn write_files(out: &Path, files: Vec<(PathBuf, String)>) -> Result<Vec<PathBuf>, SceneError> {
+    let mut written = Vec::new();
+    for (rel, text) in files {
+        let path = out.join(rel);
+        let io = |source| SceneError::Write { path: path.clone(), source };
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).map_err(io)?;
+        }
+        std::fs::write(&path, text).map_err(io)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
 /// Marker frame → FlightGear model frame (x aft, y right, z up), m.
 #[must_use]
 pub fn marker_to_model(p_marker_m: &Vector3<f64>, receptacle_body_m: &Vector3<f64>) -> Vector3<f64> {
@@ -119,17 +135,7 @@ impl ReceiverScene {
     /// Writes `<out>/aar-receiver/Models/{aar-receiver.xml,markers.ac}`;
     /// returns the paths written.
     pub fn write_dir(&self, out: &Path) -> Result<Vec<PathBuf>, SceneError> {
-        let mut written = Vec::new();
-        for (rel, text) in self.files() {
-            let path = out.join(rel);
-            let io = |source| SceneError::Write { path: path.clone(), source };
-            if let Some(dir) = path.parent() {
-                std::fs::create_dir_all(dir).map_err(io)?;
-            }
-            std::fs::write(&path, text).map_err(io)?;
-            written.push(path);
-        }
-        Ok(written)
+        write_files(out, self.files())
     }
 
     /// The model XML.
