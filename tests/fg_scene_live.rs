@@ -32,6 +32,7 @@ use aar_hil::flightgear::camera_pose::{displayed_camera_pose, true_cam_from_rcv}
 use aar_hil::flightgear::mp;
 use aar_hil::flightgear::scene::ReceiverScene;
 use aar_hil::flightgear::sender::MpClock;
+use aar_hil::flightgear::tanker_scene::TankerScene;
 use aar_hil::flightgear::view::ViewDriver;
 use aar_hil::flightgear::{FlightGearConfig, aircraft};
 use aar_hil::geometry::Geodetic;
@@ -50,8 +51,9 @@ fn load_config() -> Config {
     Config::load(&repo().join(CONFIG)).unwrap()
 }
 
-/// The committed aircraft directory is what `aar-hil fg-scene` makes of the
-/// FlightGear-loop config: regenerate into a temporary directory and compare.
+/// The committed aircraft directories (receiver and tanker) are what
+/// `aar-hil fg-scene` makes of the FlightGear-loop config: regenerate into a
+/// temporary directory and compare.
 #[test]
 fn committed_receiver_aircraft_matches_the_config() {
     let dir = tempfile::tempdir().unwrap();
@@ -62,8 +64,11 @@ fn committed_receiver_aircraft_matches_the_config() {
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let files = ReceiverScene::from_config(&load_config()).unwrap().files();
-    assert_eq!(files.len(), 2);
+    let cfg = load_config();
+    let mut files = ReceiverScene::from_config(&cfg).unwrap().files();
+    assert_eq!(cfg.flightgear.tanker.model, TankerScene::model_path());
+    files.extend(TankerScene::from_config(&cfg).unwrap().files());
+    assert_eq!(files.len(), 3);
     for (rel, _) in files {
         let fresh = std::fs::read_to_string(dir.path().join(&rel)).unwrap();
         let committed = std::fs::read_to_string(repo().join("flightgear/Aircraft").join(&rel))
