@@ -167,3 +167,31 @@ fn help_says_what_sim_does_and_needs() {
         assert!(help.contains(needle), "sim --help lacks {needle}:\n{help}");
     }
 }
+
+fn sim_fg_camera(display: &str) -> std::process::Output {
+    common::aar_hil()
+        .current_dir(common::fgfs::repo())
+        .args(["sim", "--config", "config/fg-loop.toml", "--camera", "flightgear", "--duration", "1"])
+        .args(["--fg-display", display])
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn flightgear_camera_without_flightgear_says_how_to_start_it() {
+    let out = sim_fg_camera(":4242");
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("FlightGear's window") && err.contains(":4242"), "{err}");
+    assert!(err.contains("start FlightGear first"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[test]
+fn an_impossible_display_number_is_refused_not_a_panic() {
+    let out = sim_fg_camera(":59999");
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(":59999") && err.contains("at most 59535"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -48,10 +48,23 @@ pub enum X11Error {
     Protocol { display: String, what: String },
     #[error("no window named like {0:?} on the display")]
     NoSuchWindow(String),
+    #[error(
+        "X display {0:?}: the display number must be at most {MAX_DISPLAY} (its TCP port is 6000 + number)"
+    )]
+    BadDisplay(String),
     #[error("region {region:?} is outside the {width}x{height} window")]
     RegionOutside { region: Region, width: u16, height: u16 },
     #[error("unsupported pixel layout: {0}")]
     Unsupported(String),
+}
+
+/// The largest X display number whose TCP port (6000 + number) exists.
+pub const MAX_DISPLAY: u32 = 59_535;
+
+/// The display number of an X display name `[host]:N[.screen]`, if it has one.
+fn display_number(name: &str) -> Option<u32> {
+    let (_, rest) = name.rsplit_once(':')?;
+    rest.split('.').next()?.parse().ok()
 }
 
 /// Reads one window at a fixed rate.
@@ -85,6 +98,11 @@ impl X11Capture {
     ) -> Result<Self, X11Error> {
         let display_name =
             display.map(str::to_string).or_else(|| std::env::var("DISPLAY").ok()).unwrap_or_default();
+        // x11rb 0.14 adds 6000 to the number in a u16 and overflows (a panic
+        // in debug builds) past 59535: refuse such a name here.
+        if display_number(&display_name).is_some_and(|n| n > MAX_DISPLAY) {
+            return Err(X11Error::BadDisplay(display_name));
+        }
         let (conn, screen_num) = x11rb::connect(display)
             .map_err(|source| X11Error::Connect { display: display_name.clone(), source })?;
         let proto = |what: String| X11Error::Protocol { display: display_name.clone(), what };
@@ -266,6 +284,15 @@ fn to_bgr(data: &[u8], w: usize, h: usize, l: PixelLayout) -> Option<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn display_numbers_of_x_names() {
+        assert_eq!(display_number(":0"), Some(0));
+        assert_eq!(display_number("localhost:12.1"), Some(12));
+        assert_eq!(display_number(":59999"), Some(59_999));
+        assert_eq!(display_number("no-colon"), None);
+        assert_eq!(display_number(":x"), None);
+    }
 
     #[test]
     fn bgrx_lsb_first_to_bgr() {

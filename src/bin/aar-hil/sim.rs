@@ -98,10 +98,14 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
 fn flightgear_window(
     w: &aar_hil::flightgear::config::WindowConfig,
 ) -> Result<daemon::FlightGearWindow, ExitCode> {
-    use aar_hil::camera::x11::{WindowSelect, X11Capture};
+    use aar_hil::camera::x11::{WindowSelect, X11Capture, X11Error};
     let model = CameraModel::nominal();
     let select = w.window_name.clone().map_or(WindowSelect::Root, WindowSelect::NameContains);
     let capture = X11Capture::open(w.display.as_deref(), &select, None, w.rate_hz).map_err(|e| {
+        if matches!(e, X11Error::BadDisplay(_)) {
+            eprintln!("error: FlightGear's window: {e}");
+            return ExitCode::from(2);
+        }
         eprintln!("error: FlightGear's window: {e} (start FlightGear first: flightgear/README.md)");
         ExitCode::from(1)
     })?;
