@@ -106,3 +106,45 @@ fn missing_window_and_bad_region_are_clear_errors() {
     let err = X11Capture::open(Some(":999"), &WindowSelect::Root, None, 10.0).err().unwrap();
     assert!(err.to_string().contains(":999"), "{err}");
 }
+
+/// `sim --camera flightgear` checks the window against the vision camera
+/// before it touches FlightGear: a 640x480 screen is refused (exit 2, the
+/// sizes named); a 700x540 region of a larger screen passes that check and
+/// then fails on the property server nobody serves (exit 1, its address).
+#[test]
+fn sim_checks_the_window_size_and_then_the_property_server() {
+    let x = common::xvfb::Xvfb::start(640, 480);
+    let run = |config: &std::path::Path| {
+        common::aar_hil()
+            .current_dir(common::fgfs::repo())
+            .args(["sim", "--camera", "flightgear", "--duration", "1", "--fg-display", &x.display])
+            .args(["--fg-telnet", "127.0.0.1:9", "--config"])
+            .arg(config)
+            .output()
+            .unwrap()
+    };
+    let repo = common::fgfs::repo();
+    let small = run(&repo.join("config/fg-loop.toml"));
+    let err = String::from_utf8_lossy(&small.stderr);
+    assert_eq!(small.status.code(), Some(2), "{err}");
+    assert!(err.contains("640x480") && err.contains("700x540"), "{err}");
+    drop(x);
+
+    let x = common::xvfb::Xvfb::start(1024, 768);
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo.join("config/fg-loop.toml"))
+        .unwrap()
+        .replace("# region = [0, 0, 700, 540]", "region = [100, 50, 700, 540]\n#");
+    let config = dir.path().join("fg-loop.toml");
+    std::fs::write(&config, text).unwrap();
+    let out = common::aar_hil()
+        .current_dir(&repo)
+        .args(["sim", "--camera", "flightgear", "--duration", "1", "--fg-display", &x.display])
+        .args(["--fg-telnet", "127.0.0.1:9", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("property server at 127.0.0.1:9"), "{err}");
+}

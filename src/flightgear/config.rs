@@ -50,6 +50,10 @@ pub struct WindowConfig {
     /// Part of the name of the window to read; default the whole screen,
     /// which under `fgfs-headless.sh` is FlightGear's window.
     pub window_name: Option<String>,
+    /// The part of the window to read, `[x, y, width, height]` in window
+    /// pixels; default the whole window. Its size must be the vision
+    /// camera's (700x540).
+    pub region: Option<[u16; 4]>,
     /// Capture rate, frames/s.
     pub rate_hz: f64,
     /// Time from an MP packet sent to the captured frame that shows it, s.
@@ -66,6 +70,7 @@ impl Default for WindowConfig {
             telnet: "127.0.0.1:5401".into(),
             display: None,
             window_name: None,
+            region: None,
             rate_hz: 30.0,
             latency_s: 0.12,
         }
@@ -76,6 +81,15 @@ impl Validate for WindowConfig {
     fn validate(&self, v: &mut Validator) {
         if let Err(e) = parse_host_port(&self.telnet) {
             v.check(false, "telnet", &self.telnet, e);
+        }
+        if let Some([x, y, w, h]) = self.region {
+            v.check(w > 0 && h > 0, "region", self.region, "width and height must be > 0");
+            v.check(
+                x <= i16::MAX as u16 && y <= i16::MAX as u16,
+                "region",
+                self.region,
+                "x and y must be at most 32767",
+            );
         }
         v.positive("rate_hz", self.rate_hz);
         v.check(self.rate_hz <= 120.0, "rate_hz", self.rate_hz, "must be at most 120");

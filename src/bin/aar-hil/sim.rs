@@ -98,10 +98,11 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
 fn flightgear_window(
     w: &aar_hil::flightgear::config::WindowConfig,
 ) -> Result<daemon::FlightGearWindow, ExitCode> {
-    use aar_hil::camera::x11::{WindowSelect, X11Capture, X11Error};
+    use aar_hil::camera::x11::{Region, WindowSelect, X11Capture, X11Error};
     let model = CameraModel::nominal();
     let select = w.window_name.clone().map_or(WindowSelect::Root, WindowSelect::NameContains);
-    let capture = X11Capture::open(w.display.as_deref(), &select, None, w.rate_hz).map_err(|e| {
+    let region = w.region.map(|[x, y, width, height]| Region { x: x as i16, y: y as i16, width, height });
+    let capture = X11Capture::open(w.display.as_deref(), &select, region, w.rate_hz).map_err(|e| {
         if matches!(e, X11Error::BadDisplay(_)) {
             eprintln!("error: FlightGear's window: {e}");
             return ExitCode::from(2);
@@ -112,8 +113,8 @@ fn flightgear_window(
     let r = capture.region();
     if (u32::from(r.width), u32::from(r.height)) != (model.width, model.height) {
         eprintln!(
-            "error: FlightGear's window is {}x{}; the vision's camera is {}x{}: start FlightGear with \
-             --geometry {}x{} (and an X screen of that size)",
+            "error: the part of FlightGear's window read is {}x{}; the vision's camera is {}x{}: start \
+             FlightGear with --geometry {}x{}, or set [flightgear.window] region",
             r.width, r.height, model.width, model.height, model.width, model.height
         );
         return Err(ExitCode::from(2));
