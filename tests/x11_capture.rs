@@ -4,7 +4,7 @@
 
 mod common;
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use aar_hil::camera::x11::{Region, WindowSelect, X11Capture};
 use aar_hil::camera::{FrameSource, PixelFormat};
@@ -147,4 +147,28 @@ fn sim_checks_the_window_size_and_then_the_property_server() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("property server at 127.0.0.1:9"), "{err}");
+}
+
+/// FlightGear restarted on the same display: the capture fails while the
+/// server is gone, then reconnects by itself and numbers frames on.
+#[test]
+fn capture_reconnects_when_the_display_comes_back() {
+    let x = common::xvfb::Xvfb::start(320, 240);
+    let n: u32 = x.display.trim_start_matches(':').parse().unwrap();
+    let mut cap = X11Capture::open(Some(&x.display), &WindowSelect::Root, None, 50.0).unwrap();
+    let first = cap.next_frame().unwrap().unwrap();
+    drop(x);
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(cap.next_frame().is_err(), "a frame from a stopped server");
+    let _back = common::xvfb::Xvfb::start_on(n, 320, 240);
+    let t0 = Instant::now();
+    let frame = loop {
+        match cap.next_frame() {
+            Ok(Some(f)) => break f,
+            _ => assert!(t0.elapsed() < Duration::from_secs(10), "no frame 10 s after the display came back"),
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(frame.seq > first.seq, "{} after {}", frame.seq, first.seq);
+    assert_eq!((frame.width, frame.height), (320, 240));
 }

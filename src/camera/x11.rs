@@ -77,6 +77,17 @@ pub struct X11Capture {
     next_due: Instant,
     seq: u64,
     layout: PixelLayout,
+    /// What `open` was asked for, to open again after the server went away.
+    reopen: Reopen,
+    /// The connection failed; the next frame reconnects first.
+    broken: bool,
+}
+
+#[derive(Debug, Clone)]
+struct Reopen {
+    select: WindowSelect,
+    region: Option<Region>,
+    rate_hz: f64,
 }
 
 /// How a Z-pixmap pixel is laid out.
@@ -121,6 +132,7 @@ impl X11Capture {
             .reply()
             .map_err(|e| proto(format!("window {window:#x}: {e}")))?;
         let full = Region { x: 0, y: 0, width: geometry.width, height: geometry.height };
+        let requested_region = region;
         let region = region.unwrap_or(full);
         let inside = region.x >= 0
             && region.y >= 0
@@ -142,6 +154,8 @@ impl X11Capture {
             next_due: Instant::now(),
             seq: 0,
             layout,
+            reopen: Reopen { select: select.clone(), region: requested_region, rate_hz },
+            broken: false,
         })
     }
 
@@ -177,6 +191,21 @@ impl X11Capture {
         Ok(frame)
     }
 
+    /// Opens the display again after its server went away (FlightGear
+    /// restarted on the same display), keeping the frame numbering.
+    fn reconnect(&mut self) -> Result<(), CameraError> {
+        let r = &self.reopen;
+        let fresh =
+            Self::open(Some(&self.display), &r.select, r.region, r.rate_hz).map_err(|e| CameraError::Io {
+                path: format!("X display {:?}", self.display),
+                source: std::io::Error::other(e),
+            })?;
+        tracing::info!(display = self.display, window = format!("{:#x}", fresh.window), "X display is back");
+        let seq = self.seq;
+        *self = Self { seq, next_due: self.next_due, ..fresh };
+        Ok(())
+    }
+
     fn lost(&self, what: String) -> CameraError {
         CameraError::Io {
             path: format!("X display {:?} window {:#x}", self.display, self.window),
@@ -194,7 +223,14 @@ impl FrameSource for X11Capture {
         // Fixed rate without drift; after a stall, restart the schedule
         // rather than bursting to catch up.
         self.next_due = (self.next_due + self.period).max(Instant::now());
-        self.grab().map(Some)
+        if self.broken {
+            self.reconnect()?;
+        }
+        let frame = self.grab();
+        // Any failure may be a dead connection (x11rb's errors do not say
+        // reliably): reconnect before the next grab.
+        self.broken = frame.is_err();
+        frame.map(Some)
     }
 
     fn describe(&self) -> String {

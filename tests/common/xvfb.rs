@@ -13,8 +13,19 @@ impl Xvfb {
     /// Starts Xvfb on a display number it picks itself (`-displayfd`), so
     /// parallel tests never race for the same number.
     pub fn start(width: u32, height: u32) -> Xvfb {
+        Self::spawn(None, width, height)
+    }
+
+    /// Starts Xvfb on display `:n` (to bring a display back after a test
+    /// stopped its server).
+    pub fn start_on(n: u32, width: u32, height: u32) -> Xvfb {
+        Self::spawn(Some(n), width, height)
+    }
+
+    fn spawn(number: Option<u32>, width: u32, height: u32) -> Xvfb {
         super::fgfs::ensure_installed();
         let mut child = Command::new("Xvfb")
+            .args(number.map(|n| format!(":{n}")))
             .args([
                 "-displayfd",
                 "1",
