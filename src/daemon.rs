@@ -709,6 +709,8 @@ impl ControlLoop {
                 [c.elevation_rad.to_degrees(), c.azimuth_rad.to_degrees(), c.extension_m]
             }),
             contact: Some(world.scenario().phase() == crate::control::scenario::Phase::Contact),
+            queue_ms: None,
+            tanker_cmd_mps2: Some(world.tanker_command_mps2().into()),
         };
         if let Some(e) = &out.error {
             tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");

@@ -44,10 +44,16 @@ pub struct FrameRecord {
     pub boom_cmd: Option<[f64; 3]>,
     /// Boom tip in contact.
     pub contact: Option<bool>,
+    /// Frame arrival to the start of its vision, ms: the wait in the
+    /// hand-over (the stage latency before vision's `vision_ms`).
+    pub queue_ms: Option<f64>,
+    /// The tanker's stationkeeping command in force (APF acceleration,
+    /// tanker frame x fwd, y right, z down), m/s².
+    pub tanker_cmd_mps2: Option<[f64; 3]>,
 }
 
 /// Column names, in file order.
-pub const COLUMNS: [&str; 33] = [
+pub const COLUMNS: [&str; 37] = [
     "frame",
     "stamp_ns",
     "status",
@@ -81,6 +87,10 @@ pub const COLUMNS: [&str; 33] = [
     "cmd_extension_m",
     "contact",
     "pose_error_m",
+    "queue_ms",
+    "cmd_tanker_ax_mps2",
+    "cmd_tanker_ay_mps2",
+    "cmd_tanker_az_mps2",
 ];
 
 impl FrameRecord {
@@ -130,6 +140,12 @@ impl FrameRecord {
         if let Some(e) = err {
             let _ = write!(out, "{}", (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt());
         }
+        out.push(',');
+        num(out, self.queue_ms);
+        for i in 0..3 {
+            num(out, self.tanker_cmd_mps2.map(|a| a[i]));
+        }
+        out.pop(); // the last separator
         out.push('\n');
     }
 }
@@ -252,6 +268,8 @@ mod tests {
             boom: Some([30.0, 0.0, 1.0]),
             boom_cmd: Some([29.0, 0.5, 1.2]),
             contact: Some(false),
+            queue_ms: Some(0.1),
+            tanker_cmd_mps2: Some([0.01, -0.02, 0.0]),
         };
         line.clear();
         full.write_csv_line(&mut line);

@@ -28,6 +28,8 @@ fn telemetry(with_truth: bool) -> Vec<u8> {
             boom: Some([30.0 - 0.1 * t, 0.2 * t.sin(), 0.5 * t / 10.0]),
             boom_cmd: Some([29.5 - 0.1 * t, 0.25 * t.sin(), 0.6 * t / 10.0]),
             contact: Some(false),
+            queue_ms: Some(0.2),
+            tanker_cmd_mps2: Some([0.05 * t.cos(), 0.0, 0.01]),
         })
         .unwrap();
     }

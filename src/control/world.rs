@@ -276,6 +276,13 @@ impl ControlWorld {
         self.boom_cmd
     }
 
+    /// The tanker's stationkeeping command (the APF's acceleration, eq.
+    /// (38)-(42), tanker frame x fwd, y right, z down), m/s².
+    #[must_use]
+    pub fn tanker_command_mps2(&self) -> Vector3<f64> {
+        self.tanker_cmd
+    }
+
     #[must_use]
     pub fn mount(&self) -> &CameraMount {
         &self.mount
