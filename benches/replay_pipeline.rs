@@ -62,6 +62,7 @@ fn main() {
             debug_dir: None,
             debug_frames: 0,
             vision: VisionConfig::default(),
+            pace: Pace::Fast,
         };
         let t0 = Instant::now();
         let s = run(&job, |_| {}).expect("replay");

@@ -7,7 +7,8 @@
 //!   synthetic world view)                                               measurement, physics at a fixed rate)
 //!        ▲                                                                   │
 //!        └──────────────── watch<CameraTruth> (digital simulation only) ◀────┘
-//!                                                       every frame ──▶ telemetry thread (bounded, CSV)
+//!                                                       every frame ──▶ telemetry thread (bounded, CSV;
+//!                 vision ── every frame (try_send) ──────────────────────▶  MCAP with --mcap)
 //! ```
 //!
 //! Hand-overs carry the latest value where a stale one is worthless (frames,
@@ -22,34 +23,44 @@
 //! ([`ControlWorld::command`] runs the moment the measurement arrives; the
 //! physics applies the latest command at its fixed step).
 
+mod control_loop;
+mod latency;
+pub mod stages;
+mod summary;
+mod telemetry_writer;
+
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{SyncSender, TrySendError, sync_channel};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::sync_channel;
 use std::time::{Duration, Instant};
 
-use nalgebra::{Isometry3, Point3, Translation3};
+use nalgebra::{Isometry3, Translation3};
 use tokio::sync::watch;
 use tokio::time::MissedTickBehavior;
 use tokio_util::sync::CancellationToken;
-use tracing::{info, warn};
+use tracing::info;
 
 use crate::calibration::CameraModel;
-use crate::camera::aravis::counters::CounterSnapshot;
-use crate::camera::latest::{Handover, Latest};
+use crate::camera::FrameSource;
 use crate::camera::synthetic::Scene;
 use crate::camera::world_view::{CameraTruth, WorldView, body_from_marker};
-use crate::camera::{FrameSource, PixelFormat};
 use crate::config::Config;
 use crate::control::PoseSource;
 use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
-use crate::flightgear::sender::{self, SenderError, SenderStats};
+use crate::flightgear::sender::{self, SenderError};
 use crate::notify::Notifier;
-use crate::telemetry::{CsvWriter, FrameRecord};
+use crate::telemetry::FrameRecord;
+use crate::telemetry::mcap_log::McapLogError;
 use crate::vision::pose::Pinhole;
-use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionError};
+use crate::vision::{Pipeline, VisionError};
+use control_loop::ControlLoop;
+use latency::LatencyHistogram;
+use stages::{Feed, FrameTap, StageCounters, VisionOut, VisionStage};
+pub use summary::{McapSummary, RunSummary};
+use telemetry_writer::TelemetryFiles;
 
 /// Where frames come from.
 pub enum SourceKind {
@@ -77,59 +88,8 @@ pub struct DaemonOptions {
     pub frame_rate_hz: f64,
     /// Mode name for logs and systemd STATUS.
     pub mode: &'static str,
-}
-
-/// What a finished run reports (the JSON last line of `sim`).
-#[derive(Debug, Clone, Default)]
-pub struct RunSummary {
-    pub final_state: String,
-    pub docked: bool,
-    pub miss_m: f64,
-    pub sim_time_s: f64,
-    pub separation_m: f64,
-    pub frames: u64,
-    pub frames_tracking: u64,
-    pub frames_dropped_source: u64,
-    pub measurements_dropped: u64,
-    pub telemetry_dropped: u64,
-    pub latency_ms_p50: f64,
-    pub latency_ms_p99: f64,
-    pub sender: SenderStats,
-    pub telemetry: PathBuf,
-    /// The camera's stream counters at the end, where the source has them.
-    pub camera: Option<CounterSnapshot>,
-}
-
-impl RunSummary {
-    /// One line of JSON.
-    #[must_use]
-    pub fn to_json(&self) -> String {
-        let camera = self.camera.map_or(String::new(), |c| {
-            format!(
-                ",\"camera\":{{\"completed\":{},\"failed\":{},\"underruns\":{},\"missing_packets\":{},\"resent_packets\":{},\"dropped_downstream\":{}}}",
-                c.completed, c.failed, c.underruns, c.missing_packets, c.resent_packets, c.dropped_downstream
-            )
-        });
-        format!(
-            "{{\"final_state\":\"{}\",\"docked\":{},\"miss_m\":{:.4},\"frames\":{},\"frames_tracking\":{},\
-\"latency_ms_p50\":{:.3},\"latency_ms_p99\":{:.3},\"sim_time_s\":{:.3},\"separation_m\":{:.3},\
-\"frames_dropped\":{},\"measurements_dropped\":{},\"telemetry_dropped\":{},\"packets_sent\":{},\"refused\":{}{camera}}}",
-            self.final_state,
-            self.docked,
-            self.miss_m,
-            self.frames,
-            self.frames_tracking,
-            self.latency_ms_p50,
-            self.latency_ms_p99,
-            self.sim_time_s,
-            self.separation_m,
-            self.frames_dropped_source,
-            self.measurements_dropped,
-            self.telemetry_dropped,
-            self.sender.packets_sent,
-            self.sender.refused,
-        )
-    }
+    /// Also write `telemetry.mcap`: the records and the camera frames.
+    pub mcap: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -148,39 +108,34 @@ pub enum DaemonError {
         #[source]
         source: std::io::Error,
     },
+    /// A marker layout the config names that cannot be used (bad input).
+    #[error("{key} = {file}: {message}")]
+    Markers { key: &'static str, file: String, message: String },
+    #[error(transparent)]
+    Mcap(#[from] McapLogError),
     #[error("a stage did not stop within 2 s: {0}")]
     Hung(&'static str),
 }
 
-/// One processed frame, handed from the vision thread to control.
-#[derive(Debug, Clone)]
-struct VisionOut {
-    seq: u64,
-    stamp_ns: u64,
-    received_at: Instant,
-    vision_ms: f64,
-    status: TrackStatus,
-    markers: usize,
-    cam_from_rcv: Option<Isometry3<f64>>,
-    error: Option<String>,
+impl DaemonError {
+    /// Errors the user fixes by changing a file or an argument (exit 2).
+    #[must_use]
+    pub fn is_bad_input(&self) -> bool {
+        matches!(self, DaemonError::Markers { .. })
+    }
 }
 
-/// Counts shared between stages.
-#[derive(Default)]
-struct Counters {
-    frames: AtomicU64,
-    /// Measurements the vision handed over (control may see fewer: the
-    /// hand-over keeps only the latest).
-    measurements: AtomicU64,
-    camera_lost: AtomicBool,
-    /// The source's own counters (GigE stream health), refreshed per frame.
-    camera: std::sync::Mutex<Option<CounterSnapshot>>,
-}
-
-fn rodrigues(p: &Isometry3<f64>) -> [f64; 6] {
-    let t = p.translation.vector;
-    let r = p.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z]
+/// A marker layout error, naming the config key and the file it points to.
+fn markers_error(cfg: &Config, e: VisionError) -> DaemonError {
+    match e {
+        VisionError::Markers { message, .. } => match &cfg.vision.markers_csv {
+            Some(p) => {
+                DaemonError::Markers { key: "vision.markers_csv", file: p.display().to_string(), message }
+            }
+            None => DaemonError::Markers { key: "vision.markers_m", file: "(inline)".into(), message },
+        },
+        other => DaemonError::Vision(other),
+    }
 }
 
 /// The true `cam_from_rcv` of the world now: the receptacle (marker origin)
@@ -204,20 +159,15 @@ pub async fn run(
     let setup = RunSetup { turbulence_seed: cfg.control.turbulence.seed, ..RunSetup::default() };
     let mut world = ControlWorld::new(&cfg.control, &cfg.world, &setup)?;
     let model = opts.model.clone().unwrap_or_else(|| CameraModel::from_hfov(700, 540, 41.0));
-    let layout = crate::replay::layout(None, &cfg.vision)?;
+    let layout = crate::replay::layout(None, &cfg.vision).map_err(|e| markers_error(&cfg, e))?;
     let truth_pose = true_cam_from_rcv(&world);
-    let mut pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(truth_pose))?;
+    let pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(truth_pose))
+        .map_err(|e| markers_error(&cfg, e))?;
 
-    std::fs::create_dir_all(&opts.out_dir)
-        .map_err(|source| DaemonError::Io { path: opts.out_dir.clone(), source })?;
-    let telemetry_path = opts.out_dir.join("telemetry.csv");
-    let file = std::fs::File::create(&telemetry_path)
-        .map_err(|source| DaemonError::Io { path: telemetry_path.clone(), source })?;
-    let mut csv = CsvWriter::new(std::io::BufWriter::new(file))
-        .map_err(|source| DaemonError::Io { path: telemetry_path.clone(), source })?;
+    let files = TelemetryFiles::create(&opts.out_dir, opts.mcap.then_some(&model))?;
 
     let stop = shutdown.child_token();
-    let counters = Arc::new(Counters::default());
+    let counters = Arc::new(StageCounters::default());
 
     // World snapshots for FlightGear, truth for the synthetic camera.
     let (world_tx, world_rx) = watch::channel(world.snapshot(opts.hold));
@@ -225,7 +175,7 @@ pub async fn run(
     let sender = tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, world_rx, stop.clone()));
 
     // Source thread.
-    let mut source: Box<dyn FrameSource> = match opts.source {
+    let source: Box<dyn FrameSource> = match opts.source {
         SourceKind::SyntheticWorld => {
             let scene = Scene { leds_m: layout.leds_m.clone(), ..Scene::default() };
             Box::new(WorldView::new(
@@ -238,124 +188,27 @@ pub async fn run(
         }
         SourceKind::External(s) => s,
     };
-    let frames = Arc::new(Latest::default());
-    let source_thread = {
-        let (frames, stop, counters) = (frames.clone(), stop.clone(), counters.clone());
-        std::thread::Builder::new()
-            .name("source".into())
-            .spawn(move || {
-                info!(source = source.describe(), "source started");
-                let mut backoff = Duration::from_millis(100);
-                while !stop.is_cancelled() {
-                    match source.next_frame() {
-                        Ok(Some(frame)) => {
-                            backoff = Duration::from_millis(100);
-                            counters.camera_lost.store(false, Ordering::Relaxed);
-                            if let Some(c) = source.counters()
-                                && let Ok(mut slot) = counters.camera.lock()
-                            {
-                                *slot = Some(c);
-                            }
-                            frames.publish(frame);
-                        }
-                        Ok(None) => break,
-                        Err(e) => {
-                            // A camera fault is a state, not the end: report it, retry.
-                            counters.camera_lost.store(true, Ordering::Relaxed);
-                            frames.report_lost(e.to_string());
-                            std::thread::sleep(backoff);
-                            backoff = (backoff * 2).min(Duration::from_secs(2));
-                        }
-                    }
-                }
-                frames.close();
-            })
-            .map_err(|source| DaemonError::Io { path: "source thread".into(), source })?
-    };
+    let frames = Arc::new(Feed::Live.handover());
+    let source_thread =
+        stages::spawn_source(source, Feed::Live, frames.clone(), stop.clone(), counters.clone())
+            .map_err(|source| DaemonError::Io { path: "source thread".into(), source })?;
 
-    // Vision thread.
+    // Vision thread, with a copy of each frame for the MCAP file on request.
     let (vision_tx, mut vision_rx) = watch::channel::<Option<VisionOut>>(None);
-    let vision_thread = {
-        let (frames, counters) = (frames.clone(), counters.clone());
-        let model_size = (model.width, model.height);
-        std::thread::Builder::new()
-            .name("vision".into())
-            .spawn(move || {
-                let mut seen_losses = 0;
-                while let Some(h) = frames.wait(&mut seen_losses, Duration::from_millis(200)) {
-                    let frame = match h {
-                        Handover::Frame(f) => f,
-                        Handover::Lost(reason) => {
-                            warn!(reason, "camera-lost: no frames; FlightGear keeps the last state");
-                            continue;
-                        }
-                        Handover::Timeout(_) => continue,
-                    };
-                    let t0 = Instant::now();
-                    let result = if (frame.width, frame.height) != (model_size.0, model_size.1) {
-                        // Checked before demosaicing: a frame of the wrong size
-                        // costs nothing but its error row.
-                        Err(VisionError::FrameSize {
-                            seq: frame.seq,
-                            width: frame.width,
-                            height: frame.height,
-                            expected_width: model_size.0,
-                            expected_height: model_size.1,
-                        })
-                    } else if frame.format == PixelFormat::Bgr8 {
-                        pipeline.process(&frame)
-                    } else {
-                        crate::camera::bayer::to_bgr(&frame)
-                            .map_err(|e| VisionError::Markers {
-                                path: "frame".into(),
-                                message: e.to_string(),
-                            })
-                            .and_then(|bgr| pipeline.process(&bgr))
-                    };
-                    let vision_ms = t0.elapsed().as_secs_f64() * 1e3;
-                    counters.frames.fetch_add(1, Ordering::Relaxed);
-                    let out = match result {
-                        Ok(m) => VisionOut {
-                            seq: frame.seq,
-                            stamp_ns: frame.stamp_ns,
-                            received_at: frame.received_at,
-                            vision_ms,
-                            status: m.status,
-                            markers: m.markers,
-                            cam_from_rcv: m.cam_from_rcv,
-                            error: None,
-                        },
-                        Err(e) => VisionOut {
-                            seq: frame.seq,
-                            stamp_ns: frame.stamp_ns,
-                            received_at: frame.received_at,
-                            vision_ms,
-                            status: TrackStatus::Lost,
-                            markers: 0,
-                            cam_from_rcv: None,
-                            error: Some(e.to_string()),
-                        },
-                    };
-                    counters.measurements.fetch_add(1, Ordering::Relaxed);
-                    if vision_tx.send(Some(out)).is_err() {
-                        break;
-                    }
-                }
-            })
-            .map_err(|source| DaemonError::Io { path: "vision thread".into(), source })?
-    };
+    let mut stage = VisionStage::new(pipeline, &model);
+    let images_dropped = Arc::new(AtomicU64::new(0));
+    let mcap_frames = opts.mcap.then(|| {
+        let (tx, rx) = sync_channel(telemetry_writer::MCAP_FRAME_QUEUE);
+        stage.tap = Some(FrameTap { tx, dropped: images_dropped.clone() });
+        rx
+    });
+    let vision_thread = stages::spawn_vision(stage, frames.clone(), vision_tx, counters.clone())
+        .map_err(|source| DaemonError::Io { path: "vision thread".into(), source })?;
 
     // Telemetry thread: bounded, never blocks control.
     let (tele_tx, tele_rx) = sync_channel::<FrameRecord>(1024);
-    let telemetry_thread = std::thread::Builder::new()
-        .name("telemetry".into())
-        .spawn(move || -> std::io::Result<()> {
-            for r in tele_rx {
-                csv.write(&r)?;
-            }
-            csv.finish().map(drop)
-        })
-        .map_err(|source| DaemonError::Io { path: telemetry_path.clone(), source })?;
+    let telemetry_thread = telemetry_writer::spawn(files, tele_rx, mcap_frames)
+        .map_err(|source| DaemonError::Io { path: "telemetry thread".into(), source })?;
 
     // Control loop (this task).
     let mut control = ControlLoop {
@@ -472,15 +325,12 @@ pub async fn run(
     // Source and vision stop within a frame; bound the wait.
     join_within(source_thread, "source").await?;
     drop(vision_rx);
-    join_within(vision_thread, "vision").await?;
+    join_within(vision_thread, "vision").await??;
     drop(tele_tx);
-    match tokio::task::spawn_blocking(move || telemetry_thread.join()).await {
-        Ok(Ok(Ok(()))) => {}
-        Ok(Ok(Err(source))) => {
-            return Err(DaemonError::Io { path: opts.out_dir.join("telemetry.csv"), source });
-        }
+    let written = match tokio::task::spawn_blocking(move || telemetry_thread.join()).await {
+        Ok(Ok(r)) => r?,
         _ => return Err(DaemonError::Hung("telemetry")),
-    }
+    };
     let sender = match sender.await {
         Ok(r) => r?,
         Err(join) => std::panic::resume_unwind(join.into_panic()),
@@ -509,14 +359,23 @@ pub async fn run(
         sender,
         telemetry: opts.out_dir.join("telemetry.csv"),
         camera: counters.camera.lock().ok().and_then(|c| *c),
+        mcap: written.mcap.map(|c| McapSummary {
+            path: opts.out_dir.join("telemetry.mcap"),
+            records: c.records,
+            images: c.images,
+            images_dropped: images_dropped.load(Ordering::Relaxed),
+        }),
     })
 }
 
 /// Joins a stage thread, giving up (and naming it) after 2 s.
-async fn join_within(handle: std::thread::JoinHandle<()>, name: &'static str) -> Result<(), DaemonError> {
+async fn join_within<T: Send + 'static>(
+    handle: std::thread::JoinHandle<T>,
+    name: &'static str,
+) -> Result<T, DaemonError> {
     let joined = tokio::task::spawn_blocking(move || handle.join());
     match tokio::time::timeout(Duration::from_secs(2), joined).await {
-        Ok(Ok(Ok(()))) => Ok(()),
+        Ok(Ok(Ok(r))) => Ok(r),
         Ok(Ok(Err(panic))) => std::panic::resume_unwind(panic),
         _ => Err(DaemonError::Hung(name)),
     }
@@ -526,184 +385,5 @@ async fn sleep_until_opt(deadline: Option<tokio::time::Instant>) {
     match deadline {
         Some(d) => tokio::time::sleep_until(d).await,
         None => std::future::pending().await,
-    }
-}
-
-/// The control side's per-frame bookkeeping.
-struct ControlLoop {
-    /// Recent truths by simulation time, to score each frame against the
-    /// truth it was rendered from.
-    truth_history: VecDeque<CameraTruth>,
-    latencies: LatencyHistogram,
-    frames_tracking: u64,
-    /// Measurements control took from the hand-over.
-    measurements_seen: u64,
-    telemetry_dropped: u64,
-    k: Pinhole,
-    layout: MarkerLayout,
-    use_truth: bool,
-    ready_sent: bool,
-}
-
-impl ControlLoop {
-    fn remember_truth(&mut self, t: CameraTruth) {
-        self.truth_history.push_back(t);
-        while self.truth_history.len() > 512 {
-            self.truth_history.pop_front();
-        }
-    }
-
-    fn truth_at(&self, stamp_ns: u64) -> Option<&CameraTruth> {
-        let t_s = stamp_ns as f64 * 1e-9;
-        self.truth_history.iter().rev().find(|c| (c.t_s - t_s).abs() < 1e-6)
-    }
-
-    fn on_measurement(
-        &mut self,
-        world: &mut ControlWorld,
-        out: &VisionOut,
-        tele: &SyncSender<FrameRecord>,
-        hold: bool,
-    ) {
-        self.measurements_seen += 1;
-        let truth = self.truth_at(out.stamp_ns).copied();
-        let measurement = match (out.status, out.cam_from_rcv) {
-            (TrackStatus::Tracking, Some(p)) => Some(RelativePoseMeasurement {
-                // The synthetic camera stamps frames with the simulation time
-                // they show; other sources are timed by their arrival.
-                t_s: truth.map_or(world.t_s(), |t| t.t_s),
-                receptacle_in_cam_m: p.translation.vector,
-            }),
-            _ => None,
-        };
-        if out.status == TrackStatus::Tracking {
-            self.frames_tracking += 1;
-        }
-        if !self.use_truth && !hold {
-            world.command(measurement);
-        }
-        let latency_ms = out.received_at.elapsed().as_secs_f64() * 1e3;
-        self.latencies.record(latency_ms);
-
-        let boom = world.boom_pose();
-        let marker_error_px = match (truth, out.cam_from_rcv) {
-            (Some(t), Some(p)) => Some(self.reprojection_gap_px(&t.cam_from_rcv, &p)),
-            _ => None,
-        };
-        let record = FrameRecord {
-            frame: out.seq,
-            stamp_ns: out.stamp_ns,
-            status: out.status.as_str().to_string(),
-            markers: out.markers as u32,
-            pose: out.cam_from_rcv.as_ref().map(rodrigues),
-            true_pose: truth.as_ref().map(|t| rodrigues(&t.cam_from_rcv)),
-            marker_error_px,
-            t_s: Some(world.t_s()),
-            latency_ms: Some(latency_ms),
-            vision_ms: Some(out.vision_ms),
-            scenario: Some(world.scenario().phase().name().to_string()),
-            distance_m: Some(world.truth().receptacle_m.norm()),
-            boom: Some([boom.elevation_rad.to_degrees(), boom.azimuth_rad.to_degrees(), boom.extension_m]),
-            boom_cmd: Some({
-                let c = world.boom_command();
-                [c.elevation_rad.to_degrees(), c.azimuth_rad.to_degrees(), c.extension_m]
-            }),
-            contact: Some(world.scenario().phase() == crate::control::scenario::Phase::Contact),
-        };
-        if let Some(e) = &out.error {
-            tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");
-        }
-        match tele.try_send(record) {
-            Ok(()) => {}
-            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => self.telemetry_dropped += 1,
-        }
-    }
-
-    /// Mean distance between the LEDs projected with the measured pose and
-    /// with the true pose, pixels (the report's fig. 11 column).
-    fn reprojection_gap_px(&self, truth: &Isometry3<f64>, measured: &Isometry3<f64>) -> f64 {
-        let mut sum = 0.0;
-        let mut n = 0;
-        for led in &self.layout.leds_m {
-            let p: Point3<f64> = *led;
-            if let (Some(a), Some(b)) = (self.k.project(&(truth * p)), self.k.project(&(measured * p))) {
-                sum += (a - b).norm();
-                n += 1;
-            }
-        }
-        if n == 0 { f64::NAN } else { sum / f64::from(n) }
-    }
-
-    fn latency_percentiles(&self) -> (f64, f64) {
-        (self.latencies.quantile_ms(0.5), self.latencies.quantile_ms(0.99))
-    }
-}
-
-/// Frame-to-command latencies in fixed 10 µs bins up to 100 ms (and one
-/// overflow bin), so a run of any length keeps constant memory and still
-/// gives p50/p99 to 10 µs.
-struct LatencyHistogram {
-    bins: Vec<u32>,
-    overflow: u64,
-    max_ms: f64,
-    count: u64,
-}
-
-impl LatencyHistogram {
-    const BIN_MS: f64 = 0.01;
-    const BINS: usize = 10_000;
-
-    fn record(&mut self, ms: f64) {
-        self.count += 1;
-        self.max_ms = self.max_ms.max(ms);
-        let i = (ms.max(0.0) / Self::BIN_MS) as usize;
-        match self.bins.get_mut(i) {
-            Some(b) => *b = b.saturating_add(1),
-            None => self.overflow += 1,
-        }
-    }
-
-    /// The upper edge of the bin holding quantile `q`; NaN before any sample.
-    fn quantile_ms(&self, q: f64) -> f64 {
-        if self.count == 0 {
-            return f64::NAN;
-        }
-        let rank = ((self.count - 1) as f64 * q).round() as u64 + 1;
-        let mut seen = 0u64;
-        for (i, &n) in self.bins.iter().enumerate() {
-            seen += u64::from(n);
-            if seen >= rank {
-                return (i + 1) as f64 * Self::BIN_MS;
-            }
-        }
-        self.max_ms
-    }
-}
-
-impl Default for LatencyHistogram {
-    fn default() -> Self {
-        Self { bins: vec![0; Self::BINS], overflow: 0, max_ms: 0.0, count: 0 }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn histogram_quantiles_to_the_bin() {
-        let mut h = LatencyHistogram::default();
-        assert!(h.quantile_ms(0.5).is_nan());
-        for i in 1..=100 {
-            h.record(f64::from(i) * 0.1); // 0.1 .. 10.0 ms
-        }
-        // The sample at index round((n-1)q) of the sorted values, to one bin
-        // (the upper edge): 5.1 ms and 9.9 ms.
-        let (p50, p99) = (h.quantile_ms(0.5), h.quantile_ms(0.99));
-        assert!((5.1..=5.1 + 0.01 + 1e-9).contains(&p50), "{p50}");
-        assert!((9.9..=9.9 + 0.01 + 1e-9).contains(&p99), "{p99}");
-        h.record(500.0);
-        assert_eq!(h.overflow, 1);
-        assert_eq!(h.quantile_ms(1.0), 500.0);
     }
 }

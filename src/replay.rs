@@ -9,24 +9,40 @@
 //! candidates found, whether the whole frame was searched, and the per-frame
 //! error (a frame of the wrong size, an unreadable image), if any.
 //!
-//! Frames are read as fast as the pipeline takes them. Bayer and mono frames
-//! are converted to BGR first. A frame that cannot be read or measured is a
-//! `lost` row with its error, and the replay goes on; it stops after 100
-//! consecutive source errors, since a source that fails that often is broken.
+//! Frames are read as fast as the pipeline takes them (or at the recorded
+//! rate, [`Pace::RealTime`]). Bayer and mono frames are converted to BGR
+//! first. A frame that cannot be read or measured is a `lost` row with its
+//! error, and the replay goes on; it stops after 100 consecutive source
+//! errors, since a source that fails that often is broken.
+//!
+//! The orchestration is the daemon's ([`crate::daemon::stages`]): the source
+//! thread reads (and decodes) ahead while the vision thread measures, and
+//! this thread writes the rows. Unlike the live modes, the hand-overs here
+//! are lossless: the source waits for the vision and the vision for the
+//! writer, so every frame of the recording gets its row, in order.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, sync_channel};
+use std::time::{Duration, Instant};
 
 use nalgebra::Isometry3;
+use tokio_util::sync::CancellationToken;
 
 use crate::calibration::CameraModel;
 use crate::calibration::model_file::ModelFileError;
-use crate::camera::FrameSource;
+use crate::camera::CameraError;
 use crate::camera::replay::{self, Pace, ReplayOptions};
-use crate::camera::{CameraError, bayer};
+use crate::daemon::stages::{self, DebugImages, Feed, StageCounters, VisionEvent, VisionOut, VisionStage};
 use crate::vision::pose::rodrigues;
 use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
+
+/// How often `progress` is called.
+pub const PROGRESS_EVERY: Duration = Duration::from_secs(5);
+/// Measured frames the writer may lag behind the vision.
+const ROW_QUEUE: usize = 8;
 
 /// What to replay and where the results go.
 #[derive(Debug, Clone)]
@@ -45,6 +61,8 @@ pub struct ReplayJob {
     pub debug_dir: Option<PathBuf>,
     pub debug_frames: u64,
     pub vision: VisionConfig,
+    /// As fast as possible, or at the rate the recording's timestamps say.
+    pub pace: Pace,
 }
 
 /// Counts of one replay.
@@ -104,96 +122,126 @@ fn csv_escape(s: &str) -> String {
     format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
 }
 
-/// Runs the job; `progress` is called every 100 frames with the count so far.
-pub fn run(job: &ReplayJob, mut progress: impl FnMut(&ReplaySummary)) -> Result<ReplaySummary, ReplayError> {
+/// Runs the job; `progress` is called every [`PROGRESS_EVERY`] with the
+/// counts so far.
+pub fn run(job: &ReplayJob, progress: impl FnMut(&ReplaySummary)) -> Result<ReplaySummary, ReplayError> {
     let model = match &job.calibration {
         Some(p) => CameraModel::load(p)?,
         None => CameraModel::from_hfov(700, 540, 41.0),
     };
     let layout = layout(job.markers.as_deref(), &job.vision)?;
-    let mut pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;
-    let opts = ReplayOptions { pace: Pace::Fast, ..ReplayOptions::default() };
-    // Decode ahead on a second thread while this one measures (8 frames of
-    // 700x540 BGR are 9 MB).
-    let mut source = crate::camera::prefetch::Prefetch::new(
-        replay::open(&job.source, &opts).map_err(ReplayError::Source)?,
-        8,
-    );
+    let pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;
+    let opts = ReplayOptions { pace: job.pace, ..ReplayOptions::default() };
+    let source = replay::open(&job.source, &opts).map_err(ReplayError::Source)?;
     if let Some(d) = &job.debug_dir {
         std::fs::create_dir_all(d).map_err(|source| ReplayError::Output { path: d.clone(), source })?;
     }
     let out_err = |source| ReplayError::Output { path: job.telemetry.clone(), source };
-    let mut out = BufWriter::new(File::create(&job.telemetry).map_err(out_err)?);
+    let out = BufWriter::new(File::create(&job.telemetry).map_err(out_err)?);
+
+    let spawn_err = |source| ReplayError::Output { path: "replay thread".into(), source };
+    let (stop, counters) = (CancellationToken::new(), Arc::new(StageCounters::default()));
+    let frames = Arc::new(Feed::File.handover());
+    let source_thread =
+        stages::spawn_source(source, Feed::File, frames.clone(), stop.clone(), counters.clone())
+            .map_err(spawn_err)?;
+    let mut stage = VisionStage::new(pipeline, &model);
+    stage.debug = job.debug_dir.clone().map(|dir| DebugImages { dir, frames: job.debug_frames });
+    let (rows_tx, rows_rx) = sync_channel::<VisionEvent>(ROW_QUEUE);
+    let vision_thread = match stages::spawn_vision(stage, frames.clone(), rows_tx, counters) {
+        Ok(t) => t,
+        Err(e) => {
+            frames.close();
+            let _ = source_thread.join();
+            return Err(spawn_err(e));
+        }
+    };
+
+    // This thread writes; when it stops early (an error), dropping the rows'
+    // receiver stops the vision, which closes the hand-over and so the source.
+    let written = write_rows(job, out, rows_rx, progress);
+    stop.cancel();
+    let vision = vision_thread.join();
+    frames.close();
+    let _ = source_thread.join();
+    let summary = written?;
+    match vision {
+        Ok(Ok(())) => Ok(summary),
+        Ok(Err(e)) => Err(ReplayError::Vision(e)),
+        Err(panic) => std::panic::resume_unwind(panic),
+    }
+}
+
+/// One CSV row per event, in source order, until the vision ends.
+fn write_rows(
+    job: &ReplayJob,
+    mut out: BufWriter<File>,
+    rows: Receiver<VisionEvent>,
+    mut progress: impl FnMut(&ReplaySummary),
+) -> Result<ReplaySummary, ReplayError> {
+    let out_err = |source| ReplayError::Output { path: job.telemetry.clone(), source };
     writeln!(out, "{HEADER}").map_err(out_err)?;
     let mut summary = ReplaySummary::default();
     let mut consecutive_errors = 0u32;
-    loop {
-        let next = source.next_frame();
-        let row = match next {
-            Ok(None) => break,
-            Err(e) => {
+    let mut last_progress = Instant::now();
+    for event in rows {
+        let row = match event {
+            VisionEvent::SourceFault(e) => {
                 consecutive_errors += 1;
                 if consecutive_errors >= 100 {
                     return Err(ReplayError::BrokenSource {
                         path: job.source.clone(),
                         count: consecutive_errors,
-                        last: e.to_string(),
+                        last: e,
                     });
                 }
                 summary.errors += 1;
                 summary.lost += 1;
-                format!("{},,lost,0,,,,,,,,,,{}", summary.frames, csv_escape(&e.to_string()))
+                format!("{},,lost,0,,,,,,,,,,{}", summary.frames, csv_escape(&e))
             }
-            Ok(Some(raw)) => {
+            VisionEvent::Measured(m) => {
                 consecutive_errors = 0;
-                let keep = job.debug_dir.is_some() && summary.frames < job.debug_frames;
-                pipeline.set_keep_debug(keep);
-                let measured = bayer::to_bgr(&raw).map_err(|e| e.to_string()).and_then(|frame| {
-                    let m = pipeline.process(&frame).map_err(|e| e.to_string())?;
-                    Ok((frame, m))
-                });
-                match measured {
-                    Err(e) => {
-                        summary.errors += 1;
-                        summary.lost += 1;
-                        format!("{},{},lost,0,,,,,,,,,,{}", raw.seq, raw.stamp_ns, csv_escape(&e))
-                    }
-                    Ok((frame, m)) => {
-                        if keep && let Some(d) = &job.debug_dir {
-                            crate::vision::debug::write_debug(d, &frame, pipeline.debug_view())?;
-                        }
-                        match m.status {
-                            TrackStatus::Tracking => summary.tracking += 1,
-                            TrackStatus::Held => summary.held += 1,
-                            TrackStatus::Lost => summary.lost += 1,
-                        }
-                        let pose = m.cam_from_rcv.map_or_else(
-                            || ",,,,,".to_string(),
-                            |p| {
-                                let (t, r) = (p.translation.vector, rodrigues(&p));
-                                format!("{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", t.x, t.y, t.z, r.x, r.y, r.z)
-                            },
-                        );
-                        format!(
-                            "{},{},{},{},{pose},{:.4},{},{},",
-                            m.seq,
-                            m.stamp_ns,
-                            m.status.as_str(),
-                            m.markers,
-                            m.rms_px,
-                            m.blobs,
-                            u8::from(m.full_frame)
-                        )
-                    }
-                }
+                measured_row(&m, &mut summary)
             }
         };
         writeln!(out, "{row}").map_err(out_err)?;
         summary.frames += 1;
-        if summary.frames % 100 == 0 {
+        if last_progress.elapsed() >= PROGRESS_EVERY {
             progress(&summary);
+            last_progress = Instant::now();
         }
     }
     out.flush().map_err(out_err)?;
     Ok(summary)
+}
+
+/// The row of a measured frame (or of one that could not be measured).
+fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
+    if let Some(e) = &m.error {
+        summary.errors += 1;
+        summary.lost += 1;
+        return format!("{},{},lost,0,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(e));
+    }
+    match m.status {
+        TrackStatus::Tracking => summary.tracking += 1,
+        TrackStatus::Held => summary.held += 1,
+        TrackStatus::Lost => summary.lost += 1,
+    }
+    let pose = m.cam_from_rcv.map_or_else(
+        || ",,,,,".to_string(),
+        |p| {
+            let (t, r) = (p.translation.vector, rodrigues(&p));
+            format!("{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", t.x, t.y, t.z, r.x, r.y, r.z)
+        },
+    );
+    format!(
+        "{},{},{},{},{pose},{:.4},{},{},",
+        m.seq,
+        m.stamp_ns,
+        m.status.as_str(),
+        m.markers,
+        m.rms_px,
+        m.blobs,
+        u8::from(m.full_frame)
+    )
 }

@@ -6,12 +6,15 @@
 //! The first ten columns are the measurement itself, in the order the replay
 //! interface promises: `frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz`
 //! (`cam_from_rcv`: translation in metres, rotation as a Rodrigues vector).
+//! [`mcap_log`] writes the same records as JSON into MCAP, with the frames.
+
+pub mod mcap_log;
 
 use std::fmt::Write as _;
 use std::io::{self, Write};
 
 /// One processed frame.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct FrameRecord {
     /// Frame id from the source.
     pub frame: u64,

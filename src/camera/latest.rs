@@ -6,6 +6,13 @@
 //! dropped downstream. A recorder, which wants every frame and can ride out
 //! a short stall, asks for a few frames of depth; the oldest frame is then
 //! the one dropped (and counted) when the consumer falls that far behind.
+//!
+//! A file source (a replay measured as fast as possible) wants the opposite:
+//! every frame, and a producer that waits for the consumer rather than
+//! running ahead. [`Latest::lossless`] gives that: `publish` blocks while the
+//! hand-over is full, and a reported loss keeps its place between the frames
+//! around it (the producer waits until the frames before it are taken), so a
+//! consumer that writes one row per frame or error sees them in source order.
 
 use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
@@ -32,13 +39,19 @@ struct Slot {
     lost: Option<String>,
     dropped: u64,
     closed: bool,
+    /// Lossless mode: losses the consumer has taken (a loss is reported only
+    /// after the previous one was taken, so none is folded into another).
+    losses_taken: u64,
 }
 
 /// A bounded hand-over (depth frames, default 1) and a condition variable.
 pub struct Latest {
     slot: Mutex<Slot>,
     cond: Condvar,
+    /// Lossless mode: signalled when the consumer takes something or hangs up.
+    space: Condvar,
     depth: usize,
+    lossless: bool,
 }
 
 impl Default for Latest {
@@ -51,7 +64,21 @@ impl Latest {
     /// Keeps up to `depth` (at least 1) untaken frames.
     #[must_use]
     pub fn with_depth(depth: usize) -> Self {
-        Self { slot: Mutex::default(), cond: Condvar::new(), depth: depth.max(1) }
+        Self {
+            slot: Mutex::default(),
+            cond: Condvar::new(),
+            space: Condvar::new(),
+            depth: depth.max(1),
+            lossless: false,
+        }
+    }
+
+    /// Keeps up to `depth` (at least 1) untaken frames and makes the producer
+    /// wait when they are all untaken: nothing is dropped, and losses stay in
+    /// order with the frames (for file sources, whose every frame counts).
+    #[must_use]
+    pub fn lossless(depth: usize) -> Self {
+        Self { lossless: true, ..Self::with_depth(depth) }
     }
 
     fn lock(&self) -> MutexGuard<'_, Slot> {
@@ -59,9 +86,28 @@ impl Latest {
         self.slot.lock().unwrap_or_else(PoisonError::into_inner)
     }
 
-    /// Producer: publish a frame, dropping (and counting) the oldest untaken one when full.
-    pub fn publish(&self, frame: Frame) {
-        let mut s = self.lock();
+    /// Lossless mode: waits until `ready` holds or the hand-over is closed.
+    fn wait_for_space<'a>(
+        &self,
+        mut s: MutexGuard<'a, Slot>,
+        ready: impl Fn(&Slot) -> bool,
+    ) -> MutexGuard<'a, Slot> {
+        while self.lossless && !s.closed && !ready(&s) {
+            s = self.space.wait(s).unwrap_or_else(PoisonError::into_inner);
+        }
+        s
+    }
+
+    /// Producer: publish a frame. Latest-only: drops (and counts) the oldest
+    /// untaken one when full. Lossless: waits for room. False (and the frame
+    /// discarded) once the hand-over is closed, e.g. the consumer hung up.
+    pub fn publish(&self, frame: Frame) -> bool {
+        let depth = self.depth;
+        let s = self.lock();
+        let mut s = self.wait_for_space(s, |s| s.frames.len() < depth && s.losses_taken == s.losses);
+        if s.closed {
+            return false;
+        }
         if s.frames.len() >= self.depth {
             s.frames.pop_front();
             s.dropped += 1;
@@ -69,20 +115,25 @@ impl Latest {
         s.frames.push_back(frame);
         s.lost = None;
         self.cond.notify_all();
+        true
     }
 
     /// Producer: the source is lost (or still cannot connect), for `reason`.
+    /// Lossless: first waits until the frames before it are taken.
     pub fn report_lost(&self, reason: String) {
-        let mut s = self.lock();
+        let s = self.lock();
+        let mut s = self.wait_for_space(s, |s| s.frames.is_empty() && s.losses_taken == s.losses);
         s.losses += 1;
         s.lost = Some(reason);
         self.cond.notify_all();
     }
 
-    /// Producer: no more frames will come.
+    /// No more frames will come (the producer ended), or none are wanted (the
+    /// consumer hung up): wakes both sides; later publishes are refused.
     pub fn close(&self) {
         self.lock().closed = true;
         self.cond.notify_all();
+        self.space.notify_all();
     }
 
     /// Frames replaced before the consumer took them.
@@ -97,10 +148,13 @@ impl Latest {
         let mut s = self.lock();
         loop {
             if let Some(frame) = s.frames.pop_front() {
+                self.space.notify_all();
                 return Some(Handover::Frame(frame));
             }
             if s.losses != *seen_losses {
                 *seen_losses = s.losses;
+                s.losses_taken = s.losses;
+                self.space.notify_all();
                 return Some(Handover::Lost(s.lost.clone().unwrap_or_else(|| "lost".into())));
             }
             if s.closed {
@@ -140,6 +194,59 @@ mod tests {
         assert!(matches!(l.wait(&mut seen, Duration::ZERO), Some(Handover::Timeout(Some(_)))));
         l.close();
         assert!(l.wait(&mut seen, Duration::ZERO).is_none());
+    }
+
+    #[test]
+    fn lossless_keeps_every_frame_and_loss_in_order_and_waits_for_the_consumer() {
+        let l = std::sync::Arc::new(Latest::lossless(2));
+        let producer = {
+            let l = l.clone();
+            std::thread::spawn(move || {
+                for i in 0..50 {
+                    if i % 10 == 5 {
+                        l.report_lost(format!("bad {i}"));
+                        l.report_lost(format!("worse {i}"));
+                    }
+                    assert!(l.publish(frame(i)));
+                }
+                l.close();
+            })
+        };
+        let mut seen = 0;
+        let mut got = Vec::new();
+        while let Some(h) = l.wait(&mut seen, Duration::from_secs(5)) {
+            match h {
+                Handover::Frame(f) => got.push(format!("{}", f.seq)),
+                Handover::Lost(r) => got.push(r),
+                Handover::Timeout(_) => panic!("the producer stalled"),
+            }
+            // A slow consumer: the producer must wait, not drop.
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        producer.join().unwrap();
+        let mut want = Vec::new();
+        for i in 0..50 {
+            if i % 10 == 5 {
+                want.push(format!("bad {i}"));
+                want.push(format!("worse {i}"));
+            }
+            want.push(format!("{i}"));
+        }
+        assert_eq!(got, want);
+        assert_eq!(l.dropped(), 0);
+    }
+
+    #[test]
+    fn a_consumer_hanging_up_releases_a_waiting_lossless_producer() {
+        let l = std::sync::Arc::new(Latest::lossless(1));
+        assert!(l.publish(frame(0)));
+        let producer = {
+            let l = l.clone();
+            std::thread::spawn(move || l.publish(frame(1)))
+        };
+        std::thread::sleep(Duration::from_millis(20));
+        l.close();
+        assert!(!producer.join().unwrap(), "a publish after the hang-up is refused");
     }
 
     #[test]

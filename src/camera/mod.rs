@@ -20,7 +20,6 @@ pub mod bayer;
 pub mod config;
 pub mod frame;
 pub mod latest;
-pub mod prefetch;
 pub mod recorder;
 pub mod replay;
 pub mod ros2;

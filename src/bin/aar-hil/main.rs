@@ -224,7 +224,9 @@ fn drive(cfg: Config, opts: DaemonOptions, report: bool) -> ExitCode {
         }
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::from(1)
+            let bad_input =
+                e.downcast_ref::<daemon::DaemonError>().is_some_and(daemon::DaemonError::is_bad_input);
+            ExitCode::from(if bad_input { 2 } else { 1 })
         }
     }
 }

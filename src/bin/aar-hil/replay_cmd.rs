@@ -29,6 +29,17 @@ pub(crate) struct ReplayArgs {
     /// A config file whose [vision] section to use (default: built-in defaults).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// fast: as fast as the pipeline goes; realtime: at the rate of the
+    /// recorded timestamps (an image folder without timestamps.csv: 30 fps),
+    /// as the camera delivered them.
+    #[arg(long, value_enum, default_value = "fast")]
+    pace: PaceArg,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub(crate) enum PaceArg {
+    Fast,
+    Realtime,
 }
 
 pub(crate) fn parse_pose(s: &str) -> Result<[f64; 6], String> {
@@ -67,13 +78,26 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
         debug_dir: args.debug_dir,
         debug_frames: args.debug_frames,
         vision,
+        pace: match args.pace {
+            PaceArg::Fast => aar_hil::camera::replay::Pace::Fast,
+            PaceArg::Realtime => aar_hil::camera::replay::Pace::RealTime,
+        },
     };
+    // One line every few seconds, like the daemon's: rate, counts, and the
+    // share of frames tracked since the last line.
+    let (mut last_at, mut last) = (std::time::Instant::now(), aar_hil::replay::ReplaySummary::default());
     let result = aar_hil::replay::run(&job, |s| {
+        let n = s.frames - last.frames;
+        let fps = n as f64 / last_at.elapsed().as_secs_f64();
+        let tracking_pct = 100.0 * (s.tracking - last.tracking) as f64 / n.max(1) as f64;
+        (last_at, last) = (std::time::Instant::now(), *s);
         tracing::info!(
+            fps = format!("{fps:.1}"),
             frames = s.frames,
             tracking = s.tracking,
             held = s.held,
             lost = s.lost,
+            tracking_pct = format!("{tracking_pct:.0}"),
             "replay progress"
         );
     });

@@ -20,6 +20,10 @@ pub(crate) struct RunArgs {
     /// Directory for telemetry.csv and the report.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
+    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil replay`.
+    #[arg(long)]
+    mcap: bool,
 }
 
 pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
@@ -60,6 +64,7 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         model,
         frame_rate_hz: 30.0,
         mode: "run",
+        mcap: args.mcap,
     };
     drive(cfg, opts, true)
 }

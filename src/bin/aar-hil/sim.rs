@@ -26,6 +26,10 @@ pub(crate) struct SimArgs {
     /// Frame rate of the synthetic camera, Hz.
     #[arg(long, default_value_t = 30.0)]
     frame_rate: f64,
+    /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
+    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil replay`.
+    #[arg(long)]
+    mcap: bool,
 }
 
 pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
@@ -42,6 +46,7 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         model: None,
         frame_rate_hz: args.frame_rate,
         mode: "sim",
+        mcap: args.mcap,
     };
     drive(cfg, opts, !args.no_report)
 }

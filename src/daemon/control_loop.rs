@@ -1,0 +1,134 @@
+//! The control side's per-frame work: each measurement from the vision is
+//! turned into a command at once (the latency the issue measures ends here),
+//! scored against the truth it was rendered from where there is one, and
+//! written out as one telemetry record.
+
+use std::collections::VecDeque;
+use std::sync::mpsc::{SyncSender, TrySendError};
+
+use nalgebra::{Isometry3, Point3};
+
+use super::latency::LatencyHistogram;
+use super::stages::VisionOut;
+use crate::camera::world_view::CameraTruth;
+use crate::control::measurement::RelativePoseMeasurement;
+use crate::control::world::ControlWorld;
+use crate::telemetry::FrameRecord;
+use crate::vision::pose::Pinhole;
+use crate::vision::{MarkerLayout, TrackStatus};
+
+fn rodrigues(p: &Isometry3<f64>) -> [f64; 6] {
+    let t = p.translation.vector;
+    let r = p.rotation.scaled_axis();
+    [t.x, t.y, t.z, r.x, r.y, r.z]
+}
+
+/// The control side's per-frame bookkeeping.
+pub(super) struct ControlLoop {
+    /// Recent truths by simulation time, to score each frame against the
+    /// truth it was rendered from.
+    pub(super) truth_history: VecDeque<CameraTruth>,
+    pub(super) latencies: LatencyHistogram,
+    pub(super) frames_tracking: u64,
+    /// Measurements control took from the hand-over.
+    pub(super) measurements_seen: u64,
+    pub(super) telemetry_dropped: u64,
+    pub(super) k: Pinhole,
+    pub(super) layout: MarkerLayout,
+    pub(super) use_truth: bool,
+    pub(super) ready_sent: bool,
+}
+
+impl ControlLoop {
+    pub(super) fn remember_truth(&mut self, t: CameraTruth) {
+        self.truth_history.push_back(t);
+        while self.truth_history.len() > 512 {
+            self.truth_history.pop_front();
+        }
+    }
+
+    fn truth_at(&self, stamp_ns: u64) -> Option<&CameraTruth> {
+        let t_s = stamp_ns as f64 * 1e-9;
+        self.truth_history.iter().rev().find(|c| (c.t_s - t_s).abs() < 1e-6)
+    }
+
+    pub(super) fn on_measurement(
+        &mut self,
+        world: &mut ControlWorld,
+        out: &VisionOut,
+        tele: &SyncSender<FrameRecord>,
+        hold: bool,
+    ) {
+        self.measurements_seen += 1;
+        let truth = self.truth_at(out.stamp_ns).copied();
+        let measurement = match (out.status, out.cam_from_rcv) {
+            (TrackStatus::Tracking, Some(p)) => Some(RelativePoseMeasurement {
+                // The synthetic camera stamps frames with the simulation time
+                // they show; other sources are timed by their arrival.
+                t_s: truth.map_or(world.t_s(), |t| t.t_s),
+                receptacle_in_cam_m: p.translation.vector,
+            }),
+            _ => None,
+        };
+        if out.status == TrackStatus::Tracking {
+            self.frames_tracking += 1;
+        }
+        if !self.use_truth && !hold {
+            world.command(measurement);
+        }
+        let latency_ms = out.received_at.elapsed().as_secs_f64() * 1e3;
+        self.latencies.record(latency_ms);
+
+        let boom = world.boom_pose();
+        let marker_error_px = match (truth, out.cam_from_rcv) {
+            (Some(t), Some(p)) => Some(self.reprojection_gap_px(&t.cam_from_rcv, &p)),
+            _ => None,
+        };
+        let record = FrameRecord {
+            frame: out.seq,
+            stamp_ns: out.stamp_ns,
+            status: out.status.as_str().to_string(),
+            markers: out.markers as u32,
+            pose: out.cam_from_rcv.as_ref().map(rodrigues),
+            true_pose: truth.as_ref().map(|t| rodrigues(&t.cam_from_rcv)),
+            marker_error_px,
+            t_s: Some(world.t_s()),
+            latency_ms: Some(latency_ms),
+            vision_ms: Some(out.vision_ms),
+            scenario: Some(world.scenario().phase().name().to_string()),
+            distance_m: Some(world.truth().receptacle_m.norm()),
+            boom: Some([boom.elevation_rad.to_degrees(), boom.azimuth_rad.to_degrees(), boom.extension_m]),
+            boom_cmd: Some({
+                let c = world.boom_command();
+                [c.elevation_rad.to_degrees(), c.azimuth_rad.to_degrees(), c.extension_m]
+            }),
+            contact: Some(world.scenario().phase() == crate::control::scenario::Phase::Contact),
+        };
+        if let Some(e) = &out.error {
+            tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");
+        }
+        match tele.try_send(record) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => self.telemetry_dropped += 1,
+        }
+    }
+
+    /// Mean distance between the LEDs projected with the measured pose and
+    /// with the true pose, pixels (the report's fig. 11 column).
+    fn reprojection_gap_px(&self, truth: &Isometry3<f64>, measured: &Isometry3<f64>) -> f64 {
+        let mut sum = 0.0;
+        let mut n = 0;
+        for led in &self.layout.leds_m {
+            let p: Point3<f64> = *led;
+            if let (Some(a), Some(b)) = (self.k.project(&(truth * p)), self.k.project(&(measured * p))) {
+                sum += (a - b).norm();
+                n += 1;
+            }
+        }
+        if n == 0 { f64::NAN } else { sum / f64::from(n) }
+    }
+
+    pub(super) fn latency_percentiles(&self) -> (f64, f64) {
+        (self.latencies.quantile_ms(0.5), self.latencies.quantile_ms(0.99))
+    }
+}

@@ -1,0 +1,321 @@
+//! The two threads every mode shares: the source thread pulls frames from a
+//! [`FrameSource`] into a [`Latest`] hand-over, and the vision thread measures
+//! each frame and passes the result to a [`VisionSink`].
+//!
+//! `sim`, `run` and `replay` differ only in the policy at each hand-over, so
+//! they run the same two stage functions:
+//! - a live source ([`Feed::Live`]: the camera, the synthetic world,
+//!   FlightGear's window) hands over the latest frame only, counting replaced
+//!   frames as drops, and a fault is a lost camera, retried with backoff;
+//! - a file source ([`Feed::File`]: `aar-hil replay`) hands over every frame,
+//!   the source waiting for the vision, and each fault goes on in order (the
+//!   replay writes a row for it).
+//!
+//! Behind the vision, a `watch` keeps only the latest measurement for control
+//! (a stale one is worthless to a controller) and a bounded channel that
+//! blocks gives the replay's writer every one.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use nalgebra::Isometry3;
+use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
+use tracing::{info, warn};
+
+use crate::calibration::CameraModel;
+use crate::camera::aravis::counters::CounterSnapshot;
+use crate::camera::latest::{Handover, Latest};
+use crate::camera::{Frame, FrameSource, PixelFormat};
+use crate::vision::{Measurement, Pipeline, TrackStatus, VisionError};
+
+/// Frames a file source may read ahead of the vision: decoding the next ones
+/// overlaps with measuring this one (8 frames of 700x540 BGR are 9 MB).
+const FILE_READ_AHEAD: usize = 8;
+
+/// How frames and faults cross from the source to the vision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Feed {
+    /// Latest frame only (replacements counted as drops); a fault is a lost
+    /// camera, retried after a backoff of 0.1 s doubling to 2 s.
+    Live,
+    /// Every frame, the source waiting for the vision; faults are passed on
+    /// in order and the source is asked again at once.
+    File,
+}
+
+impl Feed {
+    /// The hand-over this feed needs.
+    #[must_use]
+    pub fn handover(self) -> Latest {
+        match self {
+            Feed::Live => Latest::default(),
+            Feed::File => Latest::lossless(FILE_READ_AHEAD),
+        }
+    }
+}
+
+/// Counts shared between the stages and whoever reports on them.
+#[derive(Default)]
+pub struct StageCounters {
+    /// Frames the vision measured (or failed to).
+    pub frames: AtomicU64,
+    /// Measurements the vision handed over (a latest-only consumer may see
+    /// fewer).
+    pub measurements: AtomicU64,
+    pub camera_lost: AtomicBool,
+    /// The source's own counters (GigE stream health), refreshed per frame.
+    pub camera: Mutex<Option<CounterSnapshot>>,
+}
+
+/// Runs `source` on a thread of its own until it ends, `stop` fires or the
+/// consumer hangs up (closes `frames`); closes `frames` when done.
+pub fn spawn_source(
+    mut source: Box<dyn FrameSource>,
+    feed: Feed,
+    frames: Arc<Latest>,
+    stop: CancellationToken,
+    counters: Arc<StageCounters>,
+) -> std::io::Result<JoinHandle<()>> {
+    std::thread::Builder::new().name("source".into()).spawn(move || {
+        info!(source = source.describe(), "source started");
+        let mut backoff = Duration::from_millis(100);
+        while !stop.is_cancelled() {
+            match source.next_frame() {
+                Ok(Some(frame)) => {
+                    backoff = Duration::from_millis(100);
+                    counters.camera_lost.store(false, Ordering::Relaxed);
+                    if let Some(c) = source.counters()
+                        && let Ok(mut slot) = counters.camera.lock()
+                    {
+                        *slot = Some(c);
+                    }
+                    if !frames.publish(frame) {
+                        break; // the consumer hung up
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    // A camera fault is a state, not the end: report it, retry.
+                    counters.camera_lost.store(true, Ordering::Relaxed);
+                    frames.report_lost(e.to_string());
+                    if feed == Feed::Live {
+                        std::thread::sleep(backoff);
+                        backoff = (backoff * 2).min(Duration::from_secs(2));
+                    }
+                }
+            }
+        }
+        frames.close();
+    })
+}
+
+/// One processed frame, handed from the vision thread on.
+#[derive(Debug, Clone)]
+pub struct VisionOut {
+    pub seq: u64,
+    pub stamp_ns: u64,
+    pub received_at: Instant,
+    pub vision_ms: f64,
+    pub status: TrackStatus,
+    pub markers: usize,
+    pub cam_from_rcv: Option<Isometry3<f64>>,
+    /// RMS reprojection error of the pose, px (NaN without one).
+    pub rms_px: f64,
+    /// LED candidates found.
+    pub blobs: usize,
+    /// Whether the whole frame was searched.
+    pub full_frame: bool,
+    /// Why the frame was not measured (wrong size, undecodable), if so.
+    pub error: Option<String>,
+}
+
+/// What a lossless consumer of the vision receives, in source order.
+#[derive(Debug)]
+pub enum VisionEvent {
+    Measured(VisionOut),
+    /// The source failed instead of giving a frame; the string says why.
+    SourceFault(String),
+}
+
+/// Where the vision thread's results go. Each call returns false when
+/// nobody listens any more, which ends the vision thread.
+pub trait VisionSink: Send + 'static {
+    fn measured(&mut self, out: VisionOut) -> bool;
+    fn source_fault(&mut self, reason: String) -> bool;
+}
+
+/// Control's side: the latest measurement only; a fault is a lost camera
+/// (control keeps flying on its last state).
+impl VisionSink for watch::Sender<Option<VisionOut>> {
+    fn measured(&mut self, out: VisionOut) -> bool {
+        self.send(Some(out)).is_ok()
+    }
+
+    fn source_fault(&mut self, reason: String) -> bool {
+        warn!(reason, "camera-lost: no frames; FlightGear keeps the last state");
+        true
+    }
+}
+
+/// A writer's side: every result and fault, waiting while the channel is full.
+impl VisionSink for SyncSender<VisionEvent> {
+    fn measured(&mut self, out: VisionOut) -> bool {
+        self.send(VisionEvent::Measured(out)).is_ok()
+    }
+
+    fn source_fault(&mut self, reason: String) -> bool {
+        self.send(VisionEvent::SourceFault(reason)).is_ok()
+    }
+}
+
+/// Debug PNGs (saliency, LED mask, overlay) of the first frames.
+#[derive(Debug, Clone)]
+pub struct DebugImages {
+    pub dir: PathBuf,
+    /// How many hand-overs (frames and faults, counted from the first) get them.
+    pub frames: u64,
+}
+
+/// A copy of every measured frame for a recorder on another thread. Offered
+/// with `try_send`, so a slow recorder costs frames of the recording (counted
+/// in `dropped`), never time in the vision.
+#[derive(Debug, Clone)]
+pub struct FrameTap {
+    pub tx: SyncSender<Frame>,
+    pub dropped: Arc<AtomicU64>,
+}
+
+/// The vision thread's work: the pipeline and what else to do per frame.
+pub struct VisionStage {
+    pub pipeline: Pipeline,
+    /// The camera model's image size; other frames are rejected before
+    /// demosaicing, so they cost nothing but their error.
+    pub model_size: (u32, u32),
+    pub debug: Option<DebugImages>,
+    pub tap: Option<FrameTap>,
+}
+
+impl VisionStage {
+    #[must_use]
+    pub fn new(pipeline: Pipeline, model: &CameraModel) -> Self {
+        Self { pipeline, model_size: (model.width, model.height), debug: None, tap: None }
+    }
+
+    /// Measures one frame (demosaicing Bayer and mono frames first); the BGR
+    /// frame is returned when it had to be made, for the debug images.
+    fn measure(&mut self, frame: &Frame) -> Result<(Measurement, Option<Frame>), String> {
+        let (w, h) = self.model_size;
+        if (frame.width, frame.height) != (w, h) {
+            let e = VisionError::FrameSize {
+                seq: frame.seq,
+                width: frame.width,
+                height: frame.height,
+                expected_width: w,
+                expected_height: h,
+            };
+            return Err(e.to_string());
+        }
+        if frame.format == PixelFormat::Bgr8 {
+            return self.pipeline.process(frame).map(|m| (m, None)).map_err(|e| e.to_string());
+        }
+        let bgr = crate::camera::bayer::to_bgr(frame).map_err(|e| e.to_string())?;
+        let m = self.pipeline.process(&bgr).map_err(|e| e.to_string())?;
+        Ok((m, Some(bgr)))
+    }
+}
+
+/// Runs the vision on a thread of its own until `frames` closes or `sink`
+/// stops listening; then closes `frames`, so a source waiting to hand over
+/// (a lossless feed) is released. Ends with an error only when a debug image
+/// cannot be written.
+pub fn spawn_vision(
+    mut stage: VisionStage,
+    frames: Arc<Latest>,
+    mut sink: impl VisionSink,
+    counters: Arc<StageCounters>,
+) -> std::io::Result<JoinHandle<Result<(), VisionError>>> {
+    std::thread::Builder::new().name("vision".into()).spawn(move || {
+        let mut seen_losses = 0;
+        // Frames and faults handed over so far (the debug images' index).
+        let mut handed = 0u64;
+        let result = loop {
+            let Some(h) = frames.wait(&mut seen_losses, Duration::from_millis(200)) else { break Ok(()) };
+            let frame = match h {
+                Handover::Frame(f) => f,
+                Handover::Lost(reason) => {
+                    handed += 1;
+                    if !sink.source_fault(reason) {
+                        break Ok(());
+                    }
+                    continue;
+                }
+                Handover::Timeout(_) => continue,
+            };
+            let debug_dir = stage.debug.as_ref().filter(|d| handed < d.frames).map(|d| d.dir.clone());
+            handed += 1;
+            stage.pipeline.set_keep_debug(debug_dir.is_some());
+            let t0 = Instant::now();
+            let measured = stage.measure(&frame);
+            let vision_ms = t0.elapsed().as_secs_f64() * 1e3;
+            if let (Some(dir), Ok((_, bgr))) = (&debug_dir, &measured)
+                && let Err(e) = crate::vision::debug::write_debug(
+                    dir,
+                    bgr.as_ref().unwrap_or(&frame),
+                    stage.pipeline.debug_view(),
+                )
+            {
+                break Err(e);
+            }
+            let out = match measured {
+                Ok((m, _)) => VisionOut {
+                    seq: frame.seq,
+                    stamp_ns: frame.stamp_ns,
+                    received_at: frame.received_at,
+                    vision_ms,
+                    status: m.status,
+                    markers: m.markers,
+                    cam_from_rcv: m.cam_from_rcv,
+                    rms_px: m.rms_px,
+                    blobs: m.blobs,
+                    full_frame: m.full_frame,
+                    error: None,
+                },
+                Err(e) => VisionOut {
+                    seq: frame.seq,
+                    stamp_ns: frame.stamp_ns,
+                    received_at: frame.received_at,
+                    vision_ms,
+                    status: TrackStatus::Lost,
+                    markers: 0,
+                    cam_from_rcv: None,
+                    rms_px: f64::NAN,
+                    blobs: 0,
+                    full_frame: false,
+                    error: Some(e),
+                },
+            };
+            counters.frames.fetch_add(1, Ordering::Relaxed);
+            // The recorder gets the frame before the result goes on, so a
+            // writer that drains the tap after each result finds it there.
+            if let Some(tap) = &stage.tap {
+                match tap.tx.try_send(frame) {
+                    Ok(()) => {}
+                    Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
+                        tap.dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            }
+            counters.measurements.fetch_add(1, Ordering::Relaxed);
+            if !sink.measured(out) {
+                break Ok(());
+            }
+        };
+        frames.close();
+        result
+    })
+}

@@ -1,0 +1,97 @@
+//! The telemetry thread: `telemetry.csv`, and with `--mcap` also
+//! `telemetry.mcap` holding the same records and the camera frames.
+//!
+//! Control hands records over with `try_send` on a bounded channel and the
+//! vision offers frames the same way (see [`super::stages::FrameTap`]), so a
+//! slow disk costs rows and frames (counted), never control time. Records and
+//! frames both arrive once per processed frame, so the thread drains the
+//! frames queued so far after each record and needs no select over the two.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::Receiver;
+use std::thread::JoinHandle;
+
+use super::DaemonError;
+use crate::calibration::CameraModel;
+use crate::camera::Frame;
+use crate::telemetry::mcap_log::{McapCounts, TelemetryMcap};
+use crate::telemetry::{CsvWriter, FrameRecord};
+
+/// Camera frames the MCAP writer may lag behind the vision (8 frames of
+/// 700x540 BGR are 9 MB); beyond that frames are dropped from the recording.
+pub(super) const MCAP_FRAME_QUEUE: usize = 8;
+
+/// The open telemetry files.
+pub(super) struct TelemetryFiles {
+    csv: CsvWriter<BufWriter<File>>,
+    csv_path: PathBuf,
+    mcap: Option<TelemetryMcap>,
+}
+
+/// What the thread wrote.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct TelemetryCounts {
+    pub(super) mcap: Option<McapCounts>,
+}
+
+impl TelemetryFiles {
+    /// Creates `out_dir/telemetry.csv` and, given a camera model,
+    /// `out_dir/telemetry.mcap`.
+    pub(super) fn create(out_dir: &Path, mcap_model: Option<&CameraModel>) -> Result<Self, DaemonError> {
+        std::fs::create_dir_all(out_dir)
+            .map_err(|source| DaemonError::Io { path: out_dir.to_path_buf(), source })?;
+        let csv_path = out_dir.join("telemetry.csv");
+        let io_err = |source| DaemonError::Io { path: csv_path.clone(), source };
+        let file = File::create(&csv_path).map_err(io_err)?;
+        let csv = CsvWriter::new(BufWriter::new(file)).map_err(io_err)?;
+        let mcap = match mcap_model {
+            Some(model) => Some(TelemetryMcap::create(&out_dir.join("telemetry.mcap"), model)?),
+            None => None,
+        };
+        Ok(Self { csv, csv_path, mcap })
+    }
+
+    fn write(&mut self, r: &FrameRecord, frames: Option<&Receiver<Frame>>) -> Result<(), DaemonError> {
+        self.csv.write(r).map_err(|source| DaemonError::Io { path: self.csv_path.clone(), source })?;
+        if let Some(m) = &mut self.mcap {
+            m.write_record(r)?;
+            for f in frames.into_iter().flat_map(Receiver::try_iter) {
+                m.write_frame(&f)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Flushes the CSV and finishes the MCAP file with the frames still queued.
+    fn finish(self, frames: Option<&Receiver<Frame>>) -> Result<TelemetryCounts, DaemonError> {
+        let csv_path = self.csv_path;
+        self.csv.finish().map_err(|source| DaemonError::Io { path: csv_path, source })?;
+        let mcap = match self.mcap {
+            Some(mut m) => {
+                for f in frames.into_iter().flat_map(Receiver::try_iter) {
+                    m.write_frame(&f)?;
+                }
+                Some(m.finish()?)
+            }
+            None => None,
+        };
+        Ok(TelemetryCounts { mcap })
+    }
+}
+
+/// Writes until `records` closes (every sender dropped), then finishes the
+/// files. `frames` are the vision's frame tap, with `--mcap`.
+pub(super) fn spawn(
+    mut files: TelemetryFiles,
+    records: Receiver<FrameRecord>,
+    frames: Option<Receiver<Frame>>,
+) -> std::io::Result<JoinHandle<Result<TelemetryCounts, DaemonError>>> {
+    std::thread::Builder::new().name("telemetry".into()).spawn(move || {
+        for r in records {
+            files.write(&r, frames.as_ref())?;
+        }
+        files.finish(frames.as_ref())
+    })
+}

@@ -1,0 +1,269 @@
+//! Telemetry in MCAP, with the camera frames (`sim --mcap`, `run --mcap`).
+//!
+//! One file, three channels:
+//! - [`TELEMETRY_TOPIC`]: one [`FrameRecord`] per processed frame as JSON,
+//!   the same fields as the CSV's record, described by a JSON Schema in the
+//!   file ([`record_schema`]), so Foxglove plots them by name;
+//! - [`IMAGE_TOPIC`] and [`CAMERA_INFO_TOPIC`]: the camera frames and model in
+//!   the encoding of [`crate::camera::recorder`] (ROS 2 `sensor_msgs` in CDR),
+//!   so `aar-hil replay` replays the file like any recording.
+//!
+//! The writer options are the recorder's too (Zstandard level 1 on the
+//! calling thread, chunks written whole): the bytes on disk are a valid
+//! prefix at every moment, and [`TelemetryMcap::finish`] adds the summary.
+//!
+//! Log times: an image's is the wall clock at the frame's arrival, a record's
+//! the wall clock when it is written (just after control computed the
+//! command from that frame). Both carry the frame's id (low 32 bits) as the
+//! message sequence, and the record also has `frame` and `stamp_ns`.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use super::FrameRecord;
+use crate::calibration::CameraModel;
+use crate::camera::recorder::{CAMERA_INFO_TOPIC, FRAME_ID, IMAGE_TOPIC};
+use crate::camera::{Frame, ros2};
+
+/// The topic of the per-frame telemetry records.
+pub const TELEMETRY_TOPIC: &str = "/aar_hil/telemetry";
+/// The schema name of a telemetry record.
+pub const RECORD_SCHEMA_NAME: &str = "aar_hil/FrameRecord";
+
+/// What can go wrong while writing; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum McapLogError {
+    #[error("{}: cannot create: {source}", path.display())]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: mcap::McapError,
+    },
+}
+
+/// Messages written per channel.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct McapCounts {
+    pub records: u64,
+    pub images: u64,
+}
+
+/// The JSON Schema (draft 2020-12) of a record on [`TELEMETRY_TOPIC`]: the
+/// fields of [`FrameRecord`], with their units. `null` where the CSV has an
+/// empty cell.
+#[must_use]
+pub fn record_schema() -> String {
+    fn num(desc: &str) -> String {
+        format!(r#"{{"type":["number","null"],"description":"{desc}"}}"#)
+    }
+    fn arr(n: usize, desc: &str) -> String {
+        format!(
+            r#"{{"type":["array","null"],"items":{{"type":"number"}},"minItems":{n},"maxItems":{n},"description":"{desc}"}}"#
+        )
+    }
+    let props = [
+        ("frame", r#"{"type":"integer","description":"frame id from the source"}"#.to_string()),
+        ("stamp_ns", r#"{"type":"integer","description":"exposure timestamp, ns"}"#.to_string()),
+        ("status", r#"{"enum":["tracking","held","lost"]}"#.to_string()),
+        ("markers", r#"{"type":"integer","description":"matched LEDs"}"#.to_string()),
+        ("pose", arr(6, "measured cam_from_rcv: tx, ty, tz (m), rx, ry, rz (Rodrigues, rad)")),
+        ("true_pose", arr(6, "true cam_from_rcv, where known: tx, ty, tz (m), rx, ry, rz (rad)")),
+        ("marker_error_px", num("mean LED reprojection gap between measured and true pose, px")),
+        ("t_s", num("simulation time, s")),
+        ("latency_ms", num("frame arrival to the control command computed from it, ms")),
+        ("vision_ms", num("time in the vision pipeline, ms")),
+        ("scenario", r#"{"type":["string","null"],"description":"scenario state"}"#.to_string()),
+        ("distance_m", num("tanker boom pivot to receptacle distance, m")),
+        ("boom", arr(3, "boom elevation, azimuth (deg), extension (m)")),
+        ("boom_cmd", arr(3, "boom commands: elevation, azimuth (deg), extension (m)")),
+        ("contact", r#"{"type":["boolean","null"],"description":"boom tip in contact"}"#.to_string()),
+    ];
+    let body: Vec<String> = props.iter().map(|(k, v)| format!(r#""{k}":{v}"#)).collect();
+    let required: Vec<String> = props.iter().map(|(k, _)| format!(r#""{k}""#)).collect();
+    format!(
+        r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"{RECORD_SCHEMA_NAME}","type":"object","properties":{{{}}},"required":[{}]}}"#,
+        body.join(","),
+        required.join(",")
+    )
+}
+
+/// Writes telemetry records and camera frames into one MCAP file.
+pub struct TelemetryMcap {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    record_channel: u16,
+    image_channel: u16,
+    info_channel: u16,
+    model: CameraModel,
+    counts: McapCounts,
+    json: Vec<u8>,
+}
+
+impl TelemetryMcap {
+    /// Creates (or truncates) `path`; `model` goes with every frame as its
+    /// camera info.
+    pub fn create(path: &Path, model: &CameraModel) -> Result<Self, McapLogError> {
+        let create = |source| McapLogError::Create { path: path.to_path_buf(), source };
+        let mcap_err = |e: mcap::McapError| create(std::io::Error::other(e.to_string()));
+        let file = File::create(path).map_err(create)?;
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .compression_threads(0)
+            .profile("ros2")
+            .library(concat!("aar-hil ", env!("CARGO_PKG_VERSION")))
+            .disable_seeking(true);
+        let mut writer = options.create(BufWriter::with_capacity(1 << 20, file)).map_err(mcap_err)?;
+        let none = BTreeMap::new();
+        let schema = writer
+            .add_schema(RECORD_SCHEMA_NAME, "jsonschema", record_schema().as_bytes())
+            .map_err(mcap_err)?;
+        let record_channel = writer.add_channel(schema, TELEMETRY_TOPIC, "json", &none).map_err(mcap_err)?;
+        let schema = writer
+            .add_schema(ros2::IMAGE_SCHEMA_NAME, ros2::SCHEMA_ENCODING, ros2::image_schema().as_bytes())
+            .map_err(mcap_err)?;
+        let image_channel =
+            writer.add_channel(schema, IMAGE_TOPIC, ros2::MESSAGE_ENCODING, &none).map_err(mcap_err)?;
+        let schema = writer
+            .add_schema(
+                ros2::CAMERA_INFO_SCHEMA_NAME,
+                ros2::SCHEMA_ENCODING,
+                ros2::camera_info_schema().as_bytes(),
+            )
+            .map_err(mcap_err)?;
+        let info_channel =
+            writer.add_channel(schema, CAMERA_INFO_TOPIC, ros2::MESSAGE_ENCODING, &none).map_err(mcap_err)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer,
+            record_channel,
+            image_channel,
+            info_channel,
+            model: model.clone(),
+            counts: McapCounts::default(),
+            json: Vec::with_capacity(1024),
+        })
+    }
+
+    fn write_err(&self) -> impl Fn(mcap::McapError) -> McapLogError + '_ {
+        |source| McapLogError::Write { path: self.path.clone(), source }
+    }
+
+    /// Appends one telemetry record.
+    pub fn write_record(&mut self, r: &FrameRecord) -> Result<(), McapLogError> {
+        self.json.clear();
+        serde_json::to_writer(&mut self.json, r).map_err(|e| McapLogError::Write {
+            path: self.path.clone(),
+            source: mcap::McapError::Io(e.into()),
+        })?;
+        let log_time = wall_clock_ns_at(Instant::now());
+        let header = mcap::records::MessageHeader {
+            channel_id: self.record_channel,
+            sequence: r.frame as u32,
+            log_time,
+            publish_time: log_time,
+        };
+        let json = std::mem::take(&mut self.json);
+        let written = self.writer.write_to_known_channel(&header, &json);
+        self.json = json;
+        written.map_err(self.write_err())?;
+        self.counts.records += 1;
+        Ok(())
+    }
+
+    /// Appends one camera frame and its camera info, as the recorder does.
+    pub fn write_frame(&mut self, frame: &Frame) -> Result<(), McapLogError> {
+        let log_time = wall_clock_ns_at(frame.received_at);
+        let header = mcap::records::MessageHeader {
+            channel_id: self.image_channel,
+            sequence: frame.seq as u32,
+            log_time,
+            publish_time: log_time,
+        };
+        let image = ros2::encode_image(frame, FRAME_ID);
+        self.writer.write_to_known_channel(&header, &image).map_err(self.write_err())?;
+        let info = ros2::encode_camera_info(&self.model, frame.stamp_ns, FRAME_ID);
+        let header = mcap::records::MessageHeader { channel_id: self.info_channel, ..header };
+        self.writer.write_to_known_channel(&header, &info).map_err(self.write_err())?;
+        self.counts.images += 1;
+        Ok(())
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(mut self) -> Result<McapCounts, McapLogError> {
+        self.writer.finish().map_err(self.write_err())?;
+        let path = self.path.clone();
+        let mut buf = self.writer.into_inner();
+        std::io::Write::flush(&mut buf).map_err(|e| McapLogError::Write { path, source: e.into() })?;
+        Ok(self.counts)
+    }
+}
+
+/// The wall-clock time (ns since 1970) at which a monotonic instant happened.
+fn wall_clock_ns_at(at: Instant) -> u64 {
+    let now_wall = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
+    now_wall.saturating_sub(Instant::now().saturating_duration_since(at)).as_nanos() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_schema_names_every_field_a_record_serializes_to() {
+        let schema: serde_json::Value = serde_json::from_str(&record_schema()).unwrap();
+        let props: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
+        let full = FrameRecord {
+            pose: Some([0.0; 6]),
+            true_pose: Some([0.0; 6]),
+            boom: Some([0.0; 3]),
+            boom_cmd: Some([0.0; 3]),
+            ..FrameRecord::default()
+        };
+        let rec = serde_json::to_value(&full).unwrap();
+        let mut keys: Vec<&String> = rec.as_object().unwrap().keys().collect();
+        let mut props_sorted = props.clone();
+        keys.sort();
+        props_sorted.sort();
+        assert_eq!(keys, props_sorted);
+    }
+
+    #[test]
+    fn records_and_frames_read_back_per_channel() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.mcap");
+        let model = CameraModel::from_hfov(4, 2, 40.0);
+        let mut w = TelemetryMcap::create(&path, &model).unwrap();
+        for i in 0..3 {
+            let f = Frame::new(i, 4, 2, crate::camera::PixelFormat::Bgr8, vec![i as u8; 24], i * 10).unwrap();
+            w.write_frame(&f).unwrap();
+            w.write_record(&FrameRecord { frame: i, status: "lost".into(), ..FrameRecord::default() })
+                .unwrap();
+        }
+        assert_eq!(w.finish().unwrap(), McapCounts { records: 3, images: 3 });
+        let bytes = std::fs::read(&path).unwrap();
+        let mut per_topic = BTreeMap::<String, u64>::new();
+        for m in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = m.unwrap();
+            *per_topic.entry(m.channel.topic.clone()).or_default() += 1;
+            if m.channel.topic == TELEMETRY_TOPIC {
+                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+                assert_eq!(v["status"], "lost");
+                assert_eq!(v["pose"], serde_json::Value::Null);
+            }
+        }
+        assert_eq!(per_topic[TELEMETRY_TOPIC], 3);
+        assert_eq!(per_topic[IMAGE_TOPIC], 3);
+        assert_eq!(per_topic[CAMERA_INFO_TOPIC], 3);
+        assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "finished files have a summary");
+    }
+}
