@@ -167,3 +167,28 @@ fn help_says_what_sim_does_and_needs() {
         assert!(help.contains(needle), "sim --help lacks {needle}:\n{help}");
     }
 }
+
+#[test]
+fn bad_marker_file_exits_2_naming_the_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let malformed = dir.path().join("leds.csv");
+    std::fs::write(&malformed, "x,y,z\n0.1,0.2\n").unwrap();
+    // Parses, but three LEDs are too few for a pose.
+    let three = dir.path().join("three.csv");
+    std::fs::write(&three, "x,y,z\n0.5,0,0\n-0.5,0,0\n0,0.5,0\n").unwrap();
+    for (file, says) in [
+        ("/nonexistent/leds.csv".to_string(), "cannot read"),
+        (malformed.display().to_string(), "line 2"),
+        (three.display().to_string(), "LED"),
+    ] {
+        let out = run_with_config(&[(
+            "markers_csv = \"config/markers.csv\"",
+            &format!("markers_csv = \"{file}\""),
+        )]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains("vision.markers_csv") && err.contains(&file), "{file}: {err}");
+        assert!(err.contains(says), "{file}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}

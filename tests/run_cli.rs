@@ -1,0 +1,76 @@
+//! `aar-hil run` given bad input files: exit status 2 with the file (and the
+//! config key) named, before anything runs. The camera is a replay of a
+//! one-image folder, so no hardware is needed.
+
+mod common;
+
+use std::path::Path;
+
+use opencv::core::{Mat, Scalar, Vector};
+use opencv::imgcodecs;
+
+/// A folder with one grey 700x540 PNG, and a config for `run` that replays it.
+fn rig_config(dir: &Path, replacements: &[(&str, &str)]) -> (tempfile::TempDir, std::path::PathBuf) {
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let grey = Mat::new_rows_cols_with_default(540, 700, opencv::core::CV_8UC3, Scalar::all(60.0)).unwrap();
+    assert!(imgcodecs::imwrite(frames.join("f000.png").to_str().unwrap(), &grey, &Vector::new()).unwrap());
+    let camera = format!(
+        "[camera]\nsource = \"replay\"\n\n[camera.replay]\npath = \"{}\"\n\n[vision]",
+        frames.display()
+    );
+    let mut all = vec![("[vision]", camera.as_str())];
+    all.extend_from_slice(replacements);
+    common::sim_config_with(&all)
+}
+
+fn run(config: &Path, extra: &[&str], out: &Path) -> std::process::Output {
+    common::aar_hil()
+        .args(["run", "--duration", "1", "--config"])
+        .arg(config)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn bad_calibration_file_exits_2_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_cfg_dir, config) = rig_config(dir.path(), &[]);
+    let garbage = dir.path().join("camera.yml");
+    std::fs::write(&garbage, "%YAML:1.0\nthis is: [not a camera model\n").unwrap();
+    for file in ["/nonexistent/camera.yml", garbage.to_str().unwrap()] {
+        let out = run(&config, &["--calibration", file], &dir.path().join("out"));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(file), "{file}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}
+
+#[test]
+fn bad_marker_file_exits_2_naming_the_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_cfg_dir, config) = rig_config(
+        dir.path(),
+        &[("markers_csv = \"config/markers.csv\"", "markers_csv = \"/nonexistent/leds.csv\"")],
+    );
+    let out = run(&config, &[], &dir.path().join("out"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("vision.markers_csv") && err.contains("/nonexistent/leds.csv"), "{err}");
+}
+
+#[test]
+fn the_same_config_with_good_files_runs() {
+    // The control for the two tests above: only the bad file makes them fail.
+    let dir = tempfile::tempdir().unwrap();
+    let (_cfg_dir, config) = rig_config(dir.path(), &[]);
+    let out = run(&config, &[], &dir.path().join("out"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let last: serde_json::Value = serde_json::from_str(stdout.trim_end().lines().last().unwrap()).unwrap();
+    assert_eq!(last["frames"], 1, "{last}");
+}
