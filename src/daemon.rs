@@ -8,7 +8,7 @@
 //!        ▲                                                                   │
 //!        └──────────────── watch<CameraTruth> (digital simulation only) ◀────┘
 //!                                                       every frame ──▶ telemetry thread (bounded, CSV;
-//!                 vision ── every frame (try_send) ──────────────────────▶  MCAP with --mcap)
+//!                               vision: each frame, with --mcap ───────▶   and MCAP with the frames)
 //! ```
 //!
 //! Hand-overs carry the latest value where a stale one is worthless (frames,
@@ -22,6 +22,13 @@
 //! (`Frame::received_at`) to the control command computed from it
 //! ([`ControlWorld::command`] runs the moment the measurement arrives; the
 //! physics applies the latest command at its fixed step).
+//!
+//! The parts, one file each under `src/daemon/`: [`stages`] (the source and
+//! vision threads, which `aar-hil replay` runs too, with lossless
+//! hand-overs), `control_loop` (a measurement to a command and a telemetry
+//! record), `latency` (the histogram), `telemetry_writer` (CSV, and MCAP
+//! with the frames on request) and `summary` (the JSON last line). This file
+//! wires them together and runs the fixed-rate loop.
 
 mod control_loop;
 mod latency;

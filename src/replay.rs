@@ -245,3 +245,76 @@ fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
         u8::from(m.full_frame)
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn job(dir: &Path) -> ReplayJob {
+        ReplayJob {
+            source: dir.join("broken.mcap"),
+            calibration: None,
+            markers: None,
+            initial_pose: None,
+            telemetry: dir.join("t.csv"),
+            debug_dir: None,
+            debug_frames: 0,
+            vision: VisionConfig::default(),
+            pace: Pace::Fast,
+        }
+    }
+
+    fn lost_frame(seq: u64) -> VisionEvent {
+        VisionEvent::Measured(VisionOut {
+            seq,
+            stamp_ns: seq * 10,
+            received_at: Instant::now(),
+            vision_ms: 1.0,
+            status: TrackStatus::Lost,
+            markers: 0,
+            cam_from_rcv: None,
+            rms_px: f64::NAN,
+            blobs: 2,
+            full_frame: true,
+            error: None,
+        })
+    }
+
+    fn rows(job: &ReplayJob, events: Vec<VisionEvent>) -> Result<ReplaySummary, ReplayError> {
+        let (tx, rx) = sync_channel(events.len().max(1));
+        for e in events {
+            tx.send(e).unwrap();
+        }
+        drop(tx);
+        let out = BufWriter::new(File::create(&job.telemetry).unwrap());
+        write_rows(job, out, rx, |_| {})
+    }
+
+    #[test]
+    fn source_errors_are_rows_in_order_until_100_in_a_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let job = job(dir.path());
+        // 99 errors in a row, a frame, 99 more: every one a row.
+        let mut events: Vec<VisionEvent> =
+            (0..99).map(|i| VisionEvent::SourceFault(format!("e{i}"))).collect();
+        events.push(lost_frame(7));
+        events.extend((0..99).map(|i| VisionEvent::SourceFault(format!("f{i}"))));
+        let s = rows(&job, events).unwrap();
+        assert_eq!((s.frames, s.errors, s.lost), (199, 198, 199));
+        let text = std::fs::read_to_string(&job.telemetry).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], HEADER);
+        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,\"e0\"");
+        assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,");
+        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,\"f0\"");
+        // The 100th in a row stops the replay, naming the source and the last error.
+        let events = (0..150).map(|i| VisionEvent::SourceFault(format!("g{i}"))).collect();
+        match rows(&job, events) {
+            Err(ReplayError::BrokenSource { path, count: 100, last }) => {
+                assert_eq!(path, job.source);
+                assert_eq!(last, "g99");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}

@@ -21,7 +21,9 @@ pub(crate) struct RunArgs {
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
-    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil replay`.
+    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil
+    /// replay`. Frames with sensor noise hardly compress: the synthetic
+    /// camera's take ~0.7 MB each, 22 MB/s at 30 fps.
     #[arg(long)]
     mcap: bool,
 }
