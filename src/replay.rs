@@ -125,6 +125,16 @@ fn csv_escape(s: &str) -> String {
 /// Runs the job; `progress` is called every [`PROGRESS_EVERY`] with the
 /// counts so far.
 pub fn run(job: &ReplayJob, progress: impl FnMut(&ReplaySummary)) -> Result<ReplaySummary, ReplayError> {
+    run_until(job, CancellationToken::new(), progress)
+}
+
+/// [`run`], ending early (with every row so far written and flushed) when
+/// `stop` fires, e.g. on SIGINT or SIGTERM.
+pub fn run_until(
+    job: &ReplayJob,
+    stop: CancellationToken,
+    progress: impl FnMut(&ReplaySummary),
+) -> Result<ReplaySummary, ReplayError> {
     let model = match &job.calibration {
         Some(p) => CameraModel::load(p)?,
         None => CameraModel::from_hfov(700, 540, 41.0),
@@ -140,7 +150,7 @@ pub fn run(job: &ReplayJob, progress: impl FnMut(&ReplaySummary)) -> Result<Repl
     let out = BufWriter::new(File::create(&job.telemetry).map_err(out_err)?);
 
     let spawn_err = |source| ReplayError::Output { path: "replay thread".into(), source };
-    let (stop, counters) = (CancellationToken::new(), Arc::new(StageCounters::default()));
+    let counters = Arc::new(StageCounters::default());
     let frames = Arc::new(Feed::File.handover());
     let source_thread =
         stages::spawn_source(source, Feed::File, frames.clone(), stop.clone(), counters.clone())

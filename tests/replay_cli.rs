@@ -68,3 +68,42 @@ fn realtime_keeps_the_recorded_rate_and_logs_progress_fast_does_not_wait() {
     let rows = std::fs::read_to_string(dir.path().join("fast.csv")).unwrap().lines().count();
     assert_eq!(rows, FRAMES + 1);
 }
+
+#[test]
+fn sigterm_ends_a_realtime_replay_within_two_seconds_with_the_rows_flushed() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = folder(dir.path());
+    let csv = dir.path().join("rt.csv");
+    /// Kills the replay if the test fails before it ends.
+    struct Kill(std::process::Child);
+    impl Drop for Kill {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let mut child = Kill(
+        common::aar_hil()
+            .args(["-q", "replay", "--pace", "realtime", "--telemetry"])
+            .arg(&csv)
+            .arg(&frames)
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(2200));
+    let _ = std::process::Command::new("kill").arg(child.0.id().to_string()).status();
+    let t0 = Instant::now();
+    let status = child.0.wait().unwrap();
+    let took = t0.elapsed();
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(child.0.stdout.as_mut().unwrap(), &mut stdout).unwrap();
+    assert!(status.success(), "{status}");
+    assert!(took < Duration::from_secs(2), "stopped after {took:?}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows = text.lines().count() - 1;
+    // About 2.2 s of a 2 fps recording: 5 frames, certainly not all 12.
+    assert!((2..FRAMES).contains(&rows), "{rows} rows");
+    assert!(text.ends_with('\n'), "last row cut off");
+    assert!(stdout.contains(&format!("\"frames\":{rows}")), "{stdout}");
+}

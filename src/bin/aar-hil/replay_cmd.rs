@@ -86,7 +86,19 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
     // One line every few seconds, like the daemon's: rate, counts, and the
     // share of frames tracked since the last line.
     let (mut last_at, mut last) = (std::time::Instant::now(), aar_hil::replay::ReplaySummary::default());
-    let result = aar_hil::replay::run(&job, |s| {
+    // SIGINT/SIGTERM end the replay between frames with the rows so far flushed.
+    let rt = match runtime() {
+        Ok(rt) => rt,
+        Err(code) => return code,
+    };
+    let stop = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot watch for signals: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let result = aar_hil::replay::run_until(&job, stop, |s| {
         let n = s.frames - last.frames;
         let fps = n as f64 / last_at.elapsed().as_secs_f64();
         let tracking_pct = 100.0 * (s.tracking - last.tracking) as f64 / n.max(1) as f64;
