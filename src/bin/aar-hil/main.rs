@@ -102,7 +102,8 @@ enum Command {
     ///
     /// Runs the vision pipeline (Itti saliency ROI, HSI LED segmentation,
     /// Munkres matching, GLSDC pose) over an image folder (PNG/JPEG in name
-    /// order) or an .mcap recording, as fast as it can. The CSV starts with
+    /// order) or an .mcap recording, as fast as it can (--pace realtime: at
+    /// the recorded rate), every frame in order. The CSV starts with
     /// frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz (cam_from_rcv: metres
     /// and a Rodrigues vector). Exit 2 on a missing or malformed input file.
     Replay(replay_cmd::ReplayArgs),
