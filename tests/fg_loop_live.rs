@@ -58,7 +58,7 @@ fn the_loop_closes_through_flightgears_window() {
         .arg(out_dir.path())
         .arg("--debug-dir")
         .arg(&debug_dir)
-        .args(["--debug-every", "150", "--debug-frames", "6", "--no-report"])
+        .args(["--debug-every", "60", "--debug-frames", "8", "--no-report"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .output()
@@ -133,8 +133,8 @@ fn the_loop_closes_through_flightgears_window() {
         .count();
     assert!(overlays >= 3, "{overlays} debug overlays written");
     if let Ok(docs) = std::env::var("AAR_HIL_DOCS_DIR") {
-        // The frame of the boom release's neighbourhood: the sixth second.
-        let src = debug_dir.join("000300_overlay.png");
+        // A frame around boom release (about 7 s in; the ninth second at 30 fps).
+        let src = debug_dir.join("000240_overlay.png");
         let dst = std::path::Path::new(&docs).join("fg-loop-overlay.png");
         std::fs::copy(&src, &dst).unwrap();
         eprintln!("overlay written to {}", dst.display());

@@ -327,8 +327,9 @@ fn flightgear_draws_what_the_vision_measures() {
     // boom: a fresh pipeline from that pose with its range 10 % long.
     let sc = &cfg.control.scenario;
     let forward_m = sc.receiver_behind_m - sc.docking_behind_m;
+    let up_m = sc.receiver_below_m - sc.docking_below_m;
     let mut docked = world;
-    let ned = world.tanker.attitude.ned_from_body() * Vector3::new(forward_m, 0.0, 0.0);
+    let ned = world.tanker.attitude.ned_from_body() * Vector3::new(forward_m, 0.0, -up_m);
     docked.receiver.position = world.receiver.position.offset_ned(&ned);
     let dock_truth = true_cam_from_rcv(&docked, &mount, &receptacle);
     let dock_range_m = dock_truth.translation.vector.norm();

@@ -30,6 +30,12 @@ pub(crate) struct RunArgs {
     /// With --debug-dir: at most this many frames.
     #[arg(long, default_value_t = 10)]
     debug_frames: u64,
+    /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
+    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil
+    /// replay`. Frames with sensor noise hardly compress: the synthetic
+    /// camera's take ~0.7 MB each, 22 MB/s at 30 fps.
+    #[arg(long)]
+    mcap: bool,
 }
 
 pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
@@ -70,11 +76,12 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         model,
         frame_rate_hz: 30.0,
         mode: "run",
-        debug: args.debug_dir.map(|dir| daemon::DebugImages {
+        debug: args.debug_dir.map(|dir| daemon::stages::DebugImages {
             dir,
-            every_frames: args.debug_every,
-            max_frames: args.debug_frames,
+            frames: args.debug_frames,
+            every: args.debug_every,
         }),
+        mcap: args.mcap,
     };
     drive(cfg, opts, true)
 }

@@ -50,6 +50,12 @@ pub(crate) struct SimArgs {
     /// replaces flightgear.window.telnet.
     #[arg(long, value_name = "HOST:PORT")]
     fg_telnet: Option<String>,
+    /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
+    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil
+    /// replay`. Frames with sensor noise hardly compress: the synthetic
+    /// camera's take ~0.7 MB each, 22 MB/s at 30 fps.
+    #[arg(long)]
+    mcap: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -84,11 +90,12 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         model: None,
         frame_rate_hz: args.frame_rate,
         mode: "sim",
-        debug: args.debug_dir.map(|dir| daemon::DebugImages {
+        debug: args.debug_dir.map(|dir| daemon::stages::DebugImages {
             dir,
-            every_frames: args.debug_every,
-            max_frames: args.debug_frames,
+            frames: args.debug_frames,
+            every: args.debug_every,
         }),
+        mcap: args.mcap,
     };
     drive(cfg, opts, !args.no_report)
 }
