@@ -246,6 +246,12 @@ pub fn spawn_vision(
     counters: Arc<StageCounters>,
 ) -> std::io::Result<JoinHandle<Result<(), VisionError>>> {
     std::thread::Builder::new().name("vision".into()).spawn(move || {
+        // OpenCV's own thread pool would split each small per-frame call
+        // across the cores the source (the synthetic renderer, Aravis) and
+        // control run on; one thread keeps the vision's time steady.
+        if let Err(e) = opencv::core::set_num_threads(1) {
+            warn!(err = %e, "OpenCV keeps its thread pool");
+        }
         let mut seen_losses = 0;
         // Frames and faults handed over so far (the debug images' index).
         let mut handed = 0u64;
