@@ -15,14 +15,19 @@ const FRAMES: usize = 12;
 const GAP_NS: u64 = 500_000_000;
 
 fn folder(dir: &Path) -> std::path::PathBuf {
+    let stamps: Vec<u64> = (0..FRAMES as u64).map(|i| i * GAP_NS).collect();
+    folder_with_stamps(dir, &stamps)
+}
+
+fn folder_with_stamps(dir: &Path, stamps_ns: &[u64]) -> std::path::PathBuf {
     let frames = dir.join("frames");
     std::fs::create_dir_all(&frames).unwrap();
     let grey = Mat::new_rows_cols_with_default(540, 700, opencv::core::CV_8UC3, Scalar::all(60.0)).unwrap();
     let mut stamps = String::from("frame,stamp_ns\n");
-    for i in 0..FRAMES {
+    for (i, stamp_ns) in stamps_ns.iter().enumerate() {
         let p = frames.join(format!("f{i:03}.png"));
         assert!(imgcodecs::imwrite(p.to_str().unwrap(), &grey, &Vector::new()).unwrap());
-        stamps.push_str(&format!("{i},{}\n", i as u64 * GAP_NS));
+        stamps.push_str(&format!("{i},{stamp_ns}\n"));
     }
     std::fs::write(frames.join("timestamps.csv"), stamps).unwrap();
     frames
@@ -106,4 +111,18 @@ fn sigterm_ends_a_realtime_replay_within_two_seconds_with_the_rows_flushed() {
     assert!((2..FRAMES).contains(&rows), "{rows} rows");
     assert!(text.ends_with('\n'), "last row cut off");
     assert!(stdout.contains(&format!("\"frames\":{rows}")), "{stdout}");
+}
+
+/// A minute's gap in the recorded stamps (a paused recording) is replayed
+/// as one second, not waited out.
+#[test]
+fn realtime_does_not_wait_out_a_long_gap_in_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = folder_with_stamps(dir.path(), &[0, GAP_NS, 60_000_000_000, 60_000_000_000 + GAP_NS]);
+    let (out, took) = replay(&frames, "realtime", &dir.path().join("gap.csv"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("\"frames\":4"));
+    // 0.5 s + 1 s (the capped gap) + 0.5 s.
+    assert!(took >= Duration::from_millis(1900), "took {took:?}");
+    assert!(took < Duration::from_secs(6), "took {took:?}: the gap was waited out");
 }

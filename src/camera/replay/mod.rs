@@ -95,6 +95,10 @@ pub struct Paced<C> {
 /// When real-time replay falls this far behind (a slow consumer, a paused
 /// process) it re-anchors instead of bursting frames to catch up.
 const MAX_LAG: Duration = Duration::from_secs(1);
+/// A gap in the recorded stamps longer than this (a recording paused, a
+/// camera that stalled) is replayed as this long: nothing is learnt from
+/// waiting it out, and a stop would wait with it.
+const MAX_GAP: Duration = Duration::from_secs(1);
 
 impl<C: Clip> Paced<C> {
     pub fn new(clip: C, opts: &ReplayOptions) -> Self {
@@ -136,7 +140,11 @@ impl<C: Clip> Paced<C> {
             _ => now,
         };
         if due > now {
-            std::thread::sleep(due - now);
+            let wait = (due - now).min(MAX_GAP);
+            std::thread::sleep(wait);
+            if due - now > MAX_GAP {
+                self.anchor = Some((now + wait, stamp_ns));
+            }
         } else if now - due > MAX_LAG || self.anchor.is_none() {
             self.anchor = Some((now, stamp_ns));
         }
