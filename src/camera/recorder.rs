@@ -75,12 +75,90 @@ pub enum RecordError {
     },
 }
 
+/// The rig's MCAP writer options, for recordings and telemetry alike:
+/// Zstandard level 1 on the writer's own thread (see the module doc), chunks
+/// written whole (no seeking back), the ROS 2 profile.
+#[must_use]
+pub fn write_options() -> mcap::WriteOptions {
+    mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(1)
+        // zstd's NbWorkers = 0: compress on the calling (writer) thread.
+        .compression_threads(0)
+        .profile("ros2")
+        .library(concat!("aar-hil ", env!("CARGO_PKG_VERSION")))
+        .disable_seeking(true)
+}
+
+/// The camera's channels in an MCAP file: the image, and the camera info
+/// when the model is known. Shared by the recorder and the telemetry log so
+/// both files replay alike.
+#[derive(Debug, Clone)]
+pub struct CameraChannels {
+    image: u16,
+    info: Option<(u16, CameraModel)>,
+}
+
+impl CameraChannels {
+    /// Adds the schemas and channels to `writer`.
+    pub fn add<W: std::io::Write + std::io::Seek>(
+        writer: &mut mcap::Writer<W>,
+        model: Option<&CameraModel>,
+    ) -> Result<Self, mcap::McapError> {
+        let no_metadata = BTreeMap::new();
+        let schema = writer.add_schema(
+            ros2::IMAGE_SCHEMA_NAME,
+            ros2::SCHEMA_ENCODING,
+            ros2::image_schema().as_bytes(),
+        )?;
+        let image = writer.add_channel(schema, IMAGE_TOPIC, ros2::MESSAGE_ENCODING, &no_metadata)?;
+        let info = match model {
+            Some(m) => {
+                let schema = writer.add_schema(
+                    ros2::CAMERA_INFO_SCHEMA_NAME,
+                    ros2::SCHEMA_ENCODING,
+                    ros2::camera_info_schema().as_bytes(),
+                )?;
+                let ch =
+                    writer.add_channel(schema, CAMERA_INFO_TOPIC, ros2::MESSAGE_ENCODING, &no_metadata)?;
+                Some((ch, m.clone()))
+            }
+            None => None,
+        };
+        Ok(Self { image, info })
+    }
+
+    /// Appends one frame (and its camera info). Log time is the host's wall
+    /// clock at reception; the message header carries the camera timestamp
+    /// and the camera's frame id (low 32 bits) as the sequence, for
+    /// cross-checking with camera logs.
+    pub fn write<W: std::io::Write + std::io::Seek>(
+        &self,
+        writer: &mut mcap::Writer<W>,
+        frame: &Frame,
+    ) -> Result<(), mcap::McapError> {
+        let log_time = wall_clock_ns_at(frame.received_at);
+        let header = mcap::records::MessageHeader {
+            channel_id: self.image,
+            sequence: frame.seq as u32,
+            log_time,
+            publish_time: log_time,
+        };
+        writer.write_to_known_channel(&header, &ros2::encode_image(frame, FRAME_ID))?;
+        if let Some((ch, model)) = &self.info {
+            let info = ros2::encode_camera_info(model, frame.stamp_ns, FRAME_ID);
+            writer
+                .write_to_known_channel(&mcap::records::MessageHeader { channel_id: *ch, ..header }, &info)?;
+        }
+        Ok(())
+    }
+}
+
 /// Writes frames into one MCAP file.
 pub struct McapRecorder {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
-    image_channel: u16,
-    info_channel: Option<(u16, CameraModel)>,
+    channels: CameraChannels,
     frames: u64,
 }
 
@@ -90,64 +168,18 @@ impl McapRecorder {
         let create = |source| RecordError::Create { path: path.to_path_buf(), source };
         let mcap_err = |e: mcap::McapError| create(std::io::Error::other(e.to_string()));
         let file = File::create(path).map_err(create)?;
-        let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(1)
-            // zstd's NbWorkers = 0: compress on the calling (writer) thread.
-            .compression_threads(0)
-            .profile("ros2")
-            .library(concat!("aar-hil ", env!("CARGO_PKG_VERSION")))
-            .disable_seeking(true);
-        let mut writer = options.create(BufWriter::with_capacity(1 << 20, file)).map_err(mcap_err)?;
-        let no_metadata = BTreeMap::new();
-        let image_schema = writer
-            .add_schema(ros2::IMAGE_SCHEMA_NAME, ros2::SCHEMA_ENCODING, ros2::image_schema().as_bytes())
-            .map_err(mcap_err)?;
-        let image_channel = writer
-            .add_channel(image_schema, IMAGE_TOPIC, ros2::MESSAGE_ENCODING, &no_metadata)
-            .map_err(mcap_err)?;
-        let info_channel = match model {
-            Some(m) => {
-                let schema = writer
-                    .add_schema(
-                        ros2::CAMERA_INFO_SCHEMA_NAME,
-                        ros2::SCHEMA_ENCODING,
-                        ros2::camera_info_schema().as_bytes(),
-                    )
-                    .map_err(mcap_err)?;
-                let ch = writer
-                    .add_channel(schema, CAMERA_INFO_TOPIC, ros2::MESSAGE_ENCODING, &no_metadata)
-                    .map_err(mcap_err)?;
-                Some((ch, m.clone()))
-            }
-            None => None,
-        };
-        Ok(Self { path: path.to_path_buf(), writer, image_channel, info_channel, frames: 0 })
+        let mut writer = write_options().create(BufWriter::with_capacity(1 << 20, file)).map_err(mcap_err)?;
+        let channels = CameraChannels::add(&mut writer, model).map_err(mcap_err)?;
+        Ok(Self { path: path.to_path_buf(), writer, channels, frames: 0 })
     }
 
-    /// Appends one frame (and its camera info). Log time is the host's wall
-    /// clock at reception; the message header carries the camera timestamp.
+    /// Appends one frame (and its camera info); see [`CameraChannels::write`].
     pub fn write(&mut self, frame: &Frame) -> Result<(), RecordError> {
-        let log_time = wall_clock_ns_at(frame.received_at);
-        let write_err = |source| RecordError::Write { path: self.path.clone(), frame: self.frames, source };
-        let header = mcap::records::MessageHeader {
-            channel_id: self.image_channel,
-            // The camera's frame id (low 32 bits) for cross-checking with camera logs.
-            sequence: frame.seq as u32,
-            log_time,
-            publish_time: log_time,
-        };
-        let image = ros2::encode_image(frame, FRAME_ID);
-        self.writer.write_to_known_channel(&header, &image).map_err(write_err)?;
-        if let Some((ch, model)) = &self.info_channel {
-            let info = ros2::encode_camera_info(model, frame.stamp_ns, FRAME_ID);
-            let header = mcap::records::MessageHeader { channel_id: *ch, ..header };
-            self.writer.write_to_known_channel(&header, &info).map_err(|source| RecordError::Write {
-                path: self.path.clone(),
-                frame: self.frames,
-                source,
-            })?;
-        }
+        self.channels.write(&mut self.writer, frame).map_err(|source| RecordError::Write {
+            path: self.path.clone(),
+            frame: self.frames,
+            source,
+        })?;
         self.frames += 1;
         Ok(())
     }
@@ -163,7 +195,7 @@ impl McapRecorder {
 }
 
 /// The wall-clock time (ns since 1970) at which a monotonic instant happened.
-fn wall_clock_ns_at(at: Instant) -> u64 {
+pub(crate) fn wall_clock_ns_at(at: Instant) -> u64 {
     let now_wall = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
     let ago = Instant::now().saturating_duration_since(at);
     now_wall.saturating_sub(ago).as_nanos() as u64

@@ -4,7 +4,8 @@
 //! - [`TELEMETRY_TOPIC`]: one [`FrameRecord`] per processed frame as JSON,
 //!   the same fields as the CSV's record, described by a JSON Schema in the
 //!   file ([`record_schema`]), so Foxglove plots them by name;
-//! - [`IMAGE_TOPIC`] and [`CAMERA_INFO_TOPIC`]: the camera frames and model in
+//! - [`IMAGE_TOPIC`](crate::camera::recorder::IMAGE_TOPIC) and
+//!   [`CAMERA_INFO_TOPIC`](crate::camera::recorder::CAMERA_INFO_TOPIC): the camera frames and model in
 //!   the encoding of [`crate::camera::recorder`] (ROS 2 `sensor_msgs` in CDR),
 //!   so `aar-hil replay` replays the file like any recording.
 //!
@@ -21,12 +22,12 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use super::FrameRecord;
 use crate::calibration::CameraModel;
-use crate::camera::recorder::{CAMERA_INFO_TOPIC, FRAME_ID, IMAGE_TOPIC};
-use crate::camera::{Frame, ros2};
+use crate::camera::Frame;
+use crate::camera::recorder::{CameraChannels, wall_clock_ns_at, write_options};
 
 /// The topic of the per-frame telemetry records.
 pub const TELEMETRY_TOPIC: &str = "/aar_hil/telemetry";
@@ -109,9 +110,7 @@ pub struct TelemetryMcap {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     record_channel: u16,
-    image_channel: u16,
-    info_channel: u16,
-    model: CameraModel,
+    camera: CameraChannels,
     counts: McapCounts,
     json: Vec<u8>,
 }
@@ -123,40 +122,18 @@ impl TelemetryMcap {
         let create = |source| McapLogError::Create { path: path.to_path_buf(), source };
         let mcap_err = |e: mcap::McapError| create(std::io::Error::other(e.to_string()));
         let file = File::create(path).map_err(create)?;
-        let options = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(1)
-            .compression_threads(0)
-            .profile("ros2")
-            .library(concat!("aar-hil ", env!("CARGO_PKG_VERSION")))
-            .disable_seeking(true);
-        let mut writer = options.create(BufWriter::with_capacity(1 << 20, file)).map_err(mcap_err)?;
-        let none = BTreeMap::new();
+        let mut writer = write_options().create(BufWriter::with_capacity(1 << 20, file)).map_err(mcap_err)?;
         let schema = writer
             .add_schema(RECORD_SCHEMA_NAME, "jsonschema", record_schema().as_bytes())
             .map_err(mcap_err)?;
-        let record_channel = writer.add_channel(schema, TELEMETRY_TOPIC, "json", &none).map_err(mcap_err)?;
-        let schema = writer
-            .add_schema(ros2::IMAGE_SCHEMA_NAME, ros2::SCHEMA_ENCODING, ros2::image_schema().as_bytes())
-            .map_err(mcap_err)?;
-        let image_channel =
-            writer.add_channel(schema, IMAGE_TOPIC, ros2::MESSAGE_ENCODING, &none).map_err(mcap_err)?;
-        let schema = writer
-            .add_schema(
-                ros2::CAMERA_INFO_SCHEMA_NAME,
-                ros2::SCHEMA_ENCODING,
-                ros2::camera_info_schema().as_bytes(),
-            )
-            .map_err(mcap_err)?;
-        let info_channel =
-            writer.add_channel(schema, CAMERA_INFO_TOPIC, ros2::MESSAGE_ENCODING, &none).map_err(mcap_err)?;
+        let record_channel =
+            writer.add_channel(schema, TELEMETRY_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err)?;
+        let camera = CameraChannels::add(&mut writer, Some(model)).map_err(mcap_err)?;
         Ok(Self {
             path: path.to_path_buf(),
             writer,
             record_channel,
-            image_channel,
-            info_channel,
-            model: model.clone(),
+            camera,
             counts: McapCounts::default(),
             json: Vec::with_capacity(1024),
         })
@@ -190,18 +167,7 @@ impl TelemetryMcap {
 
     /// Appends one camera frame and its camera info, as the recorder does.
     pub fn write_frame(&mut self, frame: &Frame) -> Result<(), McapLogError> {
-        let log_time = wall_clock_ns_at(frame.received_at);
-        let header = mcap::records::MessageHeader {
-            channel_id: self.image_channel,
-            sequence: frame.seq as u32,
-            log_time,
-            publish_time: log_time,
-        };
-        let image = ros2::encode_image(frame, FRAME_ID);
-        self.writer.write_to_known_channel(&header, &image).map_err(self.write_err())?;
-        let info = ros2::encode_camera_info(&self.model, frame.stamp_ns, FRAME_ID);
-        let header = mcap::records::MessageHeader { channel_id: self.info_channel, ..header };
-        self.writer.write_to_known_channel(&header, &info).map_err(self.write_err())?;
+        self.camera.write(&mut self.writer, frame).map_err(self.write_err())?;
         self.counts.images += 1;
         Ok(())
     }
@@ -216,15 +182,10 @@ impl TelemetryMcap {
     }
 }
 
-/// The wall-clock time (ns since 1970) at which a monotonic instant happened.
-fn wall_clock_ns_at(at: Instant) -> u64 {
-    let now_wall = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
-    now_wall.saturating_sub(Instant::now().saturating_duration_since(at)).as_nanos() as u64
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::camera::recorder::{CAMERA_INFO_TOPIC, IMAGE_TOPIC};
 
     #[test]
     fn the_schema_names_every_field_a_record_serializes_to() {
