@@ -57,6 +57,9 @@ enum Command {
     /// and prints a JSON summary as its last line. Without --duration the run
     /// ends when the scenario does. FlightGear is optional (packets to a host
     /// that is not listening are counted and warned about once a minute).
+    /// With --camera flightgear the frames come from FlightGear's own window
+    /// instead, its view kept at the tanker camera: the hardware-in-the-loop
+    /// chain with no camera (config/fg-loop.toml, flightgear/README.md).
     Sim(sim::SimArgs),
     /// Draw PNG plots from a telemetry CSV (written by sim or replay).
     ///
@@ -229,6 +232,41 @@ fn drive(cfg: Config, opts: DaemonOptions, report: bool) -> ExitCode {
                 e.downcast_ref::<daemon::DaemonError>().is_some_and(daemon::DaemonError::is_bad_input);
             ExitCode::from(if bad_input { 2 } else { 1 })
         }
+    }
+}
+
+/// Where a daemon run (`sim`, `run`) writes: telemetry, report, debug
+/// images, MCAP.
+#[derive(Args)]
+pub(crate) struct DaemonOutput {
+    /// Directory for telemetry.csv (and .mcap) and the report's PNG plots.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Write the vision's debug images (saliency map, LED mask, and an
+    /// overlay with the detected and reprojected LEDs) of some frames here.
+    #[arg(long, value_name = "DIR")]
+    debug_dir: Option<PathBuf>,
+    /// With --debug-dir: one frame in this many.
+    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
+    debug_every: u64,
+    /// With --debug-dir: at most this many frames.
+    #[arg(long, default_value_t = 10)]
+    debug_frames: u64,
+    /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
+    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil
+    /// replay`. Frames with sensor noise hardly compress: the synthetic
+    /// camera's take ~0.7 MB each, 22 MB/s at 30 fps.
+    #[arg(long)]
+    mcap: bool,
+}
+
+impl DaemonOutput {
+    fn debug_images(&self) -> Option<daemon::stages::DebugImages> {
+        self.debug_dir.clone().map(|dir| daemon::stages::DebugImages {
+            dir,
+            frames: self.debug_frames,
+            every: self.debug_every,
+        })
     }
 }
 

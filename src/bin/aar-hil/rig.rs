@@ -17,25 +17,8 @@ pub(crate) struct RunArgs {
     /// FlightGear MP input HOST:PORT (repeatable); replaces flightgear.hosts.
     #[arg(long = "fg-addr", value_name = "HOST:PORT", value_parser = parse_fg_addr)]
     fg_addr: Vec<String>,
-    /// Directory for telemetry.csv and the report.
-    #[arg(long, default_value = "out")]
-    out: PathBuf,
-    /// Write the vision's debug images (saliency map, LED mask, and an
-    /// overlay with the detected and reprojected LEDs) of some frames here.
-    #[arg(long, value_name = "DIR")]
-    debug_dir: Option<PathBuf>,
-    /// With --debug-dir: one frame in this many.
-    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
-    debug_every: u64,
-    /// With --debug-dir: at most this many frames.
-    #[arg(long, default_value_t = 10)]
-    debug_frames: u64,
-    /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
-    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil
-    /// replay`. Frames with sensor noise hardly compress: the synthetic
-    /// camera's take ~0.7 MB each, 22 MB/s at 30 fps.
-    #[arg(long)]
-    mcap: bool,
+    #[command(flatten)]
+    output: DaemonOutput,
 }
 
 pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
@@ -72,16 +55,12 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: false,
-        out_dir: args.out.clone(),
+        out_dir: args.output.out.clone(),
         model,
         frame_rate_hz: 30.0,
         mode: "run",
-        debug: args.debug_dir.map(|dir| daemon::stages::DebugImages {
-            dir,
-            frames: args.debug_frames,
-            every: args.debug_every,
-        }),
-        mcap: args.mcap,
+        debug: args.output.debug_images(),
+        mcap: args.output.mcap,
     };
     drive(cfg, opts, true)
 }

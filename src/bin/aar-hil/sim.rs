@@ -17,19 +17,8 @@ pub(crate) struct SimArgs {
     /// check what FlightGear shows against what was sent.
     #[arg(long)]
     hold: bool,
-    /// Directory for telemetry.csv and the report's PNG plots.
-    #[arg(long, default_value = "out")]
-    out: PathBuf,
-    /// Write the vision's debug images (saliency map, LED mask, and an
-    /// overlay with the detected and reprojected LEDs) of some frames here.
-    #[arg(long, value_name = "DIR")]
-    debug_dir: Option<PathBuf>,
-    /// With --debug-dir: one frame in this many.
-    #[arg(long, default_value_t = 30, value_parser = clap::value_parser!(u64).range(1..))]
-    debug_every: u64,
-    /// With --debug-dir: at most this many frames.
-    #[arg(long, default_value_t = 10)]
-    debug_frames: u64,
+    #[command(flatten)]
+    output: DaemonOutput,
     /// Skip drawing the report at the end.
     #[arg(long)]
     no_report: bool,
@@ -50,12 +39,6 @@ pub(crate) struct SimArgs {
     /// replaces flightgear.window.telnet.
     #[arg(long, value_name = "HOST:PORT")]
     fg_telnet: Option<String>,
-    /// Also write OUT/telemetry.mcap: the telemetry records (JSON) and the
-    /// camera frames (ROS 2 sensor_msgs/msg/Image), replayable with `aar-hil
-    /// replay`. Frames with sensor noise hardly compress: the synthetic
-    /// camera's take ~0.7 MB each, 22 MB/s at 30 fps.
-    #[arg(long)]
-    mcap: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -86,16 +69,12 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: args.hold,
-        out_dir: args.out.clone(),
+        out_dir: args.output.out.clone(),
         model: None,
         frame_rate_hz: args.frame_rate,
         mode: "sim",
-        debug: args.debug_dir.map(|dir| daemon::stages::DebugImages {
-            dir,
-            frames: args.debug_frames,
-            every: args.debug_every,
-        }),
-        mcap: args.mcap,
+        debug: args.output.debug_images(),
+        mcap: args.output.mcap,
     };
     drive(cfg, opts, !args.no_report)
 }
