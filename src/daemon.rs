@@ -85,12 +85,10 @@ pub enum SourceKind {
 
 /// The hardware-in-the-loop chain on one machine with no camera: the MP
 /// packets move the scene, FlightGear draws it from the tanker camera
-/// ([`view::follow`]), and its window is read as the camera.
+/// ([`DaemonOptions::view`]), and its window is read as the camera.
 pub struct FlightGearWindow {
     /// The window capture (`camera::x11::X11Capture`).
     pub capture: Box<dyn FrameSource>,
-    /// FlightGear's property server, connected.
-    pub view: ViewDriver,
     /// Packet-to-frame latency, s: a frame shows the world as it was this
     /// long before the frame arrived.
     pub latency_s: f64,
@@ -117,6 +115,10 @@ pub struct DaemonOptions {
     pub mcap: bool,
     /// Write the vision's debug images of some frames (`--debug-dir`).
     pub debug: Option<stages::DebugImages>,
+    /// Keep FlightGear's view at the tanker camera through this property
+    /// server ([`view::follow`]): for the loop through FlightGear's window,
+    /// and for the rig, whose camera films FlightGear's screen.
+    pub view: Option<ViewDriver>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -202,7 +204,13 @@ pub async fn run(
     let sender = tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, world_rx, stop.clone()));
 
     // Source thread (and, for FlightGear's window, the view that follows the tanker camera).
-    let mut view_thread = None;
+    let view_thread = match opts.view {
+        Some(driver) => Some(
+            view::follow(driver, cfg.flightgear.clone(), *world.mount(), view_world_rx, stop.clone())
+                .map_err(|source| DaemonError::Io { path: "view thread".into(), source })?,
+        ),
+        None => None,
+    };
     let (source, clock): (Box<dyn FrameSource>, FrameClock) = match opts.source {
         SourceKind::SyntheticWorld => {
             let scene = Scene { leds_m: layout.leds_m.clone(), ..Scene::default() };
@@ -211,14 +219,7 @@ pub async fn run(
             (Box::new(view), FrameClock::Simulated)
         }
         SourceKind::External(s) => (s, FrameClock::Arrival),
-        SourceKind::FlightGearWindow(w) => {
-            let mount = *world.mount();
-            view_thread = Some(
-                view::follow(w.view, cfg.flightgear.clone(), mount, view_world_rx, stop.clone())
-                    .map_err(|source| DaemonError::Io { path: "view thread".into(), source })?,
-            );
-            (w.capture, FrameClock::Delayed { latency_s: w.latency_s })
-        }
+        SourceKind::FlightGearWindow(w) => (w.capture, FrameClock::Delayed { latency_s: w.latency_s }),
     };
     let frames = Arc::new(Feed::Live.handover());
     let source_thread =

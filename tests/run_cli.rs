@@ -74,3 +74,49 @@ fn the_same_config_with_good_files_runs() {
     let last: serde_json::Value = serde_json::from_str(stdout.trim_end().lines().last().unwrap()).unwrap();
     assert_eq!(last["frames"], 1, "{last}");
 }
+
+/// `run --fg-view` keeps FlightGear's view at the tanker camera through the
+/// property server: a loopback listener stands in for FlightGear and reads
+/// what the daemon sends.
+#[test]
+fn fg_view_drives_the_property_server() {
+    use std::io::Read;
+    let dir = tempfile::tempdir().unwrap();
+    // The one frame looped at 30 fps (real-time pace), so the run lasts its 1 s.
+    let (_cfg_dir, config) =
+        rig_config(dir.path(), &[("[camera.replay]", "[camera.replay]\nlooping = true")]);
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let server = std::thread::spawn(move || {
+        let (mut s, _) = listener.accept().unwrap();
+        s.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
+        let mut text = String::new();
+        let mut buf = [0u8; 4096];
+        // Bounded: the daemon stops after 1 s and closes the connection.
+        while let Ok(n) = s.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            text.push_str(&String::from_utf8_lossy(&buf[..n]));
+        }
+        text
+    });
+    let out = run(&config, &["--fg-view", "--fg-telnet", &addr], &dir.path().join("out"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = server.join().unwrap();
+    assert!(text.starts_with("data\r\n"), "{text}");
+    assert!(text.contains("set /sim/current-view/field-of-view 41"), "{text}");
+    // The pose goes with the MP rate (20 Hz) for the 1 s run.
+    let poses = text.matches("set /position/latitude-deg ").count();
+    assert!((10..=30).contains(&poses), "{poses} poses sent in 1 s");
+    assert!(text.contains("set /orientation/heading-deg "), "{text}");
+
+    // Nobody serving: exit 1 with the address, before anything runs.
+    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let gone = closed.local_addr().unwrap().to_string();
+    drop(closed);
+    let out = run(&config, &["--fg-view", "--fg-telnet", &gone], &dir.path().join("out2"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains(&gone) && err.contains("property server"), "{err}");
+}

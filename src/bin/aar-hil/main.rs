@@ -15,6 +15,7 @@ use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
 use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::config::{Config, ConfigError};
 use aar_hil::daemon::{self, DaemonOptions, SourceKind};
+use aar_hil::flightgear::view::ViewDriver;
 
 mod calibrate_cmd;
 mod fg_scene;
@@ -268,6 +269,18 @@ impl DaemonOutput {
             every: self.debug_every,
         })
     }
+}
+
+/// Connects to FlightGear's property server to keep its view at the tanker
+/// camera, with the field of view of the camera `model`.
+fn connect_view(telnet: &str, model: &CameraModel) -> Result<ViewDriver, ExitCode> {
+    ViewDriver::connect(telnet, model.hfov_deg()).map_err(|e| {
+        eprintln!(
+            "error: FlightGear's property server at {telnet}: {e} (start FlightGear with --telnet, \
+             e.g. flightgear/fgfs-headless.sh)"
+        );
+        ExitCode::from(1)
+    })
 }
 
 /// Prints one line to stdout; a closed pipe (`| head`) is not an error worth a panic.

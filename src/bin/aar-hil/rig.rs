@@ -19,6 +19,14 @@ pub(crate) struct RunArgs {
     fg_addr: Vec<String>,
     #[command(flatten)]
     output: DaemonOutput,
+    /// Keep FlightGear's view at the tanker camera (the camera films
+    /// FlightGear's screen) through its property server:
+    /// flightgear.window.telnet of the config, or --fg-telnet.
+    #[arg(long)]
+    fg_view: bool,
+    /// FlightGear's property server HOST:PORT for --fg-view.
+    #[arg(long, value_name = "HOST:PORT", requires = "fg_view")]
+    fg_telnet: Option<String>,
 }
 
 pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
@@ -43,6 +51,15 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         }
         Err(code) => return code,
     };
+    let view = if args.fg_view {
+        let telnet = args.fg_telnet.clone().unwrap_or_else(|| cfg.flightgear.window.telnet.clone());
+        match connect_view(&telnet, model.as_ref().unwrap_or(&CameraModel::nominal())) {
+            Ok(v) => Some(v),
+            Err(code) => return code,
+        }
+    } else {
+        None
+    };
     let source = match camera.open() {
         Ok(s) => s,
         Err(e) => {
@@ -60,6 +77,7 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         frame_rate_hz: 30.0,
         mode: "run",
         debug: args.output.debug_images(),
+        view,
         mcap: args.output.mcap,
     };
     drive(cfg, opts, true)

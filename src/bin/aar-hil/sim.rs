@@ -52,14 +52,14 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         Ok(c) => c,
         Err(code) => return code,
     };
-    let source = match args.camera {
-        CameraChoice::Synthetic => SourceKind::SyntheticWorld,
+    let (source, view) = match args.camera {
+        CameraChoice::Synthetic => (SourceKind::SyntheticWorld, None),
         CameraChoice::Flightgear => {
             let mut window = cfg.flightgear.window.clone();
             window.display = args.fg_display.or(window.display);
             window.telnet = args.fg_telnet.unwrap_or(window.telnet);
             match flightgear_window(&window) {
-                Ok(w) => SourceKind::FlightGearWindow(w),
+                Ok((w, view)) => (SourceKind::FlightGearWindow(w), Some(view)),
                 Err(code) => return code,
             }
         }
@@ -74,6 +74,7 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         frame_rate_hz: args.frame_rate,
         mode: "sim",
         debug: args.output.debug_images(),
+        view,
         mcap: args.output.mcap,
     };
     drive(cfg, opts, !args.no_report)
@@ -83,7 +84,7 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
 /// FlightGear, checking the window against the nominal camera it stands for.
 fn flightgear_window(
     w: &aar_hil::flightgear::config::WindowConfig,
-) -> Result<daemon::FlightGearWindow, ExitCode> {
+) -> Result<(daemon::FlightGearWindow, ViewDriver), ExitCode> {
     use aar_hil::camera::x11::{Region, WindowSelect, X11Capture, X11Error};
     let model = CameraModel::nominal();
     let select = w.window_name.clone().map_or(WindowSelect::Root, WindowSelect::NameContains);
@@ -105,13 +106,6 @@ fn flightgear_window(
         );
         return Err(ExitCode::from(2));
     }
-    let view = aar_hil::flightgear::view::ViewDriver::connect(&w.telnet, model.hfov_deg()).map_err(|e| {
-        eprintln!(
-            "error: FlightGear's property server at {}: {e} (start FlightGear with --telnet, \
-             e.g. flightgear/fgfs-headless.sh)",
-            w.telnet
-        );
-        ExitCode::from(1)
-    })?;
-    Ok(daemon::FlightGearWindow { capture: Box::new(capture), view, latency_s: w.latency_s })
+    let view = connect_view(&w.telnet, &model)?;
+    Ok((daemon::FlightGearWindow { capture: Box::new(capture), latency_s: w.latency_s }, view))
 }
