@@ -65,6 +65,7 @@ use crate::telemetry::FrameRecord;
 use crate::telemetry::mcap_log::McapLogError;
 use crate::vision::pose::Pinhole;
 use crate::vision::{Pipeline, VisionError};
+use crate::world::WorldState;
 use control_loop::{ControlLoop, FrameClock};
 use latency::LatencyHistogram;
 use stages::{Feed, FrameTap, StageCounters, VisionOut, VisionStage};
@@ -167,11 +168,15 @@ fn markers_error(cfg: &Config, e: VisionError) -> DaemonError {
     }
 }
 
-/// The true `cam_from_rcv` of a world snapshot: the one definition the
-/// synthetic camera renders, FlightGear is shown and the telemetry scores
-/// against ([`camera_pose::true_cam_from_rcv`]).
-fn true_cam_from_rcv(world: &ControlWorld, receptacle_in_receiver_m: &Vector3<f64>) -> Isometry3<f64> {
-    camera_pose::true_cam_from_rcv(&world.snapshot(false), world.mount(), receptacle_in_receiver_m)
+/// The true `cam_from_rcv` of the world's snapshot (the one FlightGear is
+/// sent): the one definition the synthetic camera renders, FlightGear is
+/// shown and the telemetry scores against ([`camera_pose::true_cam_from_rcv`]).
+fn true_cam_from_rcv(
+    snapshot: &WorldState,
+    world: &ControlWorld,
+    receptacle_in_receiver_m: &Vector3<f64>,
+) -> Isometry3<f64> {
+    camera_pose::true_cam_from_rcv(snapshot, world.mount(), receptacle_in_receiver_m)
 }
 
 /// Runs the loop until the scenario ends, `opts.duration` passes, or
@@ -188,7 +193,8 @@ pub async fn run(
     let model = opts.model.clone().unwrap_or_else(CameraModel::nominal);
     let layout = crate::replay::layout(None, &cfg.vision).map_err(|e| markers_error(&cfg, e))?;
     let receptacle_in_receiver_m = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
-    let truth_pose = true_cam_from_rcv(&world, &receptacle_in_receiver_m);
+    let first = world.snapshot(opts.hold);
+    let truth_pose = true_cam_from_rcv(&first, &world, &receptacle_in_receiver_m);
     let pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(truth_pose))
         .map_err(|e| markers_error(&cfg, e))?;
 
@@ -198,7 +204,7 @@ pub async fn run(
     let counters = Arc::new(StageCounters::default());
 
     // World snapshots for FlightGear, truth for the synthetic camera.
-    let (world_tx, world_rx) = watch::channel(world.snapshot(opts.hold));
+    let (world_tx, world_rx) = watch::channel(first);
     let (truth_tx, truth_rx) = watch::channel(CameraTruth { t_s: world.t_s(), cam_from_rcv: truth_pose });
     let view_world_rx = world_rx.clone();
     let sender = tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, world_rx, stop.clone()));
@@ -221,10 +227,8 @@ pub async fn run(
         SourceKind::External(s) => (s, FrameClock::Arrival),
         SourceKind::FlightGearWindow(w) => (w.capture, FrameClock::Delayed { latency_s: w.latency_s }),
     };
-    let frames = Arc::new(Feed::Live.handover());
-    let source_thread =
-        stages::spawn_source(source, Feed::Live, frames.clone(), stop.clone(), counters.clone())
-            .map_err(|source| DaemonError::Io { path: "source thread".into(), source })?;
+    let (frames, source_thread) = stages::spawn_source(source, Feed::Live, stop.clone(), counters.clone())
+        .map_err(|source| DaemonError::Io { path: "source thread".into(), source })?;
 
     // Vision thread, with a copy of each frame for the MCAP file on request.
     let (vision_tx, mut vision_rx) = watch::channel::<Option<VisionOut>>(None);
@@ -312,11 +316,13 @@ pub async fn run(
                 world.advance();
             }
         }
-        let _ = world_tx.send(world.snapshot(opts.hold));
+        // One snapshot per tick, for FlightGear and for the truth.
+        let snapshot = world.snapshot(opts.hold);
         let truth = CameraTruth {
             t_s: world.t_s(),
-            cam_from_rcv: true_cam_from_rcv(&world, &receptacle_in_receiver_m),
+            cam_from_rcv: true_cam_from_rcv(&snapshot, &world, &receptacle_in_receiver_m),
         };
+        let _ = world_tx.send(snapshot);
         control.remember_truth(truth);
         let _ = truth_tx.send(truth);
 
@@ -451,7 +457,7 @@ mod tests {
             world.command(None);
             world.advance();
             if step % 500 == 0 {
-                let p = true_cam_from_rcv(&world, &rcpt);
+                let p = true_cam_from_rcv(&world.snapshot(false), &world, &rcpt);
                 let gap_m = (p.translation.vector - world.truth_receptacle_in_cam_m()).norm();
                 assert!(gap_m < 1e-3, "t {:.1} s: {gap_m} m", world.t_s());
                 // Apart by the Earth's curvature between the two aircraft

@@ -151,10 +151,8 @@ pub fn run_until(
 
     let spawn_err = |source| ReplayError::Output { path: "replay thread".into(), source };
     let counters = Arc::new(StageCounters::default());
-    let frames = Arc::new(Feed::File.handover());
-    let source_thread =
-        stages::spawn_source(source, Feed::File, frames.clone(), stop.clone(), counters.clone())
-            .map_err(spawn_err)?;
+    let (frames, source_thread) =
+        stages::spawn_source(source, Feed::File, stop.clone(), counters.clone()).map_err(spawn_err)?;
     let mut stage = VisionStage::new(pipeline, &model);
     stage.debug = job.debug_dir.clone().map(|dir| DebugImages { dir, frames: job.debug_frames, every: 1 });
     let (rows_tx, rows_rx) = sync_channel::<VisionEvent>(ROW_QUEUE);

@@ -51,7 +51,7 @@ pub enum Feed {
 impl Feed {
     /// The hand-over this feed needs.
     #[must_use]
-    pub fn handover(self) -> Latest {
+    fn handover(self) -> Latest {
         match self {
             Feed::Live => Latest::default(),
             Feed::File => Latest::lossless(FILE_READ_AHEAD),
@@ -73,15 +73,17 @@ pub struct StageCounters {
 }
 
 /// Runs `source` on a thread of its own until it ends, `stop` fires or the
-/// consumer hangs up (closes `frames`); closes `frames` when done.
+/// consumer hangs up (closes the hand-over); closes the hand-over when done.
+/// Returns the hand-over `feed` needs, for the vision to take frames from.
 pub fn spawn_source(
     mut source: Box<dyn FrameSource>,
     feed: Feed,
-    frames: Arc<Latest>,
     stop: CancellationToken,
     counters: Arc<StageCounters>,
-) -> std::io::Result<JoinHandle<()>> {
-    std::thread::Builder::new().name("source".into()).spawn(move || {
+) -> std::io::Result<(Arc<Latest>, JoinHandle<()>)> {
+    let frames = Arc::new(feed.handover());
+    let handover = frames.clone();
+    let thread = std::thread::Builder::new().name("source".into()).spawn(move || {
         info!(source = source.describe(), "source started");
         let mut backoff = Duration::from_millis(100);
         while !stop.is_cancelled() {
@@ -111,7 +113,8 @@ pub fn spawn_source(
             }
         }
         frames.close();
-    })
+    })?;
+    Ok((handover, thread))
 }
 
 /// One processed frame, handed from the vision thread on.
