@@ -137,7 +137,7 @@ pub fn run_until(
 ) -> Result<ReplaySummary, ReplayError> {
     let model = match &job.calibration {
         Some(p) => CameraModel::load(p)?,
-        None => CameraModel::from_hfov(700, 540, 41.0),
+        None => CameraModel::nominal(),
     };
     let layout = layout(job.markers.as_deref(), &job.vision)?;
     let pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;

@@ -17,9 +17,9 @@ use crate::telemetry::FrameRecord;
 use crate::vision::pose::Pinhole;
 use crate::vision::{MarkerLayout, TrackStatus};
 
-fn rodrigues(p: &Isometry3<f64>) -> [f64; 6] {
-    let t = p.translation.vector;
-    let r = p.rotation.scaled_axis();
+/// A pose as the telemetry's six numbers: translation (m), Rodrigues vector (rad).
+fn pose_row(p: &Isometry3<f64>) -> [f64; 6] {
+    let (t, r) = (p.translation.vector, crate::vision::pose::rodrigues(p));
     [t.x, t.y, t.z, r.x, r.y, r.z]
 }
 
@@ -118,8 +118,8 @@ impl ControlLoop {
             stamp_ns: out.stamp_ns,
             status: out.status.as_str().to_string(),
             markers: out.markers as u32,
-            pose: out.cam_from_rcv.as_ref().map(rodrigues),
-            true_pose: truth.as_ref().map(|t| rodrigues(&t.cam_from_rcv)),
+            pose: out.cam_from_rcv.as_ref().map(pose_row),
+            true_pose: truth.as_ref().map(|t| pose_row(&t.cam_from_rcv)),
             marker_error_px,
             t_s: Some(world.t_s()),
             latency_ms: Some(latency_ms),

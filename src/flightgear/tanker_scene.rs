@@ -69,8 +69,9 @@ pub enum TankerSceneError {
 /// The tanker wrapper model for a config.
 #[derive(Debug, Clone)]
 pub struct TankerScene {
-    /// Pivot in the tanker body frame (x fwd, y right, z down), m.
-    pub pivot_body_m: Vector3<f64>,
+    // Only `from_config` makes one: the drawn boom is the model's, so there
+    // is nothing to choose once the config has been checked against it.
+    _checked: (),
 }
 
 impl TankerScene {
@@ -93,7 +94,7 @@ impl TankerScene {
                 model: format!("{MODEL_RETRACTED_LENGTH_M}"),
             });
         }
-        Ok(Self { pivot_body_m: model })
+        Ok(Self { _checked: () })
     }
 
     /// The MP model path FlightGear loads for this scene.
@@ -113,7 +114,7 @@ impl TankerScene {
     #[must_use]
     pub fn model_xml(&self) -> String {
         // Body (fwd, right, down) → model (aft, right, up).
-        let p = &self.pivot_body_m;
+        let p = Vector3::from(MODEL_PIVOT_BODY_M);
         let centre =
             format!("<center><x-m>{:.3}</x-m><y-m>{:.3}</y-m><z-m>{:.3}</z-m></center>", -p.x, p.y, -p.z);
         let (s, c) = MODEL_TRAIL_ELEVATION_DEG.to_radians().sin_cos();
@@ -198,7 +199,7 @@ mod tests {
 
     #[test]
     fn xml_lists_azimuth_then_elevation_then_extension() {
-        let xml = TankerScene { pivot_body_m: Vector3::from(MODEL_PIVOT_BODY_M) }.model_xml();
+        let xml = TankerScene { _checked: () }.model_xml();
         let at = |s: &str| xml.find(s).unwrap_or_else(|| panic!("{s} missing"));
         let slot = |i: u32| at(&format!("<property>sim/multiplay/generic/float[{i}]</property>"));
         assert!(slot(1) < slot(0) && slot(0) < slot(2));
