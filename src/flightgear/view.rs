@@ -106,12 +106,6 @@ impl ViewDriver {
         Ok(d)
     }
 
-    /// The property server's address.
-    #[must_use]
-    pub fn addr(&self) -> &str {
-        &self.addr
-    }
-
     /// Moves the viewpoint. `set` has no reply in data mode, so this never
     /// waits on FlightGear's frame loop.
     pub fn set_pose(&mut self, at: &Geodetic, attitude: &Attitude) -> std::io::Result<()> {
