@@ -74,7 +74,7 @@ impl Validate for Config {
     }
 }
 
-fn parse_error(text: &str, origin: &Path, key: &str, e: &toml::de::Error) -> ConfigError {
+pub(crate) fn parse_error(text: &str, origin: &Path, key: &str, e: &toml::de::Error) -> ConfigError {
     // Line numbers are 1-based, counted from the error's byte span.
     let line =
         e.span().map(|span| text.as_bytes().iter().take(span.start).filter(|&&b| b == b'\n').count() + 1);

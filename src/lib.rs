@@ -25,6 +25,7 @@
 //! - [`control`]: turbulence, boom, stationkeeping, the docking scenario and Monte Carlo.
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`daemon`]: the closed loop (source, vision, control, FlightGear) that `sim` and `run` drive.
+//! - [`emulator`]: the rig's camera emulated over GigE Vision, filming an X display (`screen-camera`, `show-pattern`).
 //! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
@@ -36,6 +37,7 @@ pub mod camera;
 pub mod config;
 pub mod control;
 pub mod daemon;
+pub mod emulator;
 pub mod flightgear;
 pub mod geometry;
 pub mod notify;

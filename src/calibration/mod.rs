@@ -7,11 +7,13 @@
 //!   `camera_info` YAML.
 //! - [`chessboard`]: the calibration target and its corner detector.
 //! - [`calibrate`]: calibration from chessboard images, with per-view errors.
+//! - [`live_views`]: calibration views picked from a camera or a recording (only views that differ).
 //! - [`undistort`]: full-frame remap tables and point undistortion.
 //! - [`screen`]: the homography between the monitor's pixels and the camera's.
 
 pub mod calibrate;
 pub mod chessboard;
+pub mod live_views;
 pub mod model;
 pub mod model_file;
 pub mod screen;

@@ -5,8 +5,17 @@ use super::*;
 #[derive(Args)]
 pub(crate) struct CalibrateArgs {
     /// Directory of chessboard images (png, jpg, bmp, tif, pgm, ppm, webp).
-    #[arg(long, value_name = "DIR")]
-    images: PathBuf,
+    #[arg(long, value_name = "DIR", required_unless_present_any = ["camera", "recording"], conflicts_with_all = ["camera", "recording"])]
+    images: Option<PathBuf>,
+    #[command(flatten)]
+    live: LiveSource,
+    /// With --camera or --recording: stop after this many distinct views.
+    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u32).range(5..=200))]
+    views: u32,
+    /// With --camera or --recording: a view is kept only when its corners
+    /// lie on average this many pixels from those of every kept view.
+    #[arg(long, value_name = "PX", default_value_t = 25.0)]
+    min_shift_px: f64,
     /// Inner corners of the board, COLSxROWS (a board of 10x7 squares is 9x6).
     #[arg(long, value_name = "COLSxROWS")]
     board: BoardSize,
@@ -34,8 +43,13 @@ pub(crate) struct CalibrateArgs {
 #[derive(Args)]
 pub(crate) struct CalibrateScreenArgs {
     /// Directory of camera images of the board shown full screen.
-    #[arg(long, value_name = "DIR", required_unless_present = "write_pattern")]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["camera", "recording"])]
     images: Option<PathBuf>,
+    #[command(flatten)]
+    live: LiveSource,
+    /// With --camera or --recording: use this many frames (one H is fitted to all).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=100))]
+    frames: u32,
     /// The camera model (from `calibrate`), to undistort the corners.
     #[arg(long, value_name = "FILE.yml", required_unless_present = "write_pattern")]
     model: Option<PathBuf>,
@@ -59,6 +73,58 @@ pub(crate) struct CalibrateScreenArgs {
     /// Where to write H (default: beside the model, <model>.screen.yml).
     #[arg(long, value_name = "FILE.yml")]
     out: Option<PathBuf>,
+}
+
+/// Frames straight from a camera or from a recording, instead of an image folder.
+#[derive(Args)]
+pub(crate) struct LiveSource {
+    /// Take the views from this GigE Vision camera (IP address or Aravis device id).
+    #[arg(long, value_name = "ADDRESS", conflicts_with = "recording")]
+    camera: Option<String>,
+    /// Take the views from this recording (`aar-hil record`'s MCAP, or an image folder).
+    #[arg(long, value_name = "FILE.mcap")]
+    recording: Option<PathBuf>,
+    /// Where the views taken from the camera or recording are written as
+    /// PNG (default: beside the output, <out stem>-views/).
+    #[arg(long, value_name = "DIR")]
+    views_dir: Option<PathBuf>,
+    /// Give up on the camera or recording after this long.
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration, default_value = "120")]
+    timeout: Duration,
+}
+
+impl LiveSource {
+    fn wanted(&self) -> bool {
+        self.camera.is_some() || self.recording.is_some()
+    }
+
+    /// Opens the camera (defaults of [camera.aravis]) or the recording.
+    fn open(&self) -> Result<Box<dyn aar_hil::camera::FrameSource>, ExitCode> {
+        use aar_hil::camera::replay::{self, Pace, ReplayOptions};
+        if let Some(address) = &self.camera {
+            let cfg =
+                aar_hil::camera::config::AravisConfig { address: address.clone(), ..Default::default() };
+            return aar_hil::camera::aravis::AravisCamera::open(&cfg)
+                .map(|c| Box::new(c) as Box<dyn aar_hil::camera::FrameSource>)
+                .map_err(|e| {
+                    eprintln!("error: camera {address}: {e}");
+                    ExitCode::from(1)
+                });
+        }
+        let path = self.recording.clone().unwrap_or_default();
+        replay::open(&path, &ReplayOptions { pace: Pace::Fast, ..Default::default() }).map_err(|e| {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        })
+    }
+
+    fn dir_beside(&self, out: &std::path::Path) -> PathBuf {
+        self.views_dir.clone().unwrap_or_else(|| {
+            let stem =
+                out.file_stem().map_or_else(|| "calibration".into(), |s| s.to_string_lossy().into_owned());
+            out.with_file_name(format!("{stem}-views"))
+        })
+    }
 }
 
 pub(crate) fn parse_positive_m(s: &str) -> Result<f64, String> {
@@ -104,7 +170,14 @@ pub(crate) fn run_calibrate(args: CalibrateArgs) -> ExitCode {
         eprintln!("error: {}: {e}", dir.display());
         return ExitCode::from(2);
     }
-    let result = calibrate::image_files(&args.images).and_then(|files| {
+    let images = match (&args.images, args.live.wanted()) {
+        (Some(dir), _) => dir.clone(),
+        (None, _) => match pick_board_views(&args, &board) {
+            Ok(dir) => dir,
+            Err(code) => return code,
+        },
+    };
+    let result = calibrate::image_files(&images).and_then(|files| {
         calibrate::calibrate_images(&files, &board, window, args.debug_dir.as_deref(), print_progress)
     });
     let (cal, collected) = match result {
@@ -133,7 +206,82 @@ pub(crate) fn run_calibrate(args: CalibrateArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+/// Takes distinct views of the board from the camera or recording into the views folder.
+fn pick_board_views(args: &CalibrateArgs, board: &Board) -> Result<PathBuf, ExitCode> {
+    use aar_hil::calibration::live_views::{self, PickOptions};
+    let mut source = args.live.open()?;
+    let dir = args.live.dir_beside(&args.out);
+    let opts = PickOptions {
+        views: args.views as usize,
+        min_shift_px: args.min_shift_px,
+        timeout: args.live.timeout,
+    };
+    eprintln!(
+        "taking {} distinct views of the board from {} into {}",
+        args.views,
+        source.describe(),
+        dir.display()
+    );
+    let picked = live_views::pick_board_views(source.as_mut(), board, opts, &dir, &|| false, |p| {
+        eprintln!(
+            "[{:>3}/{}] view kept ({} frames, {} with the board)",
+            p.kept.len(),
+            args.views,
+            p.frames,
+            p.with_board
+        );
+    })
+    .map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(1)
+    })?;
+    eprintln!(
+        "{} views from {} frames ({} with the board, {} source errors)",
+        picked.kept.len(),
+        picked.frames,
+        picked.with_board,
+        picked.source_errors
+    );
+    Ok(dir)
+}
+
 pub(crate) fn run_calibrate_screen(args: CalibrateScreenArgs) -> ExitCode {
+    let mut args = args;
+    if args.images.is_none() && args.live.wanted() {
+        let Some(model) = &args.model else {
+            eprintln!("error: --model is needed to undistort the corners");
+            return ExitCode::from(2);
+        };
+        let out = args.out.clone().unwrap_or_else(|| screen::default_path_beside(model));
+        let dir = args.live.dir_beside(&out);
+        let mut source = match args.live.open() {
+            Ok(s) => s,
+            Err(code) => return code,
+        };
+        // A few frames skipped: the pattern may have just been put on screen.
+        match aar_hil::calibration::live_views::save_frames(
+            source.as_mut(),
+            args.frames as usize,
+            5,
+            &dir,
+            args.live.timeout,
+        ) {
+            Ok(p) => eprintln!(
+                "{} frames of the pattern from {} in {}",
+                p.kept.len(),
+                source.describe(),
+                dir.display()
+            ),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(1);
+            }
+        }
+        args.images = Some(dir);
+    } else if args.images.is_none() && args.write_pattern.is_none() {
+        eprintln!("error: one of --images, --camera, --recording or --write-pattern is needed");
+        return ExitCode::from(2);
+    }
     let (w, h) = args.screen;
     let board = match (args.square_px, args.first_corner_px) {
         (Some(s), Some(xy)) => Ok(ScreenBoard::at(w, h, args.board, s, xy)),

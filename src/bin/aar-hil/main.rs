@@ -24,6 +24,7 @@ mod record;
 mod replay_cmd;
 mod report_cmd;
 mod rig;
+mod screen_camera;
 mod sim;
 
 #[derive(Parser)]
@@ -126,6 +127,21 @@ enum Command {
     /// --fg-aircraft=DIR and use Aircraft/aar-receiver/Models/aar-receiver.xml
     /// as the receiver's MP model. Prints the files written.
     FgScene(fg_scene::FgSceneArgs),
+    /// Serve an emulated GigE Vision camera (an AVT Manta G-125C: 1292x964
+    /// BayerRG8 at 30 frames/s) on 127.0.0.1 that films the monitor showing
+    /// an X display, for a rig with no hardware.
+    ///
+    /// The frames are what a camera at the configured pose before the
+    /// monitor would see: the screen plane's perspective, the lens model's
+    /// distortion, defocus, the exposure and gain the client sets, shot and
+    /// read noise, the RGGB mosaic. --scene chessboard shows it a printed
+    /// board at varied poses instead (for `calibrate --camera`). Prints a JSON
+    /// line when it serves and one at the end. docs/rig-procedure.md has the
+    /// whole procedure.
+    ScreenCamera(screen_camera::ScreenCameraArgs),
+    /// Show the screen calibration pattern full screen on an X display (on
+    /// top of FlightGear's window), for `calibrate-screen`.
+    ShowPattern(screen_camera::ShowPatternArgs),
 }
 
 fn parse_duration(s: &str) -> Result<Duration, String> {
@@ -174,6 +190,8 @@ fn main() -> ExitCode {
         Command::Cameras => record::run_cameras(),
         Command::Record(args) => record::run_record(args),
         Command::FgScene(args) => fg_scene::run_fg_scene(args),
+        Command::ScreenCamera(args) => screen_camera::run_screen_camera(args),
+        Command::ShowPattern(args) => screen_camera::run_show_pattern(args),
     }
 }
 

@@ -1,0 +1,156 @@
+//! `aar-hil screen-camera` and `show-pattern`.
+
+use super::*;
+use aar_hil::emulator::pattern_window::PatternWindow;
+use aar_hil::emulator::serve::{self, Scene, ServeOptions};
+use aar_hil::emulator::settings::Settings;
+
+#[derive(Args)]
+pub(crate) struct ScreenCameraArgs {
+    /// The emulator's settings (camera identity and lens, monitor, pose, sensor, chessboard).
+    #[arg(long, default_value = "config/emulator/screen-camera.toml")]
+    config: PathBuf,
+    /// What the camera looks at: the monitor showing the X display, or a
+    /// printed chessboard at varied poses (for `calibrate`).
+    #[arg(long, value_enum, default_value_t = SceneChoice::Screen)]
+    scene: SceneChoice,
+    /// The X display the monitor shows (default $DISPLAY); its whole screen is the monitor.
+    #[arg(long, value_name = "DISPLAY")]
+    display: Option<String>,
+    /// Serve this long, then exit 0 (default: until SIGINT/SIGTERM).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration)]
+    duration: Option<Duration>,
+    /// Write the truth (lens.yml: the camera model the frames are made
+    /// with; screen.yml: the true screen homography) into this directory.
+    #[arg(long, value_name = "DIR")]
+    write_truth: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum SceneChoice {
+    Screen,
+    Chessboard,
+}
+
+pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> ExitCode {
+    let settings = match Settings::load(&args.config) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let rt = match runtime() {
+        Ok(rt) => rt,
+        Err(code) => return code,
+    };
+    let shutdown = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot install signal handlers: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let stop = || shutdown.is_cancelled();
+    let mut on_ready = |id: &aar_hil::emulator::gige::Identity| {
+        print_line(&format!(
+            "{{\"serving\":\"{}\",\"serial\":\"{}\",\"vendor\":\"{}\",\"model\":\"{}\",\"width\":{},\"height\":{},\"frame_rate_hz\":{}}}",
+            id.interface, id.serial, id.vendor, id.model, id.width, id.height, id.frame_rate_hz
+        ));
+    };
+    let opts = ServeOptions {
+        settings,
+        settings_path: args.config.clone(),
+        scene: match args.scene {
+            SceneChoice::Screen => Scene::Screen,
+            SceneChoice::Chessboard => Scene::Chessboard,
+        },
+        display: args.display,
+        duration: args.duration,
+        truth_dir: args.write_truth,
+        stop: &stop,
+        on_ready: &mut on_ready,
+    };
+    match serve::serve(opts) {
+        Ok(s) => {
+            print_line(&format!(
+                "{{\"rendered\":{},\"served\":{},\"elapsed_s\":{:.3},\"render_fps\":{:.2},\"render_ms_p50\":{:.2},\"render_ms_p99\":{:.2}}}",
+                s.rendered,
+                s.served,
+                s.elapsed_s,
+                s.rendered as f64 / s.elapsed_s.max(1e-9),
+                s.render_ms_p50,
+                s.render_ms_p99
+            ));
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
+        }
+    }
+}
+
+#[derive(Args)]
+pub(crate) struct ShowPatternArgs {
+    /// The X display to cover (default $DISPLAY).
+    #[arg(long, value_name = "DISPLAY")]
+    display: Option<String>,
+    /// Inner corners of the board on screen, COLSxROWS (one odd, one even):
+    /// the same as `calibrate-screen --board`.
+    #[arg(long, value_name = "COLSxROWS")]
+    board: BoardSize,
+    /// Show it this long, then exit 0 (default: until SIGINT/SIGTERM).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_duration)]
+    duration: Option<Duration>,
+}
+
+pub(crate) fn run_show_pattern(args: ShowPatternArgs) -> ExitCode {
+    let result = PatternWindow::screen_size(args.display.as_deref()).and_then(|(w, h)| {
+        let board = ScreenBoard::centred(w, h, args.board)
+            .and_then(|b| b.check().map(|()| b))
+            .map_err(|e| aar_hil::camera::x11::X11Error::Unsupported(e.to_string()))?;
+        let window = PatternWindow::show(args.display.as_deref(), &board)?;
+        Ok((window, board))
+    });
+    let (window, board) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(if matches!(e, aar_hil::camera::x11::X11Error::Unsupported(_)) {
+                2
+            } else {
+                1
+            });
+        }
+    };
+    print_line(&format!(
+        "{{\"showing\":\"{}x{}\",\"board\":\"{}\",\"square_px\":{},\"first_corner_px\":[{},{}]}}",
+        window.width,
+        window.height,
+        board.size,
+        board.square_px,
+        board.first_corner_px.0,
+        board.first_corner_px.1
+    ));
+    let rt = match runtime() {
+        Ok(rt) => rt,
+        Err(code) => return code,
+    };
+    let shutdown = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: cannot install signal handlers: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let t0 = std::time::Instant::now();
+    while !shutdown.is_cancelled() && args.duration.is_none_or(|d| t0.elapsed() < d) {
+        std::thread::sleep(Duration::from_millis(100));
+        if !window.alive() {
+            eprintln!("error: the X display went away");
+            return ExitCode::from(1);
+        }
+    }
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,264 @@
+//! The emulated camera's image formation, as a pure function of what it
+//! looks at: a plane's radiance (a texture laid on the plane) → optics
+//! (perspective through the lens model, distortion, defocus) → sensor
+//! (exposure, gain, shot and read noise, 8-bit quantisation) → the RGGB
+//! Bayer mosaic a GenICam `BayerRG8` camera sends.
+//!
+//! Each colour site of the mosaic samples only its own colour plane, so the
+//! renderer keeps four quarter-size maps (R, G on R rows, G on B rows, B),
+//! each taking a sensor site to the texel it sees, and remaps the matching
+//! colour plane through them: a quarter of the work of rendering a full
+//! colour image and then throwing two thirds of it away. Defocus is a
+//! Gaussian point spread of `defocus_sigma_px` sensor pixels applied to each
+//! site plane (half that in its own, half-resolution pixels), which is the
+//! optical blur sampled at those sites.
+
+use nalgebra::{Isometry3, Matrix3};
+use opencv::core::{self, Mat, Scalar, Size};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::scene::{self, PlaneGrid, Rays};
+use crate::calibration::CameraModel;
+use crate::camera::{CameraError, Frame, PixelFormat};
+
+/// The sensor and lens settings that are not the camera model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sensor {
+    /// Output of a target of relative radiance 1 (full display white, or
+    /// white paper under the room's light) at `reference_exposure_us` and
+    /// 0 dB gain, DN above the black level.
+    pub white_dn: f64,
+    pub reference_exposure_us: f64,
+    /// Electrons that fill a pixel (the 8-bit range spans this at 0 dB).
+    pub full_well_e: f64,
+    /// Read noise, electrons RMS.
+    pub read_noise_e: f64,
+    /// Offset added to every pixel, DN.
+    pub black_level_dn: f64,
+    /// Defocus: σ of the Gaussian point spread, sensor pixels.
+    pub defocus_sigma_px: f64,
+}
+
+/// What a plane looks like: linear-light radiance planes (R, G, B, relative
+/// to white = 1) laid on the plane by `grid`, and the radiance of whatever
+/// the camera sees around the plane.
+pub struct Texture {
+    /// R, G, B, CV_32FC1 each, all one size.
+    pub planes: [Mat; 3],
+    pub grid: PlaneGrid,
+    pub surround: f32,
+}
+
+impl Texture {
+    /// A display showing an 8-bit BGR image: each value v emits (v/255)^γ
+    /// (the display's gamma), times `brightness`.
+    pub fn from_display(
+        bgr: &[u8],
+        width: u32,
+        height: u32,
+        gamma: f64,
+        brightness: f64,
+        grid: PlaneGrid,
+        surround: f32,
+    ) -> Result<Self, CameraError> {
+        let lut: Vec<f32> =
+            (0..256).map(|v| (brightness * (f64::from(v) / 255.0).powf(gamma)) as f32).collect();
+        let n = width as usize * height as usize;
+        if bgr.len() != n * 3 {
+            return Err(CameraError::BadFrame {
+                seq: 0,
+                width,
+                height,
+                format: PixelFormat::Bgr8,
+                len: bgr.len(),
+            });
+        }
+        let mut planes: [Vec<f32>; 3] = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
+        for (i, px) in bgr.chunks_exact(3).enumerate() {
+            planes[0][i] = lut[usize::from(px[2])];
+            planes[1][i] = lut[usize::from(px[1])];
+            planes[2][i] = lut[usize::from(px[0])];
+        }
+        let [r, g, b] = planes;
+        Ok(Self {
+            planes: [mat_f32(&r, width, height)?, mat_f32(&g, width, height)?, mat_f32(&b, width, height)?],
+            grid,
+            surround,
+        })
+    }
+
+    /// A grey target: one radiance plane used for all three colours.
+    pub fn grey(
+        values: &[f32],
+        width: u32,
+        height: u32,
+        grid: PlaneGrid,
+        surround: f32,
+    ) -> Result<Self, CameraError> {
+        let m = mat_f32(values, width, height)?;
+        Ok(Self { planes: [m.clone(), m.clone(), m], grid, surround })
+    }
+}
+
+fn cv_err(op: &'static str) -> impl FnOnce(opencv::Error) -> CameraError {
+    move |e| CameraError::OpenCv { seq: 0, op, reason: e.to_string() }
+}
+
+fn mat_f32(values: &[f32], width: u32, height: u32) -> Result<Mat, CameraError> {
+    let rows = i32::try_from(height).map_err(|_| cv_err("size")(opencv::Error::new(0, "too tall")))?;
+    let cols = i32::try_from(width).map_err(|_| cv_err("size")(opencv::Error::new(0, "too wide")))?;
+    Mat::new_rows_cols_with_data::<f32>(rows, cols, values)
+        .and_then(|m| m.try_clone())
+        .map_err(cv_err("texture"))
+}
+
+/// A plane at a pose, as the sensor sites see it: the four colour-site maps.
+pub struct View {
+    pub cam_from_plane: Isometry3<f64>,
+    pub grid: PlaneGrid,
+    /// CV_32FC2, (width/2)x(height/2): R sites, G sites on R rows, G sites
+    /// on B rows, B sites.
+    site_maps: [Mat; 4],
+}
+
+/// Which colour plane each site samples, and its offset in the 2x2 cell.
+const SITES: [(usize, usize, usize); 4] = [(0, 0, 0), (1, 1, 0), (1, 0, 1), (2, 1, 1)];
+
+/// The camera: its model (the "true" intrinsics and lens) and sensor.
+pub struct Renderer {
+    model: CameraModel,
+    sensor: Sensor,
+    rays: Rays,
+}
+
+impl Renderer {
+    /// Precomputes the undistorted ray of every sensor pixel. The sensor
+    /// must have an even width and height (whole 2x2 Bayer cells).
+    pub fn new(model: CameraModel, sensor: Sensor) -> Result<Self, CameraError> {
+        if !model.width.is_multiple_of(2)
+            || !model.height.is_multiple_of(2)
+            || model.width == 0
+            || model.height == 0
+        {
+            return Err(CameraError::Config {
+                key: "lens".into(),
+                reason: format!("a Bayer sensor needs an even size, not {}x{}", model.width, model.height),
+            });
+        }
+        let rays = Rays::of(&model);
+        Ok(Self { model, sensor, rays })
+    }
+
+    #[must_use]
+    pub fn model(&self) -> &CameraModel {
+        &self.model
+    }
+
+    #[must_use]
+    pub fn sensor(&self) -> &Sensor {
+        &self.sensor
+    }
+
+    /// Builds the site maps of a plane at `cam_from_plane` carrying `grid`.
+    pub fn view(&self, cam_from_plane: Isometry3<f64>, grid: PlaneGrid) -> Result<View, CameraError> {
+        let texels = self.rays.texels(&cam_from_plane, &grid);
+        let (w, h) = (self.model.width as usize, self.model.height as usize);
+        let (hw, hh) = (w / 2, h / 2);
+        let mut site_maps = Vec::with_capacity(4);
+        for &(_, dy, dx) in &SITES {
+            let mut flat = Vec::with_capacity(hw * hh * 2);
+            for j in 0..hh {
+                for i in 0..hw {
+                    let t = texels[(2 * j + dy) * w + 2 * i + dx];
+                    flat.extend_from_slice(&t);
+                }
+            }
+            let m = Mat::new_rows_cols_with_data::<f32>(hh as i32, (hw * 2) as i32, &flat)
+                .and_then(|m| m.reshape(2, hh as i32).and_then(|r| r.try_clone()))
+                .map_err(cv_err("site map"))?;
+            site_maps.push(m);
+        }
+        let site_maps: [Mat; 4] =
+            site_maps.try_into().map_err(|_| cv_err("site map")(opencv::Error::new(0, "count")))?;
+        Ok(View { cam_from_plane, grid, site_maps })
+    }
+
+    /// The homography from the view's texels to ideal (undistorted) pixels
+    /// of the camera model.
+    #[must_use]
+    pub fn camera_from_texel(&self, view: &View) -> Matrix3<f64> {
+        scene::camera_from_texel(&self.model, &view.cam_from_plane, &view.grid)
+    }
+
+    /// One exposure of `texture` through `view`: a BayerRG8 frame of the
+    /// sensor's size. `exposure_us` and `gain_db` are what the camera's
+    /// client set; `seq` and `stamp_ns` label the frame.
+    pub fn render(
+        &self,
+        view: &View,
+        texture: &Texture,
+        exposure_us: f64,
+        gain_db: f64,
+        seq: u64,
+        stamp_ns: u64,
+    ) -> Result<Frame, CameraError> {
+        let s = &self.sensor;
+        let (w, h) = (self.model.width as usize, self.model.height as usize);
+        let hw = w / 2;
+        let gain = 10f64.powf(gain_db / 20.0);
+        // Electrons per unit radiance at this exposure, DN per electron at this gain.
+        let e_per_radiance = s.white_dn / 255.0 * s.full_well_e * exposure_us / s.reference_exposure_us;
+        let dn_per_e = 255.0 / s.full_well_e * gain;
+        let mut mosaic = vec![0u8; w * h];
+        let mut sampled = Mat::default();
+        let mut blurred = Mat::default();
+        let mut noise = Mat::default();
+        for (site, &(plane, dy, dx)) in SITES.iter().enumerate() {
+            imgproc::remap(
+                &texture.planes[plane],
+                &mut sampled,
+                &view.site_maps[site],
+                &core::no_array(),
+                imgproc::INTER_LINEAR,
+                core::BORDER_CONSTANT,
+                Scalar::all(f64::from(texture.surround)),
+            )
+            .map_err(cv_err("remap"))?;
+            let sigma = s.defocus_sigma_px / 2.0;
+            let lum = if sigma > 0.05 {
+                imgproc::gaussian_blur(
+                    &sampled,
+                    &mut blurred,
+                    Size::new(0, 0),
+                    sigma,
+                    sigma,
+                    core::BORDER_REPLICATE,
+                )
+                .map_err(cv_err("defocus"))?;
+                &blurred
+            } else {
+                &sampled
+            };
+            if noise.size().ok() != lum.size().ok() {
+                noise = Mat::new_size_with_default(
+                    lum.size().map_err(cv_err("size"))?,
+                    core::CV_32FC1,
+                    Scalar::all(0.0),
+                )
+                .map_err(cv_err("noise"))?;
+            }
+            core::randn(&mut noise, &Scalar::all(0.0), &Scalar::all(1.0)).map_err(cv_err("randn"))?;
+            let lum = lum.data_typed::<f32>().map_err(cv_err("data"))?;
+            let z = noise.data_typed::<f32>().map_err(cv_err("data"))?;
+            for (k, (&l, &n)) in lum.iter().zip(z).enumerate() {
+                let e = (f64::from(l).max(0.0) * e_per_radiance).min(s.full_well_e);
+                let e_noisy = e + f64::from(n) * (e + s.read_noise_e * s.read_noise_e).sqrt();
+                let dn = s.black_level_dn + e_noisy.clamp(0.0, s.full_well_e) * dn_per_e;
+                let (i, j) = (k % hw, k / hw);
+                mosaic[(2 * j + dy) * w + 2 * i + dx] = dn.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        Frame::new(seq, self.model.width, self.model.height, PixelFormat::BayerRg8, mosaic, stamp_ns)
+    }
+}
