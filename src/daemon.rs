@@ -63,7 +63,7 @@ use crate::flightgear::view::{self, ViewDriver};
 use crate::notify::Notifier;
 use crate::telemetry::FrameRecord;
 use crate::telemetry::mcap_log::McapLogError;
-use crate::vision::pose::Pinhole;
+use crate::vision::camera_chain::{CameraChain, FilmedScreen};
 use crate::vision::{Pipeline, VisionError};
 use crate::world::WorldState;
 use control_loop::{ControlLoop, FrameClock};
@@ -106,8 +106,12 @@ pub struct DaemonOptions {
     pub hold: bool,
     /// Telemetry (`telemetry.csv`) and report directory.
     pub out_dir: PathBuf,
-    /// Camera model; `None`: the nominal 700x540, 41° camera.
+    /// Model of the camera that takes the frames; `None`: the nominal
+    /// 700x540, 41° camera.
     pub model: Option<CameraModel>,
+    /// The screen that camera films (the rig): poses are then measured in
+    /// the screen's virtual camera, FlightGear's tanker camera.
+    pub screen: Option<FilmedScreen>,
     /// Camera frame rate of the synthetic camera, Hz.
     pub frame_rate_hz: f64,
     /// Mode name for logs and systemd STATUS.
@@ -195,7 +199,12 @@ pub async fn run(
     let receptacle_in_receiver_m = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
     let first = world.snapshot(opts.hold);
     let truth_pose = true_cam_from_rcv(&first, &world, &receptacle_in_receiver_m);
-    let pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(truth_pose))
+    let chain = match opts.screen.clone() {
+        Some(screen) => CameraChain::through_screen(&model, screen),
+        None => CameraChain::direct(&model),
+    };
+    let k = *chain.pinhole();
+    let pipeline = Pipeline::with_chain(&cfg.vision, chain, layout.clone(), Some(truth_pose))
         .map_err(|e| markers_error(&cfg, e))?;
 
     let files = TelemetryFiles::create(&opts.out_dir, opts.mcap.then_some(&model))?;
@@ -258,7 +267,7 @@ pub async fn run(
         frames_tracking: 0,
         measurements_seen: 0,
         telemetry_dropped: 0,
-        k: Pinhole::of(&model),
+        k,
         layout,
         use_truth: cfg.control.pose_source == PoseSource::True,
         ready_sent: false,

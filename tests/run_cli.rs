@@ -75,16 +75,10 @@ fn the_same_config_with_good_files_runs() {
     assert_eq!(last["frames"], 1, "{last}");
 }
 
-/// `run --fg-view` keeps FlightGear's view at the tanker camera through the
-/// property server: a loopback listener stands in for FlightGear and reads
-/// what the daemon sends.
-#[test]
-fn fg_view_drives_the_property_server() {
+/// A loopback listener standing in for FlightGear's property server: its
+/// address, and what the one client that connects sent.
+fn property_server() -> (String, std::thread::JoinHandle<String>) {
     use std::io::Read;
-    let dir = tempfile::tempdir().unwrap();
-    // The one frame looped at 30 fps (real-time pace), so the run lasts its 1 s.
-    let (_cfg_dir, config) =
-        rig_config(dir.path(), &[("[camera.replay]", "[camera.replay]\nlooping = true")]);
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = listener.local_addr().unwrap().to_string();
     let server = std::thread::spawn(move || {
@@ -92,7 +86,7 @@ fn fg_view_drives_the_property_server() {
         s.set_read_timeout(Some(std::time::Duration::from_secs(5))).unwrap();
         let mut text = String::new();
         let mut buf = [0u8; 4096];
-        // Bounded: the daemon stops after 1 s and closes the connection.
+        // Bounded: the daemon stops after its run and closes the connection.
         while let Ok(n) = s.read(&mut buf) {
             if n == 0 {
                 break;
@@ -101,6 +95,19 @@ fn fg_view_drives_the_property_server() {
         }
         text
     });
+    (addr, server)
+}
+
+/// `run --fg-view` keeps FlightGear's view at the tanker camera through the
+/// property server: a loopback listener stands in for FlightGear and reads
+/// what the daemon sends.
+#[test]
+fn fg_view_drives_the_property_server() {
+    let dir = tempfile::tempdir().unwrap();
+    // The one frame looped at 30 fps (real-time pace), so the run lasts its 1 s.
+    let (_cfg_dir, config) =
+        rig_config(dir.path(), &[("[camera.replay]", "[camera.replay]\nlooping = true")]);
+    let (addr, server) = property_server();
     let out = run(&config, &["--fg-view", "--fg-telnet", &addr], &dir.path().join("out"));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = server.join().unwrap();
@@ -119,4 +126,89 @@ fn fg_view_drives_the_property_server() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains(&gone) && err.contains("property server"), "{err}");
+}
+
+/// A 700x540 camera filming a 1024x768 screen from 0.9 m, turned 20° about
+/// its vertical axis, written as a homography file; returns its path.
+fn oblique_homography(dir: &Path) -> std::path::PathBuf {
+    use aar_hil::calibration::CameraModel;
+    use aar_hil::calibration::screen::ScreenHomography;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+    let camera = CameraModel::nominal();
+    let pose = Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, 0.9),
+        UnitQuaternion::from_euler_angles(0.0, 20f64.to_radians(), 0.0),
+    );
+    let h = ScreenHomography::of_monitor(&camera, &pose, (1024, 768), 0.35);
+    let path = dir.join("screen.yml");
+    h.save(&path).unwrap();
+    path
+}
+
+#[test]
+fn bad_or_unfitting_screen_homography_exits_2_naming_the_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_cfg_dir, config) = rig_config(dir.path(), &[]);
+    let garbage = dir.path().join("garbage.yml");
+    std::fs::write(&garbage, "%YAML:1.0\ncamera_from_screen: 3\n").unwrap();
+    // The shipped nominal homography is for the 1292x964 Manta, not the
+    // 700x540 camera this config measures with.
+    let manta = common::fgfs::repo().join("calibration/rig-screen-nominal.yml");
+    for (file, says) in [
+        ("/nonexistent/screen.yml", "/nonexistent/screen.yml"),
+        (garbage.to_str().unwrap(), "camera_from_screen"),
+        (manta.to_str().unwrap(), "1292x964"),
+    ] {
+        let out = run(&config, &["--screen-homography", file], &dir.path().join("out"));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains("--screen-homography") && err.contains(file) && err.contains(says), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // The same from the config file, named by its key; and a window size
+    // the homography is not for.
+    let h = oblique_homography(dir.path());
+    let screen = |size: &str| {
+        format!(
+            "[camera.screen]\nhomography = \"{}\"\nfield_of_view_deg = 35.0\nsize_px = {size}\n\n[camera.replay]",
+            h.display()
+        )
+    };
+    let (_d1, wrong_size) = rig_config(dir.path(), &[("[camera.replay]", &screen("[1920, 1080]"))]);
+    let out = run(&wrong_size, &[], &dir.path().join("out"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("camera.screen.homography") && err.contains("1024x768 screen"), "{err}");
+    let (_d2, fits) = rig_config(dir.path(), &[("[camera.replay]", &screen("[1024, 768]"))]);
+    let out = run(&fits, &[], &dir.path().join("out"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn fg_view_gets_the_screens_field_of_view_and_the_calibration_is_found_beside_the_config() {
+    let dir = tempfile::tempdir().unwrap();
+    let h = oblique_homography(dir.path());
+    let (cfg_dir, config) = rig_config(
+        dir.path(),
+        &[(
+            "[camera.replay]",
+            &format!(
+                "[camera.screen]\nhomography = \"{}\"\nfield_of_view_deg = 35.0\n\n[camera.replay]\nlooping = true",
+                h.display()
+            ),
+        )],
+    );
+    // `calibration` relative to the config file's folder, not the working directory.
+    aar_hil::calibration::CameraModel::nominal().save_opencv(cfg_dir.path().join("cam.yml"), None).unwrap();
+    let text = std::fs::read_to_string(&config)
+        .unwrap()
+        .replace("[camera]\nsource = \"replay\"", "[camera]\nsource = \"replay\"\ncalibration = \"cam.yml\"");
+    std::fs::write(&config, text).unwrap();
+    let (addr, server) = property_server();
+    let out = run(&config, &["--fg-view", "--fg-telnet", &addr], &dir.path().join("out"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("no camera calibration"), "the calibration beside the config was not used: {err}");
+    let text = server.join().unwrap();
+    assert!(text.contains("set /sim/current-view/field-of-view 35"), "{text}");
 }

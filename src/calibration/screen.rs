@@ -219,7 +219,8 @@ pub struct ScreenHomography {
     /// RMS distance between the detected (undistorted) corners and H applied
     /// to their screen positions, camera pixels.
     pub rms_px: f64,
-    /// Number of images H was fitted to.
+    /// Number of images H was fitted to; 0 for one computed from a nominal
+    /// placement ([`Self::of_monitor`]).
     pub views: u32,
 }
 
@@ -229,6 +230,44 @@ fn apply(h: &Matrix3<f64>, p: Point2<f64>) -> Point2<f64> {
 }
 
 impl ScreenHomography {
+    /// The homography of an ideal monitor filmed by `camera`: a flat screen
+    /// `width_m` wide showing `screen_px` pixels (square pixels), whose
+    /// centre is the origin of its plane frame (x right along its rows,
+    /// y down its columns, z into the screen), placed at `cam_from_screen`
+    /// (metres). Screen pixel (x, y) is the plane point
+    /// ((x − (W−1)/2)·m, (y − (H−1)/2)·m, 0) with m = `width_m`/W, and
+    /// H = K·[r₁ r₂ t]·that map (the plane-to-image homography of a pinhole
+    /// camera). For emulators and tests that need the true H of a placement.
+    #[must_use]
+    pub fn of_monitor(
+        camera: &CameraModel,
+        cam_from_screen: &nalgebra::Isometry3<f64>,
+        screen_px: (u32, u32),
+        width_m: f64,
+    ) -> Self {
+        let (sw, sh) = (f64::from(screen_px.0), f64::from(screen_px.1));
+        let m = width_m / sw;
+        let plane_from_px =
+            Matrix3::new(m, 0.0, -m * (sw - 1.0) / 2.0, 0.0, m, -m * (sh - 1.0) / 2.0, 0.0, 0.0, 1.0);
+        let r = cam_from_screen.rotation.to_rotation_matrix();
+        let rt = Matrix3::from_columns(&[
+            r.matrix().column(0).into_owned(),
+            r.matrix().column(1).into_owned(),
+            cam_from_screen.translation.vector,
+        ]);
+        let k = Matrix3::new(camera.fx, 0.0, camera.cx, 0.0, camera.fy, camera.cy, 0.0, 0.0, 1.0);
+        let h = k * rt * plane_from_px;
+        Self {
+            camera_from_screen: h / h[(2, 2)],
+            screen_width: screen_px.0,
+            screen_height: screen_px.1,
+            camera_width: camera.width,
+            camera_height: camera.height,
+            rms_px: 0.0,
+            views: 0,
+        }
+    }
+
     /// H⁻¹: undistorted camera pixels to screen pixels.
     #[must_use]
     pub fn screen_from_camera(&self) -> Matrix3<f64> {
@@ -278,7 +317,9 @@ impl ScreenHomography {
         fs.write_mat("camera_from_screen", &m(&self.camera_from_screen)?)?;
         fs.write_mat("screen_from_camera", &m(&self.screen_from_camera())?)?;
         fs.write_f64("rms_px", self.rms_px)?;
-        fs.write_i32("views", to_i32(self.views))?;
+        if self.views > 0 {
+            fs.write_i32("views", to_i32(self.views))?;
+        }
         fs.release_and_get_string()
     }
 
@@ -298,7 +339,11 @@ impl ScreenHomography {
             camera_width: r.positive_int(&root, "camera_width")?,
             camera_height: r.positive_int(&root, "camera_height")?,
             rms_px: r.real(&rms, "rms_px")?,
-            views: r.positive_int(&root, "views")?,
+            // A homography computed for a nominal placement has no `views`.
+            views: match r.optional(&root, "views")? {
+                Some(_) => r.positive_int(&root, "views")?,
+                None => 0,
+            },
         })
     }
 }

@@ -4,6 +4,12 @@
 //! ```toml
 //! [camera]
 //! source = "aravis"            # or "replay"
+//! calibration = "../calibration/rig.yml"   # the camera's model; relative to the config file
+//!
+//! [camera.screen]              # the camera films FlightGear's monitor (the rig)
+//! homography = "../calibration/rig.screen.yml"   # aar-hil calibrate-screen
+//! field_of_view_deg = 41.0     # FlightGear's view, horizontal
+//! size_px = [1920, 1080]       # FlightGear's window; default: the homography's
 //!
 //! [camera.aravis]
 //! address = "192.168.10.20"   # IP address, serial number or Aravis device id
@@ -40,10 +46,50 @@ pub enum SourceKind {
 #[serde(deny_unknown_fields)]
 pub struct CameraConfig {
     pub source: SourceKind,
+    /// The camera's model file (`aar-hil calibrate`), relative to the config
+    /// file; `run --calibration` replaces it. Absent: the nominal camera.
+    pub calibration: Option<PathBuf>,
+    /// The monitor the camera films. Absent: the camera is the tanker
+    /// camera itself (its frames are measured as they are).
+    pub screen: Option<ScreenConfig>,
     /// Required when `source = "aravis"`; `record --camera` fills in the rest with defaults.
     pub aravis: Option<AravisConfig>,
     /// Required when `source = "replay"`.
     pub replay: Option<ReplayConfig>,
+}
+
+/// `[camera.screen]`: the monitor on which FlightGear draws the tanker
+/// camera's view, as the camera films it (paper, section VII-B). Poses are
+/// measured in FlightGear's virtual camera: the window's size and this
+/// field of view (`docs/rig-chain.md`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScreenConfig {
+    /// The screen homography file (`aar-hil calibrate-screen`), relative to
+    /// the config file; `run --screen-homography` replaces it.
+    pub homography: PathBuf,
+    /// FlightGear's view's horizontal field of view, degrees; `run
+    /// --fg-view` keeps FlightGear at it.
+    #[serde(default = "default_screen_fov")]
+    pub field_of_view_deg: f64,
+    /// FlightGear's window size, pixels; the homography must be for it.
+    /// Absent: the size the homography file names.
+    pub size_px: Option<[u32; 2]>,
+}
+
+/// The paper's tanker camera (section VII-A: a 41° horizontal sight angle).
+fn default_screen_fov() -> f64 {
+    41.0
+}
+
+impl Validate for ScreenConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.check(!self.homography.as_os_str().is_empty(), "homography", &self.homography, "must name a file");
+        v.in_range("field_of_view_deg", self.field_of_view_deg, 1.0, 170.0);
+        if let Some([w, h]) = self.size_px {
+            v.check(w > 0 && h > 0, "size_px", [w, h], "width and height must be > 0");
+        }
+    }
 }
 
 /// A region of interest on the sensor, in (binned) pixels.
@@ -254,6 +300,9 @@ impl Validate for CameraConfig {
         }
         if let Some(r) = &self.replay {
             v.section("replay", |v| r.validate(v));
+        }
+        if let Some(s) = &self.screen {
+            v.section("screen", |v| s.validate(v));
         }
     }
 }

@@ -9,6 +9,8 @@
 //! - [`pose`]: GLSDC (eq. 19-24) and LHM (eq. 13-18).
 //! - [`pipeline`]: the per-frame tracker that strings them together, with
 //!   acquisition, tracking, hold and loss.
+//! - [`camera_chain`]: raw frame pixels to the measuring camera's ideal pixels,
+//!   through the screen a rig's camera films.
 //! - [`markers`]: the LED layout (receiver marker frame, metres).
 //! - [`config`]: the `[vision]` config section.
 //!
@@ -16,6 +18,7 @@
 //! `[i-0.5, i+0.5]`), camera axes are OpenCV's (x right, y down, z forward),
 //! and the pose is `cam_from_rcv`, marker coordinates to camera coordinates.
 
+pub mod camera_chain;
 pub mod config;
 pub mod debug;
 pub mod leds;

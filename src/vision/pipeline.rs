@@ -27,11 +27,12 @@ use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
+use super::camera_chain::CameraChain;
 use super::leds::{BgrView, Blob, LedDetector};
 use super::matching::match_gated;
 use super::pose::glsdc::{self, GlsdcSettings};
 use super::pose::lhm::{self, LhmSettings};
-use super::pose::{Pinhole, from_rodrigues, nominal_cam_from_rcv};
+use super::pose::{from_rodrigues, nominal_cam_from_rcv};
 use super::saliency::{Plane, Saliency};
 use super::{CvContext, MarkerLayout, VisionConfig, VisionError};
 use crate::calibration::CameraModel;
@@ -116,8 +117,8 @@ struct Solved {
 /// The vision pipeline: construct once, call [`Pipeline::process`] per frame.
 pub struct Pipeline {
     cfg: VisionConfig,
-    model: CameraModel,
-    k: Pinhole,
+    /// Raw frame pixels ↔ ideal pixels of the camera the pose is solved in.
+    chain: CameraChain,
     layout: MarkerLayout,
     saliency: Saliency,
     leds: LedDetector,
@@ -143,14 +144,24 @@ impl Pipeline {
         layout: MarkerLayout,
         initial: Option<Isometry3<f64>>,
     ) -> Result<Self, VisionError> {
+        Self::with_chain(cfg, CameraChain::direct(model), layout, initial)
+    }
+
+    /// A pipeline whose frames come through `chain`: on the rig, a camera
+    /// filming FlightGear's screen, poses measured in FlightGear's camera.
+    pub fn with_chain(
+        cfg: &VisionConfig,
+        chain: CameraChain,
+        layout: MarkerLayout,
+        initial: Option<Isometry3<f64>>,
+    ) -> Result<Self, VisionError> {
         layout.check().map_err(|message| VisionError::Markers { path: "marker layout".into(), message })?;
         let prior = initial
             .or_else(|| cfg.initial_pose.map(|p| from_rodrigues([p[0], p[1], p[2]], [p[3], p[4], p[5]])))
             .unwrap_or_else(default_initial_pose);
         Ok(Self {
             cfg: cfg.clone(),
-            model: model.clone(),
-            k: Pinhole::of(model),
+            chain,
             layout,
             saliency: Saliency::new(cfg.roi_threshold, cfg.roi_margin_px),
             leds: LedDetector::new(cfg)?,
@@ -182,13 +193,14 @@ impl Pipeline {
     /// Measures one frame. A frame of the wrong size or format is an error
     /// for that frame only; the track state is left as it was.
     pub fn process(&mut self, frame: &Frame) -> Result<Measurement, VisionError> {
-        if frame.width != self.model.width || frame.height != self.model.height {
+        let camera = self.chain.physical();
+        if frame.width != camera.width || frame.height != camera.height {
             return Err(VisionError::FrameSize {
                 seq: frame.seq,
                 width: frame.width,
                 height: frame.height,
-                expected_width: self.model.width,
-                expected_height: self.model.height,
+                expected_width: camera.width,
+                expected_height: camera.height,
             });
         }
         if frame.format != PixelFormat::Bgr8 {
@@ -219,7 +231,7 @@ impl Pipeline {
         if tracking {
             region = whole;
             let pred: Vec<Point2<f64>> =
-                self.layout.leds_m.iter().filter_map(|p| self.model.project(&(prior * p))).collect();
+                self.layout.leds_m.iter().filter_map(|p| self.chain.raw_from_cam(&(prior * p))).collect();
             if let (Some(r), false) = (roi, pred.is_empty()) {
                 let m = self.cfg.track_gate_px + 8.0;
                 let x0 = pred.iter().map(|q| q.x).fold(f64::INFINITY, f64::min) - m;
@@ -256,7 +268,11 @@ impl Pipeline {
                 reprojected: solved
                     .as_ref()
                     .map(|s| {
-                        self.layout.leds_m.iter().filter_map(|p| self.model.project(&(s.pose * p))).collect()
+                        self.layout
+                            .leds_m
+                            .iter()
+                            .filter_map(|p| self.chain.raw_from_cam(&(s.pose * p)))
+                            .collect()
                     })
                     .unwrap_or_default(),
                 blobs: blobs.clone(),
@@ -312,8 +328,14 @@ impl Pipeline {
     ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
         let blobs = self.leds.detect(view, region)?;
         let points: Vec<Point2<f64>> =
-            blobs.iter().map(|b| self.model.undistort_pixel(b.centroid_px)).collect();
-        let weights: Vec<f64> = blobs.iter().map(|b| 1.0 / (b.sigma_px * b.sigma_px)).collect();
+            blobs.iter().map(|b| self.chain.ideal_from_raw(b.centroid_px)).collect();
+        let weights: Vec<f64> = blobs
+            .iter()
+            .map(|b| {
+                let sigma = b.sigma_px * self.chain.scale_at(b.centroid_px);
+                1.0 / (sigma * sigma)
+            })
+            .collect();
         let solved = if tracking {
             self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
         } else {
@@ -324,7 +346,7 @@ impl Pipeline {
 
     /// Undistorted predicted pixels of every LED.
     fn predict(&self, pose: &Isometry3<f64>) -> Vec<Option<Point2<f64>>> {
-        self.layout.leds_m.iter().map(|p| self.k.project(&(pose * p))).collect()
+        self.layout.leds_m.iter().map(|p| self.chain.pinhole().project(&(pose * p))).collect()
     }
 
     /// Match → pose → drop residual outliers → pose, from `start`.
@@ -343,7 +365,7 @@ impl Pipeline {
         let mut start = *start;
         if use_lhm && pairs.len() >= min_leds {
             let (obj, img, _) = self.gather(&pairs, points, weights);
-            if let Ok(e) = lhm::solve(&self.k, &obj, &img, Some(&start.rotation), &self.lhm) {
+            if let Ok(e) = lhm::solve(self.chain.pinhole(), &obj, &img, Some(&start.rotation), &self.lhm) {
                 start = e.cam_from_rcv;
             }
         }
@@ -352,7 +374,7 @@ impl Pipeline {
                 return None;
             }
             let (obj, img, w) = self.gather(&pairs, points, weights);
-            let r = glsdc::solve(&self.k, &obj, &img, &w, &start, &self.glsdc).ok()?;
+            let r = glsdc::solve(self.chain.pinhole(), &obj, &img, &w, &start, &self.glsdc).ok()?;
             let pose = r.estimate.cam_from_rcv;
             // Residual gate: drop the worst LED beyond it and solve again.
             let worst = pairs
@@ -360,7 +382,8 @@ impl Pipeline {
                 .enumerate()
                 .map(|(i, &(led, b))| {
                     let res = self
-                        .k
+                        .chain
+                        .pinhole()
                         .project(&(pose * self.layout.leds_m[led]))
                         .map_or(f64::INFINITY, |q| (q - points[b]).norm());
                     (i, res)

@@ -1,5 +1,11 @@
 //! `aar-hil run`: the rig, the configured camera through the daemon.
 
+use std::path::Path;
+
+use aar_hil::calibration::screen::ScreenHomography;
+use aar_hil::camera::config::CameraConfig;
+use aar_hil::vision::camera_chain::{FilmedScreen, check_fit};
+
 use super::*;
 
 #[derive(Args)]
@@ -7,10 +13,19 @@ pub(crate) struct RunArgs {
     /// Config file; needs a [camera] section.
     #[arg(long, default_value = "config/hil.toml")]
     config: PathBuf,
-    /// Camera model (OpenCV FileStorage or ROS camera_info YAML); default:
-    /// calibration/nominal-700x540.yml's nominal camera.
+    /// The camera's model (OpenCV FileStorage or ROS camera_info YAML);
+    /// replaces [camera] calibration. Default: that key, else the nominal
+    /// 700x540, 41 degree camera.
     #[arg(long, value_name = "FILE.yml")]
     calibration: Option<PathBuf>,
+    /// The screen homography (`aar-hil calibrate-screen`) of the monitor the
+    /// camera films; replaces [camera.screen] homography.
+    #[arg(long, value_name = "FILE.yml", conflicts_with = "no_screen")]
+    screen_homography: Option<PathBuf>,
+    /// Measure the frames as they are, ignoring [camera.screen]: the camera
+    /// is taken to be the tanker camera itself.
+    #[arg(long)]
+    no_screen: bool,
     /// Stop after this long (default: when the scenario ends, or on SIGTERM).
     #[arg(long, value_name = "SECONDS", value_parser = parse_duration)]
     duration: Option<Duration>,
@@ -41,19 +56,42 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         );
         return ExitCode::from(2);
     };
-    let model = match load_model(args.calibration.as_deref()) {
-        Ok(Some(m)) => Some(m),
-        Ok(None) => {
-            tracing::warn!(
-                "no --calibration: using the nominal 700x540, 41 degree camera; frames of another size are rejected"
-            );
-            None
-        }
-        Err(code) => return code,
+    let camera_key = |leaf: &str| format!("camera.{leaf}");
+    let calibration = match (&args.calibration, &camera.calibration) {
+        (Some(p), _) => Some((p.clone(), "--calibration".to_string())),
+        (None, Some(p)) => Some((beside_config(&args.config, p), camera_key("calibration"))),
+        (None, None) => None,
     };
+    let model = match &calibration {
+        Some((path, key)) => match CameraModel::load(path) {
+            Ok(m) => m,
+            Err(e) => {
+                eprintln!("error: {key}: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => {
+            tracing::warn!(
+                "no camera calibration ([camera] calibration or --calibration): using the nominal \
+                 700x540, 41 degree camera; frames of another size are rejected"
+            );
+            CameraModel::nominal()
+        }
+    };
+    let screen = if args.no_screen {
+        None
+    } else {
+        match screen_of(&args, &camera, &model) {
+            Ok(s) => s,
+            Err(code) => return code,
+        }
+    };
+    // FlightGear draws the tanker camera's view with the measuring camera's
+    // field of view: the screen's virtual camera on the rig.
+    let measuring = screen.as_ref().map_or(&model, |s| &s.virtual_camera);
     let view = if args.fg_view {
         let telnet = args.fg_telnet.clone().unwrap_or_else(|| cfg.flightgear.window.telnet.clone());
-        match connect_view(&telnet, model.as_ref().unwrap_or(&CameraModel::nominal())) {
+        match connect_view(&telnet, measuring) {
             Ok(v) => Some(v),
             Err(code) => return code,
         }
@@ -73,7 +111,8 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         fg_hosts: args.fg_addr,
         hold: false,
         out_dir: args.output.out.clone(),
-        model,
+        model: Some(model),
+        screen,
         frame_rate_hz: 30.0,
         mode: "run",
         debug: args.output.debug_images(),
@@ -81,4 +120,43 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         mcap: args.output.mcap,
     };
     drive(cfg, opts, true)
+}
+
+/// A path of the config file, taken relative to the file's folder.
+fn beside_config(config: &Path, p: &Path) -> PathBuf {
+    config.parent().map_or_else(|| p.to_path_buf(), |dir| dir.join(p))
+}
+
+/// The monitor the camera films, from `--screen-homography` or
+/// `[camera.screen]`; a file that cannot be read, or a homography that does
+/// not fit the camera and the screen, is bad input (exit 2, naming the key).
+fn screen_of(
+    args: &RunArgs,
+    camera: &CameraConfig,
+    model: &CameraModel,
+) -> Result<Option<FilmedScreen>, ExitCode> {
+    let (path, key) = match (&args.screen_homography, &camera.screen) {
+        (Some(p), _) => (p.clone(), "--screen-homography".to_string()),
+        (None, Some(s)) => {
+            (beside_config(&args.config, &s.homography), "camera.screen.homography".to_string())
+        }
+        (None, None) => return Ok(None),
+    };
+    let fov_deg = camera.screen.as_ref().map_or(41.0, |s| s.field_of_view_deg);
+    let size = camera.screen.as_ref().and_then(|s| s.size_px).map(|[w, h]| (w, h));
+    let bad = |message: String| {
+        eprintln!("error: {key}: {message}");
+        ExitCode::from(2)
+    };
+    // The file's errors name the file; the fit's name it here.
+    let h = ScreenHomography::load(&path).map_err(|e| bad(e.to_string()))?;
+    check_fit(&h, model, size).map_err(|e| bad(format!("{}: {e}", path.display())))?;
+    let screen = FilmedScreen::new(h, fov_deg);
+    tracing::info!(
+        homography = %path.display(),
+        screen_px = ?(screen.virtual_camera.width, screen.virtual_camera.height),
+        field_of_view_deg = fov_deg,
+        "the camera films FlightGear's screen: poses are measured in FlightGear's tanker camera"
+    );
+    Ok(Some(screen))
 }

@@ -71,6 +71,7 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         hold: args.hold,
         out_dir: args.output.out.clone(),
         model: None,
+        screen: None,
         frame_rate_hz: args.frame_rate,
         mode: "sim",
         debug: args.output.debug_images(),
