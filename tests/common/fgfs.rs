@@ -156,3 +156,15 @@ pub fn bind_udp_low() -> UdpSocket {
         .find_map(|port| UdpSocket::bind(("127.0.0.1", port)).ok())
         .expect("a free UDP port below 32767")
 }
+
+/// Holds the FlightGear lock for the life of a test: one FlightGear on the
+/// machine at a time under plain `cargo test` too (nextest's group does the
+/// same for its runs).
+pub struct FlightGearLock(#[allow(dead_code)] std::fs::File);
+
+pub fn lock_flightgear() -> FlightGearLock {
+    let path = std::env::temp_dir().join("aar-hil-fgfs.lock");
+    let file = std::fs::File::options().create(true).truncate(false).write(true).open(&path).unwrap();
+    file.lock().unwrap();
+    FlightGearLock(file)
+}

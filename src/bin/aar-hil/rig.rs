@@ -37,6 +37,9 @@ pub(crate) struct RunArgs {
     /// Keep FlightGear's view at the tanker camera (the camera films
     /// FlightGear's screen) through its property server:
     /// flightgear.window.telnet of the config, or --fg-telnet.
+    /// Frames are then taken to show the world sent
+    /// flightgear.window.latency_s before they arrive (the truth in the
+    /// telemetry).
     #[arg(long)]
     fg_view: bool,
     /// FlightGear's property server HOST:PORT for --fg-view.
@@ -105,8 +108,20 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    // A camera filming FlightGear's screen shows the world FlightGear drew
+    // from the packets of [flightgear.window] latency_s before each frame
+    // arrives: measurements are timed so, and telemetry carries the pose
+    // sent then as the truth. Any other camera is timed by arrival.
+    let source = if args.fg_view {
+        SourceKind::FlightGearWindow(daemon::FlightGearWindow {
+            capture: source,
+            latency_s: cfg.flightgear.window.latency_s,
+        })
+    } else {
+        SourceKind::External(source)
+    };
     let opts = DaemonOptions {
-        source: SourceKind::External(source),
+        source,
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: false,

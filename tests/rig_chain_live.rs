@@ -1,0 +1,384 @@
+//! The rig end to end with no hardware: FlightGear 2020.3 under Xvfb draws
+//! the tanker camera's view; `aar-hil screen-camera` films that screen from
+//! an oblique pose (23 degrees off the screen's normal, through a barrel
+//! lens) as the rig's GigE Vision camera, over real GVCP/GVSP on 127.0.0.1;
+//! the operator's procedure runs through that camera:
+//!
+//! 1. `calibrate --camera`: distinct views of a chessboard the camera is
+//!    shown; the focal length must come out within 1 % of the emulator's lens;
+//! 2. `show-pattern` on FlightGear's display and `calibrate-screen
+//!    --camera`: the homography must put the screen's corners within 2 px of
+//!    where the camera really sees them;
+//! 3. `run --fg-view` on that camera with both files: it must dock, track at
+//!    least 90 % of the frames after the first lock, and measure every
+//!    tracked range over the approach within 5 % of the range sent to
+//!    FlightGear;
+//! 4. the same run with the homography left out (`--no-screen`) must fail
+//!    that range check.
+//!
+//! Figures are printed (`--no-capture`); with AAR_HIL_DOCS_DIR set, the
+//! pictures of docs/rig-procedure.md are copied there.
+
+mod common;
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdout, Command, Stdio};
+use std::time::Instant;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::calibration::screen::{self, ScreenHomography};
+use aar_hil::telemetry::Table;
+use common::fgfs::{Fgfs, lock_flightgear, repo};
+use nalgebra::Point2;
+
+/// A child process of this test, stopped (by its PID) when dropped.
+struct Spawned {
+    child: Child,
+    stdout: Option<BufReader<ChildStdout>>,
+}
+
+impl Spawned {
+    fn start(cmd: &mut Command) -> Self {
+        let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().unwrap();
+        let stdout = child.stdout.take().map(BufReader::new);
+        Self { child, stdout }
+    }
+
+    /// The next line it prints (its ready line).
+    fn line(&mut self) -> String {
+        let mut l = String::new();
+        self.stdout.as_mut().unwrap().read_line(&mut l).unwrap();
+        assert!(!l.is_empty(), "the process ended before it was ready");
+        l
+    }
+}
+
+impl Drop for Spawned {
+    fn drop(&mut self) {
+        let _ = Command::new("kill").arg(self.child.id().to_string()).status();
+        let _ = self.child.wait();
+    }
+}
+
+fn screen_camera(args: &[&str]) -> Spawned {
+    let mut cmd = common::aar_hil();
+    cmd.current_dir(repo())
+        .args(["-q", "screen-camera", "--config", "config/emulator/screen-camera.toml"])
+        .args(args);
+    let mut s = Spawned::start(&mut cmd);
+    let ready = s.line();
+    assert!(ready.contains("\"serving\":\"127.0.0.1\"") && ready.contains("\"width\":1292"), "{ready}");
+    s
+}
+
+fn run_ok(cmd: &mut Command, what: &str) -> String {
+    let out = cmd.output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{what} failed ({}):\n{stderr}", out.status);
+    String::from_utf8_lossy(&out.stdout).into_owned() + &stderr
+}
+
+fn json_number(line: &str, key: &str) -> f64 {
+    let at = line.find(&format!("\"{key}\":")).unwrap_or_else(|| panic!("{key} missing in {line}"));
+    let rest = &line[at + key.len() + 3..];
+    let end = rest.find([',', '}']).unwrap_or(rest.len());
+    rest[..end].trim_matches('"').parse().unwrap_or_else(|_| panic!("{key} in {line}"))
+}
+
+/// What one `run` showed.
+#[derive(Debug)]
+struct RunFigures {
+    frames: f64,
+    sim_s: f64,
+    first_lock: Option<usize>,
+    tracked_share: f64,
+    /// (error %, range m) of every tracked frame over the approach.
+    range_err: Vec<(f64, f64)>,
+    docked: bool,
+    latency_p50: f64,
+    latency_p99: f64,
+    summary: String,
+}
+
+impl RunFigures {
+    fn passes_range_check(&self) -> bool {
+        self.tracked_share >= 0.90
+            && self.range_err.len() >= 30
+            && self.range_err.iter().all(|e| e.0.abs() <= 5.0)
+    }
+
+    fn describe(&self) -> String {
+        let worst = self.range_err.iter().fold(0.0f64, |a, e| a.max(e.0.abs()));
+        let mean = self.range_err.iter().map(|e| e.0).sum::<f64>() / self.range_err.len().max(1) as f64;
+        let (near, far) =
+            self.range_err.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| (a.min(e.1), b.max(e.1)));
+        format!(
+            "{} frames in {:.1} s ({:.1} frames/s); first lock at {:?}; tracked {:.1} % after lock; approach {far:.2} to {near:.2} m: \
+             range error mean {mean:+.2} %, worst {worst:.2} % over {} frames; latency p50 {} ms p99 {} ms; docked {}",
+            self.frames,
+            self.sim_s,
+            self.frames / self.sim_s,
+            self.first_lock,
+            self.tracked_share * 100.0,
+            self.range_err.len(),
+            self.latency_p50,
+            self.latency_p99,
+            self.docked
+        )
+    }
+}
+
+fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str]) -> RunFigures {
+    let stdout = run_ok(
+        common::aar_hil()
+            .current_dir(repo())
+            .args(["run", "--config"])
+            .arg(config)
+            .args(["--fg-view", "--fg-telnet", &format!("127.0.0.1:{}", fg.telnet)])
+            .args(["--fg-addr", &format!("127.0.0.1:{}", fg.mp_in), "--duration", duration_s])
+            .args(extra)
+            .arg("--out")
+            .arg(out),
+        "run",
+    );
+    let summary = stdout.lines().rfind(|l| l.starts_with("{\"final_state\"")).unwrap_or_default().to_string();
+    let text = std::fs::read_to_string(out.join("telemetry.csv")).unwrap();
+    let table = Table::parse(&text).unwrap();
+    let status = table.texts("status");
+    let scenario = table.texts("scenario");
+    let col = |c: &str| table.numbers(c);
+    let (tx, ty, tz) = (col("tx"), col("ty"), col("tz"));
+    let (gx, gy, gz) = (col("true_tx"), col("true_ty"), col("true_tz"));
+    let norm = |x: Option<f64>, y: Option<f64>, z: Option<f64>| Some((x? * x? + y? * y? + z? * z?).sqrt());
+    let first_lock = status.iter().position(|s| *s == "tracking");
+    let (mut tracked_share, mut range_err) = (0.0, Vec::new());
+    if let Some(first) = first_lock {
+        let after = &status[first..];
+        tracked_share = after.iter().filter(|s| **s == "tracking").count() as f64 / after.len() as f64;
+        for i in first..table.len() {
+            let approach = matches!(scenario[i], "stationkeeping" | "boom_release" | "docking");
+            if status[i] != "tracking" || !approach {
+                continue;
+            }
+            let measured = norm(tx[i], ty[i], tz[i]).unwrap();
+            let sent = norm(gx[i], gy[i], gz[i]).unwrap_or_else(|| panic!("row {i}: no true pose"));
+            range_err.push(((measured - sent) / sent * 100.0, sent));
+        }
+    }
+    RunFigures {
+        frames: json_number(&summary, "frames"),
+        sim_s: json_number(&summary, "sim_time_s"),
+        first_lock,
+        tracked_share,
+        range_err,
+        docked: summary.contains("\"docked\":true"),
+        latency_p50: json_number(&summary, "latency_ms_p50"),
+        latency_p99: json_number(&summary, "latency_ms_p99"),
+        summary,
+    }
+}
+
+fn copy_doc(from: &Path, name: &str) {
+    if let Ok(docs) = std::env::var("AAR_HIL_DOCS_DIR") {
+        let to = Path::new(&docs).join(name);
+        std::fs::copy(from, &to).unwrap_or_else(|e| panic!("{}: {e}", from.display()));
+        eprintln!("wrote {}", to.display());
+    }
+}
+
+/// The pattern frame with the detected inner corners drawn (for the docs).
+fn draw_corners(frame: &Path, out: &Path) {
+    use aar_hil::calibration::chessboard::{self, Board, BoardSize, SubPixWindow};
+    use opencv::prelude::*;
+    let mut img =
+        opencv::imgcodecs::imread(frame.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    let mut grey = opencv::core::Mat::default();
+    opencv::imgproc::cvt_color_def(&img, &mut grey, opencv::imgproc::COLOR_BGR2GRAY).unwrap();
+    let board = Board::new(BoardSize { cols: 9, rows: 6 }, 1.0);
+    let det = chessboard::detect(&grey, &board, SubPixWindow::Adaptive).unwrap();
+    opencv::calib3d::draw_chessboard_corners(&mut img, board.pattern_size(), &det.corners, det.found)
+        .unwrap();
+    assert!(!img.empty());
+    opencv::imgcodecs::imwrite_def(out.to_str().unwrap(), &img).unwrap();
+}
+
+#[test]
+fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
+    let _gige = common::emulator::lock_emulator();
+    let _fg_lock = lock_flightgear();
+    let t0 = Instant::now();
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| -> PathBuf { dir.path().join(n) };
+    let camera_yml = d("camera.yml");
+    let screen_yml = d("screen.yml");
+
+    // 1. The intrinsic calibration from the camera, while FlightGear starts.
+    let board_camera = screen_camera(&[
+        "--scene",
+        "chessboard",
+        "--duration",
+        "90",
+        "--write-truth",
+        d("truth").to_str().unwrap(),
+    ]);
+    let calibrate = common::aar_hil()
+        .current_dir(repo())
+        .args([
+            "-q",
+            "calibrate",
+            "--camera",
+            "127.0.0.1",
+            "--board",
+            "9x6",
+            "--square",
+            "0.02",
+            "--views",
+            "16",
+            "--timeout",
+            "60",
+        ])
+        .arg("--out")
+        .arg(&camera_yml)
+        .arg("--views-dir")
+        .arg(d("views"))
+        .arg("--debug-dir")
+        .arg(d("corners"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let aircraft_dir = repo().join("flightgear/Aircraft");
+    let fg = Fgfs::start(&[
+        "--models",
+        "--geometry",
+        "700x540",
+        "--fps",
+        "30",
+        "--",
+        &format!("--fg-aircraft={}", aircraft_dir.display()),
+        "--prop:/sim/menubar/visibility=false",
+    ]);
+    let out = calibrate.wait_with_output().unwrap();
+    assert!(out.status.success(), "calibrate --camera failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    drop(board_camera);
+    let truth = CameraModel::load(d("truth").join("lens.yml")).unwrap();
+    let cal = CameraModel::load(&camera_yml).unwrap();
+    let fx_err = (cal.fx - truth.fx) / truth.fx * 100.0;
+    let fy_err = (cal.fy - truth.fy) / truth.fy * 100.0;
+    eprintln!(
+        "1. intrinsics over GigE: fx {:.2} fy {:.2} against {:.2} ({fx_err:+.3} %, {fy_err:+.3} %) at {:.0} s",
+        cal.fx,
+        cal.fy,
+        truth.fx,
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(fx_err.abs() < 1.0 && fy_err.abs() < 1.0, "focal length off by {fx_err:.3} % / {fy_err:.3} %");
+
+    // 2. The screen homography: the pattern full screen on FlightGear's display.
+    let mut pattern =
+        Spawned::start(common::aar_hil().args(["show-pattern", "--display", &fg.display, "--board", "9x6"]));
+    let shown = pattern.line();
+    assert!(shown.contains("\"showing\":\"700x540\""), "{shown}");
+    let screen_truth = d("screen-truth");
+    let screen_cam =
+        screen_camera(&["--display", &fg.display, "--write-truth", screen_truth.to_str().unwrap()]);
+    run_ok(
+        common::aar_hil()
+            .args([
+                "-q",
+                "calibrate-screen",
+                "--camera",
+                "127.0.0.1",
+                "--screen",
+                "700x540",
+                "--board",
+                "9x6",
+                "--frames",
+                "3",
+            ])
+            .arg("--model")
+            .arg(&camera_yml)
+            .arg("--out")
+            .arg(&screen_yml)
+            .arg("--views-dir")
+            .arg(d("pattern")),
+        "calibrate-screen --camera",
+    );
+    drop(pattern);
+    let measured = ScreenHomography::load(&screen_yml).unwrap();
+    let true_h = ScreenHomography::load(&screen_truth.join("screen.yml")).unwrap();
+    let mut worst = 0.0f64;
+    for &(x, y) in &[(0.0, 0.0), (699.0, 0.0), (0.0, 539.0), (699.0, 539.0)] {
+        let p = Point2::new(x, y);
+        let seen = screen::camera_raw_from_screen_px(&measured, &cal, p);
+        let really = screen::camera_raw_from_screen_px(&true_h, &truth, p);
+        worst = worst.max((seen - really).norm());
+    }
+    eprintln!(
+        "2. screen homography over GigE: corners within {worst:.3} px (fit RMS {:.3} px) at {:.0} s",
+        measured.rms_px,
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(worst < 2.0, "screen corners off by up to {worst:.3} px");
+
+    // 3. The rig on that camera, with both calibrations.
+    let mut config = std::fs::read_to_string(repo().join("config/fg-loop.toml")).unwrap();
+    // Packet to camera frame: FlightGear's 0.12 s (tests/fg_scene_live.rs)
+    // plus the camera's grab, exposure and transfer [assumption: 0.05 s].
+    assert!(config.contains("latency_s = 0.12"));
+    config = config.replace("latency_s = 0.12", "latency_s = 0.17");
+    config.push_str(
+        "\n[camera]\nsource = \"aravis\"\ncalibration = \"camera.yml\"\n\n[camera.screen]\nhomography = \"screen.yml\"\n\
+         field_of_view_deg = 41.0\nsize_px = [700, 540]\n\n[camera.aravis]\naddress = \"127.0.0.1\"\npixel_format = \"BayerRG8\"\n\
+         exposure_us = 8000.0\nframe_rate_hz = 30.0\npacket_size_bytes = 8192\n",
+    );
+    let config_path = d("rig.toml");
+    std::fs::write(&config_path, config).unwrap();
+    // The markers file of fg-loop.toml is relative to the working directory (the repository).
+    let out = d("run");
+    let debug = d("debug");
+    let with_h = run_rig(
+        &fg,
+        &config_path,
+        &out,
+        "30",
+        &["--debug-dir", debug.to_str().unwrap(), "--debug-every", "60", "--debug-frames", "8"],
+    );
+    eprintln!("3. through the camera with H: {}\n   {}", with_h.describe(), with_h.summary);
+
+    // 4. The same without the homography.
+    let without = run_rig(&fg, &config_path, &d("run-no-h"), "15", &["--no-screen"]);
+    eprintln!("4. through the camera without H: {}", without.describe());
+    let served = screen_cam.child.id();
+    drop(screen_cam);
+    drop(fg);
+    eprintln!("whole test {:.0} s (screen camera pid {served})", t0.elapsed().as_secs_f64());
+
+    copy_doc(&d("pattern").join("frame-000.png"), "rig-pattern-seen.png");
+    draw_corners(&d("pattern").join("frame-000.png"), &d("pattern-corners.png"));
+    copy_doc(&d("pattern-corners.png"), "rig-pattern-corners.png");
+    copy_doc(&d("corners").join("view-003.png"), "rig-chessboard-corners.png");
+    for (stem, name) in [
+        ("000240_saliency", "rig-saliency.png"),
+        ("000240_mask", "rig-leds.png"),
+        ("000240_overlay", "rig-overlay.png"),
+        ("000420_overlay", "rig-docking.png"),
+    ] {
+        if debug.join(format!("{stem}.png")).exists() {
+            copy_doc(&debug.join(format!("{stem}.png")), name);
+        }
+    }
+
+    assert!(with_h.first_lock.is_some(), "never locked through the camera");
+    assert!(with_h.tracked_share >= 0.90, "tracked only {:.1} % after lock", with_h.tracked_share * 100.0);
+    assert!(with_h.range_err.len() >= 30, "only {} tracked frames over the approach", with_h.range_err.len());
+    let bad: Vec<_> = with_h.range_err.iter().filter(|e| e.0.abs() > 5.0).collect();
+    assert!(bad.is_empty(), "range errors beyond 5 % (error %, range m): {bad:.2?}");
+    assert!(with_h.docked, "did not dock: {}", with_h.summary);
+    assert!(
+        !without.passes_range_check(),
+        "without the homography the range check passed: {}",
+        without.describe()
+    );
+}
