@@ -251,12 +251,21 @@ impl Renderer {
             core::randn(&mut noise, &Scalar::all(0.0), &Scalar::all(1.0)).map_err(cv_err("randn"))?;
             let lum = lum.data_typed::<f32>().map_err(cv_err("data"))?;
             let z = noise.data_typed::<f32>().map_err(cv_err("data"))?;
-            for (k, (&l, &n)) in lum.iter().zip(z).enumerate() {
-                let e = (f64::from(l).max(0.0) * e_per_radiance).min(s.full_well_e);
-                let e_noisy = e + f64::from(n) * (e + s.read_noise_e * s.read_noise_e).sqrt();
-                let dn = s.black_level_dn + e_noisy.clamp(0.0, s.full_well_e) * dn_per_e;
-                let (i, j) = (k % hw, k / hw);
-                mosaic[(2 * j + dy) * w + 2 * i + dx] = dn.round().clamp(0.0, 255.0) as u8;
+            // f32 per pixel: the noise is far above its rounding.
+            let (epr, full, read2, black, dpe) = (
+                e_per_radiance as f32,
+                s.full_well_e as f32,
+                (s.read_noise_e * s.read_noise_e) as f32,
+                s.black_level_dn as f32,
+                dn_per_e as f32,
+            );
+            for (j, (lrow, zrow)) in lum.chunks_exact(hw).zip(z.chunks_exact(hw)).enumerate() {
+                let row = &mut mosaic[(2 * j + dy) * w..(2 * j + dy + 1) * w];
+                for (i, (&l, &n)) in lrow.iter().zip(zrow).enumerate() {
+                    let e = (l.max(0.0) * epr).min(full);
+                    let e_noisy = (e + n * (e + read2).sqrt()).clamp(0.0, full);
+                    row[2 * i + dx] = (black + e_noisy * dpe).round().clamp(0.0, 255.0) as u8;
+                }
             }
         }
         Frame::new(seq, self.model.width, self.model.height, PixelFormat::BayerRg8, mosaic, stamp_ns)
