@@ -6,7 +6,8 @@
 # Debian packages the build and the tests need. Each line says who needs it.
 BUILD_PACKAGES := pkg-config clang libclang-dev libopencv-dev libaravis-dev libusb-1.0-0-dev fonts-dejavu-core
 # opencv-doc: the chessboard photographs (left01.jpg...) of tests/calibration_photos.rs.
-TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri opencv-doc aravis-tools aravis-tools-cli systemd
+# slurm-wlm munge: the one-node Slurm of tests/montecarlo_shards.rs.
+TEST_PACKAGES := flightgear xvfb dbus-daemon libgl1-mesa-dri opencv-doc aravis-tools aravis-tools-cli systemd slurm-wlm munge
 
 SHELL := /bin/bash
 CARGO ?= cargo

@@ -1,24 +1,49 @@
 //! `aar-hil montecarlo` and `margins`.
 
+use aar_hil::control::montecarlo::shard::Shard;
+
 use super::*;
 
 #[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub(crate) struct MonteCarloArgs {
+    #[command(subcommand)]
+    action: Option<MonteCarloAction>,
     /// Config file.
     #[arg(long, default_value = "config/sim.toml")]
     config: PathBuf,
-    /// Number of runs.
+    /// Number of runs of the whole campaign (all shards together).
     #[arg(long, default_value_t = 1000)]
     runs: usize,
     /// Turbulence level: none, light, moderate or severe (overrides the config).
-    #[arg(long, value_parser = aar_hil::control::turbulence::TurbulenceLevel::parse)]
-    turbulence: aar_hil::control::turbulence::TurbulenceLevel,
-    /// Campaign seed; run i uses a seed derived from it.
+    #[arg(long, required = true, value_parser = aar_hil::control::turbulence::TurbulenceLevel::parse)]
+    turbulence: Option<aar_hil::control::turbulence::TurbulenceLevel>,
+    /// Campaign seed; run i uses a seed derived from it and i alone.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Run only the K-th of N disjoint, contiguous ranges of the runs (0 <=
+    /// K < N); needs --jsonl, whose files `montecarlo merge` combines.
+    #[arg(long, value_name = "K/N", value_parser = Shard::parse, requires = "jsonl")]
+    shard: Option<Shard>,
     /// Where to write one CSV row per run.
     #[arg(long, default_value = "montecarlo.csv")]
     csv: PathBuf,
+    /// Also write the campaign and one JSON line per run here (the shard
+    /// file of --shard; a whole campaign is shard 0/1).
+    #[arg(long, value_name = "FILE.jsonl")]
+    jsonl: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum MonteCarloAction {
+    /// Combine the --jsonl files of a campaign's shards into the summary one
+    /// machine would print for the same runs; a shard that is missing or was
+    /// cut short is named, and nothing is summarised (exit 2).
+    Merge {
+        /// The shards' --jsonl files.
+        #[arg(required = true, value_name = "SHARD.jsonl")]
+        files: Vec<PathBuf>,
+    },
 }
 
 #[derive(Args)]
@@ -29,7 +54,14 @@ pub(crate) struct MarginsArgs {
 }
 
 pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
-    use aar_hil::control::montecarlo::{self, MonteCarloOptions};
+    use aar_hil::control::montecarlo::{self, Campaign, MonteCarloOptions, RunRow};
+    if let Some(MonteCarloAction::Merge { files }) = &args.action {
+        return run_merge(files);
+    }
+    let Some(turbulence) = args.turbulence else {
+        eprintln!("error: --turbulence is required");
+        return ExitCode::from(2);
+    };
     let cfg = match load(&args.config) {
         Ok(c) => c,
         Err(code) => return code,
@@ -38,13 +70,17 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
         eprintln!("error: --runs must be at least 1");
         return ExitCode::from(2);
     }
-    let opts = MonteCarloOptions { runs: args.runs, level: args.turbulence, seed: args.seed };
-    let step = (args.runs / 20).max(1);
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let range = shard.range(args.runs);
+    let opts = MonteCarloOptions { runs: args.runs, level: turbulence, seed: args.seed };
+    let step = (range.len() / 20).max(1);
     let start = std::time::Instant::now();
     eprintln!(
-        "montecarlo: {} runs, turbulence {}, seed {}, {} threads",
+        "montecarlo: runs {}..{} of {} (shard {shard}), turbulence {}, seed {}, {} threads",
+        range.start,
+        range.end,
         args.runs,
-        args.turbulence.name(),
+        turbulence.name(),
         args.seed,
         rayon::current_num_threads()
     );
@@ -53,7 +89,7 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
             eprintln!("montecarlo: {done}/{total} runs ({:.1} s)", start.elapsed().as_secs_f64());
         }
     };
-    let (records, summary) = match montecarlo::run(&cfg, &opts, progress) {
+    let (records, summary) = match montecarlo::run_range(&cfg, &opts, range, progress) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
@@ -65,8 +101,40 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
         return ExitCode::from(1);
     }
     eprintln!("montecarlo: wrote {} rows to {}", records.len(), args.csv.display());
-    println!("{}", summary.to_json(args.turbulence, args.seed));
-    ExitCode::SUCCESS
+    if let Some(path) = &args.jsonl {
+        let rows: Vec<RunRow> = records.iter().map(RunRow::from).collect();
+        let campaign = Campaign::of(&cfg, &opts);
+        if let Err(e) = montecarlo::shard::write(path, &campaign, shard, &rows, summary.wall_time_s) {
+            eprintln!("error: {}: {e}", path.display());
+            return ExitCode::from(1);
+        }
+        eprintln!("montecarlo: wrote shard {shard} to {}", path.display());
+    }
+    print_summary(&summary)
+}
+
+/// `montecarlo merge`: the summary of a campaign's shard files.
+fn run_merge(files: &[PathBuf]) -> ExitCode {
+    match aar_hil::control::montecarlo::shard::merge(files) {
+        Ok(summary) => print_summary(&summary),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn print_summary(summary: &aar_hil::control::montecarlo::Summary) -> ExitCode {
+    match summary.to_json() {
+        Ok(line) => {
+            print_line(&line);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: cannot write the summary: {e}");
+            ExitCode::from(1)
+        }
+    }
 }
 
 pub(crate) fn run_margins(args: MarginsArgs) -> ExitCode {

@@ -1,14 +1,25 @@
 //! Monte Carlo docking: many independent runs in parallel (rayon), each
 //! with its own turbulence, vision-noise stream and initial offset, all
 //! derived from one seed so any row can be reproduced.
+//!
+//! Run `i` of a campaign depends only on the campaign's seed and `i`, so a
+//! campaign can be cut into shards (disjoint ranges of `i`, [`shard`]) that
+//! run on different machines and merge into the summary one machine would
+//! have computed: the summary is a function of the per-run rows alone
+//! ([`RunRow`], the JSON-lines records), taken in run order.
 
+pub mod shard;
+
+use std::collections::BTreeMap;
 use std::io::Write;
+use std::ops::Range;
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use super::episode::{Episode, RunOutcome};
 use super::noise::{Gaussian, sub_seed};
@@ -33,8 +44,8 @@ pub struct RunRecord {
     pub outcome: RunOutcome,
 }
 
-/// The campaign's statistics.
-#[derive(Debug, Clone, PartialEq)]
+/// The campaign's statistics, and the last line `aar-hil montecarlo` prints.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub runs: usize,
     pub successes: usize,
@@ -46,10 +57,59 @@ pub struct Summary {
     pub p95_miss_m: f64,
     pub mean_miss_m: f64,
     pub max_miss_m: f64,
+    /// Turbulence level name.
+    pub turbulence: String,
     pub sigma_mps: f64,
+    /// Campaign seed.
+    pub seed: u64,
+    /// Time the runs took; for a merged campaign, the sum over its shards.
     pub wall_time_s: f64,
     /// Failed runs per final phase name.
-    pub failures: Vec<(String, usize)>,
+    pub failures: BTreeMap<String, usize>,
+}
+
+/// One run's result as a flat record: a JSON line of `--jsonl` and of a
+/// shard file, and what the summary is computed from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRow {
+    pub run: usize,
+    pub run_seed: u64,
+    pub offset_x_m: f64,
+    pub offset_y_m: f64,
+    pub offset_z_m: f64,
+    pub docked: bool,
+    pub final_state: String,
+    pub miss_m: f64,
+    pub closure_mps: Option<f64>,
+    pub contact_time_s: Option<f64>,
+    pub sim_time_s: f64,
+    pub attempts: u32,
+    pub frames: u64,
+    pub frames_dropped: u64,
+    pub reason: String,
+}
+
+impl From<&RunRecord> for RunRow {
+    fn from(r: &RunRecord) -> Self {
+        let o = &r.outcome;
+        Self {
+            run: r.run,
+            run_seed: r.run_seed,
+            offset_x_m: r.initial_offset_m.x,
+            offset_y_m: r.initial_offset_m.y,
+            offset_z_m: r.initial_offset_m.z,
+            docked: o.docked,
+            final_state: o.final_phase.name().to_string(),
+            miss_m: o.miss_m,
+            closure_mps: o.closure_at_contact_mps,
+            contact_time_s: o.contact_time_s,
+            sim_time_s: o.sim_time_s,
+            attempts: o.attempts,
+            frames: o.frames,
+            frames_dropped: o.frames_dropped,
+            reason: o.last_reason.clone(),
+        }
+    }
 }
 
 /// Errors of a campaign.
@@ -91,6 +151,17 @@ pub fn run(
     opts: &MonteCarloOptions,
     progress: impl Fn(usize, usize) + Sync,
 ) -> Result<(Vec<RunRecord>, Summary), MonteCarloError> {
+    run_range(cfg, opts, 0..opts.runs, progress)
+}
+
+/// Runs the members `runs` of the campaign (a shard of it, [`shard::Shard`])
+/// in parallel; the summary is over those runs.
+pub fn run_range(
+    cfg: &Config,
+    opts: &MonteCarloOptions,
+    runs: Range<usize>,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(Vec<RunRecord>, Summary), MonteCarloError> {
     if opts.runs == 0 {
         return Err(MonteCarloError::NoRuns);
     }
@@ -100,18 +171,47 @@ pub fn run(
     cfg.control.turbulence.sigma_mps = None;
     let start = Instant::now();
     let done = AtomicUsize::new(0);
-    let records: Result<Vec<RunRecord>, MonteCarloError> = (0..opts.runs)
+    let total = runs.len();
+    let records: Result<Vec<RunRecord>, MonteCarloError> = runs
         .into_par_iter()
         .map(|i| {
             let r = run_one(&cfg, i, opts.seed);
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, opts.runs);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             r
         })
         .collect();
     let records = records?;
-    let sigma = cfg.control.turbulence.sigma_at(cfg.world.altitude_m);
-    let summary = summarise(&records, sigma, start.elapsed().as_secs_f64());
+    let rows: Vec<RunRow> = records.iter().map(RunRow::from).collect();
+    let campaign = Campaign::of(&cfg, opts);
+    let summary = summarise(&rows, &campaign, start.elapsed().as_secs_f64());
     Ok((records, summary))
+}
+
+/// What makes two runs members of the same campaign: the same seed,
+/// turbulence and number of runs (the config is the user's to keep equal;
+/// its σ is recorded).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Campaign {
+    pub runs: usize,
+    pub seed: u64,
+    pub turbulence: String,
+    pub sigma_mps: f64,
+}
+
+impl Campaign {
+    /// The campaign `opts` asks for under `cfg`.
+    #[must_use]
+    pub fn of(cfg: &Config, opts: &MonteCarloOptions) -> Self {
+        let mut turbulence = cfg.control.turbulence.clone();
+        turbulence.level = opts.level;
+        turbulence.sigma_mps = None;
+        Self {
+            runs: opts.runs,
+            seed: opts.seed,
+            turbulence: opts.level.name().to_string(),
+            sigma_mps: turbulence.sigma_at(cfg.world.altitude_m),
+        }
+    }
 }
 
 /// Wilson score interval for `k` successes in `n` trials at z = 1.96.
@@ -138,18 +238,16 @@ pub fn percentile(values: &[f64], q: f64) -> f64 {
     v[rank - 1]
 }
 
-fn summarise(records: &[RunRecord], sigma_mps: f64, wall_time_s: f64) -> Summary {
-    let n = records.len();
-    let successes = records.iter().filter(|r| r.outcome.docked).count();
+/// The statistics of `rows` (in run order) of `campaign`.
+#[must_use]
+pub fn summarise(rows: &[RunRow], campaign: &Campaign, wall_time_s: f64) -> Summary {
+    let n = rows.len();
+    let successes = rows.iter().filter(|r| r.docked).count();
     let (ci95_low, ci95_high) = wilson95(successes, n);
-    let misses: Vec<f64> = records.iter().map(|r| r.outcome.miss_m).collect();
-    let mut failures: Vec<(String, usize)> = Vec::new();
-    for r in records.iter().filter(|r| !r.outcome.docked) {
-        let name = r.outcome.final_phase.name().to_string();
-        match failures.iter_mut().find(|(k, _)| *k == name) {
-            Some((_, c)) => *c += 1,
-            None => failures.push((name, 1)),
-        }
+    let misses: Vec<f64> = rows.iter().map(|r| r.miss_m).collect();
+    let mut failures = BTreeMap::new();
+    for r in rows.iter().filter(|r| !r.docked) {
+        *failures.entry(r.final_state.clone()).or_insert(0) += 1;
     }
     Summary {
         runs: n,
@@ -160,7 +258,9 @@ fn summarise(records: &[RunRecord], sigma_mps: f64, wall_time_s: f64) -> Summary
         p95_miss_m: percentile(&misses, 0.95),
         mean_miss_m: misses.iter().sum::<f64>() / n as f64,
         max_miss_m: misses.iter().copied().fold(0.0, f64::max),
-        sigma_mps,
+        turbulence: campaign.turbulence.clone(),
+        sigma_mps: campaign.sigma_mps,
+        seed: campaign.seed,
         wall_time_s,
         failures,
     }
@@ -206,25 +306,8 @@ pub fn write_csv(path: &Path, records: &[RunRecord]) -> Result<(), MonteCarloErr
 
 impl Summary {
     /// The last-line JSON object of `aar-hil montecarlo`.
-    #[must_use]
-    pub fn to_json(&self, level: TurbulenceLevel, seed: u64) -> String {
-        let failures: Vec<String> = self.failures.iter().map(|(k, v)| format!("\"{k}\":{v}")).collect();
-        format!(
-            "{{\"runs\":{},\"successes\":{},\"success_rate\":{:.4},\"ci95_low\":{:.4},\"ci95_high\":{:.4},\"p95_miss_m\":{:.4},\"mean_miss_m\":{:.4},\"max_miss_m\":{:.4},\"turbulence\":\"{}\",\"sigma_mps\":{:.3},\"seed\":{},\"wall_time_s\":{:.2},\"failures\":{{{}}}}}",
-            self.runs,
-            self.successes,
-            self.success_rate,
-            self.ci95_low,
-            self.ci95_high,
-            self.p95_miss_m,
-            self.mean_miss_m,
-            self.max_miss_m,
-            level.name(),
-            self.sigma_mps,
-            seed,
-            self.wall_time_s,
-            failures.join(",")
-        )
+    pub fn to_json(&self) -> serde_json::Result<String> {
+        serde_json::to_string(self)
     }
 }
 
