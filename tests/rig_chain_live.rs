@@ -205,8 +205,11 @@ fn draw_corners(frame: &Path, out: &Path) {
 
 #[test]
 fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
-    let _gige = common::emulator::lock_emulator();
+    // FlightGear's lock first, then the emulator's: the order of `flock
+    // /tmp/aar-hil-fgfs.lock make test`, whose emulator tests take the
+    // second inside the first, so the two never wait on each other.
     let _fg_lock = lock_flightgear();
+    let _gige = common::emulator::lock_emulator();
     let t0 = Instant::now();
     let dir = tempfile::tempdir().unwrap();
     let d = |n: &str| -> PathBuf { dir.path().join(n) };
