@@ -54,6 +54,19 @@ impl Spawned {
     }
 }
 
+impl Spawned {
+    /// Stops it (SIGTERM) and returns what it printed since its ready line
+    /// (the emulator's closing line: frames rendered, render time).
+    fn finish(mut self) -> String {
+        let _ = Command::new("kill").arg(self.child.id().to_string()).status();
+        let mut rest = String::new();
+        if let Some(out) = self.stdout.as_mut() {
+            let _ = std::io::Read::read_to_string(out, &mut rest);
+        }
+        rest
+    }
+}
+
 impl Drop for Spawned {
     fn drop(&mut self) {
         let _ = Command::new("kill").arg(self.child.id().to_string()).status();
@@ -98,6 +111,9 @@ struct RunFigures {
     docked: bool,
     latency_p50: f64,
     latency_p99: f64,
+    /// Medians over the frames: time in the vision, and waiting for it.
+    vision_ms_p50: f64,
+    queue_ms_p50: f64,
     summary: String,
 }
 
@@ -115,7 +131,8 @@ impl RunFigures {
             self.range_err.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| (a.min(e.1), b.max(e.1)));
         format!(
             "{} frames in {:.1} s ({:.1} frames/s); first lock at {:?}; tracked {:.1} % after lock; approach {far:.2} to {near:.2} m: \
-             range error mean {mean:+.2} %, worst {worst:.2} % over {} frames; latency p50 {} ms p99 {} ms; docked {}",
+             range error mean {mean:+.2} %, worst {worst:.2} % over {} frames; latency p50 {} ms p99 {} ms; \
+             vision p50 {:.1} ms, queue p50 {:.1} ms; docked {}",
             self.frames,
             self.sim_s,
             self.frames / self.sim_s,
@@ -124,6 +141,8 @@ impl RunFigures {
             self.range_err.len(),
             self.latency_p50,
             self.latency_p99,
+            self.vision_ms_p50,
+            self.queue_ms_p50,
             self.docked
         )
     }
@@ -175,8 +194,16 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
         docked: summary.contains("\"docked\":true"),
         latency_p50: json_number(&summary, "latency_ms_p50"),
         latency_p99: json_number(&summary, "latency_ms_p99"),
+        vision_ms_p50: median(col("vision_ms")),
+        queue_ms_p50: median(col("queue_ms")),
         summary,
     }
+}
+
+fn median(v: Vec<Option<f64>>) -> f64 {
+    let mut v: Vec<f64> = v.into_iter().flatten().collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 fn copy_doc(from: &Path, name: &str) {
@@ -354,7 +381,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     let without = run_rig(&fg, &config_path, &d("run-no-h"), "15", &["--no-screen"]);
     eprintln!("4. through the camera without H: {}", without.describe());
     let served = screen_cam.child.id();
-    drop(screen_cam);
+    eprintln!("   the screen camera: {}", screen_cam.finish().trim());
     drop(fg);
     eprintln!("whole test {:.0} s (screen camera pid {served})", t0.elapsed().as_secs_f64());
 

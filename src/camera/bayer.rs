@@ -7,7 +7,7 @@
 //! `COLOR_BayerRGGB2BGR` is the same value under an unambiguous name, and it is
 //! the one used here (shared reference `aravis.md` §5).
 
-use opencv::core::{Mat, Vec3b};
+use opencv::core::Mat;
 use opencv::imgproc;
 use opencv::prelude::*;
 
@@ -32,7 +32,10 @@ pub fn to_bgr(frame: &Frame) -> Result<Frame, CameraError> {
     let src = Mat::new_rows_cols_with_data::<u8>(rows, cols, &frame.data).map_err(cv_err("wrap"))?;
     let mut dst = Mat::default();
     imgproc::cvt_color_def(&src, &mut dst, code).map_err(cv_err("cvtColor"))?;
-    let bgr: Vec<u8> = dst.data_typed::<Vec3b>().map_err(cv_err("data"))?.iter().flat_map(|p| p.0).collect();
+    // One copy of the continuous BGR bytes: 3.7 MB for a 1292x964 frame, per
+    // frame, where a per-pixel iterator costs several times the demosaic
+    // itself in the test build (`benches/emulator.rs`).
+    let bgr: Vec<u8> = dst.data_bytes().map_err(cv_err("data"))?.to_vec();
     let mut out = Frame::new(frame.seq, frame.width, frame.height, PixelFormat::Bgr8, bgr, frame.stamp_ns)?;
     out.received_at = frame.received_at;
     Ok(out)
@@ -72,6 +75,7 @@ pub fn mosaic_rggb_from_bgr(bgr: &[u8], width: usize, height: usize) -> Vec<u8> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use opencv::core::Vec3b;
 
     /// Four flat colour quadrants: bilinear demosaicing is exact away from the
     /// quadrant edges, so the interior pixels must come back as they went in.

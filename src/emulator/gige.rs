@@ -99,6 +99,13 @@ impl FakeGigE {
         Ok(Self { gv: Some(gv), fake, slot })
     }
 
+    /// The frame period the client set (`AcquisitionFrameRate` is this
+    /// register of the fake's GenICam description), µs.
+    #[must_use]
+    pub fn frame_period_us(&self) -> Option<u32> {
+        self.fake.read_register(reg::FRAME_PERIOD_US).filter(|&p| p > 0)
+    }
+
     #[must_use]
     pub fn is_running(&self) -> bool {
         self.gv.as_ref().is_some_and(aravis::GvFakeCamera::is_running)

@@ -7,6 +7,7 @@
 //!   camera's stand-off, the rays of the sensor's pixels, the true homography.
 //! - [`render`]: image formation: perspective, lens distortion, defocus,
 //!   exposure and gain, shot and read noise, the RGGB mosaic.
+//! - [`noise`]: the sensor's unit-normal deviates, drawn from a bank made once.
 //! - [`screen`]: [`screen::ScreenCamera`], the pure API: a screen image in,
 //!   the camera's Bayer frame out, with the true H and camera model.
 //! - [`chessboard_target`]: a printed board at varied poses for the intrinsic calibration.
@@ -18,6 +19,7 @@
 
 pub mod chessboard_target;
 pub mod gige;
+pub mod noise;
 pub mod pattern_window;
 pub mod render;
 pub mod scene;

@@ -12,12 +12,19 @@
 //! Gaussian point spread of `defocus_sigma_px` sensor pixels applied to each
 //! site plane (half that in its own, half-resolution pixels), which is the
 //! optical blur sampled at those sites.
+//!
+//! The noise's unit-normal deviates come from a bank made once
+//! ([`super::noise`]): drawing 1.25 M fresh ones per frame cost more than
+//! the rest of the frame (`benches/emulator.rs`).
 
 use nalgebra::{Isometry3, Matrix3};
 use opencv::core::{self, Mat, Scalar, Size};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use std::sync::Mutex;
+
+use super::noise::{BANK_LEN, NoiseBank};
 use super::scene::{self, PlaneGrid, Rays};
 use crate::calibration::CameraModel;
 use crate::camera::{CameraError, Frame, PixelFormat};
@@ -74,18 +81,25 @@ impl Texture {
                 len: bgr.len(),
             });
         }
-        let mut planes: [Vec<f32>; 3] = [vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-        for (i, px) in bgr.chunks_exact(3).enumerate() {
-            planes[0][i] = lut[usize::from(px[2])];
-            planes[1][i] = lut[usize::from(px[1])];
-            planes[2][i] = lut[usize::from(px[0])];
+        let (rows, cols) = (size_i32(height, "too tall")?, size_i32(width, "too wide")?);
+        let zero = || {
+            Mat::new_rows_cols_with_default(rows, cols, core::CV_32FC1, Scalar::all(0.0))
+                .map_err(cv_err("texture"))
+        };
+        let (mut r, mut g, mut b) = (zero()?, zero()?, zero()?);
+        {
+            let (rd, gd, bd) = (
+                r.data_typed_mut::<f32>().map_err(cv_err("texture"))?,
+                g.data_typed_mut::<f32>().map_err(cv_err("texture"))?,
+                b.data_typed_mut::<f32>().map_err(cv_err("texture"))?,
+            );
+            for (((px, r), g), b) in bgr.chunks_exact(3).zip(rd).zip(gd).zip(bd) {
+                *r = lut[usize::from(px[2])];
+                *g = lut[usize::from(px[1])];
+                *b = lut[usize::from(px[0])];
+            }
         }
-        let [r, g, b] = planes;
-        Ok(Self {
-            planes: [mat_f32(&r, width, height)?, mat_f32(&g, width, height)?, mat_f32(&b, width, height)?],
-            grid,
-            surround,
-        })
+        Ok(Self { planes: [r, g, b], grid, surround })
     }
 
     /// A grey target: one radiance plane used for all three colours.
@@ -105,9 +119,12 @@ fn cv_err(op: &'static str) -> impl FnOnce(opencv::Error) -> CameraError {
     move |e| CameraError::OpenCv { seq: 0, op, reason: e.to_string() }
 }
 
+fn size_i32(v: u32, what: &'static str) -> Result<i32, CameraError> {
+    i32::try_from(v).map_err(|_| cv_err("size")(opencv::Error::new(0, what)))
+}
+
 fn mat_f32(values: &[f32], width: u32, height: u32) -> Result<Mat, CameraError> {
-    let rows = i32::try_from(height).map_err(|_| cv_err("size")(opencv::Error::new(0, "too tall")))?;
-    let cols = i32::try_from(width).map_err(|_| cv_err("size")(opencv::Error::new(0, "too wide")))?;
+    let (rows, cols) = (size_i32(height, "too tall")?, size_i32(width, "too wide")?);
     Mat::new_rows_cols_with_data::<f32>(rows, cols, values)
         .and_then(|m| m.try_clone())
         .map_err(cv_err("texture"))
@@ -117,9 +134,10 @@ fn mat_f32(values: &[f32], width: u32, height: u32) -> Result<Mat, CameraError> 
 pub struct View {
     pub cam_from_plane: Isometry3<f64>,
     pub grid: PlaneGrid,
-    /// CV_32FC2, (width/2)x(height/2): R sites, G sites on R rows, G sites
-    /// on B rows, B sites.
-    site_maps: [Mat; 4],
+    /// (width/2)x(height/2), R sites, G sites on R rows, G sites on B rows,
+    /// B sites: the texel each site sees, as OpenCV's fixed-point remap
+    /// pair (CV_16SC2 whole texels, CV_16UC1 1/32 fractions).
+    site_maps: [(Mat, Mat); 4],
 }
 
 /// Which colour plane each site samples, and its offset in the 2x2 cell.
@@ -130,7 +148,13 @@ pub struct Renderer {
     model: CameraModel,
     sensor: Sensor,
     rays: Rays,
+    /// The shot and read noise's deviates (`super::noise`); a lock so that
+    /// rendering stays `&self`.
+    noise: Mutex<NoiseBank>,
 }
+
+/// The noise bank's seed: the frames of a run are reproducible.
+const NOISE_SEED: u64 = 0x5eed_0f5e_4504;
 
 impl Renderer {
     /// Precomputes the undistorted ray of every sensor pixel. The sensor
@@ -147,7 +171,9 @@ impl Renderer {
             });
         }
         let rays = Rays::of(&model);
-        Ok(Self { model, sensor, rays })
+        let site_len = model.width as usize / 2 * (model.height as usize / 2);
+        let noise = Mutex::new(NoiseBank::new(BANK_LEN.max(4 * site_len), NOISE_SEED));
+        Ok(Self { model, sensor, rays, noise })
     }
 
     #[must_use]
@@ -177,9 +203,15 @@ impl Renderer {
             let m = Mat::new_rows_cols_with_data::<f32>(hh as i32, (hw * 2) as i32, &flat)
                 .and_then(|m| m.reshape(2, hh as i32).and_then(|r| r.try_clone()))
                 .map_err(cv_err("site map"))?;
-            site_maps.push(m);
+            // `remap` with INTER_LINEAR turns float maps into this fixed-point
+            // pair (1/32 px) on every call; converted once here, the frames
+            // are the same and each remap skips that pass.
+            let (mut xy, mut frac) = (Mat::default(), Mat::default());
+            imgproc::convert_maps(&m, &core::no_array(), &mut xy, &mut frac, core::CV_16SC2, false)
+                .map_err(cv_err("site map"))?;
+            site_maps.push((xy, frac));
         }
-        let site_maps: [Mat; 4] =
+        let site_maps: [(Mat, Mat); 4] =
             site_maps.try_into().map_err(|_| cv_err("site map")(opencv::Error::new(0, "count")))?;
         Ok(View { cam_from_plane, grid, site_maps })
     }
@@ -213,13 +245,13 @@ impl Renderer {
         let mut mosaic = vec![0u8; w * h];
         let mut sampled = Mat::default();
         let mut blurred = Mat::default();
-        let mut noise = Mat::default();
+        let mut noise = self.noise.lock().map_err(|_| cv_err("noise")(opencv::Error::new(0, "poisoned")))?;
         for (site, &(plane, dy, dx)) in SITES.iter().enumerate() {
             imgproc::remap(
                 &texture.planes[plane],
                 &mut sampled,
-                &view.site_maps[site],
-                &core::no_array(),
+                &view.site_maps[site].0,
+                &view.site_maps[site].1,
                 imgproc::INTER_LINEAR,
                 core::BORDER_CONSTANT,
                 Scalar::all(f64::from(texture.surround)),
@@ -240,17 +272,8 @@ impl Renderer {
             } else {
                 &sampled
             };
-            if noise.size().ok() != lum.size().ok() {
-                noise = Mat::new_size_with_default(
-                    lum.size().map_err(cv_err("size"))?,
-                    core::CV_32FC1,
-                    Scalar::all(0.0),
-                )
-                .map_err(cv_err("noise"))?;
-            }
-            core::randn(&mut noise, &Scalar::all(0.0), &Scalar::all(1.0)).map_err(cv_err("randn"))?;
             let lum = lum.data_typed::<f32>().map_err(cv_err("data"))?;
-            let z = noise.data_typed::<f32>().map_err(cv_err("data"))?;
+            let z = noise.draw(lum.len());
             // f32 per pixel: the noise is far above its rounding.
             let (epr, full, read2, black, dpe) = (
                 e_per_radiance as f32,

@@ -60,6 +60,11 @@ impl ScreenCamera {
     }
 
     #[must_use]
+    pub fn display(&self) -> Display {
+        self.display
+    }
+
+    #[must_use]
     pub fn standoff(&self) -> &StandOff {
         &self.standoff
     }

@@ -208,6 +208,7 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
     let mut render_ms = Vec::new();
     let mut seq = 0u64;
     let mut failures = 0u32;
+    let mut screen_due = Instant::now();
     while !(opts.stop)() && opts.duration.is_none_or(|d| t0.elapsed() < d) {
         if !gige.is_running() {
             return Err(ServeError::GigE("the fake camera stopped".into()));
@@ -215,6 +216,18 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
         let (exposure_us, gain_raw) = slot.exposure_and_gain();
         // The fake's GainRaw is taken as decibels, as the Manta's Gain is.
         let (exposure_us, gain_db) = (f64::from(exposure_us.max(1)), f64::from(gain_raw));
+        // Render only as often as the client takes frames: at the rate it
+        // set, not the settings' (a frame rendered between two fills is
+        // never sent). The capture's own pacing is the settings' rate.
+        if matches!(producer, Producer::Screen { .. })
+            && let Some(p) = gige.frame_period_us()
+        {
+            let now = Instant::now();
+            if screen_due > now {
+                std::thread::sleep(screen_due - now);
+            }
+            screen_due = (screen_due + Duration::from_micros(u64::from(p))).max(Instant::now());
+        }
         let frame = match &mut producer {
             Producer::Screen { capture, camera } => match capture.next_frame() {
                 Ok(Some(screen)) => {
