@@ -18,6 +18,11 @@
 //!
 //! Figures are printed (`--no-capture`); with AAR_HIL_DOCS_DIR set, the
 //! pictures of docs/rig-procedure.md are copied there.
+//!
+//! On this project's loaded 2-core machine the test fails at step 3: in the
+//! test build the daemon's vision takes 128 to 207 ms per 1292x964 frame,
+//! at 30 and at 15 frames/s alike (docs/rig-procedure.md, "Where the time
+//! goes"), so the chain falls behind and loses track before docking.
 
 mod common;
 
