@@ -11,6 +11,11 @@
 //! 2. validation ([`Validate`]), which checks every value and reports *all*
 //!    problems at once, so an operator fixes a file in one go.
 //!
+//! Between the two, every key that names a file ([`Config::files_mut`]) is
+//! made relative to the config file's own folder, not to the working
+//! directory: a service runs from `/`, and a config moved together with the
+//! files beside it keeps working.
+//!
 //! Sections are owned by the modules that use them (the FlightGear output's
 //! section lives in [`crate::flightgear::config`]); this module only composes
 //! them and provides the validation machinery.
@@ -53,14 +58,45 @@ impl Config {
     /// Parses and validates TOML text; `origin` names the file in errors.
     pub fn from_toml_str(text: &str, origin: &Path) -> Result<Config, ConfigError> {
         let deserializer = toml::Deserializer::parse(text).map_err(|e| parse_error(text, origin, "", &e))?;
-        let config: Config = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+        let mut config: Config = serde_path_to_error::deserialize(deserializer).map_err(|e| {
             let key = e.path().to_string();
             parse_error(text, origin, &key, e.inner())
         })?;
+        config.resolve_files(origin.parent().unwrap_or(Path::new("")));
         let mut v = Validator::new();
         config.validate(&mut v);
         v.finish(origin)?;
         Ok(config)
+    }
+
+    /// Every key that names a file, with its dotted name: the one list that
+    /// [`Config::load`] resolves against the config's folder (and that the
+    /// install test checks are all installed). A new path key goes here.
+    pub fn files_mut(&mut self) -> Vec<(&'static str, &mut PathBuf)> {
+        let mut files = Vec::new();
+        if let Some(p) = self.vision.markers_csv.as_mut() {
+            files.push(("vision.markers_csv", p));
+        }
+        if let Some(r) = self.camera.as_mut().and_then(|c| c.replay.as_mut()) {
+            files.push(("camera.replay.path", &mut r.path));
+        }
+        files
+    }
+
+    /// The files the config names (resolved), with their keys.
+    #[must_use]
+    pub fn files(&self) -> Vec<(&'static str, PathBuf)> {
+        let mut copy = self.clone();
+        copy.files_mut().into_iter().map(|(k, p)| (k, p.clone())).collect()
+    }
+
+    /// Joins every relative file name to `base` (the config's folder).
+    fn resolve_files(&mut self, base: &Path) {
+        for (_, path) in self.files_mut() {
+            if path.is_relative() && !path.as_os_str().is_empty() {
+                *path = base.join(&*path);
+            }
+        }
     }
 }
 
@@ -289,6 +325,77 @@ mod tests {
                 proptest::prop_assert!(e.to_string().starts_with("m.toml: "), "{}", e);
             }
         }
+    }
+
+    #[test]
+    fn file_keys_are_relative_to_the_config_file_not_the_working_directory() {
+        let text = std::fs::read_to_string(shipped("hil.toml")).unwrap().replace(
+            "source = \"aravis\"",
+            "source = \"replay\"\n\n[camera.replay]\npath = \"../recordings/approach.mcap\"",
+        );
+        let cfg = Config::from_toml_str(&text, Path::new("/etc/aar-hil/config/hil.toml")).unwrap();
+        let files = cfg.files();
+        assert_eq!(
+            files,
+            vec![
+                ("vision.markers_csv", PathBuf::from("/etc/aar-hil/config/markers.csv")),
+                ("camera.replay.path", PathBuf::from("/etc/aar-hil/config/../recordings/approach.mcap")),
+            ]
+        );
+        // Absolute names stay as written; a config named without a folder
+        // keeps its relative names (the working directory is its folder).
+        let absolute = text.replace("\"markers.csv\"", "\"/opt/leds.csv\"");
+        let cfg = Config::from_toml_str(&absolute, Path::new("hil.toml")).unwrap();
+        assert_eq!(cfg.vision.markers_csv.as_deref(), Some(Path::new("/opt/leds.csv")));
+        assert_eq!(cfg.files()[1].1, PathBuf::from("../recordings/approach.mcap"));
+    }
+
+    /// A guard on [`Config::files_mut`]: every string of a shipped config
+    /// that names an existing file or folder beside the config must be a key
+    /// the loader resolves, or it would be looked up from the working
+    /// directory again.
+    #[test]
+    fn every_file_a_shipped_config_names_is_a_resolved_key() {
+        fn strings(prefix: &str, value: &toml::Value, out: &mut Vec<(String, String)>) {
+            match value {
+                toml::Value::String(s) => out.push((prefix.to_string(), s.clone())),
+                toml::Value::Table(t) => {
+                    for (k, v) in t {
+                        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                        strings(&key, v, out);
+                    }
+                }
+                toml::Value::Array(a) => a.iter().for_each(|v| strings(prefix, v, out)),
+                _ => {}
+            }
+        }
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
+        let mut checked = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "toml") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path).unwrap();
+            let cfg = Config::load(&path).unwrap();
+            let keys: Vec<&str> = cfg.files().iter().map(|(k, _)| *k).collect();
+            let mut all = Vec::new();
+            strings("", &toml::Value::Table(text.parse::<toml::Table>().unwrap()), &mut all);
+            for (key, value) in all {
+                if !value.is_empty() && dir.join(&value).exists() {
+                    assert!(
+                        keys.contains(&key.as_str()),
+                        "{}: {key} = {value:?} is not in Config::files_mut",
+                        path.display()
+                    );
+                    checked += 1;
+                }
+            }
+            for (key, file) in cfg.files() {
+                assert!(file.exists(), "{}: {key} = {} does not exist", path.display(), file.display());
+            }
+        }
+        assert!(checked >= 3, "only {checked} file keys found in the shipped configs");
     }
 
     #[test]

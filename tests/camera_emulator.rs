@@ -220,14 +220,19 @@ fn a_killed_emulator_is_reported_and_frames_resume_after_its_restart() {
 /// The shipped rig config, pointed at the emulator with the Manta's region.
 fn emulator_config(dir: &Path) -> PathBuf {
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hil.toml");
-    let text = std::fs::read_to_string(shipped).unwrap();
+    let text = std::fs::read_to_string(&shipped).unwrap();
     let text = text.replace(
         "address = \"192.168.10.20\"",
         "address = \"127.0.0.1\"\nregion = { x = 0, y = 0, width = 1292, height = 964 }",
     );
     assert!(text.contains("127.0.0.1"));
     let path = dir.join(format!("aar-hil-emu-{}.toml", std::process::id()));
-    std::fs::write(&path, text).unwrap();
+    // The config's files are named relative to it: the LED layout beside it.
+    std::fs::write(
+        &path,
+        text.replace("\"markers.csv\"", &format!("\"{}\"", shipped.with_file_name("markers.csv").display())),
+    )
+    .unwrap();
     path
 }
 

@@ -52,12 +52,14 @@ fn setup(name: &str) -> (PathBuf, PathBuf, Vec<Vec<u8>>) {
         all.push(px);
     }
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml");
-    let mut text = std::fs::read_to_string(shipped).unwrap();
+    let mut text = std::fs::read_to_string(&shipped).unwrap();
     text.push_str(&format!(
         "\n[camera]\nsource = \"replay\"\n\n[camera.replay]\npath = \"{}\"\npace = \"real_time\"\nlooping = true\nframe_rate_hz = 30.0\n",
         images.display()
     ));
     let config = dir.join("record.toml");
+    // The config's files are named relative to it: the LED layout beside it.
+    std::fs::copy(shipped.with_file_name("markers.csv"), dir.join("markers.csv")).unwrap();
     std::fs::write(&config, text).unwrap();
     (dir, config, all)
 }

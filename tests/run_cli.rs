@@ -55,7 +55,7 @@ fn bad_marker_file_exits_2_naming_the_file_and_key() {
     let dir = tempfile::tempdir().unwrap();
     let (_cfg_dir, config) = rig_config(
         dir.path(),
-        &[("markers_csv = \"config/markers.csv\"", "markers_csv = \"/nonexistent/leds.csv\"")],
+        &[("markers_csv = \"markers.csv\"", "markers_csv = \"/nonexistent/leds.csv\"")],
     );
     let out = run(&config, &[], &dir.path().join("out"));
     let err = String::from_utf8_lossy(&out.stderr);
@@ -73,6 +73,39 @@ fn the_same_config_with_good_files_runs() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let last: serde_json::Value = serde_json::from_str(stdout.trim_end().lines().last().unwrap()).unwrap();
     assert_eq!(last["frames"], 1, "{last}");
+}
+
+/// The files a config names are found beside the config, whatever the
+/// working directory (a service runs from `/`); the same names from the
+/// config's own folder or from `/` give the same run.
+#[test]
+fn files_the_config_names_are_relative_to_the_config_not_the_working_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_cfg_dir, config) = rig_config(dir.path(), &[]);
+    let beside = config.parent().unwrap().join("frames");
+    std::fs::rename(dir.path().join("frames"), &beside).unwrap();
+    let text = std::fs::read_to_string(&config).unwrap();
+    let named = format!("path = \"{}\"", dir.path().join("frames").display());
+    assert!(text.contains(&named) && text.contains("markers_csv = \"markers.csv\""), "{text}");
+    std::fs::write(&config, text.replace(&named, "path = \"frames\"")).unwrap();
+    let run_from = |cwd: &Path| {
+        common::aar_hil()
+            .current_dir(cwd)
+            .args(["run", "--duration", "1", "--config"])
+            .arg(&config)
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .output()
+            .unwrap()
+    };
+    for cwd in [Path::new("/"), dir.path()] {
+        let out = run_from(cwd);
+        assert!(out.status.success(), "from {}: {}", cwd.display(), String::from_utf8_lossy(&out.stderr));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let last: serde_json::Value =
+            serde_json::from_str(stdout.trim_end().lines().last().unwrap()).unwrap();
+        assert_eq!(last["frames"], 1, "from {}: {last}", cwd.display());
+    }
 }
 
 /// `run --fg-view` keeps FlightGear's view at the tanker camera through the

@@ -209,10 +209,7 @@ fn bad_marker_file_exits_2_naming_the_file_and_key() {
         (malformed.display().to_string(), "line 2"),
         (three.display().to_string(), "LED"),
     ] {
-        let out = run_with_config(&[(
-            "markers_csv = \"config/markers.csv\"",
-            &format!("markers_csv = \"{file}\""),
-        )]);
+        let out = run_with_config(&[("markers_csv = \"markers.csv\"", &format!("markers_csv = \"{file}\""))]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{file}: {err}");
         assert!(err.contains("vision.markers_csv") && err.contains(&file), "{file}: {err}");

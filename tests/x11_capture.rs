@@ -131,12 +131,10 @@ fn sim_checks_the_window_size_and_then_the_property_server() {
     drop(x);
 
     let x = common::xvfb::Xvfb::start(1024, 768);
-    let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(repo.join("config/fg-loop.toml"))
         .unwrap()
         .replace("# region = [0, 0, 700, 540]", "region = [100, 50, 700, 540]\n#");
-    let config = dir.path().join("fg-loop.toml");
-    std::fs::write(&config, text).unwrap();
+    let (_config_dir, config) = common::config_in_temp("fg-loop.toml", &text);
     let out = common::aar_hil()
         .current_dir(&repo)
         .args(["sim", "--camera", "flightgear", "--duration", "1", "--fg-display", &x.display])

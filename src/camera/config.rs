@@ -13,7 +13,7 @@
 //! frame_rate_hz = 30.0
 //!
 //! [camera.replay]
-//! path = "recordings/approach.mcap"   # or a folder of PNG/JPEG images
+//! path = "recordings/approach.mcap"   # or a folder of PNG/JPEG images; beside the config
 //! pace = "real_time"                  # or "fast"
 //! ```
 
@@ -178,7 +178,7 @@ impl Validate for AravisConfig {
 #[serde(deny_unknown_fields)]
 pub struct ReplayConfig {
     /// An `.mcap` file or a folder of PNG/JPEG images. Relative paths are
-    /// taken from the working directory.
+    /// taken from the config file's folder ([`crate::config::Config::load`]).
     pub path: PathBuf,
     #[serde(default = "default_pace")]
     pub pace: Pace,

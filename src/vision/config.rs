@@ -65,7 +65,7 @@ pub struct VisionConfig {
     /// ahead of the camera at the boom's 30° elevation.
     pub initial_pose: Option<[f64; 6]>,
     /// A marker layout CSV (header `x,y,z`); relative paths are relative to
-    /// the working directory. Takes precedence over `markers_m`.
+    /// the config file's folder. Takes precedence over `markers_m`.
     pub markers_csv: Option<PathBuf>,
     /// The marker layout inline, metres; default: the shipped seven LEDs.
     pub markers_m: Option<Vec<[f64; 3]>>,

@@ -20,8 +20,26 @@ pub fn sim_config_with(replacements: &[(&str, &str)]) -> (tempfile::TempDir, Pat
         assert!(text.contains(from), "config/sim.toml has no {from:?}");
         text = text.replace(from, to);
     }
+    config_in_temp("sim.toml", &text)
+}
+
+/// Writes config `text` as `config/NAME` of a fresh temporary directory laid
+/// out like the repository: the other files of `config/` and the
+/// `calibration/` folder are linked beside it, so the file names a shipped
+/// config holds (relative to the config's folder) still resolve.
+pub fn config_in_temp(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
+    let repo = fgfs::repo();
     let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("sim.toml");
+    let config_dir = dir.path().join("config");
+    std::fs::create_dir(&config_dir).unwrap();
+    for entry in std::fs::read_dir(repo.join("config")).unwrap() {
+        let entry = entry.unwrap();
+        if entry.file_name() != name {
+            std::os::unix::fs::symlink(entry.path(), config_dir.join(entry.file_name())).unwrap();
+        }
+    }
+    std::os::unix::fs::symlink(repo.join("calibration"), dir.path().join("calibration")).unwrap();
+    let path = config_dir.join(name);
     std::fs::write(&path, text).unwrap();
     (dir, path)
 }
