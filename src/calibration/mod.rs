@@ -3,8 +3,8 @@
 //!
 //! - [`model`]: the pinhole model with Brown-Conrady distortion (OpenCV's
 //!   k1, k2, p1, p2, k3), projection and point undistortion.
-//! - [`model_file`]: the model on disk, as OpenCV FileStorage YAML or ROS
-//!   `camera_info` YAML.
+//! - [`model_file`]: the model on disk, as OpenCV FileStorage (YAML, XML or
+//!   JSON) or ROS `camera_info` YAML.
 //! - [`chessboard`]: the calibration target and its corner detector.
 //! - [`calibrate`]: calibration from chessboard images, with per-view errors.
 //! - [`undistort`]: full-frame remap tables and point undistortion.

@@ -1,21 +1,24 @@
 //! The camera model on disk, in the two formats calibrations travel in.
 //!
-//! - **OpenCV FileStorage YAML**, with the keys OpenCV's calibration sample
+//! - **OpenCV FileStorage** YAML, XML or JSON (whichever the sample was told
+//!   to write: `-o=camera.xml`), with the keys OpenCV's calibration sample
 //!   (`samples/cpp/calibration.cpp`) writes: `image_width`, `image_height`,
-//!   `camera_matrix` and `distortion_coefficients` as `!!opencv-matrix`, and
-//!   `avg_reprojection_error`. Written through OpenCV's own `FileStorage`, so
-//!   `cv::FileStorage` reads it back by construction; doubles are written with
-//!   17 significant digits, so a model reads back bit for bit.
+//!   `camera_matrix` and `distortion_coefficients` as `opencv-matrix`, and
+//!   `avg_reprojection_error`. Written here as YAML through OpenCV's own
+//!   `FileStorage`, so `cv::FileStorage` reads it back by construction;
+//!   doubles are written with 17 significant digits, so a model reads back
+//!   bit for bit.
 //! - **ROS `camera_info` YAML** (`camera_calibration_parsers`): `image_width`,
 //!   `image_height`, `camera_name`, `camera_matrix`, `distortion_model:
 //!   plumb_bob`, `distortion_coefficients`, `rectification_matrix`,
 //!   `projection_matrix`, each matrix a map of `rows`, `cols`, `data`.
 //!
-//! Both are read by OpenCV's YAML parser. An `!!opencv-matrix` node is itself a
-//! map of `rows`, `cols`, `dt`, `data`, so one matrix reader serves both; a ROS
-//! file lacks the `%YAML:1.0` line OpenCV needs to recognise YAML, so it is
-//! supplied before parsing. [`load`] tells the formats apart by the
-//! `distortion_model` key, which only ROS files have.
+//! Both are read by OpenCV's `FileStorage` parser. An `opencv-matrix` node is
+//! itself a map of `rows`, `cols`, `dt`, `data`, so one matrix reader serves
+//! both; a ROS file lacks the `%YAML:1.0` line OpenCV needs to recognise YAML,
+//! so it is supplied before parsing (never in front of XML or JSON, which
+//! OpenCV recognises by their first character). [`load`] tells the formats
+//! apart by the `distortion_model` key, which only ROS files have.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -35,7 +38,7 @@ pub enum ModelFileError {
         #[source]
         source: std::io::Error,
     },
-    #[error("{path}: not a YAML file OpenCV can parse: {reason}")]
+    #[error("{path}: not a YAML, XML or JSON file OpenCV's FileStorage can parse: {reason}")]
     Parse { path: PathBuf, reason: String },
     #[error("{path}: key `{key}` is missing")]
     MissingKey { path: PathBuf, key: String },
@@ -48,7 +51,7 @@ pub enum ModelFileError {
 /// The two on-disk formats.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ModelFormat {
-    /// OpenCV FileStorage YAML, as OpenCV's calibration sample writes it.
+    /// OpenCV FileStorage (YAML, XML or JSON), as OpenCV's calibration sample writes it.
     OpenCv,
     /// ROS `camera_info` YAML with the `plumb_bob` distortion model.
     Ros,
@@ -100,7 +103,7 @@ pub fn load(path: impl AsRef<Path>) -> Result<StoredModel, ModelFileError> {
 /// Parses the text of a model file; `path` only names it in errors.
 pub fn parse(path: &Path, text: &str) -> Result<StoredModel, ModelFileError> {
     let r = Reader { path };
-    let fs = open_yaml(path, text)?;
+    let fs = open_storage(path, text)?;
     let root = fs.root(0).map_err(|e| r.parse_err(&e))?;
     let width = r.positive_int(&root, "image_width")?;
     let height = r.positive_int(&root, "image_height")?;
@@ -156,11 +159,15 @@ pub fn parse(path: &Path, text: &str) -> Result<StoredModel, ModelFileError> {
     Ok(stored)
 }
 
-/// Parses YAML text with OpenCV's parser. OpenCV recognises YAML only by a
-/// leading `%YAML` directive, which is supplied where it is missing.
-pub(super) fn open_yaml(path: &Path, text: &str) -> Result<FileStorage, ModelFileError> {
-    let doc = if text.trim_start().starts_with("%YAML") {
-        text.to_owned()
+/// Parses FileStorage text (YAML, XML or JSON) with OpenCV's parser.
+/// OpenCV tells the formats apart by their start: `%YAML`, `{` (JSON), and
+/// anything else is taken for XML (`<?xml`, `<opencv_storage>`). A YAML file
+/// without the directive (as ROS writes them) would be read as XML, so the
+/// directive is supplied unless the text starts as one of the three.
+pub(super) fn open_storage(path: &Path, text: &str) -> Result<FileStorage, ModelFileError> {
+    let start = text.trim_start_matches(|c: char| c.is_whitespace() || c == '\u{feff}');
+    let doc = if ["%YAML", "{", "<"].iter().any(|s| start.starts_with(s)) {
+        start.to_owned()
     } else {
         format!("%YAML:1.0\n---\n{text}")
     };
@@ -420,6 +427,49 @@ mod tests {
         assert_eq!(s.avg_reprojection_error_px, Some(0.123_456_789));
     }
 
+    /// A file as OpenCV's calibration sample writes it, in `format`
+    /// (`FileStorage_FORMAT_XML`, `_JSON` or `_YAML`): its keys and types, the
+    /// distortion a 5x1 column, written by OpenCV's own `FileStorage`.
+    fn calibration_sample_file(format: i32, m: &CameraModel) -> String {
+        let flags = opencv::core::FileStorage_WRITE | opencv::core::FileStorage_MEMORY | format;
+        let mut fs = FileStorage::new(".xml", flags, "").unwrap();
+        fs.write_str("calibration_time", "Mon Jan  1 12:00:00 2024").unwrap();
+        fs.write_i32("nr_of_frames", 14).unwrap();
+        fs.write_i32("image_width", to_i32(m.width)).unwrap();
+        fs.write_i32("image_height", to_i32(m.height)).unwrap();
+        fs.write_i32("board_width", 9).unwrap();
+        fs.write_i32("board_height", 6).unwrap();
+        fs.write_f64("square_size", 0.025).unwrap();
+        fs.write_i32("flags", 0).unwrap();
+        let k = Mat::from_slice_2d(&[[m.fx, 0.0, m.cx], [0.0, m.fy, m.cy], [0.0, 0.0, 1.0]]).unwrap();
+        fs.write_mat("camera_matrix", &k).unwrap();
+        let d = Mat::from_slice(&m.dist).unwrap().reshape(1, 5).unwrap().try_clone().unwrap();
+        fs.write_mat("distortion_coefficients", &d).unwrap();
+        fs.write_f64("avg_reprojection_error", 0.375).unwrap();
+        let per_view =
+            Mat::from_slice(&[0.3f32, 0.4, 0.35]).unwrap().reshape(1, 3).unwrap().try_clone().unwrap();
+        fs.write_mat("per_view_reprojection_errors", &per_view).unwrap();
+        fs.release_and_get_string().unwrap()
+    }
+
+    #[test]
+    fn opencv_xml_json_and_yaml_files_as_the_calibration_sample_writes_them_are_read() {
+        for (format, starts) in [
+            (opencv::core::FileStorage_FORMAT_XML, "<?xml"),
+            (opencv::core::FileStorage_FORMAT_JSON, "{"),
+            (opencv::core::FileStorage_FORMAT_YAML, "%YAML"),
+        ] {
+            let text = calibration_sample_file(format, &model());
+            assert!(text.starts_with(starts), "{text}");
+            let s = parse(Path::new("camera.xml"), &text).unwrap_or_else(|e| panic!("{starts}: {e}\n{text}"));
+            assert_eq!(s.model, model(), "{starts}");
+            assert_eq!(s.format, ModelFormat::OpenCv);
+            assert_eq!(s.avg_reprojection_error_px, Some(0.375));
+            // Leading blank lines (a hand-edited file) change nothing.
+            assert_eq!(parse(Path::new("c"), &format!("\n  \n{text}")).unwrap().model, model(), "{starts}");
+        }
+    }
+
     #[test]
     fn ros_format_round_trips_exactly() {
         let p = tmp("ros.yaml");
@@ -481,7 +531,11 @@ mod tests {
         let e = parse(p, &format!("{base}{}", k.replace("cols: 3", "cols: 2"))).unwrap_err().to_string();
         assert!(e.contains("`camera_matrix.data`: 9 numbers for a 3x2 matrix"), "{e}");
         let e = parse(p, "image_width: [").unwrap_err().to_string();
-        assert!(e.starts_with("rig.yml: not a YAML file OpenCV can parse"), "{e}");
+        assert!(e.starts_with("rig.yml: not a YAML, XML or JSON file OpenCV's FileStorage can parse"), "{e}");
+        for broken in ["<?xml version=\"1.0\"?>\n<opencv_storage><image_width>7", "{ \"image_width\": "] {
+            let e = parse(p, broken).unwrap_err().to_string();
+            assert!(e.starts_with("rig.yml: not a YAML, XML or JSON file"), "{broken}: {e}");
+        }
         let e = CameraModel::load("/nonexistent/rig.yml").unwrap_err().to_string();
         assert!(e.starts_with("/nonexistent/rig.yml: "), "{e}");
     }

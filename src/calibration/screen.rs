@@ -287,7 +287,7 @@ impl ScreenHomography {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ModelFileError::Io { path: path.to_owned(), source: e })?;
         let r = Reader { path };
-        let fs = model_file::open_yaml(path, &text)?;
+        let fs = model_file::open_storage(path, &text)?;
         let root = fs.root(0).map_err(|e| r.parse_err(&e))?;
         let h = r.matrix(&root, "camera_from_screen", 3, 3)?;
         let rms = r.required(&root, "rms_px")?;
