@@ -126,3 +126,26 @@ fn realtime_does_not_wait_out_a_long_gap_in_the_recording() {
     assert!(took >= Duration::from_millis(1900), "took {took:?}");
     assert!(took < Duration::from_secs(6), "took {took:?}: the gap was waited out");
 }
+
+/// Every file of an image folder gets its row, in name order, the broken
+/// ones with their error; the replay goes on after them. An image whose
+/// header declares 20000x20000 pixels is refused by its header.
+#[test]
+fn every_file_of_a_folder_gets_a_row_with_its_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = folder_with_stamps(dir.path(), &[0, GAP_NS, 2 * GAP_NS, 3 * GAP_NS]);
+    std::fs::write(frames.join("f001.png"), b"").unwrap();
+    let mut huge = std::fs::read(frames.join("f000.png")).unwrap();
+    huge[16..24].copy_from_slice(&[0, 0, 0x4e, 0x20, 0, 0, 0x4e, 0x20]);
+    std::fs::write(frames.join("f002.png"), huge).unwrap();
+    let csv = dir.path().join("t.csv");
+    let (out, _) = replay(&frames, "fast", &csv);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), 4, "{text}");
+    assert!(rows[0].starts_with("0,0,"), "{}", rows[0]);
+    assert!(rows[1].starts_with("1,") && rows[1].contains("f001.png (frame 1): empty file"), "{}", rows[1]);
+    assert!(rows[2].starts_with("2,") && rows[2].contains("20000x20000"), "{}", rows[2]);
+    assert!(rows[3].starts_with(&format!("3,{},", 3 * GAP_NS)) && rows[3].ends_with(','), "{}", rows[3]);
+}

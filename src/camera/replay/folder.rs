@@ -5,8 +5,13 @@
 //! `timestamps.csv` beside the images (header `frame,stamp_ns`, one row per
 //! image, `frame` the 0-based index in name order), else from a fixed frame
 //! rate. Images are decoded one at a time as they are read, so a folder of any
-//! length replays in constant memory; the first image is decoded at open so
-//! that an unusable folder fails at once.
+//! length replays in constant memory. Each image's header is read before it
+//! is decoded ([`super::image_header`]): a size other than the folder's, or
+//! one too large to decode, is refused unread. Every image is one frame or
+//! one error, in name order: an empty or broken file is reported and the
+//! replay goes on with the next ([`Clip::errors_are_per_frame`]), so each
+//! file gets its telemetry row. The folder's size is the first readable
+//! header's, so a folder with none fails at open.
 
 use std::path::{Path, PathBuf};
 
@@ -16,6 +21,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::Clip;
+use super::image_header;
 use crate::camera::{CameraError, Frame, PixelFormat};
 
 /// The side file with per-frame timestamps.
@@ -26,14 +32,18 @@ pub struct ImageFolder {
     dir: PathBuf,
     files: Vec<PathBuf>,
     stamps_ns: Vec<u64>,
-    /// Width, height and format of the first image; every other must match.
-    shape: (u32, u32, PixelFormat),
+    /// Width and height of the first image with a readable header; every
+    /// other must match.
+    size: (u32, u32),
+    /// The first decoded image's format; every other must match.
+    format: Option<PixelFormat>,
     next: usize,
 }
 
 impl ImageFolder {
-    /// Lists the images, reads the timestamps and decodes the first image.
-    /// `frame_rate_hz` is used only when the folder has no `timestamps.csv`.
+    /// Lists the images, reads the timestamps and the folder's image size
+    /// (the first readable header's). `frame_rate_hz` is used only when the
+    /// folder has no `timestamps.csv`.
     pub fn open(dir: &Path, frame_rate_hz: f64) -> Result<Self, CameraError> {
         let io = |path: &Path| {
             let path = path.display().to_string();
@@ -71,9 +81,14 @@ impl ImageFolder {
             (0..files.len()).map(|i| (i as f64 * period_ns).round() as u64).collect()
         };
 
-        let first = decode(&files[0], 0)?;
-        let shape = (first.width, first.height, first.format);
-        Ok(Self { dir: dir.to_path_buf(), files, stamps_ns, shape, next: 0 })
+        let mut size = Err(CameraError::EmptyFolder { path: dir.to_path_buf() });
+        for (frame, path) in files.iter().enumerate() {
+            size = read(path, frame as u64).and_then(|bytes| header(path, frame as u64, &bytes));
+            if size.is_ok() {
+                break;
+            }
+        }
+        Ok(Self { dir: dir.to_path_buf(), files, stamps_ns, size: size?, format: None, next: 0 })
     }
 
     /// The number of images.
@@ -94,18 +109,24 @@ impl Clip for ImageFolder {
         let Some(path) = self.files.get(self.next) else { return Ok(None) };
         let index = self.next as u64;
         self.next += 1;
-        let img = decode(path, index)?;
-        let (width, height, format) = self.shape;
-        if (img.width, img.height) != (width, height) {
+        let bytes = read(path, index)?;
+        let (width, height) = header(path, index, &bytes)?;
+        if (width, height) != self.size {
             return Err(CameraError::SizeMismatch {
                 path: path.clone(),
                 frame: index,
-                width: img.width,
-                height: img.height,
-                first_width: width,
-                first_height: height,
+                width,
+                height,
+                first_width: self.size.0,
+                first_height: self.size.1,
             });
         }
+        let img = decode_bytes(&bytes).map_err(|reason| CameraError::Decode {
+            path: path.to_path_buf(),
+            frame: index,
+            reason,
+        })?;
+        let format = *self.format.get_or_insert(img.format);
         if img.format != format {
             return Err(CameraError::Decode {
                 path: path.clone(),
@@ -125,6 +146,11 @@ impl Clip for ImageFolder {
     fn describe(&self) -> String {
         format!("image folder {} ({} images)", self.dir.display(), self.files.len())
     }
+
+    /// One file's error is that file's: the next image is read as usual.
+    fn errors_are_per_frame(&self) -> bool {
+        true
+    }
 }
 
 /// A decoded image: 8-bit grey or BGR, rows packed.
@@ -136,14 +162,25 @@ pub struct Decoded {
     pub data: Vec<u8>,
 }
 
-fn decode(path: &Path, frame: u64) -> Result<Decoded, CameraError> {
-    let bytes = std::fs::read(path)
-        .map_err(|source| CameraError::Io { path: format!("{} (frame {frame})", path.display()), source })?;
-    decode_bytes(&bytes).map_err(|reason| CameraError::Decode { path: path.to_path_buf(), frame, reason })
+fn read(path: &Path, frame: u64) -> Result<Vec<u8>, CameraError> {
+    std::fs::read(path)
+        .map_err(|source| CameraError::Io { path: format!("{} (frame {frame})", path.display()), source })
 }
 
-/// Decodes PNG or JPEG bytes; the error says why in words. Public for the fuzz target.
+/// The size the file's header declares (refused if too large to decode).
+fn header(path: &Path, frame: u64, bytes: &[u8]) -> Result<(u32, u32), CameraError> {
+    image_header::declared_size(bytes).map_err(|reason| CameraError::Decode {
+        path: path.to_path_buf(),
+        frame,
+        reason,
+    })
+}
+
+/// Decodes PNG or JPEG bytes; the error says why in words. The header's
+/// size is checked first, so an image too large to decode is refused
+/// before anything is allocated. Public for the fuzz target.
 pub fn decode_bytes(bytes: &[u8]) -> Result<Decoded, String> {
+    let declared = image_header::declared_size(bytes)?;
     let cv = |e: opencv::Error| format!("OpenCV: {e}");
     let buf = Vector::<u8>::from_slice(bytes);
     let mat = imgcodecs::imdecode(&buf, imgcodecs::IMREAD_UNCHANGED).map_err(cv)?;
@@ -164,6 +201,12 @@ pub fn decode_bytes(bytes: &[u8]) -> Result<Decoded, String> {
         n => return Err(format!("{n}-channel images are not supported")),
     };
     let (width, height) = (mat.cols() as u32, mat.rows() as u32);
+    if (width, height) != declared {
+        return Err(format!(
+            "decoded {width}x{height}, but the header declares {}x{}",
+            declared.0, declared.1
+        ));
+    }
     let data = mat.data_bytes().map_err(cv)?.to_vec();
     Ok(Decoded { width, height, format, data })
 }
@@ -357,6 +400,62 @@ mod tests {
         }
     }
 
+    /// A PNG whose header declares `width`x`height` (the rest is a small
+    /// image's: decoding it would fail, reading the header does not).
+    fn declaring(width: u32, height: u32) -> Vec<u8> {
+        let mut png = png_bytes();
+        png[16..20].copy_from_slice(&width.to_be_bytes());
+        png[20..24].copy_from_slice(&height.to_be_bytes());
+        png
+    }
+
+    #[test]
+    fn every_file_is_a_frame_or_an_error_and_the_replay_goes_on() {
+        let dir = tempdir("each");
+        std::fs::write(dir.join("000.png"), b"").unwrap();
+        write_png(&dir.join("001.png"), 5, 6, [1, 2, 3]);
+        std::fs::write(dir.join("002.png"), b"").unwrap();
+        write_png(&dir.join("003.png"), 5, 6, [4, 5, 6]);
+        std::fs::write(dir.join("004.png"), declaring(20_000, 20_000)).unwrap();
+        std::fs::write(dir.join("005.png"), declaring(6, 5)).unwrap();
+        write_png(&dir.join("006.png"), 5, 6, [7, 8, 9]);
+        // The folder's size is the first readable header's (001.png).
+        let mut src = Paced::new(ImageFolder::open(&dir, 30.0).unwrap(), &fast());
+        let mut got = Vec::new();
+        while let Some(r) = src.next_frame().transpose() {
+            got.push(r.map(|f| (f.seq, f.width, f.height, f.data[0])).map_err(|e| e.to_string()));
+        }
+        assert_eq!(got.len(), 7, "{got:#?}");
+        let err = |i: usize, says: &str| {
+            let e = got[i].clone().unwrap_err();
+            assert!(e.contains(&format!("00{i}.png (frame {i})")) && e.contains(says), "{i}: {e}");
+        };
+        err(0, "empty file");
+        assert_eq!(got[1], Ok((1, 5, 6, 1)));
+        err(2, "empty file");
+        assert_eq!(got[3], Ok((3, 5, 6, 4)));
+        err(4, "20000x20000 pixels");
+        err(4, "refused without decoding");
+        err(5, "6x5 differs");
+        assert_eq!(got[6], Ok((6, 5, 6, 7)));
+        std::fs::remove_dir_all(&dir).unwrap();
+
+        let dir = tempdir("none");
+        std::fs::write(dir.join("000.png"), b"").unwrap();
+        let err = ImageFolder::open(&dir, 30.0).err().unwrap().to_string();
+        assert!(err.contains("000.png (frame 0)") && err.contains("empty file"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_header_that_lies_about_the_size_is_caught_after_decoding() {
+        let e = decode_bytes(&declaring(5, 7)).unwrap_err();
+        // The IHDR's checksum no longer matches, or the sizes differ: either
+        // way it is not decoded as if it were 5x7.
+        assert!(e.contains("not a decodable") || e.contains("declares 5x7"), "{e}");
+        assert!(decode_bytes(&png_bytes()).is_ok());
+    }
+
     #[test]
     fn bad_folders_name_the_file_and_frame() {
         let dir = tempdir("bad");
@@ -376,7 +475,7 @@ mod tests {
         let mut clip = ImageFolder::open(&dir, 30.0).unwrap();
         clip.next = 3;
         let err = clip.read().unwrap_err().to_string();
-        assert!(err.contains("003.jpg (frame 3)") && err.contains("not a decodable"), "{err}");
+        assert!(err.contains("003.jpg (frame 3)") && err.contains("JPEG ends"), "{err}");
 
         std::fs::write(dir.join(TIMESTAMPS_FILE), "frame,stamp_ns\n0,5\n1,4\n2,6\n3,7\n").unwrap();
         let err = ImageFolder::open(&dir, 30.0).err().unwrap().to_string();

@@ -7,6 +7,7 @@
 //! so downstream stages never see time run backwards.
 
 pub mod folder;
+pub mod image_header;
 pub mod mcap_file;
 
 use std::path::Path;
@@ -71,6 +72,12 @@ pub trait Clip: Send {
     fn rewind(&mut self) -> Result<(), CameraError>;
     /// For logs: the kind and the path.
     fn describe(&self) -> String;
+    /// Whether an error of [`Clip::read`] belongs to one frame only (a
+    /// broken image file), so reading goes on with the next; otherwise
+    /// (a corrupt recording) the pass ends after it.
+    fn errors_are_per_frame(&self) -> bool {
+        false
+    }
 }
 
 /// Pacing and looping around a [`Clip`].
@@ -164,8 +171,13 @@ impl<C: Clip> FrameSource for Paced<C> {
                     }
                 }
                 Err(e) => {
-                    // Report once; the next call ends the pass (or loops).
-                    self.failed = true;
+                    if self.clip.errors_are_per_frame() {
+                        // That frame's index is used: the next pass starts after it.
+                        self.pass_frames += 1;
+                    } else {
+                        // Report once; the next call ends the pass (or loops).
+                        self.failed = true;
+                    }
                     return Err(e);
                 }
             }
