@@ -305,3 +305,41 @@ fn cameras_lists_the_emulator_with_its_serial_and_address() {
     let line = listed.lines().find(|l| l.contains("serial AARLIST")).expect("the emulator is listed");
     assert!(line.starts_with("Aravis\tFake\t") && line.contains("\t127.0.0.1\t"), "{line}");
 }
+
+/// A camera named by the serial number on its label (`--camera PROBE1`,
+/// `[camera.aravis] address = "PROBE1"`) is found through discovery, for
+/// the source and for `record`; an unknown serial says which cameras answered.
+#[test]
+fn a_camera_is_found_by_its_serial_number() {
+    let _lock = lock_emulator();
+    let _emu = Emulator::start("PROBE1");
+    let cfg = AravisConfig { address: "PROBE1".into(), ..manta_like() };
+    let mut cam = AravisCamera::open(&cfg).unwrap();
+    let f = first_frame(&mut cam, Duration::from_secs(15));
+    assert_eq!((f.width, f.height), (1292, 964));
+    assert_eq!(cam.read_back().expect("settings read back").serial, "PROBE1");
+    drop(cam);
+
+    let out = tmp_file("serial");
+    let output = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["-q", "record", "--duration", "5", "--camera", "PROBE1", "--config"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hil.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}{}", String::from_utf8_lossy(&output.stderr));
+    let written = json_u64(stdout.lines().last().unwrap(), "frames_written");
+    std::fs::remove_file(&out).ok();
+    // Discovery and opening take part of the 5 s; frames must then flow.
+    assert!(written >= 5, "{written} frames in 5 s from the camera named by its serial: {stdout}");
+
+    let mut cam = AravisCamera::open(&AravisConfig { address: "NOSUCH".into(), ..manta_like() }).unwrap();
+    match cam.next_frame() {
+        Err(CameraError::Lost { reason, .. }) => {
+            assert!(reason.contains("\"NOSUCH\"") && reason.contains("serial PROBE1"), "{reason}")
+        }
+        other => panic!("expected the camera lost, got {other:?}"),
+    }
+}

@@ -88,7 +88,7 @@ fn err(what: &str) -> impl Fn(aravis::glib::Error) -> String + '_ {
 }
 
 fn connect(cfg: &AravisConfig) -> Result<Session, String> {
-    let camera = Camera::new(Some(&cfg.address)).map_err(err("open"))?;
+    let camera = super::open_camera(&cfg.address)?;
     apply_settings(&camera, cfg)?;
     let gv = camera.is_gv_device();
     if gv {

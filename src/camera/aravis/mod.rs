@@ -169,6 +169,40 @@ fn pixel_format_from_aravis(f: aravis::PixelFormat) -> Option<(PixelFormat, bool
     }
 }
 
+/// Opens the camera `address` names. Aravis itself matches a device id
+/// (`Aravis-Fake-PROBE1`), an IP address or a MAC address, but not the
+/// serial number printed on a camera's label; a name it does not know is
+/// looked up among the serial numbers of the cameras that answer discovery.
+fn open_camera(address: &str) -> Result<aravis::Camera, String> {
+    let direct = match aravis::Camera::new(Some(address)) {
+        Ok(camera) => return Ok(camera),
+        Err(e) => format!("open: {e}"),
+    };
+    if address.parse::<std::net::IpAddr>().is_ok() {
+        return Err(direct);
+    }
+    let found = discover();
+    let by_serial: Vec<&Discovered> = found.iter().filter(|d| d.serial == address).collect();
+    match by_serial[..] {
+        [one] => {
+            tracing::info!(serial = address, id = %one.id, address = %one.address, "camera found by its serial number");
+            aravis::Camera::new(Some(&one.id)).map_err(|e| format!("open {} (serial {address}): {e}", one.id))
+        }
+        [] => {
+            let seen: Vec<String> = found.iter().map(|d| format!("{} (serial {})", d.id, d.serial)).collect();
+            Err(format!(
+                "{direct}; no camera that answers discovery has the serial number {address:?} (found: {})",
+                if seen.is_empty() { "none".to_string() } else { seen.join(", ") }
+            ))
+        }
+        ref many => Err(format!(
+            "{} cameras have the serial number {address:?} ({}); name one by its device id or IP address",
+            many.len(),
+            many.iter().map(|d| d.id.as_str()).collect::<Vec<_>>().join(", ")
+        )),
+    }
+}
+
 /// One discovered camera.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Discovered {
