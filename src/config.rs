@@ -77,8 +77,16 @@ impl Config {
         if let Some(p) = self.vision.markers_csv.as_mut() {
             files.push(("vision.markers_csv", p));
         }
-        if let Some(r) = self.camera.as_mut().and_then(|c| c.replay.as_mut()) {
-            files.push(("camera.replay.path", &mut r.path));
+        if let Some(camera) = self.camera.as_mut() {
+            if let Some(p) = camera.calibration.as_mut() {
+                files.push(("camera.calibration", p));
+            }
+            if let Some(s) = camera.screen.as_mut() {
+                files.push(("camera.screen.homography", &mut s.homography));
+            }
+            if let Some(r) = camera.replay.as_mut() {
+                files.push(("camera.replay.path", &mut r.path));
+            }
         }
         files
     }
@@ -329,16 +337,27 @@ mod tests {
 
     #[test]
     fn file_keys_are_relative_to_the_config_file_not_the_working_directory() {
-        let text = std::fs::read_to_string(shipped("hil.toml")).unwrap().replace(
-            "source = \"aravis\"",
-            "source = \"replay\"\n\n[camera.replay]\npath = \"../recordings/approach.mcap\"",
-        );
+        let text = std::fs::read_to_string(shipped("hil.toml"))
+            .unwrap()
+            .replace("source = \"aravis\"", "source = \"replay\"")
+            .replace(
+                "[camera.aravis]",
+                "[camera.replay]\npath = \"../recordings/approach.mcap\"\n\n[camera.aravis]",
+            );
         let cfg = Config::from_toml_str(&text, Path::new("/etc/aar-hil/config/hil.toml")).unwrap();
         let files = cfg.files();
         assert_eq!(
             files,
             vec![
                 ("vision.markers_csv", PathBuf::from("/etc/aar-hil/config/markers.csv")),
+                (
+                    "camera.calibration",
+                    PathBuf::from("/etc/aar-hil/config/../calibration/manta-g125c-8mm-nominal.yml")
+                ),
+                (
+                    "camera.screen.homography",
+                    PathBuf::from("/etc/aar-hil/config/../calibration/rig-screen-nominal.yml")
+                ),
                 ("camera.replay.path", PathBuf::from("/etc/aar-hil/config/../recordings/approach.mcap")),
             ]
         );
@@ -347,7 +366,7 @@ mod tests {
         let absolute = text.replace("\"markers.csv\"", "\"/opt/leds.csv\"");
         let cfg = Config::from_toml_str(&absolute, Path::new("hil.toml")).unwrap();
         assert_eq!(cfg.vision.markers_csv.as_deref(), Some(Path::new("/opt/leds.csv")));
-        assert_eq!(cfg.files()[1].1, PathBuf::from("../recordings/approach.mcap"));
+        assert_eq!(cfg.files()[3].1, PathBuf::from("../recordings/approach.mcap"));
     }
 
     /// A guard on [`Config::files_mut`]: every string of a shipped config
@@ -395,7 +414,7 @@ mod tests {
                 assert!(file.exists(), "{}: {key} = {} does not exist", path.display(), file.display());
             }
         }
-        assert!(checked >= 3, "only {checked} file keys found in the shipped configs");
+        assert!(checked >= 5, "only {checked} file keys found in the shipped configs");
     }
 
     #[test]
