@@ -12,7 +12,22 @@ SHELL := /bin/bash
 CARGO ?= cargo
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: sim test deps-build deps-test check
+.PHONY: sim test deps-build deps-test check install
+
+# `make install` (README, "Running on the rig under systemd"): the binary, the
+# unit, and the rig's config with every file it names. The config keeps the
+# repository's layout under $(CONFDIR) (config/hil.toml beside markers.csv,
+# calibration/ beside config/), so the names in it, relative to the config
+# file, point at the installed files. DESTDIR stages into another root.
+DESTDIR ?=
+PREFIX ?= /usr/local
+SYSCONFDIR ?= /etc
+CONFDIR := $(SYSCONFDIR)/aar-hil
+UNITDIR ?= /etc/systemd/system
+# The binary to install; `cargo build --release` makes it.
+AAR_HIL_BIN ?= target/release/aar-hil
+CONFIG_FILES := config/hil.toml config/markers.csv
+CALIBRATION_FILES := $(wildcard calibration/*.yml)
 
 sim: deps-build
 	$(CARGO) run --release --locked -- sim
@@ -30,3 +45,22 @@ deps-test:
 check:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --all-targets --locked -- -D warnings
+
+# Files under $(CONFDIR) are the operator's once installed: an existing one is
+# kept, and the shipped version is put beside it as FILE.new.
+install:
+	@test -x "$(AAR_HIL_BIN)" || { echo "error: $(AAR_HIL_BIN) not found: run cargo build --release first" >&2; exit 1; }
+	install -D -m 0755 "$(AAR_HIL_BIN)" "$(DESTDIR)$(PREFIX)/bin/aar-hil"
+	@set -e; for f in $(CONFIG_FILES) $(CALIBRATION_FILES); do \
+	  dest="$(DESTDIR)$(CONFDIR)/$$f"; \
+	  if [ -e "$$dest" ] && ! cmp -s "$$f" "$$dest"; then \
+	    install -D -m 0644 "$$f" "$$dest.new"; echo "kept $$dest (changed); the shipped one is $$dest.new"; \
+	  else \
+	    install -D -m 0644 "$$f" "$$dest"; echo "installed $$dest"; \
+	  fi; \
+	done
+	install -d "$(DESTDIR)$(UNITDIR)"
+	sed -e 's|/usr/local/|$(PREFIX)/|g' -e 's|/etc/aar-hil/|$(CONFDIR)/|g' systemd/aar-hil.service \
+	  > "$(DESTDIR)$(UNITDIR)/aar-hil.service"
+	chmod 0644 "$(DESTDIR)$(UNITDIR)/aar-hil.service"
+	install -D -m 0644 README.md "$(DESTDIR)$(PREFIX)/share/doc/aar-hil/README.md"

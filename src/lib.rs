@@ -26,6 +26,7 @@
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`daemon`]: the closed loop (source, vision, control, FlightGear) that `sim` and `run` drive.
 //! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
+//! - [`run_dir`]: a new, time-named directory for each run of a service.
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
 //! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
@@ -41,6 +42,7 @@ pub mod geometry;
 pub mod notify;
 pub mod replay;
 pub mod report;
+pub mod run_dir;
 pub mod shutdown;
 pub mod telemetry;
 pub mod vision;

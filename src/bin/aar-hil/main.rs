@@ -243,6 +243,11 @@ pub(crate) struct DaemonOutput {
     /// Directory for telemetry.csv (and .mcap) and the report's PNG plots.
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Instead of --out: a new directory DIR/run-YYYYMMDDTHHMMSSZ (UTC) for
+    /// this run, never one that exists, so a restarted service keeps the
+    /// telemetry of the run before it. DIR is created if missing.
+    #[arg(long, value_name = "DIR", conflicts_with = "out")]
+    runs_in: Option<PathBuf>,
     /// Write the vision's debug images (saliency map, LED mask, and an
     /// overlay with the detected and reprojected LEDs) of some frames here.
     #[arg(long, value_name = "DIR")]
@@ -262,6 +267,23 @@ pub(crate) struct DaemonOutput {
 }
 
 impl DaemonOutput {
+    /// Where this run writes: --out, or a new directory under --runs-in.
+    fn out_dir(&self) -> Result<PathBuf, ExitCode> {
+        let Some(runs) = &self.runs_in else { return Ok(self.out.clone()) };
+        let made = std::fs::create_dir_all(runs)
+            .and_then(|()| aar_hil::run_dir::create_new(runs, std::time::SystemTime::now()));
+        match made {
+            Ok(dir) => {
+                tracing::info!(dir = %dir.display(), "this run's telemetry goes to a new directory");
+                Ok(dir)
+            }
+            Err(e) => {
+                eprintln!("error: --runs-in {}: cannot make this run's directory: {e}", runs.display());
+                Err(ExitCode::from(1))
+            }
+        }
+    }
+
     fn debug_images(&self) -> Option<daemon::stages::DebugImages> {
         self.debug_dir.clone().map(|dir| daemon::stages::DebugImages {
             dir,

@@ -104,12 +104,16 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    let out_dir = match args.output.out_dir() {
+        Ok(d) => d,
+        Err(code) => return code,
+    };
     let opts = DaemonOptions {
         source: SourceKind::External(source),
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: false,
-        out_dir: args.output.out.clone(),
+        out_dir,
         model: Some(model),
         screen,
         frame_rate_hz: 30.0,

@@ -64,12 +64,16 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
             }
         }
     };
+    let out_dir = match args.output.out_dir() {
+        Ok(d) => d,
+        Err(code) => return code,
+    };
     let opts = DaemonOptions {
         source,
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: args.hold,
-        out_dir: args.output.out.clone(),
+        out_dir,
         model: None,
         screen: None,
         frame_rate_hz: args.frame_rate,
