@@ -310,3 +310,44 @@ fn the_installed_unit_keeps_its_exposure_at_most_3() {
     eprintln!("{line}");
     assert!(score <= 3.0, "{line}");
 }
+
+/// A second `make install` keeps the operator's edited config (the shipped
+/// one goes beside it as `.new`); `PREFIX` and `SYSCONFDIR` move the binary
+/// and the config, and the installed unit names them where they went.
+#[test]
+fn reinstalling_keeps_edited_files_and_prefix_moves_what_the_unit_names() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path();
+    let install = |extra: &[&str]| {
+        let out = Command::new("make")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args(["-s", "install"])
+            .arg(format!("DESTDIR={}", root.display()))
+            .arg(format!("AAR_HIL_BIN={}", env!("CARGO_BIN_EXE_aar-hil")))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    install(&["PREFIX=/opt/aar", "SYSCONFDIR=/srv/conf"]);
+    let config = root.join("srv/conf/aar-hil/config/hil.toml");
+    assert!(root.join("opt/aar/bin/aar-hil").is_file());
+    let unit = Unit::read(&root.join("etc/systemd/system/aar-hil.service"));
+    assert!(
+        unit.one("ExecStart")
+            .starts_with("/opt/aar/bin/aar-hil run --config /srv/conf/aar-hil/config/hil.toml "),
+        "{}",
+        unit.one("ExecStart")
+    );
+    let edited = std::fs::read_to_string(&config).unwrap().replace("192.168.10.20", "PROBE1");
+    std::fs::write(&config, &edited).unwrap();
+    let said = install(&["PREFIX=/opt/aar", "SYSCONFDIR=/srv/conf"]);
+    assert_eq!(std::fs::read_to_string(&config).unwrap(), edited, "{said}");
+    let shipped = std::fs::read_to_string(config.with_file_name("hil.toml.new")).unwrap();
+    assert!(shipped.contains("192.168.10.20") && said.contains("hil.toml.new"), "{said}");
+    assert!(
+        !config.with_file_name("markers.csv.new").exists(),
+        "an unchanged file is simply installed again"
+    );
+}
