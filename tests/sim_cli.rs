@@ -4,7 +4,7 @@
 
 mod common;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
 use aar_hil::flightgear::mp::{self, Message};
@@ -120,6 +120,24 @@ fn a_flightgear_that_is_not_listening_never_stops_the_daemon() {
     // the host is never announced as back while it keeps refusing.
     assert_eq!(stderr.matches("not listening").count(), 1, "{stderr}");
     assert!(!stderr.contains("reachable again"), "{stderr}");
+}
+
+/// The addresses these tests send to: under `cargo test` the tests of this
+/// binary are threads of one process, and no two of them may get the same
+/// port, not even one that was closed again (an address nobody listens on).
+#[test]
+fn no_two_tests_of_a_process_get_the_same_port() {
+    let threads: Vec<_> = (0..4)
+        .map(|_| {
+            std::thread::spawn(|| {
+                (0..40).map(|_| common::fgfs::bind_udp_low().local_addr().unwrap().port()).collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    let ports: Vec<u16> = threads.into_iter().flat_map(|t| t.join().unwrap()).collect();
+    let distinct: HashSet<u16> = ports.iter().copied().collect();
+    assert_eq!(distinct.len(), ports.len(), "a port handed out twice: {ports:?}");
+    assert!(ports.iter().all(|&p| p <= 32_767), "{ports:?}");
 }
 
 fn run_with_config(replacements: &[(&str, &str)]) -> std::process::Output {

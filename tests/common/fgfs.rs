@@ -3,8 +3,9 @@
 //! and stopped by the PIDs the script printed — also when a test fails, since
 //! the guard stops them on drop.
 
+use std::fs::File;
 use std::io::{BufRead, BufReader, Write};
-use std::net::{TcpListener, TcpStream, UdpSocket};
+use std::net::{TcpStream, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -33,21 +34,28 @@ fn which(tool: &str) -> bool {
 }
 
 /// Three ports (MP in, MP out, telnet) that are free now, all at most 32767
-/// (FlightGear keeps MP ports in a short). Chosen from the test's PID so that
-/// parallel test binaries do not pick the same ones.
+/// (FlightGear keeps MP ports in a short), and that no other test gets (see
+/// `ports`).
 pub fn free_ports() -> (u16, u16, u16) {
-    let mut base = 20_000 + (std::process::id() % 4000) as u16 * 3;
-    for _ in 0..400 {
-        let ports = (base, base + 1, base + 2);
-        let free = UdpSocket::bind(("127.0.0.1", ports.0)).is_ok()
-            && UdpSocket::bind(("127.0.0.1", ports.1)).is_ok()
-            && TcpListener::bind(("127.0.0.1", ports.2)).is_ok();
-        if free {
-            return ports;
-        }
-        base = if base > 32_000 { 20_000 } else { base + 3 };
-    }
-    panic!("no free port triple below 32767");
+    (super::ports::free(), super::ports::free(), super::ports::free())
+}
+
+/// The lock that lets one test's FlightGear run at a time: nextest's
+/// `flightgear` test group does that across processes, this file lock does it
+/// for the tests of one binary under plain `cargo test` too. It is not
+/// `/tmp/aar-hil-fgfs.lock`: whole test runs are wrapped in
+/// `flock /tmp/aar-hil-fgfs.lock`, and a test asking for that lock again
+/// would wait for its own run forever.
+fn lock_flightgear() -> File {
+    let path = std::env::temp_dir().join("aar-hil-fgfs-test.lock");
+    let file = File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()));
+    file.lock().unwrap_or_else(|e| panic!("cannot lock {}: {e}", path.display()));
+    file
 }
 
 /// A running FlightGear that this test started.
@@ -60,12 +68,19 @@ pub struct Fgfs {
     pub log: PathBuf,
     /// The X display FlightGear draws on, e.g. `:100`.
     pub display: String,
+    /// The FlightGear test lock, released once `drop` has stopped FlightGear.
+    _lock: File,
 }
 
 impl Fgfs {
     /// Starts FlightGear and waits until scenery is loaded and MP is online.
     pub fn start(extra_args: &[&str]) -> Fgfs {
         ensure_installed();
+        let t_lock = Instant::now();
+        let lock = lock_flightgear();
+        if t_lock.elapsed() > Duration::from_secs(1) {
+            eprintln!("waited {:.1} s for the FlightGear test lock", t_lock.elapsed().as_secs_f64());
+        }
         let (mp_in, mp_out, telnet) = free_ports();
         let t0 = Instant::now();
         let out = Command::new("bash")
@@ -89,6 +104,7 @@ impl Fgfs {
             telnet,
             log: value("FG_LOG").unwrap_or_default().into(),
             display: value("DISPLAY").unwrap_or_default(),
+            _lock: lock,
         };
         assert!(
             out.status.success() && fg.pids.len() == 3,
@@ -148,11 +164,8 @@ impl Telnet {
     }
 }
 
-/// A loopback UDP socket on a port FlightGear-style validation accepts (≤ 32767).
+/// A loopback UDP socket on a port FlightGear-style validation accepts
+/// (≤ 32767) that no other test gets, also once it is closed (see `ports`).
 pub fn bind_udp_low() -> UdpSocket {
-    let start = 21_000 + (std::process::id() % 5000) as u16 * 2;
-    (0..5000u16)
-        .map(|i| 21_000 + (start - 21_000 + i * 7) % 11_000)
-        .find_map(|port| UdpSocket::bind(("127.0.0.1", port)).ok())
-        .expect("a free UDP port below 32767")
+    super::ports::udp()
 }

@@ -3,6 +3,7 @@
 
 pub mod emulator;
 pub mod fgfs;
+pub mod ports;
 pub mod xvfb;
 
 use std::path::PathBuf;
