@@ -154,13 +154,13 @@ fn sim_checks_the_window_size_and_then_the_property_server() {
 #[test]
 fn capture_reconnects_when_the_display_comes_back() {
     let x = common::xvfb::Xvfb::start(320, 240);
-    let n: u32 = x.display.trim_start_matches(':').parse().unwrap();
     let mut cap = X11Capture::open(Some(&x.display), &WindowSelect::Root, None, 50.0).unwrap();
     let first = cap.next_frame().unwrap().unwrap();
-    drop(x);
+    // Stopped so that no other test's server takes the number meanwhile.
+    let stopped = x.stop();
     std::thread::sleep(Duration::from_millis(300));
     assert!(cap.next_frame().is_err(), "a frame from a stopped server");
-    let _back = common::xvfb::Xvfb::start_on(n, 320, 240);
+    let _back = stopped.start_again(320, 240);
     let t0 = Instant::now();
     let frame = loop {
         match cap.next_frame() {
