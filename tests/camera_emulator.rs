@@ -226,7 +226,7 @@ fn emulator_config(dir: &Path) -> PathBuf {
         "address = \"127.0.0.1\"\nregion = { x = 0, y = 0, width = 1292, height = 964 }",
     );
     assert!(text.contains("127.0.0.1"));
-    let path = dir.join(format!("aar-hil-emu-{}.toml", std::process::id()));
+    let path = dir.join("hil.toml");
     std::fs::write(&path, text).unwrap();
     path
 }
@@ -242,8 +242,8 @@ fn json_u64(line: &str, key: &str) -> u64 {
 fn sixty_seconds_of_bayer_at_30_fps_record_without_a_drop() {
     let _lock = lock_emulator();
     let _emu = Emulator::start("AAR60S");
-    let dir = std::env::temp_dir();
-    let config = emulator_config(&dir);
+    let dir = tempfile::tempdir().unwrap();
+    let config = emulator_config(dir.path());
     let out = tmp_file("60s");
     let t0 = Instant::now();
     let output = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
@@ -280,7 +280,6 @@ fn sixty_seconds_of_bayer_at_30_fps_record_without_a_drop() {
     println!("{written} frames, {size} bytes, log times spanning {span_s:.2} s");
     assert!(span_s > 58.0, "{span_s}");
     std::fs::remove_file(&out).unwrap();
-    std::fs::remove_file(&config).unwrap();
 }
 
 #[test]

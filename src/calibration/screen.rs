@@ -491,10 +491,10 @@ mod tests {
             rms_px: 0.0812,
             views: 3,
         };
-        let p = std::env::temp_dir().join(format!("aar-hil-screen-{}.yml", std::process::id()));
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("rig.screen.yml");
         h.save(&p).unwrap();
         let back = ScreenHomography::load(&p).unwrap();
-        std::fs::remove_file(&p).ok();
         assert_eq!(back, h);
         let q = Point2::new(800.0, 600.0);
         assert!((h.screen_from_camera_px(h.camera_from_screen_px(q)) - q).norm() < 1e-9);
