@@ -4,6 +4,7 @@
 pub mod emulator;
 pub mod fgfs;
 pub mod ports;
+pub mod slurm;
 pub mod xvfb;
 
 use std::path::PathBuf;
