@@ -30,8 +30,11 @@
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
 //! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
+//! - [`batch`]: the digital simulation in simulated time, the vision pipeline in the loop
+//!   (`montecarlo --vision pipeline`).
 //! - [`vision`]: frame to pose: Itti saliency, HSI LEDs, Munkres matching, GLSDC/LHM.
 
+pub mod batch;
 pub mod calibration;
 pub mod camera;
 pub mod config;

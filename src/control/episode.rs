@@ -38,6 +38,43 @@ pub struct RunOutcome {
     pub frames_dropped: u64,
 }
 
+impl RunOutcome {
+    /// How `world`'s run ended, with the frames its measurement source
+    /// exposed and those that gave no measurement.
+    #[must_use]
+    pub fn of(world: &ControlWorld, frames: u64, frames_dropped: u64) -> Self {
+        let sc = world.scenario();
+        let st = &world.stats;
+        RunOutcome {
+            docked: sc.docked,
+            final_phase: sc.phase(),
+            miss_m: st.miss_at_contact_m.unwrap_or(world.truth().tip_distance_m),
+            closure_at_contact_mps: st.closure_at_contact_mps,
+            contact_time_s: st.contact_time_s,
+            sim_time_s: world.t_s(),
+            attempts: sc.attempts,
+            last_reason: sc.transitions.last().map(|t| t.reason.clone()).unwrap_or_default(),
+            frames,
+            frames_dropped,
+        }
+    }
+}
+
+/// What the vision pipeline did over a run in the loop (the batch
+/// simulation's; the statistical model has none).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VisionStats {
+    /// Frames rendered and measured.
+    pub frames: u64,
+    /// Frames the pipeline tracked (a fresh pose).
+    pub frames_tracked: u64,
+    /// The first tracked frame.
+    pub first_lock_frame: Option<u64>,
+    /// The largest distance between a measured and the true receptacle
+    /// position over the tracked frames, m.
+    pub worst_error_m: f64,
+}
+
 /// A world and its measurement source.
 #[derive(Debug, Clone)]
 pub struct Episode {
@@ -92,23 +129,10 @@ impl Episode {
 
     #[must_use]
     pub fn outcome(&self) -> RunOutcome {
-        let sc = self.world.scenario();
-        let st = &self.world.stats;
         let (frames, frames_dropped) = match &self.source {
             MeasurementSource::Model(m) => (m.frames, m.dropped),
             MeasurementSource::Truth => (0, 0),
         };
-        RunOutcome {
-            docked: sc.docked,
-            final_phase: sc.phase(),
-            miss_m: st.miss_at_contact_m.unwrap_or(self.world.truth().tip_distance_m),
-            closure_at_contact_mps: st.closure_at_contact_mps,
-            contact_time_s: st.contact_time_s,
-            sim_time_s: self.world.t_s(),
-            attempts: sc.attempts,
-            last_reason: sc.transitions.last().map(|t| t.reason.clone()).unwrap_or_default(),
-            frames,
-            frames_dropped,
-        }
+        RunOutcome::of(&self.world, frames, frames_dropped)
     }
 }

@@ -38,6 +38,10 @@ pub enum WorldError {
     Turbulence(#[from] TurbulenceError),
     #[error("boom LQR design: {0}")]
     Lqr(#[from] LqrError),
+    /// The camera or the vision pipeline of a run with the vision in the
+    /// loop could not be set up (e.g. the marker layout).
+    #[error("vision in the loop: {0}")]
+    Vision(String),
 }
 
 /// Per-run choices beyond the config: seeds and the initial offset.

@@ -1,6 +1,8 @@
 //! `aar-hil montecarlo` and `margins`.
 
+use aar_hil::camera::synthetic::Scene;
 use aar_hil::control::montecarlo::shard::Shard;
+use aar_hil::control::world::RunSetup;
 
 use super::*;
 
@@ -28,10 +30,31 @@ pub(crate) struct MonteCarloArgs {
     /// Where to write one CSV row per run.
     #[arg(long, default_value = "montecarlo.csv")]
     csv: PathBuf,
+    /// The measurement source: `model`, the statistical stand-in for the
+    /// vision fitted to its errors (fast), or `pipeline`, the synthetic
+    /// camera and the vision pipeline on every frame, in simulated time.
+    #[arg(long, value_enum, default_value_t = VisionSource::Model)]
+    vision: VisionSource,
+    /// With --vision pipeline: what the camera sees besides the LEDs:
+    /// `clean`, or `distractors` (a red beacon and a sun glint in view).
+    #[arg(long, value_enum, default_value_t = SceneChoice::Clean)]
+    scene: SceneChoice,
     /// Also write the campaign and one JSON line per run here (the shard
     /// file of --shard; a whole campaign is shard 0/1).
     #[arg(long, value_name = "FILE.jsonl")]
     jsonl: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum VisionSource {
+    Model,
+    Pipeline,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SceneChoice {
+    Clean,
+    Distractors,
 }
 
 #[derive(Subcommand)]
@@ -89,7 +112,18 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
             eprintln!("montecarlo: {done}/{total} runs ({:.1} s)", start.elapsed().as_secs_f64());
         }
     };
-    let (records, summary) = match montecarlo::run_range(&cfg, &opts, range, progress) {
+    let scene = match args.scene {
+        SceneChoice::Clean => Scene::default(),
+        SceneChoice::Distractors => Scene::with_distractors(),
+    };
+    let pipeline =
+        |cfg: &Config, setup: &RunSetup, seed: u64| aar_hil::batch::pipeline_run(cfg, setup, seed, &scene);
+    let (runner, vision): (&montecarlo::Runner<'_>, &str) = match args.vision {
+        VisionSource::Model => (&montecarlo::model_run, "model"),
+        VisionSource::Pipeline => (&pipeline, "pipeline"),
+    };
+    let result = montecarlo::run_range_with(&cfg, &opts, range, runner, vision, progress);
+    let (records, summary) = match result {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
@@ -101,9 +135,17 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
         return ExitCode::from(1);
     }
     eprintln!("montecarlo: wrote {} rows to {}", records.len(), args.csv.display());
+    // The cost of simulated time: what a campaign of this kind will take.
+    let simulated_s: f64 = records.iter().map(|r| r.outcome.sim_time_s).sum();
+    let threads = rayon::current_num_threads();
+    eprintln!(
+        "montecarlo: {simulated_s:.1} s simulated in {:.1} s on {threads} thread(s): {:.1}x real time per thread",
+        summary.wall_time_s,
+        simulated_s / (summary.wall_time_s * threads as f64).max(1e-9)
+    );
     if let Some(path) = &args.jsonl {
         let rows: Vec<RunRow> = records.iter().map(RunRow::from).collect();
-        let campaign = Campaign::of(&cfg, &opts);
+        let campaign = Campaign { vision: vision.to_string(), ..Campaign::of(&cfg, &opts) };
         if let Err(e) = montecarlo::shard::write(path, &campaign, shard, &rows, summary.wall_time_s) {
             eprintln!("error: {}: {e}", path.display());
             return ExitCode::from(1);

@@ -21,7 +21,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::episode::{Episode, RunOutcome};
+use super::episode::{Episode, RunOutcome, VisionStats};
 use super::noise::{Gaussian, sub_seed};
 use super::turbulence::TurbulenceLevel;
 use super::world::{RunSetup, WorldError};
@@ -42,6 +42,26 @@ pub struct RunRecord {
     pub run_seed: u64,
     pub initial_offset_m: Vector3<f64>,
     pub outcome: RunOutcome,
+    /// With the vision pipeline in the loop.
+    pub vision: Option<VisionStats>,
+}
+
+/// What one campaign member runs: the world with its measurement source,
+/// from the run's setup and seed, to its end. [`model_run`] is the
+/// statistical vision model's; the batch simulation's puts the vision
+/// pipeline in the loop (`crate::batch`).
+pub type Runner<'a> =
+    dyn Fn(&Config, &RunSetup, u64) -> Result<(RunOutcome, Option<VisionStats>), WorldError> + Sync + 'a;
+
+/// A run with the measurement source the config names (the statistical
+/// vision model, or the true pose).
+pub fn model_run(
+    cfg: &Config,
+    setup: &RunSetup,
+    run_seed: u64,
+) -> Result<(RunOutcome, Option<VisionStats>), WorldError> {
+    let mut ep = Episode::new(cfg, setup, run_seed)?;
+    Ok((ep.run_to_end(cfg.control.scenario.timeout_s), None))
 }
 
 /// The campaign's statistics, and the last line `aar-hil montecarlo` prints.
@@ -60,6 +80,8 @@ pub struct Summary {
     /// Turbulence level name.
     pub turbulence: String,
     pub sigma_mps: f64,
+    /// The measurement source ([`Campaign::vision`]).
+    pub vision: String,
     /// Campaign seed.
     pub seed: u64,
     /// Time the runs took; for a merged campaign, the sum over its shards.
@@ -87,6 +109,11 @@ pub struct RunRow {
     pub frames: u64,
     pub frames_dropped: u64,
     pub reason: String,
+    /// With the vision pipeline in the loop: frames it tracked, its first
+    /// lock, and its worst position error over the tracked frames (m).
+    pub frames_tracked: Option<u64>,
+    pub first_lock_frame: Option<u64>,
+    pub worst_error_m: Option<f64>,
 }
 
 impl From<&RunRecord> for RunRow {
@@ -108,6 +135,9 @@ impl From<&RunRecord> for RunRow {
             frames: o.frames,
             frames_dropped: o.frames_dropped,
             reason: o.last_reason.clone(),
+            frames_tracked: r.vision.map(|v| v.frames_tracked),
+            first_lock_frame: r.vision.and_then(|v| v.first_lock_frame),
+            worst_error_m: r.vision.map(|v| v.worst_error_m),
         }
     }
 }
@@ -131,17 +161,27 @@ pub enum MonteCarloError {
     },
 }
 
-/// Runs one campaign member.
+/// Runs one campaign member with the statistical vision model.
 pub fn run_one(cfg: &Config, run: usize, seed: u64) -> Result<RunRecord, MonteCarloError> {
+    run_one_with(cfg, run, seed, &model_run)
+}
+
+/// Runs one campaign member with `runner`: its seed, turbulence and initial
+/// offset come from the campaign seed and `run` alone.
+pub fn run_one_with(
+    cfg: &Config,
+    run: usize,
+    seed: u64,
+    runner: &Runner<'_>,
+) -> Result<RunRecord, MonteCarloError> {
     let run_seed = sub_seed(seed, run as u64);
     let mut g = Gaussian::new(sub_seed(run_seed, 11));
     let spread = Vector3::from(cfg.control.montecarlo.initial_offset_m);
     let initial_offset_m = Vector3::from_fn(|k, _| (2.0 * g.uniform() - 1.0) * spread[k]);
     let setup = RunSetup { turbulence_seed: sub_seed(run_seed, 10), initial_offset_m };
-    let mut ep =
-        Episode::new(cfg, &setup, run_seed).map_err(|source| MonteCarloError::World { run, source })?;
-    let outcome = ep.run_to_end(cfg.control.scenario.timeout_s);
-    Ok(RunRecord { run, run_seed, initial_offset_m, outcome })
+    let (outcome, vision) =
+        runner(cfg, &setup, run_seed).map_err(|source| MonteCarloError::World { run, source })?;
+    Ok(RunRecord { run, run_seed, initial_offset_m, outcome, vision })
 }
 
 /// Runs the campaign in parallel; `progress(done, total)` is called from the
@@ -162,6 +202,20 @@ pub fn run_range(
     runs: Range<usize>,
     progress: impl Fn(usize, usize) + Sync,
 ) -> Result<(Vec<RunRecord>, Summary), MonteCarloError> {
+    run_range_with(cfg, opts, runs, &model_run, "model", progress)
+}
+
+/// [`run_range`] with each member run by `runner`; `vision` names the
+/// measurement source in the campaign (shards of different sources do not
+/// merge).
+pub fn run_range_with(
+    cfg: &Config,
+    opts: &MonteCarloOptions,
+    runs: Range<usize>,
+    runner: &Runner<'_>,
+    vision: &str,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(Vec<RunRecord>, Summary), MonteCarloError> {
     if opts.runs == 0 {
         return Err(MonteCarloError::NoRuns);
     }
@@ -175,14 +229,14 @@ pub fn run_range(
     let records: Result<Vec<RunRecord>, MonteCarloError> = runs
         .into_par_iter()
         .map(|i| {
-            let r = run_one(&cfg, i, opts.seed);
+            let r = run_one_with(&cfg, i, opts.seed, runner);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             r
         })
         .collect();
     let records = records?;
     let rows: Vec<RunRow> = records.iter().map(RunRow::from).collect();
-    let campaign = Campaign::of(&cfg, opts);
+    let campaign = Campaign { vision: vision.to_string(), ..Campaign::of(&cfg, opts) };
     let summary = summarise(&rows, &campaign, start.elapsed().as_secs_f64());
     Ok((records, summary))
 }
@@ -196,6 +250,9 @@ pub struct Campaign {
     pub seed: u64,
     pub turbulence: String,
     pub sigma_mps: f64,
+    /// The measurement source: `model` (the statistical vision model) or
+    /// `pipeline` (the vision pipeline on rendered frames).
+    pub vision: String,
 }
 
 impl Campaign {
@@ -210,6 +267,7 @@ impl Campaign {
             seed: opts.seed,
             turbulence: opts.level.name().to_string(),
             sigma_mps: turbulence.sigma_at(cfg.world.altitude_m),
+            vision: "model".into(),
         }
     }
 }
@@ -260,6 +318,7 @@ pub fn summarise(rows: &[RunRow], campaign: &Campaign, wall_time_s: f64) -> Summ
         max_miss_m: misses.iter().copied().fold(0.0, f64::max),
         turbulence: campaign.turbulence.clone(),
         sigma_mps: campaign.sigma_mps,
+        vision: campaign.vision.clone(),
         seed: campaign.seed,
         wall_time_s,
         failures,
@@ -274,14 +333,14 @@ pub fn write_csv(path: &Path, records: &[RunRecord]) -> Result<(), MonteCarloErr
     let mut write = || -> std::io::Result<()> {
         writeln!(
             w,
-            "run,run_seed,offset_x_m,offset_y_m,offset_z_m,docked,final_state,miss_m,closure_mps,contact_time_s,sim_time_s,attempts,frames,frames_dropped,reason"
+            "run,run_seed,offset_x_m,offset_y_m,offset_z_m,docked,final_state,miss_m,closure_mps,contact_time_s,sim_time_s,attempts,frames,frames_dropped,reason,frames_tracked,first_lock_frame,worst_error_m"
         )?;
         for r in records {
             let o = &r.outcome;
             let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
             writeln!(
                 w,
-                "{},{},{:.4},{:.4},{:.4},{},{},{:.4},{},{},{:.2},{},{},{},\"{}\"",
+                "{},{},{:.4},{:.4},{:.4},{},{},{:.4},{},{},{:.2},{},{},{},\"{}\",{},{},{}",
                 r.run,
                 r.run_seed,
                 r.initial_offset_m.x,
@@ -297,6 +356,9 @@ pub fn write_csv(path: &Path, records: &[RunRecord]) -> Result<(), MonteCarloErr
                 o.frames,
                 o.frames_dropped,
                 o.last_reason.replace('"', "'"),
+                r.vision.map_or(String::new(), |v| v.frames_tracked.to_string()),
+                r.vision.and_then(|v| v.first_lock_frame).map_or(String::new(), |f| f.to_string()),
+                opt(r.vision.map(|v| v.worst_error_m)),
             )?;
         }
         w.flush()
