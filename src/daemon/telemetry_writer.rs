@@ -19,9 +19,12 @@ use crate::camera::Frame;
 use crate::telemetry::mcap_log::{McapCounts, TelemetryMcap};
 use crate::telemetry::{CsvWriter, FrameRecord};
 
-/// Camera frames the MCAP writer may lag behind the vision (8 frames of
-/// 700x540 BGR are 9 MB); beyond that frames are dropped from the recording.
-pub(super) const MCAP_FRAME_QUEUE: usize = 8;
+/// Camera frames the MCAP writer may lag behind the vision: one second at
+/// 30 frames/s (30 frames of 700x540 BGR are 34 MB, of the Manta's 1292x964
+/// Bayer 37 MB), so a second in which the machine is busy elsewhere (zstd
+/// runs on the writer's thread) costs the recording nothing; beyond that
+/// frames are dropped from it and counted.
+pub(super) const MCAP_FRAME_QUEUE: usize = 30;
 
 /// The open telemetry files.
 pub(super) struct TelemetryFiles {
