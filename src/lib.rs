@@ -27,11 +27,15 @@
 //! - [`daemon`]: the closed loop (source, vision, control, FlightGear) that `sim` and `run` drive.
 //! - [`emulator`]: the rig's camera emulated over GigE Vision, filming an X display (`screen-camera`, `show-pattern`).
 //! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
+//! - [`run_dir`]: a new, time-named directory for each run of a service.
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
 //! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
+//! - [`batch`]: the digital simulation in simulated time, the vision pipeline in the loop
+//!   (`montecarlo --vision pipeline`).
 //! - [`vision`]: frame to pose: Itti saliency, HSI LEDs, Munkres matching, GLSDC/LHM.
 
+pub mod batch;
 pub mod calibration;
 pub mod camera;
 pub mod config;
@@ -43,6 +47,7 @@ pub mod geometry;
 pub mod notify;
 pub mod replay;
 pub mod report;
+pub mod run_dir;
 pub mod shutdown;
 pub mod telemetry;
 pub mod vision;

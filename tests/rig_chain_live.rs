@@ -34,7 +34,7 @@ use std::time::Instant;
 use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::screen::{self, ScreenHomography};
 use aar_hil::telemetry::Table;
-use common::fgfs::{Fgfs, lock_flightgear, repo};
+use common::fgfs::{Fgfs, repo};
 use nalgebra::Point2;
 
 /// A child process of this test, stopped (by its PID) when dropped.
@@ -237,10 +237,8 @@ fn draw_corners(frame: &Path, out: &Path) {
 
 #[test]
 fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
-    // FlightGear's lock first, then the emulator's: the order of `flock
-    // /tmp/aar-hil-fgfs.lock make test`, whose emulator tests take the
-    // second inside the first, so the two never wait on each other.
-    let _fg_lock = lock_flightgear();
+    // The emulator's lock here; FlightGear's test lock is taken by
+    // `Fgfs::start` (tests/common/fgfs.rs). No other test takes both.
     let _gige = common::emulator::lock_emulator();
     let t0 = Instant::now();
     let dir = tempfile::tempdir().unwrap();
@@ -370,7 +368,9 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     );
     let config_path = d("rig.toml");
     std::fs::write(&config_path, config).unwrap();
-    // The markers file of fg-loop.toml is relative to the working directory (the repository).
+    // The files the config names are relative to its folder: fg-loop.toml's
+    // markers file is linked beside the copy (the calibrations are there).
+    std::os::unix::fs::symlink(repo().join("config/markers.csv"), d("markers.csv")).unwrap();
     let out = d("run");
     let debug = d("debug");
     let with_h = run_rig(

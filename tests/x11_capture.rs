@@ -131,12 +131,10 @@ fn sim_checks_the_window_size_and_then_the_property_server() {
     drop(x);
 
     let x = common::xvfb::Xvfb::start(1024, 768);
-    let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(repo.join("config/fg-loop.toml"))
         .unwrap()
         .replace("# region = [0, 0, 700, 540]", "region = [100, 50, 700, 540]\n#");
-    let config = dir.path().join("fg-loop.toml");
-    std::fs::write(&config, text).unwrap();
+    let (_config_dir, config) = common::config_in_temp("fg-loop.toml", &text);
     let out = common::aar_hil()
         .current_dir(&repo)
         .args(["sim", "--camera", "flightgear", "--duration", "1", "--fg-display", &x.display])
@@ -154,13 +152,13 @@ fn sim_checks_the_window_size_and_then_the_property_server() {
 #[test]
 fn capture_reconnects_when_the_display_comes_back() {
     let x = common::xvfb::Xvfb::start(320, 240);
-    let n: u32 = x.display.trim_start_matches(':').parse().unwrap();
     let mut cap = X11Capture::open(Some(&x.display), &WindowSelect::Root, None, 50.0).unwrap();
     let first = cap.next_frame().unwrap().unwrap();
-    drop(x);
+    // Stopped so that no other test's server takes the number meanwhile.
+    let stopped = x.stop();
     std::thread::sleep(Duration::from_millis(300));
     assert!(cap.next_frame().is_err(), "a frame from a stopped server");
-    let _back = common::xvfb::Xvfb::start_on(n, 320, 240);
+    let _back = stopped.start_again(320, 240);
     let t0 = Instant::now();
     let frame = loop {
         match cap.next_frame() {

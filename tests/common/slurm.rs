@@ -5,7 +5,6 @@
 //! when a test fails. Needs root (slurmd runs the jobs as their user) and
 //! Debian's `slurm-wlm` and `munge`, which it installs if missing.
 
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -25,8 +24,11 @@ fn run(cmd: &mut Command) {
     );
 }
 
+/// A port no other test gets (see `ports`): two probes of port 0 in a row
+/// may both return the same ephemeral port, and anyone's outgoing
+/// connection may take it before slurmctld binds it.
 fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    super::ports::free()
 }
 
 fn short_hostname() -> String {

@@ -1,7 +1,5 @@
 //! `aar-hil run`: the rig, the configured camera through the daemon.
 
-use std::path::Path;
-
 use aar_hil::calibration::screen::ScreenHomography;
 use aar_hil::camera::config::CameraConfig;
 use aar_hil::vision::camera_chain::{FilmedScreen, check_fit};
@@ -62,7 +60,8 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
     let camera_key = |leaf: &str| format!("camera.{leaf}");
     let calibration = match (&args.calibration, &camera.calibration) {
         (Some(p), _) => Some((p.clone(), "--calibration".to_string())),
-        (None, Some(p)) => Some((beside_config(&args.config, p), camera_key("calibration"))),
+        // Config paths are already relative to the config file (Config::load).
+        (None, Some(p)) => Some((p.clone(), camera_key("calibration"))),
         (None, None) => None,
     };
     let model = match &calibration {
@@ -120,12 +119,16 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
     } else {
         SourceKind::External(source)
     };
+    let out_dir = match args.output.out_dir() {
+        Ok(d) => d,
+        Err(code) => return code,
+    };
     let opts = DaemonOptions {
         source,
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: false,
-        out_dir: args.output.out.clone(),
+        out_dir,
         model: Some(model),
         screen,
         frame_rate_hz: 30.0,
@@ -135,11 +138,6 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         mcap: args.output.mcap,
     };
     drive(cfg, opts, true)
-}
-
-/// A path of the config file, taken relative to the file's folder.
-fn beside_config(config: &Path, p: &Path) -> PathBuf {
-    config.parent().map_or_else(|| p.to_path_buf(), |dir| dir.join(p))
 }
 
 /// The monitor the camera films, from `--screen-homography` or
@@ -152,9 +150,7 @@ fn screen_of(
 ) -> Result<Option<FilmedScreen>, ExitCode> {
     let (path, key) = match (&args.screen_homography, &camera.screen) {
         (Some(p), _) => (p.clone(), "--screen-homography".to_string()),
-        (None, Some(s)) => {
-            (beside_config(&args.config, &s.homography), "camera.screen.homography".to_string())
-        }
+        (None, Some(s)) => (s.homography.clone(), "camera.screen.homography".to_string()),
         (None, None) => return Ok(None),
     };
     let fov_deg = camera.screen.as_ref().map_or(41.0, |s| s.field_of_view_deg);
