@@ -19,10 +19,12 @@
 //! Figures are printed (`--no-capture`); with AAR_HIL_DOCS_DIR set, the
 //! pictures of docs/rig-procedure.md are copied there.
 //!
-//! On this project's loaded 2-core machine the test fails at step 3: in the
-//! test build the daemon's vision takes 128 to 207 ms per 1292x964 frame,
-//! at 30 and at 15 frames/s alike (docs/rig-procedure.md, "Where the time
-//! goes"), so the chain falls behind and loses track before docking.
+//! On this project's 2-core machine it passes in release (`cargo test
+//! --release --test rig_chain_live`: 27.8 frames/s, all frames after the
+//! first lock tracked, docked) and fails at step 3 in the test build: there
+//! the daemon's vision takes 81 to 207 ms per 1292x964 frame, at 30 and at
+//! 15 frames/s alike, so the chain falls behind and loses track before
+//! docking (docs/rig-procedure.md, "Where the time goes").
 
 mod common;
 
