@@ -7,10 +7,50 @@ use serde::Deserialize;
 
 use crate::config::{Validate, Validator};
 
+/// Which colour test finds the LED pixels (`docs/vision.md`).
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Hash, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum DetectorMode {
+    /// Red dominance R − max(G, B) above a threshold that adapts to the
+    /// region's own spread, a local-contrast test per blob and centroids
+    /// weighted by red dominance: works on desaturated glows, white cores,
+    /// blur and white paint. The default.
+    #[default]
+    Chroma,
+    /// The paper's HSI thresholds (eq. 1-4, `hue_tolerance`,
+    /// `min_saturation`, `core_min_intensity`) with red-channel weighted
+    /// centroids: kept for comparison; it needs saturated LEDs.
+    Hsi,
+}
+
+impl DetectorMode {
+    /// The config spelling.
+    #[must_use]
+    pub fn as_str(self) -> &'static str {
+        match self {
+            DetectorMode::Chroma => "chroma",
+            DetectorMode::Hsi => "hsi",
+        }
+    }
+}
+
 /// The `[vision]` config section.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct VisionConfig {
+    /// The LED colour test: `"chroma"` (default) or `"hsi"` (the paper's).
+    pub detector: DetectorMode,
+    /// Chroma detector: the smallest red dominance R − max(G, B) a pixel
+    /// needs, DN, whatever the frame's statistics say (the floor of the
+    /// adaptive threshold).
+    pub min_red_dominance_dn: f64,
+    /// Chroma detector: the adaptive threshold is the region's median red
+    /// dominance plus this many robust standard deviations of it.
+    pub dominance_sigmas: f64,
+    /// Chroma detector: a blob's peak red dominance must exceed the median of
+    /// its surroundings by at least this, DN (and by `dominance_sigmas`
+    /// standard deviations).
+    pub min_contrast_dn: f64,
     /// LED segmentation: the largest circular hue distance from pure red,
     /// as a fraction of the hue circle (H/360). The paper's "H 0.1" (VII-A):
     /// accepts H/360 <= 0.1 and, across the wraparound at red, >= 0.9.
@@ -74,6 +114,10 @@ pub struct VisionConfig {
 impl Default for VisionConfig {
     fn default() -> Self {
         Self {
+            detector: DetectorMode::Chroma,
+            min_red_dominance_dn: 20.0,
+            dominance_sigmas: 5.0,
+            min_contrast_dn: 40.0,
             hue_tolerance: 0.1,
             min_saturation: 0.9,
             core_min_intensity: 0.95,
@@ -90,7 +134,7 @@ impl Default for VisionConfig {
             residual_gate_px: 2.5,
             max_rms_px: 1.5,
             min_leds: 4,
-            acquire_min_leds: 6,
+            acquire_min_leds: 5,
             hold_max_frames: 15,
             glsdc_max_iterations: 50,
             glsdc_tolerance: 1e-10,
@@ -105,6 +149,9 @@ impl Default for VisionConfig {
 
 impl Validate for VisionConfig {
     fn validate(&self, v: &mut Validator) {
+        v.in_range("min_red_dominance_dn", self.min_red_dominance_dn, 1.0, 255.0);
+        v.in_range("dominance_sigmas", self.dominance_sigmas, 0.0, 50.0);
+        v.in_range("min_contrast_dn", self.min_contrast_dn, 1.0, 255.0);
         v.in_range("hue_tolerance", self.hue_tolerance, 0.0, 0.5);
         v.in_range("min_saturation", self.min_saturation, 0.0, 1.0);
         v.in_range("core_min_intensity", self.core_min_intensity, 0.0, 1.0);

@@ -1,8 +1,24 @@
-//! LED segmentation (Duan & Zhang 2015, III-A-1): HSI thresholds, morphology,
-//! connected components, blob filters and intensity-weighted sub-pixel
-//! centroids.
+//! LED segmentation: a colour test per pixel, morphology, connected
+//! components, blob filters and sub-pixel centroids. Two colour tests, chosen
+//! by `[vision] detector` (the design and its numbers: `docs/vision.md`):
 //!
-//! Colour test. The paper's HSI (eq. 1-4): H₁ = acos(½[(R−G)+(R−B)] /
+//! *Chroma* (the default). The measure is the red dominance
+//! d = R − max(G, B), in DN: white paint, grey metal, sky and a white sun
+//! glint have d ≈ 0 or below, an LED has d ≫ 0 whether it is imaged as a
+//! saturated disc, a desaturated Gaussian glow or a white core in a red
+//! halo. The pixel threshold adapts to the region searched: its median d
+//! plus `dominance_sigmas` robust standard deviations (1.4826 × MAD), never
+//! below `min_red_dominance_dn`, so a reddish terrain or a warm white balance
+//! raises it and a clean frame leaves it at the floor. Each blob must then
+//! stand out from its own surroundings (a local top-hat): its peak d minus
+//! the median d on the border of its window at least `min_contrast_dn` and
+//! `dominance_sigmas` standard deviations. Centroids weight d above a cut at
+//! a quarter of the blob's height over that border: symmetric about the
+//! LED's centre for any symmetric profile, and white paint (d ≈ 0) next to
+//! an LED gets no weight, so they stay unbiased on glows and on paint.
+//!
+//! *HSI* (the paper's, for comparison). The paper's HSI (eq. 1-4):
+//! H₁ = acos(½[(R−G)+(R−B)] /
 //! √((R−G)² + (R−B)(G−B))), H = H₁ if B ≤ G else 360° − H₁, S = (max−min)/max,
 //! I = max/255. Red sits at H = 0, where the hue wraps around: a red with a
 //! blue tint (B > G) has H/360 close to 1, and a one-sided `H ≤ 0.1` test
@@ -12,22 +28,26 @@
 //! cos H₁ ≥ cos(limit) in integer-exact arithmetic; a test checks it against
 //! the literal formulas ([`hsi`]).
 //!
-//! Over-exposure. A bright LED's core saturates to white (S ≈ 0), which would
+//! Over-exposure (HSI). A bright LED's core saturates to white (S ≈ 0), which would
 //! leave a red ring. Pixels with I ≥ `core_min_intensity` join the mask, and a
 //! component is kept only if red pixels make up part of it, so a white sun
 //! glint (no red ring) is not an LED.
 //!
-//! Centroids. Connected-component centroids are binary means; they err by
+//! Centroids (HSI). Connected-component centroids are binary means; they err by
 //! ~0.1 px on small blobs. The centroid here weights each pixel of a window
 //! around the blob by its red channel above the local background (the
-//! median of the window's border), which takes the blob's glow into account;
-//! reference/vision.md §3.3 measured ≈0.025 px for this on rendered spots.
+//! median of the window's border), which takes the blob's glow into account
+//! (≈0.025 px on rendered saturated spots) but is pulled towards white paint
+//! next to the LED, whose red channel is as high as the LED's.
+//!
+//! [`is_red`]: RedTest::is_red
 
 use nalgebra::Point2;
 use opencv::core::{self, Mat, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::config::DetectorMode;
 use super::{CvContext, VisionConfig, VisionError};
 
 /// HSI of one pixel by the paper's formulas (eq. 1-4): hue in degrees
@@ -144,13 +164,31 @@ pub struct Blob {
 }
 
 /// Added in quadrature to the centroid noise estimate: the weighted
-/// centroid's own bias on rendered spots (reference/vision.md §3.3), which
+/// centroid's own bias on rendered spots (≈0.02 px), which
 /// pixel noise does not capture, so no LED gets an outsized weight.
 const SIGMA_FLOOR_PX: f64 = 0.02;
 
+/// What the chroma detector's thresholds were in the last call, for the
+/// debug images and the docs: which pixels were taken, and why.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ChromaStats {
+    /// Median red dominance R − max(G, B) over the region, DN.
+    pub median_dn: f64,
+    /// Its robust standard deviation (1.4826 × MAD), DN.
+    pub sigma_dn: f64,
+    /// The pixel threshold used: max(floor, median + k σ), DN.
+    pub threshold_dn: f64,
+    /// The contrast a blob's peak needed over its surroundings, DN.
+    pub contrast_dn: f64,
+}
+
 /// The segmentation stage with its buffers, allocated once.
 pub struct LedDetector {
+    mode: DetectorMode,
     test: RedTest,
+    min_dominance: f64,
+    dominance_sigmas: f64,
+    min_contrast: f64,
     min_area: u32,
     max_area: u32,
     min_fill: f64,
@@ -158,13 +196,30 @@ pub struct LedDetector {
     max_blobs: usize,
     mask: Mat,
     red: Vec<bool>,
+    /// Chroma: red dominance of each region pixel, DN.
+    dominance: Vec<i16>,
     closed: Mat,
     labels: Mat,
     stats: Mat,
     centroids: Mat,
     kernel: Mat,
     border: Vec<i32>,
+    last: ChromaStats,
 }
+
+/// Red dominance R − max(G, B) of one pixel, DN (`docs/vision.md`).
+#[must_use]
+#[inline]
+pub fn red_dominance(r: u8, g: u8, b: u8) -> i16 {
+    i16::from(r) - i16::from(g.max(b))
+}
+
+/// A chroma pixel over-exposed to white: all three channels at or above this.
+const CHROMA_CORE_MIN: u8 = 250;
+
+/// The chroma centroid's cut, as a fraction of the blob's height (peak minus
+/// surroundings): weights are d above it (`docs/vision.md`).
+const CENTROID_CUT_FRACTION: f64 = 0.25;
 
 impl LedDetector {
     pub fn new(cfg: &VisionConfig) -> Result<Self, VisionError> {
@@ -175,7 +230,11 @@ impl LedDetector {
         )
         .stage("leds: kernel")?;
         Ok(Self {
+            mode: cfg.detector,
             test: RedTest::new(cfg.hue_tolerance, cfg.min_saturation, cfg.core_min_intensity),
+            min_dominance: cfg.min_red_dominance_dn,
+            dominance_sigmas: cfg.dominance_sigmas,
+            min_contrast: cfg.min_contrast_dn,
             min_area: cfg.min_blob_area_px,
             max_area: cfg.max_blob_area_px,
             min_fill: cfg.min_fill_ratio,
@@ -183,12 +242,14 @@ impl LedDetector {
             max_blobs: cfg.max_blobs,
             mask: Mat::default(),
             red: Vec::new(),
+            dominance: Vec::new(),
             closed: Mat::default(),
             labels: Mat::default(),
             stats: Mat::default(),
             centroids: Mat::default(),
             kernel,
             border: Vec::new(),
+            last: ChromaStats::default(),
         })
     }
 
@@ -196,6 +257,91 @@ impl LedDetector {
     #[must_use]
     pub fn closed_mask(&self) -> &Mat {
         &self.closed
+    }
+
+    /// The colour test in use.
+    #[must_use]
+    pub fn mode(&self) -> DetectorMode {
+        self.mode
+    }
+
+    /// The chroma thresholds of the last call (zeros in HSI mode).
+    #[must_use]
+    pub fn chroma_stats(&self) -> ChromaStats {
+        self.last
+    }
+
+    /// Step 1, HSI: the paper's colour test per pixel (eq. 1-4) plus over-exposed cores.
+    fn hsi_mask(&mut self, img: &BgrView<'_>, roi: Rect) -> Result<(), VisionError> {
+        let (w, h) = (roi.width as usize, roi.height as usize);
+        let (x0, y0) = (roi.x as usize, roi.y as usize);
+        let m = self.mask.data_bytes_mut().stage("leds: mask data")?;
+        for y in 0..h {
+            let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
+            for x in 0..w {
+                let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
+                // Most pixels are neither red (R not the largest) nor over-exposed.
+                if self.test.red_is_max && (r < g || r < b) && r.max(g).max(b) < self.test.core_min {
+                    continue;
+                }
+                if self.test.is_red(r, g, b) {
+                    m[y * w + x] = 255;
+                    self.red[y * w + x] = true;
+                } else if self.test.is_core(r, g, b) {
+                    m[y * w + x] = 255;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Step 1, chroma: red dominance per pixel, its median and robust spread
+    /// over the region, and the mask of pixels above the adaptive threshold.
+    /// `red` marks over-exposed white pixels here (they may fill an LED's
+    /// core but never start a blob).
+    fn chroma_mask(&mut self, img: &BgrView<'_>, roi: Rect) -> Result<(), VisionError> {
+        let (w, h) = (roi.width as usize, roi.height as usize);
+        let (x0, y0) = (roi.x as usize, roi.y as usize);
+        self.dominance.clear();
+        self.dominance.resize(w * h, 0);
+        // Histogram of d in [−255, 255].
+        let mut hist = [0u32; 511];
+        for y in 0..h {
+            let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
+            let out = &mut self.dominance[y * w..(y + 1) * w];
+            for x in 0..w {
+                let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
+                let d = red_dominance(r, g, b);
+                out[x] = d;
+                hist[(d + 255) as usize] += 1;
+                if b.min(g).min(r) >= CHROMA_CORE_MIN {
+                    self.red[y * w + x] = true;
+                }
+            }
+        }
+        let n = (w * h) as u32;
+        let median = hist_quantile(&hist, n / 2) as i32 - 255;
+        let mut dev = [0u32; 511];
+        for (i, c) in hist.iter().enumerate() {
+            dev[(i as i32 - 255 - median).unsigned_abs().min(510) as usize] += c;
+        }
+        let mad = hist_quantile(&dev, n / 2) as f64;
+        let sigma = (1.4826 * mad).max(1.0);
+        let threshold = (f64::from(median) + self.dominance_sigmas * sigma).max(self.min_dominance);
+        self.last = ChromaStats {
+            median_dn: f64::from(median),
+            sigma_dn: sigma,
+            threshold_dn: threshold,
+            contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast),
+        };
+        let t = threshold.ceil().min(300.0) as i16;
+        let m = self.mask.data_bytes_mut().stage("leds: mask data")?;
+        for (mi, d) in m.iter_mut().zip(&self.dominance) {
+            if *d >= t {
+                *mi = 255;
+            }
+        }
+        Ok(())
     }
 
     /// Finds the LED blobs inside `roi` (clipped to the image), largest
@@ -206,30 +352,14 @@ impl LedDetector {
             return Ok(Vec::new());
         }
         let (w, h) = (roi.width as usize, roi.height as usize);
-        let (x0, y0) = (roi.x as usize, roi.y as usize);
-        // 1. Colour test per pixel (eq. 1-4) plus over-exposed cores.
         self.mask = Mat::new_rows_cols_with_default(roi.height, roi.width, core::CV_8UC1, Scalar::all(0.0))
             .stage("leds: mask")?;
         self.red.clear();
         self.red.resize(w * h, false);
-        {
-            let m = self.mask.data_bytes_mut().stage("leds: mask data")?;
-            for y in 0..h {
-                let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
-                for x in 0..w {
-                    let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
-                    // Most pixels are neither red (R not the largest) nor over-exposed.
-                    if self.test.red_is_max && (r < g || r < b) && r.max(g).max(b) < self.test.core_min {
-                        continue;
-                    }
-                    if self.test.is_red(r, g, b) {
-                        m[y * w + x] = 255;
-                        self.red[y * w + x] = true;
-                    } else if self.test.is_core(r, g, b) {
-                        m[y * w + x] = 255;
-                    }
-                }
-            }
+        self.last = ChromaStats::default();
+        match self.mode {
+            DetectorMode::Hsi => self.hsi_mask(img, roi)?,
+            DetectorMode::Chroma => self.chroma_mask(img, roi)?,
         }
         // 2. Morphology: a 3x3 closing joins a ring around a core and fills pinholes.
         imgproc::morphology_ex(
@@ -270,31 +400,50 @@ impl LedDetector {
             if area_u < self.min_area || area_u > self.max_area {
                 continue;
             }
-            let fill = f64::from(area) / f64::from(bw * bh);
             let aspect = f64::from(bw.max(bh)) / f64::from(bw.min(bh).max(1));
-            if fill < self.min_fill || aspect > self.max_aspect {
-                continue;
-            }
+            // Chroma: an over-exposed core inside a red ring is not in the
+            // mask; it counts towards the fill.
+            let mut filled = area;
             let mut red_count = 0u32;
             for y in by..by + bh {
                 for x in bx..bx + bw {
                     let i = y as usize * w + x as usize;
-                    if labels[i] == label && self.red[i] {
-                        red_count += 1;
+                    match self.mode {
+                        DetectorMode::Hsi => red_count += u32::from(labels[i] == label && self.red[i]),
+                        DetectorMode::Chroma => filled += i32::from(labels[i] == 0 && self.red[i]),
                     }
                 }
             }
-            if red_count < 2 || f64::from(red_count) < 0.1 * f64::from(area) {
+            let fill = f64::from(filled.min(bw * bh)) / f64::from(bw * bh);
+            if fill < self.min_fill || aspect > self.max_aspect {
+                continue;
+            }
+            if self.mode == DetectorMode::Hsi
+                && (red_count < 2 || f64::from(red_count) < 0.1 * f64::from(area))
+            {
                 continue;
             }
             let cx = *self.centroids.at_2d::<f64>(label, 0).stage("leds: centroids")?;
             let cy = *self.centroids.at_2d::<f64>(label, 1).stage("leds: centroids")?;
             let bbox = Rect::new(bx + roi.x, by + roi.y, bw, bh);
             let binary = Point2::new(cx + f64::from(roi.x), cy + f64::from(roi.y));
-            candidates.push((bbox, binary, area_u));
+            candidates.push((bbox, binary, area_u, label));
         }
-        for (bbox, binary, area) in candidates {
-            if let Some(b) = weighted_centroid(&mut self.border, img, bbox, binary, area) {
+        for (bbox, binary, area, label) in candidates {
+            let blob = match self.mode {
+                DetectorMode::Hsi => weighted_centroid(&mut self.border, img, bbox, binary, area),
+                DetectorMode::Chroma => {
+                    let ctx = ChromaWindow {
+                        dominance: &self.dominance,
+                        labels,
+                        roi,
+                        label,
+                        contrast_dn: self.last.contrast_dn,
+                    };
+                    dominance_centroid(&mut self.border, &ctx, bbox, binary, area)
+                }
+            };
+            if let Some(b) = blob {
                 blobs.push(b);
             }
         }
@@ -302,6 +451,116 @@ impl LedDetector {
         blobs.truncate(self.max_blobs);
         Ok(blobs)
     }
+}
+
+/// The smallest bin at which the histogram's cumulative count exceeds `rank`.
+fn hist_quantile(hist: &[u32], rank: u32) -> usize {
+    let mut acc = 0u32;
+    for (i, c) in hist.iter().enumerate() {
+        acc += c;
+        if acc > rank {
+            return i;
+        }
+    }
+    hist.len().saturating_sub(1)
+}
+
+/// What the chroma centroid reads: the region's red dominance and labels.
+struct ChromaWindow<'a> {
+    dominance: &'a [i16],
+    labels: &'a [i32],
+    roi: Rect,
+    label: i32,
+    contrast_dn: f64,
+}
+
+impl ChromaWindow<'_> {
+    /// d and label at full-frame pixel (x, y), which lies inside the region.
+    #[inline]
+    fn at(&self, x: i32, y: i32) -> (f64, i32) {
+        let i = (y - self.roi.y) as usize * self.roi.width as usize + (x - self.roi.x) as usize;
+        (f64::from(self.dominance[i]), self.labels[i])
+    }
+}
+
+/// Step 5, chroma: the local top-hat test and the red-dominance weighted
+/// centroid. The window is the blob's bounding box grown by half its size
+/// (at least 2 px), inside the region; its border's median d is the local
+/// background. The blob must rise above it by the contrast threshold; the
+/// weights are d above a cut at a quarter of that rise (at least 3 σ of the
+/// border), over pixels that are not part of another blob.
+fn dominance_centroid(
+    border: &mut Vec<i32>,
+    ctx: &ChromaWindow<'_>,
+    bbox: Rect,
+    binary: Point2<f64>,
+    area: u32,
+) -> Option<Blob> {
+    let m = (bbox.width.max(bbox.height) / 2).max(2);
+    let win = Rect::new(bbox.x - m, bbox.y - m, bbox.width + 2 * m, bbox.height + 2 * m);
+    let (x0, y0) = (win.x.max(ctx.roi.x), win.y.max(ctx.roi.y));
+    let x1 = (win.x + win.width).min(ctx.roi.x + ctx.roi.width);
+    let y1 = (win.y + win.height).min(ctx.roi.y + ctx.roi.height);
+    if x1 - x0 < 1 || y1 - y0 < 1 {
+        return None;
+    }
+    border.clear();
+    for x in x0..x1 {
+        border.push(ctx.at(x, y0).0 as i32);
+        border.push(ctx.at(x, y1 - 1).0 as i32);
+    }
+    for y in y0 + 1..y1 - 1 {
+        border.push(ctx.at(x0, y).0 as i32);
+        border.push(ctx.at(x1 - 1, y).0 as i32);
+    }
+    border.sort_unstable();
+    let bg = f64::from(*border.get(border.len() / 2)?);
+    let mut dev: Vec<i32> = border.iter().map(|v| (f64::from(*v) - bg).abs() as i32).collect();
+    dev.sort_unstable();
+    let sigma_bg = (1.4826 * f64::from(*dev.get(dev.len() / 2)?)).max(0.5);
+    let mut peak = f64::NEG_INFINITY;
+    for y in bbox.y..bbox.y + bbox.height {
+        for x in bbox.x..bbox.x + bbox.width {
+            let (d, l) = ctx.at(x, y);
+            if l == ctx.label {
+                peak = peak.max(d);
+            }
+        }
+    }
+    let rise = peak - bg;
+    if !(rise >= ctx.contrast_dn) {
+        return None;
+    }
+    let cut = bg + (CENTROID_CUT_FRACTION * rise).max(3.0 * sigma_bg);
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let (d, l) = ctx.at(x, y);
+            if d > cut && (l == 0 || l == ctx.label) {
+                let wgt = d - cut;
+                let (fx, fy) = (f64::from(x), f64::from(y));
+                sw += wgt;
+                sx += wgt * fx;
+                sy += wgt * fy;
+            }
+        }
+    }
+    if sw <= 0.0 {
+        return None;
+    }
+    let c = Point2::new(sx / sw, sy / sw);
+    // σ_c² = σ_bg² Σ (x − x_c)² / (Σ w)², averaged over both axes.
+    let mut spread = 0.0;
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let (d, l) = ctx.at(x, y);
+            if d > cut && (l == 0 || l == ctx.label) {
+                spread += ((f64::from(x) - c.x).powi(2) + (f64::from(y) - c.y).powi(2)) / 2.0;
+            }
+        }
+    }
+    let sigma_px = (sigma_bg * spread.sqrt() / sw).hypot(SIGMA_FLOOR_PX);
+    Some(Blob { centroid_px: c, binary_centroid_px: binary, sigma_px, area_px: area, bbox, signal: sw })
 }
 
 /// Step 5, the intensity-weighted centroid in a window of the blob's bounding
