@@ -5,9 +5,12 @@
 //! `frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz` — status `tracking`,
 //! `held` or `lost`, markers the number of matched LEDs, t (m) and r (a
 //! Rodrigues vector, rad) of `cam_from_rcv` (empty when lost). Then
-//! `rms_px,blobs,full_frame,error`: the reprojection error, the LED
-//! candidates found, whether the whole frame was searched, and the per-frame
-//! error (a frame of the wrong size, an unreadable image), if any.
+//! `rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,error`: the
+//! reprojection error, the LED candidates found, whether the whole frame was
+//! searched, before the first lock the most LEDs acquisition matched and the
+//! smallest residual it reached (why it did not lock; empty while tracking),
+//! and the per-frame error (a frame of the wrong size, an unreadable image),
+//! if any.
 //!
 //! Frames are read as fast as the pipeline takes them (or at the recorded
 //! rate, [`Pace::RealTime`]). Bayer and mono frames are converted to BGR
@@ -107,7 +110,7 @@ impl ReplayError {
 }
 
 /// The header of the telemetry CSV.
-pub const HEADER: &str = "frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz,rms_px,blobs,full_frame,error";
+pub const HEADER: &str = "frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz,rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,error";
 
 /// The marker layout: `--markers`, else the config's CSV, else its inline
 /// list, else the shipped default.
@@ -205,7 +208,7 @@ fn write_rows(
                 }
                 summary.errors += 1;
                 summary.lost += 1;
-                format!("{},,lost,0,,,,,,,,,,{}", summary.frames, csv_escape(&e))
+                format!("{},,lost,0,,,,,,,,,,,,{}", summary.frames, csv_escape(&e))
             }
             VisionEvent::Measured(m) => {
                 consecutive_errors = 0;
@@ -228,7 +231,7 @@ fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
     if let Some(e) = &m.error {
         summary.errors += 1;
         summary.lost += 1;
-        return format!("{},{},lost,0,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(e));
+        return format!("{},{},lost,0,,,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(e));
     }
     match m.status {
         TrackStatus::Tracking => summary.tracking += 1,
@@ -242,8 +245,13 @@ fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
             format!("{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", t.x, t.y, t.z, r.x, r.y, r.z)
         },
     );
+    let acquire = if m.status == TrackStatus::Tracking {
+        ",".to_string()
+    } else {
+        format!("{},{}", m.acquire_matched, m.acquire_rms_px.map_or_else(String::new, |r| format!("{r:.4}")))
+    };
     format!(
-        "{},{},{},{},{pose},{:.4},{},{},",
+        "{},{},{},{},{pose},{:.4},{},{},{acquire},",
         m.seq,
         m.stamp_ns,
         m.status.as_str(),
@@ -285,6 +293,8 @@ mod tests {
             rms_px: f64::NAN,
             blobs: 2,
             full_frame: true,
+            acquire_matched: 3,
+            acquire_rms_px: Some(4.5),
             error: None,
         })
     }
@@ -313,9 +323,9 @@ mod tests {
         let text = std::fs::read_to_string(&job.telemetry).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], HEADER);
-        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,\"e0\"");
-        assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,");
-        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,\"f0\"");
+        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,\"e0\"");
+        assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,3,4.5000,");
+        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,\"f0\"");
         // The 100th in a row stops the replay, naming the source and the last error.
         let events = (0..150).map(|i| VisionEvent::SourceFault(format!("g{i}"))).collect();
         match rows(&job, events) {

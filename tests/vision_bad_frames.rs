@@ -80,3 +80,39 @@ fn held_then_lost_then_reacquired() {
     let back = (3 + hold + 3) as usize;
     assert!(statuses[back..].iter().all(|s| *s == t), "{statuses:?}");
 }
+
+/// Frames with nothing to find, for both colour tests: one colour (red,
+/// green, white paint grey), sensor noise only (every channel uniform in
+/// 0..255), a red-dominant gradient. Each is `lost` with no pose, never a
+/// panic or a NaN.
+#[test]
+fn one_colour_and_noise_only_frames_are_lost_in_both_modes() {
+    use aar_hil::vision::config::DetectorMode;
+    let (w, h) = (700usize, 540usize);
+    let mut frames: Vec<Vec<u8>> = Vec::new();
+    for bgr in [[0u8, 0, 255], [0, 255, 0], [230, 230, 230], [30, 12, 255]] {
+        frames.push((0..w * h).flat_map(|_| bgr).collect());
+    }
+    let mut state = 7u64;
+    frames.push(
+        (0..w * h * 3)
+            .map(|_| {
+                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                (state >> 56) as u8
+            })
+            .collect(),
+    );
+    frames.push((0..w * h).flat_map(|i| [0u8, 0, ((i % w) * 255 / w) as u8]).collect());
+    for mode in [DetectorMode::Chroma, DetectorMode::Hsi] {
+        let cfg = VisionConfig { detector: mode, ..VisionConfig::default() };
+        let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).unwrap();
+        for (seq, data) in frames.iter().enumerate() {
+            let f = Frame::new(seq as u64, 700, 540, PixelFormat::Bgr8, data.clone(), 0).unwrap();
+            let m = p.process(&f).unwrap();
+            check_finite(&m);
+            assert_eq!(m.status, TrackStatus::Lost, "{mode:?} frame {seq}");
+            assert!(m.cam_from_rcv.is_none());
+            assert!(m.acquire_rms_px.is_none_or(f64::is_finite));
+        }
+    }
+}

@@ -14,7 +14,9 @@
 //! - [`ros2`]: the CDR encoding of the ROS 2 messages recordings hold.
 //! - [`config`]: the `[camera]` config section.
 //! - [`synthetic`]: the rendered tanker camera (scene, LEDs, distractors, noise, distortion).
+//! - [`appearance`]: how a real camera images it (LED profiles, backgrounds, blur, Bayer, white balance, JPEG).
 
+pub mod appearance;
 pub mod aravis;
 pub mod bayer;
 pub mod config;

@@ -17,12 +17,22 @@
 //! of 0.9. Closer than 15 m the sensor over-exposes the centre into white
 //! (`led_bloom_dn`), leaving a red ring.
 //!
-//! Sensor. The scene is drawn for an ideal pinhole camera, then warped by the
-//! camera model's lens distortion (for each output pixel, the ideal pixel it
-//! came from, by `undistort_pixel`), then gets Gaussian noise of
-//! `noise_sigma_dn` per channel, saturated to 8 bits. Noise is seeded by
-//! (seed, frame sequence number), so a frame depends only on the seed, its
-//! number and its pose: the source is deterministic.
+//! Sensor. The scene is drawn for an ideal pinhole camera, blurred by the
+//! optics of the appearance model (defocus, motion blur; none by default),
+//! then warped by the camera model's lens distortion (for each output pixel,
+//! the ideal pixel it came from, by `undistort_pixel`), then goes through the
+//! appearance model's sensor: exposure and gain, Gaussian noise of
+//! `noise_sigma_dn` per channel (per photosite with a Bayer mosaic),
+//! saturated to 8 bits, crosstalk, white balance and JPEG as configured.
+//! Noise and textures are seeded by (seed, frame sequence number), so a frame
+//! depends only on the seed, its number and its pose: the source is
+//! deterministic.
+//!
+//! Appearance. [`Scene::appearance`] ([`super::appearance`]) also chooses the
+//! LEDs' profile (the disc above, a desaturated Gaussian glow, or a white
+//! core in a red halo), the background (sky, overcast, terrain, clouds), an
+//! LED on the edge of the white receptacle paint, and the boom's nozzle over
+//! the receptacle near contact, hiding part of the constellation.
 
 use std::time::Duration;
 
@@ -31,6 +41,7 @@ use opencv::core::{self, Mat, Point, Scalar, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::appearance::{Appearance, LedProfile};
 use super::{CameraError, Frame, FrameSource, PixelFormat};
 use crate::calibration::CameraModel;
 use crate::vision::markers::MarkerLayout;
@@ -56,6 +67,8 @@ pub struct Scene {
     pub sun_glint_px: Option<Point2<f64>>,
     /// Draw the boom.
     pub boom: bool,
+    /// How the camera images all this ([`Appearance::default`]: as drawn).
+    pub appearance: Appearance,
 }
 
 impl Default for Scene {
@@ -69,6 +82,7 @@ impl Default for Scene {
             red_beacon: false,
             sun_glint_px: None,
             boom: true,
+            appearance: Appearance::default(),
         }
     }
 }
@@ -118,19 +132,7 @@ impl SyntheticCamera {
         seed: u64,
     ) -> Result<Self, CameraError> {
         let (w, h) = (model.width as i32, model.height as i32);
-        let mut background =
-            Mat::new_rows_cols_with_default(h, w, core::CV_8UC3, Scalar::all(0.0)).map_err(cv)?;
-        {
-            let data = background.data_bytes_mut().map_err(cv)?;
-            for y in 0..h as usize {
-                // Sky: lighter towards the top of the image, (B, G, R).
-                let f = y as f64 / f64::from(h);
-                let px = [(225.0 - 25.0 * f) as u8, (185.0 - 20.0 * f) as u8, (150.0 - 20.0 * f) as u8];
-                for x in 0..w as usize {
-                    data[3 * (y * w as usize + x)..3 * (y * w as usize + x) + 3].copy_from_slice(&px);
-                }
-            }
-        }
+        let background = scene.appearance.background_image(w, h, seed)?;
         let distortion_maps = if model.dist.iter().any(|d| *d != 0.0) {
             let mut mx =
                 Mat::new_rows_cols_with_default(h, w, core::CV_32FC1, Scalar::all(0.0)).map_err(cv)?;
@@ -235,7 +237,14 @@ impl SyntheticCamera {
         self.fill(&mut img, &body, Scalar::new(116.0, 112.0, 108.0, 0.0), true)?;
         // The receptacle marking on the curved top, and its slot.
         let top = |x: f64, y: f64| to_cam(x, y, -x * x / 1.6);
-        let marking: Vec<_> = [(-0.22, -0.35), (0.22, -0.35), (0.22, 0.45), (-0.22, 0.45)]
+        // Optionally the paint reaches forward to one LED, which then sits on its edge.
+        let front = self
+            .scene
+            .appearance
+            .paint_to_led
+            .and_then(|i| self.scene.leds_m.get(i))
+            .map_or(0.45, |p| p.y.max(0.45));
+        let marking: Vec<_> = [(-0.22, -0.35), (0.22, -0.35), (0.22, front), (-0.22, front)]
             .iter()
             .map(|&(x, y)| top(x, y))
             .collect();
@@ -254,16 +263,38 @@ impl SyntheticCamera {
         for p in &lights {
             if let Some(c) = self.k.project(&Point3::from(*p)) {
                 let radius = (self.scene.led_radius_m * self.k.fx / p.z).max(0.7);
-                // Closer than 15 m the sensor over-exposes the LED's centre.
-                let bloom = self.scene.led_bloom_dn * (15.0 / p.z - 1.0).max(0.0);
-                self.draw_light(&mut img, c, radius, LED_RGB, self.scene.led_glow_dn, bloom)?;
+                match self.scene.appearance.led_profile {
+                    LedProfile::Disc => {
+                        // Closer than 15 m the sensor over-exposes the LED's centre.
+                        let bloom = self.scene.led_bloom_dn * (15.0 / p.z - 1.0).max(0.0);
+                        self.draw_light(&mut img, c, radius, LED_RGB, self.scene.led_glow_dn, bloom)?;
+                    }
+                    LedProfile::Glow { rgb } => {
+                        draw_blend(&mut img, c, (0.6 * radius).max(0.8), 1.0, rgb, None)?;
+                    }
+                    LedProfile::CoreHalo => {
+                        draw_blend(
+                            &mut img,
+                            c,
+                            radius.max(1.0),
+                            0.9,
+                            [255.0, 40.0, 50.0],
+                            Some(0.5 * radius),
+                        )?;
+                    }
+                }
             }
         }
         // The boom: from above and just behind the camera to a nozzle 3 m
         // short of the receiver and 1.6 m above its line of sight.
         if self.scene.boom {
             let rcv = cam_from_rcv.translation.vector;
-            let tip = rcv + Vector3::new(0.0, -1.6, -3.0);
+            // Near contact the nozzle may reach over the receptacle.
+            let tip = if self.scene.appearance.boom_occlusion && rcv.z < 14.0 {
+                to_cam(0.0, -0.2, 0.6)
+            } else {
+                rcv + Vector3::new(0.0, -1.6, -3.0)
+            };
             let pivot = Vector3::new(0.0, -3.0, 0.6);
             if tip.z > 1.0 {
                 let thickness = (0.35 * self.k.fx / tip.z).clamp(1.0, 200.0);
@@ -285,8 +316,12 @@ impl SyntheticCamera {
         if let Some(g) = self.scene.sun_glint_px {
             self.draw_light(&mut img, g, 10.0, [255.0, 250.0, 235.0], 0.0, 400.0)?;
         }
-        // Lens distortion, then sensor noise.
-        let mut out = match &self.distortion_maps {
+        // Optics, lens distortion, then the sensor.
+        let app = &self.scene.appearance;
+        if app.has_optics() {
+            img = app.optics(&img)?;
+        }
+        let distorted = match &self.distortion_maps {
             Some((mx, my)) => {
                 let mut d = Mat::default();
                 imgproc::remap(
@@ -303,24 +338,8 @@ impl SyntheticCamera {
             }
             None => img,
         };
-        if self.scene.noise_sigma_dn > 0.0 {
-            let mut noise =
-                Mat::new_rows_cols_with_default(out.rows(), out.cols(), core::CV_16SC3, Scalar::all(0.0))
-                    .map_err(cv)?;
-            let mut rng = core::RNG::new(self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ seq.wrapping_add(1))
-                .map_err(cv)?;
-            rng.fill(
-                &mut noise,
-                core::RNG_NORMAL,
-                &Scalar::all(0.0),
-                &Scalar::all(self.scene.noise_sigma_dn),
-                false,
-            )
-            .map_err(cv)?;
-            let mut noisy = Mat::default();
-            core::add(&out, &noise, &mut noisy, &core::no_array(), core::CV_8U).map_err(cv)?;
-            out = noisy;
-        }
+        let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ seq.wrapping_add(1);
+        let out = app.sensor(&distorted, self.scene.noise_sigma_dn, noise_seed)?;
         let data = out.data_bytes().map_err(cv)?.to_vec();
         let stamp_ns = u64::try_from(self.period.as_nanos()).unwrap_or(u64::MAX).saturating_mul(seq);
         Frame::new(seq, self.model.width, self.model.height, PixelFormat::Bgr8, data, stamp_ns)
@@ -366,6 +385,38 @@ impl SyntheticCamera {
         }
         Ok(())
     }
+}
+
+/// A light blended over the background: coverage α(r) = `peak`·exp(−r²/2σ²)
+/// of colour `rgb` (R, G, B DN), then optionally a clipped white core of
+/// radius `core` px with a 0.5 px blurred edge.
+fn draw_blend(
+    img: &mut Mat,
+    c: Point2<f64>,
+    sigma: f64,
+    peak: f64,
+    rgb: [f64; 3],
+    core: Option<f64>,
+) -> Result<(), CameraError> {
+    let (w, h) = (img.cols() as i64, img.rows() as i64);
+    let reach = (3.5 * sigma + 2.0).ceil() as i64;
+    let (cx, cy) = (c.x.round() as i64, c.y.round() as i64);
+    let data = img.data_bytes_mut().map_err(cv)?;
+    let emit = [rgb[2], rgb[1], rgb[0]]; // B, G, R
+    for y in (cy - reach).max(0)..=(cy + reach).min(h - 1) {
+        for x in (cx - reach).max(0)..=(cx + reach).min(w - 1) {
+            let r2 = (x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2);
+            let alpha = peak * (-r2 / (2.0 * sigma * sigma)).exp();
+            let white = core.map_or(0.0, |rc| 1.0 / (1.0 + (1.702 * (r2.sqrt() - rc) / 0.5).exp()));
+            let i = 3 * (y * w + x) as usize;
+            for k in 0..3 {
+                let v = (1.0 - alpha) * f64::from(data[i + k]) + alpha * emit[k];
+                let v = (1.0 - white) * v + white * 255.0;
+                data[i + k] = v.round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    Ok(())
 }
 
 impl FrameSource for SyntheticCamera {

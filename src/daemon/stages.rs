@@ -135,6 +135,10 @@ pub struct VisionOut {
     pub blobs: usize,
     /// Whether the whole frame was searched.
     pub full_frame: bool,
+    /// Before the first lock: the most LEDs an acquisition seed matched and
+    /// the smallest residual reached, px (why it did not lock).
+    pub acquire_matched: usize,
+    pub acquire_rms_px: Option<f64>,
     /// Why the frame was not measured (wrong size, undecodable), if so.
     pub error: Option<String>,
 }
@@ -306,6 +310,8 @@ pub fn spawn_vision(
                     rms_px: m.rms_px,
                     blobs: m.blobs,
                     full_frame: m.full_frame,
+                    acquire_matched: m.acquire_matched,
+                    acquire_rms_px: m.acquire_rms_px,
                     error: None,
                 },
                 Err(e) => VisionOut {
@@ -320,6 +326,8 @@ pub fn spawn_vision(
                     rms_px: f64::NAN,
                     blobs: 0,
                     full_frame: false,
+                    acquire_matched: 0,
+                    acquire_rms_px: None,
                     error: Some(e),
                 },
             };

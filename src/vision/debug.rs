@@ -1,5 +1,9 @@
 //! Debug images for people: the saliency map, the LED mask and an overlay of
 //! detected (green circles) and reprojected (red crosses) LEDs, as PNGs.
+//! The overlay's first line names the colour test and, for the chroma
+//! detector, the numbers that chose the mask's pixels: the region's median
+//! red dominance and its spread, the pixel threshold and the contrast a blob
+//! needed (`docs/vision.md`); the searched region is outlined in cyan.
 
 use std::path::Path;
 
@@ -8,6 +12,7 @@ use opencv::imgcodecs;
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::config::DetectorMode;
 use super::pipeline::DebugView;
 use super::{CvContext, VisionError};
 use crate::camera::Frame;
@@ -44,6 +49,34 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     let yellow = Scalar::new(0.0, 255.0, 255.0, 0.0);
     if let Some(r) = view.roi {
         imgproc::rectangle(&mut overlay, r, yellow, 1, imgproc::LINE_8, 0).stage("debug: overlay")?;
+    }
+    let cyan = Scalar::new(255.0, 255.0, 0.0, 0.0);
+    imgproc::rectangle(&mut overlay, view.region, cyan, 1, imgproc::LINE_8, 0).stage("debug: overlay")?;
+    let c = &view.chroma;
+    let text = match view.detector {
+        DetectorMode::Chroma => format!(
+            "chroma: d=R-max(G,B) median {:.0} sigma {:.1} -> pixel d>={:.0}, blob rise>={:.0} DN; {} blobs",
+            c.median_dn,
+            c.sigma_dn,
+            c.threshold_dn,
+            c.contrast_dn,
+            view.blobs.len()
+        ),
+        DetectorMode::Hsi => format!("hsi (paper's thresholds); {} blobs", view.blobs.len()),
+    };
+    for (colour, thickness) in [(Scalar::all(0.0), 3), (Scalar::all(255.0), 1)] {
+        imgproc::put_text(
+            &mut overlay,
+            &text,
+            Point::new(6, 16),
+            imgproc::FONT_HERSHEY_PLAIN,
+            1.0,
+            colour,
+            thickness,
+            imgproc::LINE_AA,
+            false,
+        )
+        .stage("debug: overlay")?;
     }
     for b in &view.blobs {
         let c = Point::new(b.centroid_px.x.round() as i32, b.centroid_px.y.round() as i32);

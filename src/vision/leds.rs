@@ -7,9 +7,10 @@
 //! glint have d ≈ 0 or below, an LED has d ≫ 0 whether it is imaged as a
 //! saturated disc, a desaturated Gaussian glow or a white core in a red
 //! halo. The pixel threshold adapts to the region searched: its median d
-//! plus `dominance_sigmas` robust standard deviations (1.4826 × MAD), never
-//! below `min_red_dominance_dn`, so a reddish terrain or a warm white balance
-//! raises it and a clean frame leaves it at the floor. Each blob must then
+//! plus `dominance_sigmas` robust standard deviations of its fine-scale
+//! variation (from the median neighbour difference), never below
+//! `min_red_dominance_dn`, so a reddish terrain, noise, texture or a warm
+//! white balance raises it and a clean frame leaves it at the floor. Each blob must then
 //! stand out from its own surroundings (a local top-hat): its peak d minus
 //! the median d on the border of its window at least `min_contrast_dn` and
 //! `dominance_sigmas` standard deviations. Centroids weight d above a cut at
@@ -174,12 +175,15 @@ const SIGMA_FLOOR_PX: f64 = 0.02;
 pub struct ChromaStats {
     /// Median red dominance R − max(G, B) over the region, DN.
     pub median_dn: f64,
-    /// Its robust standard deviation (1.4826 × MAD), DN.
+    /// Its fine-scale robust standard deviation (from the median magnitude
+    /// of neighbour differences), DN.
     pub sigma_dn: f64,
     /// The pixel threshold used: max(floor, median + k σ), DN.
     pub threshold_dn: f64,
     /// The contrast a blob's peak needed over its surroundings, DN.
     pub contrast_dn: f64,
+    /// The side of the top-hat's square, px.
+    pub tophat_px: u32,
 }
 
 /// The segmentation stage with its buffers, allocated once.
@@ -205,6 +209,10 @@ pub struct LedDetector {
     kernel: Mat,
     border: Vec<i32>,
     last: ChromaStats,
+    /// Chroma: d clamped to 0..255, its top-hat, and the top-hat's square side.
+    d8: Mat,
+    tophat: Mat,
+    tophat_px: u32,
 }
 
 /// Red dominance R − max(G, B) of one pixel, DN (`docs/vision.md`).
@@ -250,6 +258,9 @@ impl LedDetector {
             kernel,
             border: Vec::new(),
             last: ChromaStats::default(),
+            d8: Mat::default(),
+            tophat: Mat::default(),
+            tophat_px: 21,
         })
     }
 
@@ -304,16 +315,22 @@ impl LedDetector {
         let (x0, y0) = (roi.x as usize, roi.y as usize);
         self.dominance.clear();
         self.dominance.resize(w * h, 0);
-        // Histogram of d in [−255, 255].
+        // Histograms of d in [−255, 255] and of |d(x+1, y) − d(x, y)|.
         let mut hist = [0u32; 511];
+        let mut diff = [0u32; 511];
         for y in 0..h {
             let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
             let out = &mut self.dominance[y * w..(y + 1) * w];
+            let mut prev = None;
             for x in 0..w {
                 let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
                 let d = red_dominance(r, g, b);
                 out[x] = d;
                 hist[(d + 255) as usize] += 1;
+                if let Some(p) = prev {
+                    diff[(d - p as i16).unsigned_abs().min(510) as usize] += 1;
+                }
+                prev = Some(d);
                 if b.min(g).min(r) >= CHROMA_CORE_MIN {
                     self.red[y * w + x] = true;
                 }
@@ -321,27 +338,69 @@ impl LedDetector {
         }
         let n = (w * h) as u32;
         let median = hist_quantile(&hist, n / 2) as i32 - 255;
-        let mut dev = [0u32; 511];
-        for (i, c) in hist.iter().enumerate() {
-            dev[(i as i32 - 255 - median).unsigned_abs().min(510) as usize] += c;
-        }
-        let mad = hist_quantile(&dev, n / 2) as f64;
-        let sigma = (1.4826 * mad).max(1.0);
-        let threshold = (f64::from(median) + self.dominance_sigmas * sigma).max(self.min_dominance);
+        // The fine-scale spread: for pixel noise of σ, a neighbour difference
+        // is N(0, 2σ²) and its median magnitude 0.6745·√2·σ. Broad structure
+        // (fields, sky against fuselage) does not inflate it; texture and
+        // noise (Bayer, JPEG, gain) do.
+        let n_diff = (w.saturating_sub(1) * h) as u32;
+        let med_diff = hist_quantile(&diff, n_diff / 2) as f64;
+        let sigma = (med_diff / (0.6745 * std::f64::consts::SQRT_2)).max(1.0);
+        // The white top-hat of d: d minus its opening by a square larger
+        // than an LED, so broad red-dominant areas (a warm-balanced
+        // fuselage, reddish fields) drop to ~0 and only small bright-red
+        // structures remain.
+        let threshold = (self.dominance_sigmas * sigma).max(self.min_dominance);
         self.last = ChromaStats {
             median_dn: f64::from(median),
             sigma_dn: sigma,
             threshold_dn: threshold,
             contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast),
+            tophat_px: self.tophat_px,
         };
-        let t = threshold.ceil().min(300.0) as i16;
+        self.d8 = Mat::new_rows_cols_with_default(roi.height, roi.width, core::CV_8UC1, Scalar::all(0.0))
+            .stage("leds: dominance")?;
+        {
+            let d8 = self.d8.data_bytes_mut().stage("leds: dominance")?;
+            for (o, d) in d8.iter_mut().zip(&self.dominance) {
+                *o = (*d).clamp(0, 255) as u8;
+            }
+        }
+        let k = self.tophat_px as i32;
+        let kernel = imgproc::get_structuring_element(
+            imgproc::MORPH_RECT,
+            core::Size::new(k, k),
+            core::Point::new(-1, -1),
+        )
+        .stage("leds: top-hat kernel")?;
+        imgproc::morphology_ex(
+            &self.d8,
+            &mut self.tophat,
+            imgproc::MORPH_TOPHAT,
+            &kernel,
+            core::Point::new(-1, -1),
+            1,
+            core::BORDER_REPLICATE,
+            Scalar::all(0.0),
+        )
+        .stage("leds: top-hat")?;
+        let t = threshold.ceil().min(255.0) as u8;
+        let th = self.tophat.data_bytes().stage("leds: top-hat")?;
         let m = self.mask.data_bytes_mut().stage("leds: mask data")?;
-        for (mi, d) in m.iter_mut().zip(&self.dominance) {
-            if *d >= t {
+        for (mi, v) in m.iter_mut().zip(th) {
+            if *v >= t {
                 *mi = 255;
             }
         }
         Ok(())
+    }
+
+    /// Sets the chroma top-hat's square from the expected spacing of the
+    /// LEDs in the image (px): an LED is no wider than the gap to its
+    /// neighbour, so a square of 0.8 of it removes the background and
+    /// keeps the LED. Clamped to 9-61 px, odd; `None`: 21 px.
+    pub fn set_led_spacing_px(&mut self, spacing: Option<f64>) {
+        let k = spacing.filter(|s| s.is_finite()).map_or(21.0, |s| (0.8 * s).clamp(9.0, 61.0));
+        self.tophat_px = (k.round() as u32) | 1;
     }
 
     /// Finds the LED blobs inside `roi` (clipped to the image), largest
@@ -736,5 +795,111 @@ mod tests {
         let mut d = LedDetector::new(&VisionConfig::default()).unwrap();
         let view = BgrView { data: &img, width: w, height: h };
         assert!(d.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap().is_empty());
+    }
+
+    /// Grey fuselage (110 DN) with white paint (230 DN) on x < `paint_x`, and
+    /// Gaussian glows (x, y, σ px) of centre colour `rgb` blended over it.
+    fn glows_on_paint(w: usize, h: usize, paint_x: f64, rgb: [f64; 3], spots: &[(f64, f64, f64)]) -> Vec<u8> {
+        let mut img = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                // The paint's edge is anti-aliased over one pixel.
+                let a_paint = (paint_x - x as f64 + 0.5).clamp(0.0, 1.0);
+                let mut c = [110.0 + 120.0 * a_paint; 3];
+                for &(sx, sy, sigma) in spots {
+                    let r2 = (x as f64 - sx).powi(2) + (y as f64 - sy).powi(2);
+                    let a = (-r2 / (2.0 * sigma * sigma)).exp();
+                    for k in 0..3 {
+                        c[k] = c[k] * (1.0 - a) + rgb[k] * a;
+                    }
+                }
+                let i = 3 * (y * w + x);
+                img[i] = c[2].round() as u8;
+                img[i + 1] = c[1].round() as u8;
+                img[i + 2] = c[0].round() as u8;
+            }
+        }
+        img
+    }
+
+    fn nearest_error(blobs: &[Blob], p: (f64, f64)) -> f64 {
+        blobs.iter().map(|b| (b.centroid_px - Point2::new(p.0, p.1)).norm()).fold(f64::INFINITY, f64::min)
+    }
+
+    /// Desaturated glows (S ≈ 0.6, which the paper's S ≥ 0.9 rejects) at
+    /// sub-pixel positions, some straddling the edge of white paint: the
+    /// chroma centroids stay within 0.05 px; the HSI mode's red-weighted
+    /// centroid, given glows saturated enough for it, is pulled towards the
+    /// paint.
+    #[test]
+    fn chroma_centroids_are_unbiased_on_glows_and_on_white_paint() {
+        let (w, h) = (160, 60);
+        let spots = [
+            (20.3, 20.7, 1.2),
+            (45.62, 30.18, 2.5),
+            (79.8, 20.4, 1.5),
+            (80.35, 42.6, 2.5),
+            (120.5, 30.5, 3.5),
+        ];
+        // Paint up to x = 80: the 3rd and 4th glows sit on its edge.
+        let img = glows_on_paint(w, h, 80.0, [255.0, 100.0, 110.0], &spots);
+        let view = BgrView { data: &img, width: w, height: h };
+        let whole = Rect::new(0, 0, w as i32, h as i32);
+        let mut chroma = LedDetector::new(&VisionConfig::default()).unwrap();
+        let blobs = chroma.detect(&view, whole).unwrap();
+        assert_eq!(blobs.len(), spots.len(), "{blobs:?}");
+        for &(sx, sy, _) in &spots {
+            let e = nearest_error(&blobs, (sx, sy));
+            assert!(e < 0.05, "chroma: glow at ({sx},{sy}) off by {e} px");
+        }
+        let hsi_cfg = VisionConfig { detector: DetectorMode::Hsi, ..VisionConfig::default() };
+        let mut hsi = LedDetector::new(&hsi_cfg).unwrap();
+        assert!(hsi.detect(&view, whole).unwrap().is_empty(), "S 0.6 glows are below the paper's S 0.9");
+        // Saturated glows for the HSI test: it finds them, but the one on the
+        // paint's edge is biased towards the paint.
+        let img = glows_on_paint(w, h, 80.0, [255.0, 10.0, 20.0], &spots);
+        let view = BgrView { data: &img, width: w, height: h };
+        let hsi_blobs = hsi.detect(&view, whole).unwrap();
+        let chroma_blobs = chroma.detect(&view, whole).unwrap();
+        let on_edge = (80.35, 42.6);
+        let (e_hsi, e_chroma) = (nearest_error(&hsi_blobs, on_edge), nearest_error(&chroma_blobs, on_edge));
+        assert!(e_chroma < 0.05, "chroma on the paint's edge: {e_chroma} px");
+        assert!(e_hsi > 0.2, "HSI on the paint's edge: {e_hsi} px (expected the paint's pull)");
+    }
+
+    /// The chroma threshold rises with the region's own spread of red
+    /// dominance: a reddish textured background does not flood the mask, and
+    /// the LED on it is still found.
+    #[test]
+    fn chroma_threshold_adapts_to_a_reddish_textured_background() {
+        let (w, h) = (120, 90);
+        let mut img = vec![0u8; w * h * 3];
+        let mut state = 12345u32;
+        for i in 0..w * h {
+            // Brown soil: R 135, G 100, B 70, ±15 DN of texture per channel.
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let t = f64::from(state >> 24) / 255.0 * 30.0 - 15.0;
+            img[3 * i] = (70.0 + t) as u8;
+            img[3 * i + 1] = (100.0 + t) as u8;
+            img[3 * i + 2] = (135.0 + 0.5 * t) as u8;
+        }
+        let led = (60.4, 45.3);
+        for y in 0..h {
+            for x in 0..w {
+                let r2 = (x as f64 - led.0).powi(2) + (y as f64 - led.1).powi(2);
+                let a = (-r2 / (2.0 * 1.8f64.powi(2))).exp();
+                let i = 3 * (y * w + x);
+                for (k, v) in [110.0, 100.0, 255.0].iter().enumerate() {
+                    img[i + k] = (f64::from(img[i + k]) * (1.0 - a) + v * a).round() as u8;
+                }
+            }
+        }
+        let mut d = LedDetector::new(&VisionConfig::default()).unwrap();
+        let view = BgrView { data: &img, width: w, height: h };
+        let blobs = d.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        let stats = d.chroma_stats();
+        assert!(stats.median_dn > 20.0 && stats.threshold_dn > stats.median_dn + 20.0, "{stats:?}");
+        assert_eq!(blobs.len(), 1, "{blobs:?} with {stats:?}");
+        assert!(nearest_error(&blobs, led) < 0.1, "{blobs:?}");
     }
 }

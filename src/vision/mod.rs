@@ -11,6 +11,7 @@
 //!   acquisition, tracking, hold and loss.
 //! - [`markers`]: the LED layout (receiver marker frame, metres).
 //! - [`config`]: the `[vision]` config section.
+//! - [`scorecard`]: the corpus of imaging conditions and the numbers the pipeline scores on it.
 //!
 //! Conventions: pixel centres are integers (OpenCV's: pixel `i` covers
 //! `[i-0.5, i+0.5]`), camera axes are OpenCV's (x right, y down, z forward),
@@ -24,6 +25,7 @@ pub mod matching;
 pub mod pipeline;
 pub mod pose;
 pub mod saliency;
+pub mod scorecard;
 
 pub use config::VisionConfig;
 pub use markers::MarkerLayout;

@@ -27,7 +27,8 @@ use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
-use super::leds::{BgrView, Blob, LedDetector};
+use super::config::DetectorMode;
+use super::leds::{BgrView, Blob, ChromaStats, LedDetector};
 use super::matching::match_gated;
 use super::pose::glsdc::{self, GlsdcSettings};
 use super::pose::lhm::{self, LhmSettings};
@@ -82,6 +83,11 @@ pub struct Measurement {
     pub full_frame: bool,
     /// GLSDC iterations of this frame's pose.
     pub iterations: usize,
+    /// Acquisition only (0 / `None` while tracking): the most LEDs any
+    /// acquisition seed matched, and the smallest RMS reprojection residual
+    /// any seed's pose reached, px. Why a frame did not lock.
+    pub acquire_matched: usize,
+    pub acquire_rms_px: Option<f64>,
 }
 
 /// What the last frame looked like inside, for `--debug-dir`.
@@ -95,6 +101,9 @@ pub struct DebugView {
     pub blobs: Vec<Blob>,
     /// The LEDs reprojected with this frame's pose, distorted frame pixels.
     pub reprojected: Vec<Point2<f64>>,
+    /// The colour test, and the chroma thresholds it used (why these pixels).
+    pub detector: DetectorMode,
+    pub chroma: ChromaStats,
 }
 
 #[derive(Debug, Clone)]
@@ -126,6 +135,26 @@ pub struct Pipeline {
     lhm: LhmSettings,
     debug: DebugView,
     keep_debug: bool,
+    /// The best acquisition attempt of the current frame.
+    report: AcquireReport,
+    /// Poses `refine` rejected (residual too large), for the report.
+    rejected: std::cell::Cell<AcquireReport>,
+}
+
+/// The best an acquisition got in one frame (see the module doc).
+#[derive(Debug, Clone, Copy, Default)]
+struct AcquireReport {
+    matched: usize,
+    rms_px: Option<f64>,
+}
+
+impl AcquireReport {
+    fn note(&mut self, matched: usize, rms_px: Option<f64>) {
+        self.matched = self.matched.max(matched);
+        if let Some(r) = rms_px.filter(|r| r.is_finite()) {
+            self.rms_px = Some(self.rms_px.map_or(r, |b| b.min(r)));
+        }
+    }
 }
 
 /// The default rough pose: the receiver 30 m ahead at the boom's 30° elevation.
@@ -159,6 +188,8 @@ impl Pipeline {
             lhm: LhmSettings { max_iterations: cfg.lhm_max_iterations, tolerance: cfg.lhm_tolerance },
             debug: DebugView::default(),
             keep_debug: false,
+            report: AcquireReport::default(),
+            rejected: std::cell::Cell::new(AcquireReport::default()),
         })
     }
 
@@ -246,6 +277,7 @@ impl Pipeline {
             result = self.detect_and_solve(&view, region, &prior, tracking)?;
         }
         let (solved, blobs) = result;
+        let report = std::mem::take(&mut self.report);
 
         if self.keep_debug {
             self.debug = DebugView {
@@ -260,6 +292,8 @@ impl Pipeline {
                     })
                     .unwrap_or_default(),
                 blobs: blobs.clone(),
+                detector: self.leds.mode(),
+                chroma: self.leds.chroma_stats(),
             };
         }
 
@@ -275,6 +309,8 @@ impl Pipeline {
             roi,
             full_frame: region == whole,
             iterations: 0,
+            acquire_matched: report.matched,
+            acquire_rms_px: report.rms_px,
         };
         Ok(match (solved, &mut self.track) {
             (Some(s), _) => {
@@ -310,6 +346,7 @@ impl Pipeline {
         prior: &Isometry3<f64>,
         tracking: bool,
     ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
+        self.leds.set_led_spacing_px(self.min_spacing_px(prior));
         let blobs = self.leds.detect(view, region)?;
         let points: Vec<Point2<f64>> =
             blobs.iter().map(|b| self.model.undistort_pixel(b.centroid_px)).collect();
@@ -317,7 +354,12 @@ impl Pipeline {
         let solved = if tracking {
             self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
         } else {
-            self.acquire(prior, &points, &weights)
+            self.rejected.set(AcquireReport::default());
+            let (solved, mut report) = self.acquire(prior, &points, &weights);
+            let seen = self.rejected.get();
+            report.note(seen.matched, seen.rms_px);
+            self.report.note(report.matched, report.rms_px);
+            solved
         };
         Ok((solved, blobs))
     }
@@ -373,6 +415,9 @@ impl Pipeline {
                 }
                 _ => {
                     if r.estimate.rms_px > self.cfg.max_rms_px {
+                        let mut seen = self.rejected.get();
+                        seen.note(pairs.len(), Some(r.estimate.rms_px));
+                        self.rejected.set(seen);
                         return None;
                     }
                     return Some(Solved {
@@ -401,12 +446,54 @@ impl Pipeline {
     }
 
     /// First lock from a rough prior (see the module doc).
-    fn acquire(&self, prior: &Isometry3<f64>, points: &[Point2<f64>], weights: &[f64]) -> Option<Solved> {
+    fn acquire(
+        &self,
+        prior: &Isometry3<f64>,
+        points: &[Point2<f64>],
+        weights: &[f64],
+    ) -> (Option<Solved>, AcquireReport) {
+        let mut report = AcquireReport::default();
         if points.len() < self.cfg.acquire_min_leds {
-            return None;
+            return (None, report);
         }
         let t = prior.translation.vector;
-        let axis = nalgebra::Unit::new_normalize(if t.norm() > 1e-9 { t } else { Vector3::z() });
+        if let Some(s) = self.acquire_from(&t, prior, points, weights, &mut report) {
+            return (Some(s), report);
+        }
+        // The seeds again, shifted so the predicted centre of the LEDs lands
+        // on the blobs' median.
+        let pred: Vec<Point2<f64>> = self.predict(prior).into_iter().flatten().collect();
+        if pred.is_empty() || t.z <= 0.0 {
+            return (None, report);
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let c_pred =
+            pred.iter().fold(Vector3::zeros(), |a, p| a + Vector3::new(p.x, p.y, 0.0)) / pred.len() as f64;
+        let (mx, my) = (
+            median(&mut points.iter().map(|p| p.x).collect()),
+            median(&mut points.iter().map(|p| p.y).collect()),
+        );
+        let shifted =
+            t + Vector3::new((mx - c_pred.x) / self.k.fx * t.z, (my - c_pred.y) / self.k.fy * t.z, 0.0);
+        let solved = self.acquire_from(&shifted, prior, points, weights, &mut report);
+        (solved, report)
+    }
+
+    /// The seeds around translation `t` and the prior's attitude: the one
+    /// that matches the most LEDs with the smallest residual, if it matches
+    /// at least `acquire_min_leds`.
+    fn acquire_from(
+        &self,
+        t: &Vector3<f64>,
+        prior: &Isometry3<f64>,
+        points: &[Point2<f64>],
+        weights: &[f64],
+        report: &mut AcquireReport,
+    ) -> Option<Solved> {
+        let axis = nalgebra::Unit::new_normalize(if t.norm() > 1e-9 { *t } else { Vector3::z() });
         let mut best: Option<Solved> = None;
         for scale in [1.0, 0.8, 1.25] {
             for roll_deg in [0.0f64, 10.0, -10.0, 20.0, -20.0] {
@@ -414,11 +501,13 @@ impl Pipeline {
                 let mut pose = Isometry3::from_parts((t * scale).into(), roll * prior.rotation);
                 let size = self.image_size_px(&pose);
                 let mut gate = (self.cfg.acquire_gate_fraction * size).max(self.cfg.track_gate_px);
+                report.note(match_gated(&self.predict(&pose), points, gate).iter().flatten().count(), None);
                 let mut found = None;
                 for _ in 0..8 {
                     let Some(s) = self.refine(&pose, points, weights, gate, self.cfg.min_leds, true) else {
                         break;
                     };
+                    report.note(s.used, Some(s.rms_px));
                     pose = s.pose;
                     let at_track_gate = gate <= self.cfg.track_gate_px;
                     gate = (gate * 0.5).max(self.cfg.track_gate_px);
@@ -440,6 +529,18 @@ impl Pipeline {
             }
         }
         best
+    }
+
+    /// The smallest distance between two predicted LEDs, pixels.
+    fn min_spacing_px(&self, pose: &Isometry3<f64>) -> Option<f64> {
+        let pred: Vec<Point2<f64>> = self.predict(pose).into_iter().flatten().collect();
+        let mut d = f64::INFINITY;
+        for (i, a) in pred.iter().enumerate() {
+            for b in &pred[i + 1..] {
+                d = d.min((a - b).norm());
+            }
+        }
+        d.is_finite().then_some(d)
     }
 
     /// The largest distance between two predicted LEDs, pixels.

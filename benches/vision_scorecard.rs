@@ -1,0 +1,52 @@
+//! The vision scorecard: every condition of the corpus
+//! (`aar_hil::vision::scorecard::conditions`), each a 31 m → 9 m approach
+//! flown from a rough first guess (20° and 25 % of range off), measured by
+//! both detectors, printed as a markdown table.
+//!
+//! Run: `cargo bench --bench vision_scorecard` (about a minute in release).
+//! `AAR_SCORECARD_FRAMES` (default 120 per approach) and
+//! `AAR_SCORECARD_SEEDS` (default 3: seeds 1..=3, so three different first
+//! guesses) change the size; `AAR_SCORECARD_ONLY=text` keeps the conditions
+//! whose name contains the text.
+
+use std::time::Instant;
+
+use aar_hil::vision::VisionConfig;
+use aar_hil::vision::config::DetectorMode;
+use aar_hil::vision::scorecard::{self, TABLE_HEADER};
+
+fn env_usize(name: &str, default: usize) -> usize {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; nothing else to parse.
+    opencv::core::set_num_threads(1).expect("one OpenCV thread");
+    let frames = env_usize("AAR_SCORECARD_FRAMES", 120);
+    let seeds: Vec<u64> = (1..=env_usize("AAR_SCORECARD_SEEDS", 3) as u64).collect();
+    let only = std::env::var("AAR_SCORECARD_ONLY").ok();
+    let t0 = Instant::now();
+    println!(
+        "\nvision scorecard: {frames} frames per approach 31 m -> 9 m, seeds {seeds:?}, rough first guess"
+    );
+    println!("{TABLE_HEADER}");
+    let (mut met, mut total) = ([0usize; 2], 0usize);
+    for c in scorecard::conditions() {
+        if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
+            continue;
+        }
+        total += 1;
+        for (k, mode) in [DetectorMode::Chroma, DetectorMode::Hsi].into_iter().enumerate() {
+            let cfg = VisionConfig { detector: mode, ..VisionConfig::default() };
+            let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
+            met[k] += usize::from(s.meets_bounds());
+            println!("{}", s.row(c.name, mode.as_str()));
+        }
+    }
+    println!(
+        "conditions meeting every bound: chroma {}/{total}, hsi {}/{total} ({:.0} s)",
+        met[0],
+        met[1],
+        t0.elapsed().as_secs_f64()
+    );
+}

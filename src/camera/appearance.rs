@@ -1,0 +1,384 @@
+//! How a real camera images the scene: the appearance model the synthetic
+//! camera applies to what it draws, and that can be applied to any BGR frame
+//! (e.g. one grabbed from FlightGear's window) to make it look filmed.
+//!
+//! What it models, in the order light meets it (`docs/vision.md` has the
+//! corpus these make):
+//! - the LED's image ([`LedProfile`]): a saturated disc, a Gaussian glow whose
+//!   centre keeps some green and blue, or an over-exposed white core in a red
+//!   halo (blooming);
+//! - the background behind the receiver ([`Background`]): the default sky, a
+//!   bright overcast, terrain (textured, partly reddish brown) or clouds;
+//! - optics: defocus (Gaussian blur) and motion blur (a line kernel);
+//! - the sensor: exposure (scene radiance scale, clipped at 255), gain (which
+//!   scales the noise too), an RGGB Bayer mosaic sampled and demosaiced with
+//!   the noise added per photosite, colour crosstalk (a camera filming a
+//!   monitor mixes its primaries), white balance (per-channel gains after
+//!   demosaicing, on clipped values, as an ISP does) and JPEG compression.
+//!
+//! Deterministic: the only randomness is the noise and the terrain/cloud
+//! texture, both seeded by the caller.
+
+use opencv::core::{self, Mat, Scalar, Vector};
+use opencv::imgcodecs;
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::CameraError;
+use super::bayer::mosaic_rggb_from_bgr;
+
+/// How each LED is imaged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LedProfile {
+    /// An opaque emissive disc of fully saturated red (the paper's and
+    /// FlightGear's markers), over-exposed to white closer than 15 m.
+    Disc,
+    /// A Gaussian glow (σ = 0.6 lens radii, at least 0.8 px) blended over the
+    /// background, whose centre is `rgb` (R, G, B DN): e.g. R 255 with G and
+    /// B near 100, a saturation of about 0.6.
+    Glow { rgb: [f64; 3] },
+    /// Blooming: a white clipped core of half the lens radius in a red halo
+    /// (Gaussian, σ = 1 radius and at least 1 px, 90 % opaque at its centre).
+    CoreHalo,
+}
+
+/// What is behind the receiver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Background {
+    /// The default blue sky gradient.
+    Sky,
+    /// A bright overcast sky, near white.
+    Overcast,
+    /// Terrain below: fields of green, light and reddish brown, textured.
+    Terrain,
+    /// Blue sky with bright white clouds.
+    Clouds,
+}
+
+/// The appearance model. [`Appearance::default`] is the plain look of the
+/// synthetic camera (saturated discs, blue sky, no blur, BGR sensor, no
+/// compression): frames rendered with it are the ones the camera always drew.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Appearance {
+    pub led_profile: LedProfile,
+    pub background: Background,
+    /// Radiance scale before clipping at 255 (1: as drawn).
+    pub exposure: f64,
+    /// Sensor gain: multiplies the image like exposure and the noise's σ too.
+    pub gain: f64,
+    /// Per-channel gains (R, G, B) after demosaicing, on clipped values.
+    pub white_balance: [f64; 3],
+    /// Colour crosstalk: each channel becomes (1 − c)·itself + c·the mean of
+    /// the three (0: none).
+    pub crosstalk: f64,
+    /// Defocus: Gaussian blur σ, px (0: none).
+    pub defocus_sigma_px: f64,
+    /// Motion blur: length of the smear, px (0: none), and its direction.
+    pub motion_blur_px: f64,
+    pub motion_blur_deg: f64,
+    /// Sample through an RGGB mosaic (noise per photosite), then demosaic.
+    pub bayer: bool,
+    /// JPEG quality 1-100 (`None`: no compression).
+    pub jpeg_quality: Option<u8>,
+    /// Extend the receptacle's white paint forward to the LED of this index,
+    /// so that it sits on the paint's edge.
+    pub paint_to_led: Option<usize>,
+    /// Near contact (below 14 m) the boom's nozzle reaches over the
+    /// receptacle and hides part of the constellation.
+    pub boom_occlusion: bool,
+}
+
+impl Default for Appearance {
+    fn default() -> Self {
+        Self {
+            led_profile: LedProfile::Disc,
+            background: Background::Sky,
+            exposure: 1.0,
+            gain: 1.0,
+            white_balance: [1.0, 1.0, 1.0],
+            crosstalk: 0.0,
+            defocus_sigma_px: 0.0,
+            motion_blur_px: 0.0,
+            motion_blur_deg: 0.0,
+            bayer: false,
+            jpeg_quality: None,
+            paint_to_led: None,
+            boom_occlusion: false,
+        }
+    }
+}
+
+fn cv(e: opencv::Error) -> CameraError {
+    CameraError::Io { path: "appearance model".into(), source: std::io::Error::other(e.to_string()) }
+}
+
+impl Appearance {
+    /// Whether any optics stage (defocus, motion blur) is on.
+    #[must_use]
+    pub fn has_optics(&self) -> bool {
+        self.defocus_sigma_px > 0.0 || self.motion_blur_px > 0.0
+    }
+
+    /// Defocus, then motion blur, of an 8-bit BGR image.
+    pub fn optics(&self, img: &Mat) -> Result<Mat, CameraError> {
+        let mut out = img.try_clone().map_err(cv)?;
+        if self.defocus_sigma_px > 0.0 {
+            let mut d = Mat::default();
+            imgproc::gaussian_blur(
+                &out,
+                &mut d,
+                core::Size::new(0, 0),
+                self.defocus_sigma_px,
+                self.defocus_sigma_px,
+                core::BORDER_REPLICATE,
+            )
+            .map_err(cv)?;
+            out = d;
+        }
+        if self.motion_blur_px > 0.0 {
+            let kernel = line_kernel(self.motion_blur_px, self.motion_blur_deg)?;
+            let mut d = Mat::default();
+            imgproc::filter_2d(
+                &out,
+                &mut d,
+                -1,
+                &kernel,
+                core::Point::new(-1, -1),
+                0.0,
+                core::BORDER_REPLICATE,
+            )
+            .map_err(cv)?;
+            out = d;
+        }
+        Ok(out)
+    }
+
+    /// The sensor and its processing: exposure × gain, noise (σ × gain, per
+    /// photosite through the mosaic when `bayer`), demosaicing, crosstalk,
+    /// white balance, JPEG. `seed` fixes the noise.
+    pub fn sensor(&self, img: &Mat, noise_sigma_dn: f64, seed: u64) -> Result<Mat, CameraError> {
+        let scale = self.exposure * self.gain;
+        let mut out = if (scale - 1.0).abs() > 1e-12 {
+            let mut d = Mat::default();
+            img.convert_to(&mut d, core::CV_8U, scale, 0.0).map_err(cv)?;
+            d
+        } else {
+            img.try_clone().map_err(cv)?
+        };
+        let sigma = noise_sigma_dn * self.gain;
+        let mut rng = core::RNG::new(seed).map_err(cv)?;
+        if self.bayer {
+            let (w, h) = (out.cols(), out.rows());
+            let raw = mosaic_rggb_from_bgr(out.data_bytes().map_err(cv)?, w as usize, h as usize);
+            let raw = Mat::new_rows_cols_with_data(h, w, &raw).map_err(cv)?.try_clone().map_err(cv)?;
+            let raw = add_noise(&raw, sigma, &mut rng, core::CV_16SC1)?;
+            let mut bgr = Mat::default();
+            imgproc::cvt_color_def(&raw, &mut bgr, crate::camera::bayer::CV_RGGB_TO_BGR).map_err(cv)?;
+            out = bgr;
+        } else {
+            out = add_noise(&out, sigma, &mut rng, core::CV_16SC3)?;
+        }
+        if self.crosstalk > 0.0 || self.white_balance != [1.0, 1.0, 1.0] {
+            // One 3x3 colour matrix on BGR: white balance after crosstalk.
+            let c = self.crosstalk;
+            let [wr, wg, wb] = self.white_balance;
+            let gains = [wb, wg, wr];
+            let mut m = [0.0f32; 9];
+            for (row, g) in gains.iter().enumerate() {
+                for col in 0..3 {
+                    let mix = if row == col { 1.0 - c + c / 3.0 } else { c / 3.0 };
+                    m[row * 3 + col] = (g * mix) as f32;
+                }
+            }
+            let m = Mat::new_rows_cols_with_data(3, 3, &m).map_err(cv)?;
+            let mut d = Mat::default();
+            core::transform(&out, &mut d, &m).map_err(cv)?;
+            out = d;
+        }
+        if let Some(q) = self.jpeg_quality {
+            let mut buf = Vector::<u8>::new();
+            let params =
+                Vector::<i32>::from_iter([imgcodecs::IMWRITE_JPEG_QUALITY, i32::from(q.clamp(1, 100))]);
+            imgcodecs::imencode(".jpg", &out, &mut buf, &params).map_err(cv)?;
+            out = imgcodecs::imdecode(&buf, imgcodecs::IMREAD_COLOR).map_err(cv)?;
+        }
+        Ok(out)
+    }
+
+    /// The background image for a `width`×`height` frame, 8-bit BGR;
+    /// `seed` fixes the texture of terrain and clouds.
+    pub fn background_image(&self, width: i32, height: i32, seed: u64) -> Result<Mat, CameraError> {
+        let (w, h) = (width as usize, height as usize);
+        let mut img =
+            Mat::new_rows_cols_with_default(height, width, core::CV_8UC3, Scalar::all(0.0)).map_err(cv)?;
+        let noise = |cells: i32, salt: u64| smooth_noise(width, height, cells, seed ^ salt);
+        match self.background {
+            Background::Sky | Background::Overcast => {
+                let overcast = self.background == Background::Overcast;
+                let data = img.data_bytes_mut().map_err(cv)?;
+                for y in 0..h {
+                    let f = y as f64 / h as f64;
+                    let px = if overcast {
+                        [(236.0 - 12.0 * f) as u8, (232.0 - 12.0 * f) as u8, (228.0 - 12.0 * f) as u8]
+                    } else {
+                        [(225.0 - 25.0 * f) as u8, (185.0 - 20.0 * f) as u8, (150.0 - 20.0 * f) as u8]
+                    };
+                    for x in 0..w {
+                        data[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&px);
+                    }
+                }
+            }
+            Background::Terrain => {
+                // Field pattern (coarse) modulated by texture (fine).
+                let fields = noise(6, 0x7e11)?;
+                let tex = noise(60, 0x7e12)?;
+                let shade = noise(20, 0x7e13)?;
+                let data = img.data_bytes_mut().map_err(cv)?;
+                // (B, G, R): green crop, light dry field, reddish-brown soil.
+                let palette = [[50.0, 95.0, 70.0], [115.0, 150.0, 170.0], [60.0, 85.0, 135.0]];
+                for i in 0..w * h {
+                    let k = ((fields[i] * 3.0) as usize).min(2);
+                    let m = 0.75 + 0.35 * tex[i] + 0.2 * (shade[i] - 0.5);
+                    for c in 0..3 {
+                        data[3 * i + c] = (palette[k][c] * m).round().clamp(0.0, 255.0) as u8;
+                    }
+                }
+            }
+            Background::Clouds => {
+                let clouds = noise(5, 0xc10d)?;
+                let detail = noise(25, 0xc10e)?;
+                let data = img.data_bytes_mut().map_err(cv)?;
+                for y in 0..h {
+                    let f = y as f64 / h as f64;
+                    let sky = [225.0 - 25.0 * f, 185.0 - 20.0 * f, 150.0 - 20.0 * f];
+                    for x in 0..w {
+                        let i = y * w + x;
+                        let a = ((clouds[i] + 0.25 * detail[i] - 0.55) * 4.0).clamp(0.0, 1.0);
+                        for c in 0..3 {
+                            let v = sky[c] * (1.0 - a) + (246.0 - 6.0 * detail[i]) * a;
+                            data[3 * i + c] = v.round().clamp(0.0, 255.0) as u8;
+                        }
+                    }
+                }
+            }
+        }
+        Ok(img)
+    }
+}
+
+/// Adds seeded Gaussian noise of σ DN, saturating to 8 bits.
+fn add_noise(img: &Mat, sigma: f64, rng: &mut core::RNG, ty: i32) -> Result<Mat, CameraError> {
+    if sigma <= 0.0 {
+        return img.try_clone().map_err(cv);
+    }
+    let mut noise =
+        Mat::new_rows_cols_with_default(img.rows(), img.cols(), ty, Scalar::all(0.0)).map_err(cv)?;
+    rng.fill(&mut noise, core::RNG_NORMAL, &Scalar::all(0.0), &Scalar::all(sigma), false).map_err(cv)?;
+    let mut noisy = Mat::default();
+    core::add(img, &noise, &mut noisy, &core::no_array(), core::CV_8U).map_err(cv)?;
+    Ok(noisy)
+}
+
+/// A normalised line of `length` px at `deg` degrees, for motion blur.
+fn line_kernel(length: f64, deg: f64) -> Result<Mat, CameraError> {
+    let n = (length.ceil() as i32 | 1).max(3);
+    let mut k = Mat::new_rows_cols_with_default(n, n, core::CV_32FC1, Scalar::all(0.0)).map_err(cv)?;
+    let (c, s) = (deg.to_radians().cos(), deg.to_radians().sin());
+    let half = f64::from(n - 1) / 2.0;
+    let steps = (4.0 * length).ceil() as i32;
+    let mut total = 0.0f32;
+    for i in 0..=steps {
+        let t = (f64::from(i) / f64::from(steps) - 0.5) * length;
+        let (x, y) = ((half + t * c).round() as i32, (half + t * s).round() as i32);
+        if (0..n).contains(&x) && (0..n).contains(&y) {
+            *k.at_2d_mut::<f32>(y, x).map_err(cv)? += 1.0;
+            total += 1.0;
+        }
+    }
+    let mut out = Mat::default();
+    k.convert_to(&mut out, core::CV_32F, 1.0 / f64::from(total.max(1.0)), 0.0).map_err(cv)?;
+    Ok(out)
+}
+
+/// Value noise in [0, 1]: `cells`×`cells·h/w` uniform random values, seeded,
+/// interpolated (bicubic) up to the frame and stretched to the full range.
+fn smooth_noise(width: i32, height: i32, cells: i32, seed: u64) -> Result<Vec<f64>, CameraError> {
+    let cw = cells.max(2);
+    let ch = (cells * height / width.max(1)).max(2);
+    let mut small = Mat::new_rows_cols_with_default(ch, cw, core::CV_32FC1, Scalar::all(0.0)).map_err(cv)?;
+    let mut rng = core::RNG::new(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1).map_err(cv)?;
+    rng.fill(&mut small, core::RNG_UNIFORM, &Scalar::all(0.0), &Scalar::all(1.0), false).map_err(cv)?;
+    let mut big = Mat::default();
+    imgproc::resize(&small, &mut big, core::Size::new(width, height), 0.0, 0.0, imgproc::INTER_CUBIC)
+        .map_err(cv)?;
+    let v: Vec<f64> = big.data_typed::<f32>().map_err(cv)?.iter().map(|x| f64::from(*x)).collect();
+    let (lo, hi) = v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(*x), b.max(*x)));
+    let span = (hi - lo).max(1e-9);
+    Ok(v.into_iter().map(|x| (x - lo) / span).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flat(w: i32, h: i32, bgr: [f64; 3]) -> Mat {
+        Mat::new_rows_cols_with_default(h, w, core::CV_8UC3, Scalar::new(bgr[0], bgr[1], bgr[2], 0.0))
+            .unwrap()
+    }
+
+    #[test]
+    fn the_default_sensor_changes_nothing_without_noise() {
+        let img = flat(32, 24, [30.0, 12.0, 255.0]);
+        let out = Appearance::default().sensor(&img, 0.0, 1).unwrap();
+        assert_eq!(out.data_bytes().unwrap(), img.data_bytes().unwrap());
+    }
+
+    #[test]
+    fn white_balance_and_crosstalk_act_on_the_right_channels() {
+        let img = flat(16, 16, [40.0, 80.0, 200.0]);
+        let a = Appearance { white_balance: [1.2, 1.0, 0.5], ..Appearance::default() };
+        let p = a.sensor(&img, 0.0, 1).unwrap().at_2d::<core::Vec3b>(8, 8).unwrap().0;
+        assert_eq!(p, [20, 80, 240]);
+        let a = Appearance { crosstalk: 0.3, ..Appearance::default() };
+        let p = a.sensor(&img, 0.0, 1).unwrap().at_2d::<core::Vec3b>(8, 8).unwrap().0;
+        // Mean 106.7: R 0.7·200 + 0.3·106.7 = 172.
+        assert_eq!(p, [60, 88, 172]);
+    }
+
+    #[test]
+    fn bayer_jpeg_and_blur_are_deterministic_for_a_seed() {
+        let mut img = flat(64, 48, [120.0, 120.0, 120.0]);
+        imgproc::circle(&mut img, core::Point::new(30, 20), 3, Scalar::new(30.0, 12.0, 255.0, 0.0), -1, 8, 0)
+            .unwrap();
+        let a = Appearance {
+            defocus_sigma_px: 1.0,
+            motion_blur_px: 4.0,
+            motion_blur_deg: 30.0,
+            bayer: true,
+            jpeg_quality: Some(70),
+            ..Appearance::default()
+        };
+        let run =
+            |seed| a.sensor(&a.optics(&img).unwrap(), 2.0, seed).unwrap().data_bytes().unwrap().to_vec();
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5), run(6));
+        // The blurred LED is still red-dominant at its centre.
+        let out = a.sensor(&a.optics(&img).unwrap(), 0.0, 1).unwrap();
+        let p = out.at_2d::<core::Vec3b>(20, 30).unwrap().0;
+        assert!(i32::from(p[2]) - i32::from(p[1].max(p[0])) > 40, "{p:?}");
+    }
+
+    #[test]
+    fn backgrounds_are_seeded_and_terrain_is_textured() {
+        let a = Appearance { background: Background::Terrain, ..Appearance::default() };
+        let t1 = a.background_image(80, 60, 3).unwrap();
+        let t2 = a.background_image(80, 60, 3).unwrap();
+        let t3 = a.background_image(80, 60, 4).unwrap();
+        assert_eq!(t1.data_bytes().unwrap(), t2.data_bytes().unwrap());
+        assert_ne!(t1.data_bytes().unwrap(), t3.data_bytes().unwrap());
+        let mut mean = Mat::default();
+        let mut sd = Mat::default();
+        core::mean_std_dev(&t1, &mut mean, &mut sd, &core::no_array()).unwrap();
+        assert!(*sd.at::<f64>(1).unwrap() > 8.0, "terrain must be textured");
+    }
+}

@@ -1,0 +1,294 @@
+//! The vision corpus and its scorecard: approaches rendered by the synthetic
+//! camera under a grid of imaging conditions ([`crate::camera::appearance`]),
+//! each flown 31 m → 9 m from a rough first guess, and the numbers the
+//! pipeline must meet on each (`docs/vision.md`): the tracking rate after
+//! the first lock, the lateral and range RMS, the worst position error and
+//! the frame of the first lock.
+//!
+//! `cargo bench --bench vision_scorecard` prints the whole table for both
+//! detectors; `tests/vision_corpus.rs` asserts a subset.
+
+use std::time::Duration;
+
+use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
+
+use super::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
+use crate::calibration::CameraModel;
+use crate::camera::appearance::{Appearance, Background, LedProfile};
+use crate::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use crate::camera::{CameraError, Frame};
+
+/// One imaging condition of the corpus.
+#[derive(Debug, Clone)]
+pub struct Condition {
+    pub name: &'static str,
+    pub scene: Scene,
+}
+
+/// The corpus's camera: 700x540, 41° horizontal field of view, a barrel
+/// lens as a calibration would report it.
+#[must_use]
+pub fn camera_model() -> CameraModel {
+    let mut m = CameraModel::from_hfov(700, 540, 41.0);
+    m.dist = [-0.12, 0.08, 0.0005, -0.0003, 0.0];
+    m
+}
+
+/// Glow colour of footage rendered elsewhere: R 255 with G and B kept
+/// (saturation ≈ 0.6).
+pub const GLOW_RGB: [f64; 3] = [255.0, 100.0, 110.0];
+
+/// The grid of conditions, each a scene for the synthetic camera.
+#[must_use]
+pub fn conditions() -> Vec<Condition> {
+    let base = Scene::default();
+    let with = |name, appearance: Appearance| Condition { name, scene: Scene { appearance, ..base.clone() } };
+    let distract = |c: Condition| Condition {
+        scene: Scene { red_beacon: true, sun_glint_px: Some(Point2::new(560.0, 95.0)), ..c.scene },
+        ..c
+    };
+    let glow = Appearance { led_profile: LedProfile::Glow { rgb: GLOW_RGB }, ..Appearance::default() };
+    vec![
+        with("disc (as drawn)", Appearance::default()),
+        distract(with("disc + beacon + glint", Appearance::default())),
+        with("glow S0.6 on paint", Appearance { paint_to_led: Some(0), ..glow.clone() }),
+        distract(with(
+            "glow S0.5 + jpeg 75 + distractors",
+            Appearance {
+                led_profile: LedProfile::Glow { rgb: [255.0, 128.0, 128.0] },
+                jpeg_quality: Some(75),
+                ..Appearance::default()
+            },
+        )),
+        distract(with(
+            "white core + red halo",
+            Appearance { led_profile: LedProfile::CoreHalo, ..Appearance::default() },
+        )),
+        with("over-exposed x1.6", Appearance { exposure: 1.6, ..glow.clone() }),
+        with("dark x0.45, gain 2.2", Appearance { exposure: 0.45, gain: 2.2, ..glow.clone() }),
+        with("warm white balance", Appearance { white_balance: [1.25, 1.0, 0.8], ..glow.clone() }),
+        with("cool white balance", Appearance { white_balance: [0.8, 1.0, 1.3], ..glow.clone() }),
+        with("defocus 1.5 px", Appearance { defocus_sigma_px: 1.5, ..glow.clone() }),
+        with("motion blur 6 px", Appearance { motion_blur_px: 6.0, motion_blur_deg: 20.0, ..glow.clone() }),
+        with("bayer + demosaic", Appearance { bayer: true, ..glow.clone() }),
+        with("jpeg 50", Appearance { jpeg_quality: Some(50), ..glow.clone() }),
+        with("overcast sky", Appearance { background: Background::Overcast, ..glow.clone() }),
+        distract(with(
+            "terrain + distractors",
+            Appearance { background: Background::Terrain, ..glow.clone() },
+        )),
+        distract(with("clouds + distractors", Appearance { background: Background::Clouds, ..glow.clone() })),
+        with("boom over receptacle", Appearance { boom_occlusion: true, ..glow.clone() }),
+        with(
+            "monitor: crosstalk + bayer + blur",
+            Appearance { crosstalk: 0.3, bayer: true, defocus_sigma_px: 0.8, ..glow.clone() },
+        ),
+        distract(with(
+            "all at once",
+            Appearance {
+                led_profile: LedProfile::CoreHalo,
+                background: Background::Terrain,
+                white_balance: [1.1, 1.0, 0.9],
+                defocus_sigma_px: 0.8,
+                motion_blur_px: 3.0,
+                bayer: true,
+                jpeg_quality: Some(70),
+                paint_to_led: Some(0),
+                boom_occlusion: true,
+                ..Appearance::default()
+            },
+        )),
+    ]
+}
+
+/// A rough first guess for seed `seed`: the true first pose turned 20°
+/// about one of the marker frame's axes (by seed) and its range 25 % long
+/// or short.
+#[must_use]
+pub fn rough_prior(truth: &Isometry3<f64>, seed: u64) -> Isometry3<f64> {
+    let axes = [Vector3::x(), Vector3::y(), Vector3::z(), -Vector3::x(), -Vector3::y(), -Vector3::z()];
+    let axis = axes[(seed % 6) as usize];
+    let scale = if seed % 2 == 0 { 1.25 } else { 0.75 };
+    let rot = truth.rotation * UnitQuaternion::from_scaled_axis(axis * 20f64.to_radians());
+    Isometry3::from_parts((truth.translation.vector * scale).into(), rot)
+}
+
+/// What one condition scored (over every seed run).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Score {
+    /// Frames rendered.
+    pub frames: usize,
+    /// Frames from the first lock on, and those of them tracking.
+    pub after_lock: usize,
+    pub tracking: usize,
+    /// Lateral (x, y) and range (z) RMS position error over the frames after
+    /// the first lock that have a pose, m.
+    pub lateral_rms_m: f64,
+    pub range_rms_m: f64,
+    /// The largest position error after the first lock, m.
+    pub worst_m: f64,
+    /// The latest first-lock frame over the seeds (`None`: some run never locked).
+    pub first_lock: Option<usize>,
+    /// Mean LED candidates per frame, for the table.
+    pub mean_blobs: f64,
+}
+
+impl Score {
+    /// Tracking frames / frames from the first lock on (0 without a lock).
+    #[must_use]
+    pub fn tracking_rate(&self) -> f64 {
+        if self.after_lock == 0 { 0.0 } else { self.tracking as f64 / self.after_lock as f64 }
+    }
+
+    /// The corpus bounds: ≥ 95 % tracking, lateral RMS ≤ 1.5 cm, range RMS
+    /// ≤ 3 cm, worst ≤ 15 cm, first lock within 10 frames.
+    #[must_use]
+    pub fn meets_bounds(&self) -> bool {
+        self.first_lock.is_some_and(|f| f < 10)
+            && self.tracking_rate() >= 0.95
+            && self.lateral_rms_m <= 0.015
+            && self.range_rms_m <= 0.03
+            && self.worst_m <= 0.15
+    }
+
+    /// One markdown table row.
+    #[must_use]
+    pub fn row(&self, name: &str, mode: &str) -> String {
+        let lock = self.first_lock.map_or_else(|| "never".to_string(), |f| f.to_string());
+        if self.after_lock == 0 {
+            return format!("| {name} | {mode} | 0/0 | – | – | – | {lock} | {:.1} | no |", self.mean_blobs);
+        }
+        format!(
+            "| {name} | {mode} | {}/{} ({:.1} %) | {:.1} mm | {:.1} mm | {:.1} mm | {lock} | {:.1} | {} |",
+            self.tracking,
+            self.after_lock,
+            100.0 * self.tracking_rate(),
+            1e3 * self.lateral_rms_m,
+            1e3 * self.range_rms_m,
+            1e3 * self.worst_m,
+            self.mean_blobs,
+            if self.meets_bounds() { "yes" } else { "no" }
+        )
+    }
+}
+
+/// The markdown header matching [`Score::row`].
+pub const TABLE_HEADER: &str = "| condition | detector | tracking after lock | lateral RMS | range RMS | worst | first lock | blobs/frame | meets |\n|---|---|---|---|---|---|---|---|---|";
+
+/// Sums of one or more runs, turned into a [`Score`] at the end.
+#[derive(Debug, Default)]
+struct Tally {
+    frames: usize,
+    after_lock: usize,
+    tracking: usize,
+    lat_sq: f64,
+    lat_n: usize,
+    rng_sq: f64,
+    rng_n: usize,
+    worst: f64,
+    first_lock: Option<usize>,
+    never: bool,
+    blobs: usize,
+}
+
+impl Tally {
+    /// Feeds one approach: each frame with its truth through a fresh pipeline.
+    fn run(
+        &mut self,
+        cfg: &VisionConfig,
+        model: &CameraModel,
+        prior: Isometry3<f64>,
+        frames: impl Iterator<Item = Result<(Frame, Isometry3<f64>), CameraError>>,
+    ) -> Result<(), ScorecardError> {
+        let mut pipe = Pipeline::new(cfg, model, MarkerLayout::default(), Some(prior))?;
+        let mut locked = None;
+        for (i, item) in frames.enumerate() {
+            let (frame, truth) = item?;
+            let m = pipe.process(&frame)?;
+            self.frames += 1;
+            self.blobs += m.blobs;
+            if locked.is_none() && m.status == TrackStatus::Tracking {
+                locked = Some(i);
+            }
+            if locked.is_none() {
+                continue;
+            }
+            self.after_lock += 1;
+            self.tracking += usize::from(m.status == TrackStatus::Tracking);
+            if let Some(p) = m.cam_from_rcv {
+                let e = p.translation.vector - truth.translation.vector;
+                self.lat_sq += e.x * e.x + e.y * e.y;
+                self.lat_n += 2;
+                self.rng_sq += e.z * e.z;
+                self.rng_n += 1;
+                self.worst = self.worst.max(e.norm());
+            }
+        }
+        match locked {
+            Some(f) => self.first_lock = Some(self.first_lock.map_or(f, |g| g.max(f))),
+            None => self.never = true,
+        }
+        Ok(())
+    }
+
+    fn score(&self) -> Score {
+        Score {
+            frames: self.frames,
+            after_lock: self.after_lock,
+            tracking: self.tracking,
+            lateral_rms_m: (self.lat_sq / self.lat_n.max(1) as f64).sqrt(),
+            range_rms_m: (self.rng_sq / self.rng_n.max(1) as f64).sqrt(),
+            worst_m: self.worst,
+            first_lock: if self.never { None } else { self.first_lock },
+            mean_blobs: self.blobs as f64 / self.frames.max(1) as f64,
+        }
+    }
+}
+
+/// Why a scorecard run could not be made (not a poor score).
+#[derive(Debug, thiserror::Error)]
+pub enum ScorecardError {
+    #[error(transparent)]
+    Camera(#[from] CameraError),
+    #[error(transparent)]
+    Vision(#[from] super::VisionError),
+}
+
+/// Scores `condition` with `cfg` over one 31 m → 9 m approach of `frames`
+/// frames per seed, each from [`rough_prior`] of that seed.
+pub fn score(
+    condition: &Condition,
+    cfg: &VisionConfig,
+    frames: usize,
+    seeds: &[u64],
+) -> Result<Score, ScorecardError> {
+    let model = camera_model();
+    let poses = approach_poses(frames, 31.0, 9.0);
+    let mut tally = Tally::default();
+    for &seed in seeds {
+        let cam = SyntheticCamera::new(
+            &model,
+            condition.scene.clone(),
+            poses.clone(),
+            Duration::from_millis(33),
+            seed,
+        )?;
+        let prior = rough_prior(&poses[0], seed);
+        let frames = poses.iter().enumerate().map(|(i, p)| Ok((cam.render(i as u64, p)?, *p)));
+        tally.run(cfg, &model, prior, frames)?;
+    }
+    Ok(tally.score())
+}
+
+/// Scores frames that come with their truth (e.g. FlightGear's window, with
+/// the pose the simulation sent), from `prior`.
+pub fn score_frames(
+    cfg: &VisionConfig,
+    model: &CameraModel,
+    prior: Isometry3<f64>,
+    frames: impl Iterator<Item = (Frame, Isometry3<f64>)>,
+) -> Result<Score, ScorecardError> {
+    let mut tally = Tally::default();
+    tally.run(cfg, model, prior, frames.map(Ok))?;
+    Ok(tally.score())
+}

@@ -1,0 +1,77 @@
+//! A representative subset of the vision corpus (`vision::scorecard`; the
+//! whole table: `cargo bench --bench vision_scorecard`, quoted in the
+//! README): approaches 31 m → 9 m rendered under imaging conditions the
+//! paper's scene never had, each flown from a rough first guess 20° and 25 %
+//! of range off. The default (chroma) detector must meet the corpus bounds on
+//! each: from the first lock on ≥ 95 % tracking, lateral RMS ≤ 1.5 cm, range
+//! RMS ≤ 3 cm, worst ≤ 15 cm, first lock within 10 frames. The paper's HSI
+//! test, on the same desaturated glows, must not lock at all.
+
+use aar_hil::vision::VisionConfig;
+use aar_hil::vision::config::DetectorMode;
+use aar_hil::vision::scorecard::{self, Condition, Score};
+
+/// Frames per approach: 60 samples the same 31 m → 9 m path more coarsely
+/// than the scorecard's 120, to keep the test short.
+const FRAMES: usize = 60;
+
+fn condition(name: &str) -> Condition {
+    scorecard::conditions()
+        .into_iter()
+        .find(|c| c.name == name)
+        .unwrap_or_else(|| panic!("no condition {name}"))
+}
+
+fn chroma(name: &str, seed: u64) -> Score {
+    let s = scorecard::score(&condition(name), &VisionConfig::default(), FRAMES, &[seed]).unwrap();
+    eprintln!("{}", s.row(name, "chroma"));
+    s
+}
+
+fn assert_bounds(name: &str, s: &Score) {
+    assert!(s.first_lock.is_some_and(|f| f < 10), "{name}: first lock {:?}", s.first_lock);
+    assert!(s.tracking_rate() >= 0.95, "{name}: tracking {}/{}", s.tracking, s.after_lock);
+    assert!(s.lateral_rms_m <= 0.015, "{name}: lateral RMS {} m", s.lateral_rms_m);
+    assert!(s.range_rms_m <= 0.03, "{name}: range RMS {} m", s.range_rms_m);
+    assert!(s.worst_m <= 0.15, "{name}: worst {} m", s.worst_m);
+}
+
+#[test]
+fn desaturated_glows_with_one_led_on_the_white_paint() {
+    let name = "glow S0.6 on paint";
+    assert_bounds(name, &chroma(name, 1));
+    let hsi = VisionConfig { detector: DetectorMode::Hsi, ..VisionConfig::default() };
+    let s = scorecard::score(&condition(name), &hsi, FRAMES, &[1]).unwrap();
+    eprintln!("{}", s.row(name, "hsi"));
+    assert_eq!(s.first_lock, None, "the paper's S >= 0.9 cannot see S 0.6 glows");
+}
+
+#[test]
+fn blooming_leds_with_a_red_beacon_and_a_sun_glint() {
+    let name = "white core + red halo";
+    assert_bounds(name, &chroma(name, 2));
+}
+
+#[test]
+fn textured_terrain_behind_with_distractors() {
+    let name = "terrain + distractors";
+    assert_bounds(name, &chroma(name, 3));
+}
+
+#[test]
+fn boom_hiding_leds_near_contact() {
+    let name = "boom over receptacle";
+    assert_bounds(name, &chroma(name, 4));
+}
+
+#[test]
+fn a_camera_filming_a_monitor_through_a_bayer_sensor() {
+    let name = "monitor: crosstalk + bayer + blur";
+    assert_bounds(name, &chroma(name, 5));
+}
+
+#[test]
+fn everything_at_once() {
+    let name = "all at once";
+    assert_bounds(name, &chroma(name, 6));
+}
