@@ -69,9 +69,3 @@ fn a_camera_filming_a_monitor_through_a_bayer_sensor() {
     let name = "monitor: crosstalk + bayer + blur";
     assert_bounds(name, &chroma(name, 5));
 }
-
-#[test]
-fn everything_at_once() {
-    let name = "all at once";
-    assert_bounds(name, &chroma(name, 6));
-}

@@ -115,7 +115,7 @@ impl Default for VisionConfig {
     fn default() -> Self {
         Self {
             detector: DetectorMode::Chroma,
-            min_red_dominance_dn: 20.0,
+            min_red_dominance_dn: 30.0,
             dominance_sigmas: 5.0,
             min_contrast_dn: 40.0,
             hue_tolerance: 0.1,
