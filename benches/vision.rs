@@ -8,10 +8,12 @@
 //! - `baseline/cvt_color_bgr2hsv`: OpenCV's full-frame BGR→HSV, a fixed
 //!   yardstick for the machine's speed.
 //! - `saliency`: the Itti saliency map and ROI of one frame.
-//! - `leds`: segmentation and centroids on the whole frame.
-//! - `pipeline/tracking`: `Pipeline::process` while tracking, on 30 frames of
-//!   an approach at ~20 m played forwards and backwards (a continuous motion).
-//! - `pipeline/acquisition`: the first lock from the default rough guess.
+//! - `leds/whole_frame/{chroma,hsi}`: segmentation and centroids on the
+//!   whole frame, with each colour test (`[vision] detector`).
+//! - `pipeline/tracking/{chroma,hsi}`: `Pipeline::process` while tracking, on
+//!   30 frames of an approach at ~20 m played forwards and backwards (a
+//!   continuous motion).
+//! - `pipeline/acquisition/{chroma,hsi}`: the first lock from the default rough guess.
 //!
 //! After the timings it prints the measurement model the control loop's
 //! Monte Carlo needs: per-axis noise of the position vs range, and the
@@ -23,6 +25,7 @@ use std::time::Duration;
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
 use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::vision::config::DetectorMode;
 use aar_hil::vision::leds::{BgrView, LedDetector};
 use aar_hil::vision::saliency::Saliency;
 use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
@@ -63,29 +66,34 @@ fn bench(c: &mut Criterion) {
         let mut s = Saliency::new(cfg.roi_threshold, cfg.roi_margin_px);
         b.iter(|| black_box(s.compute(black_box(&bgr)).expect("saliency")));
     });
-    c.bench_function("leds/whole_frame", |b| {
-        let mut d = LedDetector::new(&cfg).expect("detector");
-        let view = BgrView { data: &frame.data, width: 700, height: 540 };
-        b.iter(|| black_box(d.detect(&view, Rect::new(0, 0, 700, 540)).expect("detect")));
-    });
-    c.bench_function("pipeline/tracking", |b| {
-        let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
-        let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
-        let mut i = 0;
-        b.iter(|| {
-            let m = p.process(&seq[order[i % order.len()]]).expect("process");
-            i += 1;
-            black_box(m)
+    // Both colour tests (`[vision] detector`): the default chroma and the paper's HSI.
+    for mode in [DetectorMode::Chroma, DetectorMode::Hsi] {
+        let cfg = VisionConfig { detector: mode, ..VisionConfig::default() };
+        let m = mode.as_str();
+        c.bench_function(&format!("leds/whole_frame/{m}"), |b| {
+            let mut d = LedDetector::new(&cfg).expect("detector");
+            let view = BgrView { data: &frame.data, width: 700, height: 540 };
+            b.iter(|| black_box(d.detect(&view, Rect::new(0, 0, 700, 540)).expect("detect")));
         });
-        let m = p.process(&seq[order[i % order.len()]]).expect("process");
-        assert_eq!(m.status, TrackStatus::Tracking, "the benchmark must measure tracking");
-    });
-    c.bench_function("pipeline/acquisition", |b| {
-        b.iter_with_setup(
-            || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
-            |mut p| black_box(p.process(frame).expect("process")),
-        );
-    });
+        c.bench_function(&format!("pipeline/tracking/{m}"), |b| {
+            let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+            let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
+            let mut i = 0;
+            b.iter(|| {
+                let m = p.process(&seq[order[i % order.len()]]).expect("process");
+                i += 1;
+                black_box(m)
+            });
+            let m = p.process(&seq[order[i % order.len()]]).expect("process");
+            assert_eq!(m.status, TrackStatus::Tracking, "the benchmark must measure tracking");
+        });
+        c.bench_function(&format!("pipeline/acquisition/{m}"), |b| {
+            b.iter_with_setup(
+                || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
+                |mut p| black_box(p.process(frame).expect("process")),
+            );
+        });
+    }
     measurement_model();
 }
 

@@ -867,9 +867,9 @@ mod tests {
         assert!(e_hsi > 0.2, "HSI on the paint's edge: {e_hsi} px (expected the paint's pull)");
     }
 
-    /// The chroma threshold rises with the region's own spread of red
-    /// dominance: a reddish textured background does not flood the mask, and
-    /// the LED on it is still found.
+    /// A reddish textured background whose red dominance is above the
+    /// threshold everywhere does not flood the mask (the top-hat removes it),
+    /// and the LED on it is still found, to a tenth of a pixel.
     #[test]
     fn chroma_threshold_adapts_to_a_reddish_textured_background() {
         let (w, h) = (120, 90);
@@ -898,7 +898,11 @@ mod tests {
         let view = BgrView { data: &img, width: w, height: h };
         let blobs = d.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
         let stats = d.chroma_stats();
-        assert!(stats.median_dn > 20.0 && stats.threshold_dn > stats.median_dn + 20.0, "{stats:?}");
+        // The soil itself is above the pixel threshold: a plain d test would
+        // take the whole frame; the top-hat leaves only the LED.
+        assert!(stats.median_dn > stats.threshold_dn, "{stats:?}");
+        let taken = opencv::core::count_non_zero(d.closed_mask()).unwrap();
+        assert!(taken < 60, "{taken} pixels taken with {stats:?}");
         assert_eq!(blobs.len(), 1, "{blobs:?} with {stats:?}");
         assert!(nearest_error(&blobs, led) < 0.1, "{blobs:?}");
     }
