@@ -220,14 +220,19 @@ fn a_killed_emulator_is_reported_and_frames_resume_after_its_restart() {
 /// The shipped rig config, pointed at the emulator with the Manta's region.
 fn emulator_config(dir: &Path) -> PathBuf {
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hil.toml");
-    let text = std::fs::read_to_string(shipped).unwrap();
+    let text = std::fs::read_to_string(&shipped).unwrap();
     let text = text.replace(
         "address = \"192.168.10.20\"",
         "address = \"127.0.0.1\"\nregion = { x = 0, y = 0, width = 1292, height = 964 }",
     );
     assert!(text.contains("127.0.0.1"));
-    let path = dir.join(format!("aar-hil-emu-{}.toml", std::process::id()));
-    std::fs::write(&path, text).unwrap();
+    let path = dir.join("hil.toml");
+    // The config's files are named relative to it: the LED layout beside it.
+    std::fs::write(
+        &path,
+        text.replace("\"markers.csv\"", &format!("\"{}\"", shipped.with_file_name("markers.csv").display())),
+    )
+    .unwrap();
     path
 }
 
@@ -242,8 +247,8 @@ fn json_u64(line: &str, key: &str) -> u64 {
 fn sixty_seconds_of_bayer_at_30_fps_record_without_a_drop() {
     let _lock = lock_emulator();
     let _emu = Emulator::start("AAR60S");
-    let dir = std::env::temp_dir();
-    let config = emulator_config(&dir);
+    let dir = tempfile::tempdir().unwrap();
+    let config = emulator_config(dir.path());
     let out = tmp_file("60s");
     let t0 = Instant::now();
     let output = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
@@ -280,7 +285,6 @@ fn sixty_seconds_of_bayer_at_30_fps_record_without_a_drop() {
     println!("{written} frames, {size} bytes, log times spanning {span_s:.2} s");
     assert!(span_s > 58.0, "{span_s}");
     std::fs::remove_file(&out).unwrap();
-    std::fs::remove_file(&config).unwrap();
 }
 
 #[test]
@@ -299,4 +303,42 @@ fn cameras_lists_the_emulator_with_its_serial_and_address() {
     println!("{listed}");
     let line = listed.lines().find(|l| l.contains("serial AARLIST")).expect("the emulator is listed");
     assert!(line.starts_with("Aravis\tFake\t") && line.contains("\t127.0.0.1\t"), "{line}");
+}
+
+/// A camera named by the serial number on its label (`--camera PROBE1`,
+/// `[camera.aravis] address = "PROBE1"`) is found through discovery, for
+/// the source and for `record`; an unknown serial says which cameras answered.
+#[test]
+fn a_camera_is_found_by_its_serial_number() {
+    let _lock = lock_emulator();
+    let _emu = Emulator::start("PROBE1");
+    let cfg = AravisConfig { address: "PROBE1".into(), ..manta_like() };
+    let mut cam = AravisCamera::open(&cfg).unwrap();
+    let f = first_frame(&mut cam, Duration::from_secs(15));
+    assert_eq!((f.width, f.height), (1292, 964));
+    assert_eq!(cam.read_back().expect("settings read back").serial, "PROBE1");
+    drop(cam);
+
+    let out = tmp_file("serial");
+    let output = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["-q", "record", "--duration", "5", "--camera", "PROBE1", "--config"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/hil.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}{}", String::from_utf8_lossy(&output.stderr));
+    let written = json_u64(stdout.lines().last().unwrap(), "frames_written");
+    std::fs::remove_file(&out).ok();
+    // Discovery and opening take part of the 5 s; frames must then flow.
+    assert!(written >= 5, "{written} frames in 5 s from the camera named by its serial: {stdout}");
+
+    let mut cam = AravisCamera::open(&AravisConfig { address: "NOSUCH".into(), ..manta_like() }).unwrap();
+    match cam.next_frame() {
+        Err(CameraError::Lost { reason, .. }) => {
+            assert!(reason.contains("\"NOSUCH\"") && reason.contains("serial PROBE1"), "{reason}")
+        }
+        other => panic!("expected the camera lost, got {other:?}"),
+    }
 }

@@ -4,7 +4,7 @@
 
 mod common;
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::time::{Duration, Instant};
 
 use aar_hil::flightgear::mp::{self, Message};
@@ -122,6 +122,24 @@ fn a_flightgear_that_is_not_listening_never_stops_the_daemon() {
     assert!(!stderr.contains("reachable again"), "{stderr}");
 }
 
+/// The addresses these tests send to: under `cargo test` the tests of this
+/// binary are threads of one process, and no two of them may get the same
+/// port, not even one that was closed again (an address nobody listens on).
+#[test]
+fn no_two_tests_of_a_process_get_the_same_port() {
+    let threads: Vec<_> = (0..4)
+        .map(|_| {
+            std::thread::spawn(|| {
+                (0..40).map(|_| common::fgfs::bind_udp_low().local_addr().unwrap().port()).collect::<Vec<_>>()
+            })
+        })
+        .collect();
+    let ports: Vec<u16> = threads.into_iter().flat_map(|t| t.join().unwrap()).collect();
+    let distinct: HashSet<u16> = ports.iter().copied().collect();
+    assert_eq!(distinct.len(), ports.len(), "a port handed out twice: {ports:?}");
+    assert!(ports.iter().all(|&p| p <= 32_767), "{ports:?}");
+}
+
 fn run_with_config(replacements: &[(&str, &str)]) -> std::process::Output {
     let (_dir, config) = common::sim_config_with(replacements);
     common::aar_hil().args(["sim", "--duration", "1", "--config"]).arg(&config).output().unwrap()
@@ -209,10 +227,7 @@ fn bad_marker_file_exits_2_naming_the_file_and_key() {
         (malformed.display().to_string(), "line 2"),
         (three.display().to_string(), "LED"),
     ] {
-        let out = run_with_config(&[(
-            "markers_csv = \"config/markers.csv\"",
-            &format!("markers_csv = \"{file}\""),
-        )]);
+        let out = run_with_config(&[("markers_csv = \"markers.csv\"", &format!("markers_csv = \"{file}\""))]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{file}: {err}");
         assert!(err.contains("vision.markers_csv") && err.contains(&file), "{file}: {err}");

@@ -321,14 +321,14 @@ impl LedDetector {
         for y in 0..h {
             let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
             let out = &mut self.dominance[y * w..(y + 1) * w];
-            let mut prev = None;
+            let mut prev: Option<i16> = None;
             for x in 0..w {
                 let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
                 let d = red_dominance(r, g, b);
                 out[x] = d;
                 hist[(d + 255) as usize] += 1;
                 if let Some(p) = prev {
-                    diff[(d - p as i16).unsigned_abs().min(510) as usize] += 1;
+                    diff[(d - p).unsigned_abs().min(510) as usize] += 1;
                 }
                 prev = Some(d);
                 if b.min(g).min(r) >= CHROMA_CORE_MIN {
@@ -587,7 +587,7 @@ fn dominance_centroid(
         }
     }
     let rise = peak - bg;
-    if !(rise >= ctx.contrast_dn) {
+    if rise.is_nan() || rise < ctx.contrast_dn {
         return None;
     }
     let cut = bg + (CENTROID_CUT_FRACTION * rise).max(3.0 * sigma_bg);

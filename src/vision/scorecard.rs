@@ -108,7 +108,7 @@ pub fn conditions() -> Vec<Condition> {
 pub fn rough_prior(truth: &Isometry3<f64>, seed: u64) -> Isometry3<f64> {
     let axes = [Vector3::x(), Vector3::y(), Vector3::z(), -Vector3::x(), -Vector3::y(), -Vector3::z()];
     let axis = axes[(seed % 6) as usize];
-    let scale = if seed % 2 == 0 { 1.25 } else { 0.75 };
+    let scale = if seed.is_multiple_of(2) { 1.25 } else { 0.75 };
     let rot = truth.rotation * UnitQuaternion::from_scaled_axis(axis * 20f64.to_radians());
     Isometry3::from_parts((truth.translation.vector * scale).into(), rot)
 }
