@@ -289,9 +289,10 @@ impl SyntheticCamera {
         // short of the receiver and 1.6 m above its line of sight.
         if self.scene.boom {
             let rcv = cam_from_rcv.translation.vector;
-            // Near contact the nozzle may reach over the receptacle.
+            // Near contact the nozzle may reach over the receptacle, beside
+            // the front LED: in the nominal view it hides two LEDs.
             let tip = if self.scene.appearance.boom_occlusion && rcv.z < 14.0 {
-                to_cam(0.0, -0.2, 0.6)
+                to_cam(0.3, 0.9, 0.15)
             } else {
                 rcv + Vector3::new(0.0, -1.6, -3.0)
             };

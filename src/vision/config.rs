@@ -44,8 +44,9 @@ pub struct VisionConfig {
     /// needs, DN, whatever the frame's statistics say (the floor of the
     /// adaptive threshold).
     pub min_red_dominance_dn: f64,
-    /// Chroma detector: the adaptive threshold is the region's median red
-    /// dominance plus this many robust standard deviations of it.
+    /// Chroma detector: the adaptive pixel threshold (on the top-hat of the
+    /// red dominance) is this many robust standard deviations of the
+    /// region's fine-scale noise of it; also the blob contrast test's.
     pub dominance_sigmas: f64,
     /// Chroma detector: a blob's peak red dominance must exceed the median of
     /// its surroundings by at least this, DN (and by `dominance_sigmas`

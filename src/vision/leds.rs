@@ -6,11 +6,14 @@
 //! d = R − max(G, B), in DN: white paint, grey metal, sky and a white sun
 //! glint have d ≈ 0 or below, an LED has d ≫ 0 whether it is imaged as a
 //! saturated disc, a desaturated Gaussian glow or a white core in a red
-//! halo. The pixel threshold adapts to the region searched: its median d
-//! plus `dominance_sigmas` robust standard deviations of its fine-scale
-//! variation (from the median neighbour difference), never below
-//! `min_red_dominance_dn`, so a reddish terrain, noise, texture or a warm
-//! white balance raises it and a clean frame leaves it at the floor. Each blob must then
+//! halo. Broad red-dominant areas (a warm-balanced fuselage, reddish fields)
+//! are removed by a white top-hat of d, whose square is sized from the
+//! predicted LED spacing ([`LedDetector::set_led_spacing_px`]). The pixel
+//! threshold on the top-hat adapts to the region searched:
+//! `dominance_sigmas` robust standard deviations of its fine-scale noise
+//! (from the median neighbour difference), never below
+//! `min_red_dominance_dn`, so gain, Bayer or JPEG noise raise it and a clean
+//! frame leaves it at the floor. Each blob must then
 //! stand out from its own surroundings (a local top-hat): its peak d minus
 //! the median d on the border of its window at least `min_contrast_dn` and
 //! `dominance_sigmas` standard deviations. Centroids weight d above a cut at
