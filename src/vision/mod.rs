@@ -13,6 +13,7 @@
 //!   through the screen a rig's camera films.
 //! - [`markers`]: the LED layout (receiver marker frame, metres).
 //! - [`config`]: the `[vision]` config section.
+//! - [`scorecard`]: the corpus of imaging conditions and the numbers the pipeline scores on it.
 //!
 //! Conventions: pixel centres are integers (OpenCV's: pixel `i` covers
 //! `[i-0.5, i+0.5]`), camera axes are OpenCV's (x right, y down, z forward),
@@ -27,6 +28,7 @@ pub mod matching;
 pub mod pipeline;
 pub mod pose;
 pub mod saliency;
+pub mod scorecard;
 
 pub use config::VisionConfig;
 pub use markers::MarkerLayout;
