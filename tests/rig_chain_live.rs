@@ -19,9 +19,11 @@
 //! Figures are printed (`--no-capture`); with AAR_HIL_DOCS_DIR set, the
 //! pictures of docs/rig-procedure.md are copied there.
 //!
-//! On this project's 2-core machine it passes in release (`cargo test
+//! On this project's 2-core machine it passed in release (`cargo test
 //! --release --test rig_chain_live`: 27.8 frames/s, all frames after the
-//! first lock tracked, docked) and fails at step 3 in the test build: there
+//! first lock tracked, docked) until main's chroma LED detector was merged
+//! (since then the ranges come out 27 % short), and fails at step 3 in the
+//! test build: there
 //! the daemon's vision takes 81 to 207 ms per 1292x964 frame, at 30 and at
 //! 15 frames/s alike, so the chain falls behind and loses track before
 //! docking (docs/rig-procedure.md, "Where the time goes").
