@@ -557,9 +557,12 @@ impl Pipeline {
         best
     }
 
-    /// The smallest distance between two predicted LEDs, pixels.
+    /// The smallest distance between two predicted LEDs in the raw frame
+    /// the detector works on, pixels (on the rig the frame's pixels are not
+    /// the measuring camera's: the chain's scale lies between them).
     fn min_spacing_px(&self, pose: &Isometry3<f64>) -> Option<f64> {
-        let pred: Vec<Point2<f64>> = self.predict(pose).into_iter().flatten().collect();
+        let pred: Vec<Point2<f64>> =
+            self.layout.leds_m.iter().filter_map(|p| self.chain.raw_from_cam(&(pose * p))).collect();
         let mut d = f64::INFINITY;
         for (i, a) in pred.iter().enumerate() {
             for b in &pred[i + 1..] {
