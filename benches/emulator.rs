@@ -12,6 +12,8 @@
 //! `cargo bench --bench emulator` prints criterion's figures and, at the
 //! end, the median of each benchmark (from criterion's own estimates).
 
+mod common;
+
 use std::hint::black_box;
 use std::path::Path;
 
@@ -119,17 +121,6 @@ fn emulator_benches(c: &mut Criterion) {
     g.finish();
 }
 
-/// Reads the median point estimate (ns) criterion stored for one benchmark.
-fn median_ns(group: &str, name: &str) -> Option<f64> {
-    let target = std::env::var("CARGO_TARGET_DIR").unwrap_or_else(|_| "target".to_owned());
-    let path = format!("{target}/criterion/{group}/{name}/new/estimates.json");
-    let json = std::fs::read_to_string(path).ok()?;
-    let after = &json[json.find("\"median\"")?..];
-    let after = &after[after.find("\"point_estimate\":")? + "\"point_estimate\":".len()..];
-    let end = after.find([',', '}'])?;
-    after[..end].trim().parse().ok()
-}
-
 fn main() {
     // One thread, as the daemon's vision and the emulator's render loop run.
     opencv::core::set_num_threads(1).unwrap();
@@ -148,15 +139,5 @@ fn main() {
         ),
         (DAEMON, &["baseline_per_pixel_collect", "cvt_color_only", "to_bgr"]),
     ];
-    for (group, names) in groups {
-        println!("\nmedians ({group}):");
-        for name in names {
-            match median_ns(group, name) {
-                Some(ns) if ns >= 1e6 => println!("  {name:<40} {:>10.3} ms", ns / 1e6),
-                Some(ns) if ns >= 1e3 => println!("  {name:<40} {:>10.3} µs", ns / 1e3),
-                Some(ns) => println!("  {name:<40} {ns:>10.1} ns"),
-                None => println!("  {name:<40} (not run)"),
-            }
-        }
-    }
+    common::print_medians(&groups);
 }

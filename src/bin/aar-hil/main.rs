@@ -213,6 +213,18 @@ fn load_model(path: Option<&std::path::Path>) -> Result<Option<CameraModel>, Exi
     .transpose()
 }
 
+/// The async runtime and the SIGINT/SIGTERM token of a command that runs
+/// until it is stopped (or ends by itself).
+fn runtime_with_shutdown() -> Result<(tokio::runtime::Runtime, tokio_util::sync::CancellationToken), ExitCode>
+{
+    let rt = runtime()?;
+    let shutdown = rt.block_on(async { aar_hil::shutdown::on_signals() }).map_err(|e| {
+        eprintln!("error: cannot install signal handlers: {e}");
+        ExitCode::from(1)
+    })?;
+    Ok((rt, shutdown))
+}
+
 fn runtime() -> Result<tokio::runtime::Runtime, ExitCode> {
     tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| {
         eprintln!("error: cannot start the async runtime: {e}");

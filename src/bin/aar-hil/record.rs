@@ -95,16 +95,10 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
             return ExitCode::from(1);
         }
     };
-    let rt = match runtime() {
-        Ok(rt) => rt,
+    // The runtime runs the signal handlers: it lives to the end of the command.
+    let (_runtime, shutdown) = match runtime_with_shutdown() {
+        Ok(r) => r,
         Err(code) => return code,
-    };
-    let shutdown = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: cannot install signal handlers: {e}");
-            return ExitCode::from(1);
-        }
     };
     tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");
     let stats = recorder::record(source, recorder, args.duration, &|| shutdown.is_cancelled());

@@ -87,16 +87,10 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
     // share of frames tracked since the last line.
     let (mut last_at, mut last) = (std::time::Instant::now(), aar_hil::replay::ReplaySummary::default());
     // SIGINT/SIGTERM end the replay between frames with the rows so far flushed.
-    let rt = match runtime() {
-        Ok(rt) => rt,
+    // The runtime runs the signal handlers: it lives to the end of the command.
+    let (_runtime, stop) = match runtime_with_shutdown() {
+        Ok(r) => r,
         Err(code) => return code,
-    };
-    let stop = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: cannot watch for signals: {e}");
-            return ExitCode::from(1);
-        }
     };
     let result = aar_hil::replay::run_until(&job, stop, |s| {
         let n = s.frames - last.frames;

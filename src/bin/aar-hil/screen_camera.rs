@@ -40,16 +40,10 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let rt = match runtime() {
-        Ok(rt) => rt,
+    // The runtime runs the signal handlers: it lives to the end of the command.
+    let (_runtime, shutdown) = match runtime_with_shutdown() {
+        Ok(r) => r,
         Err(code) => return code,
-    };
-    let shutdown = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: cannot install signal handlers: {e}");
-            return ExitCode::from(1);
-        }
     };
     let stop = || shutdown.is_cancelled();
     let mut on_ready = |id: &aar_hil::emulator::gige::Identity| {
@@ -133,16 +127,10 @@ pub(crate) fn run_show_pattern(args: ShowPatternArgs) -> ExitCode {
         board.first_corner_px.0,
         board.first_corner_px.1
     ));
-    let rt = match runtime() {
-        Ok(rt) => rt,
+    // The runtime runs the signal handlers: it lives to the end of the command.
+    let (_runtime, shutdown) = match runtime_with_shutdown() {
+        Ok(r) => r,
         Err(code) => return code,
-    };
-    let shutdown = match rt.block_on(async { aar_hil::shutdown::on_signals() }) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: cannot install signal handlers: {e}");
-            return ExitCode::from(1);
-        }
     };
     let t0 = std::time::Instant::now();
     while !shutdown.is_cancelled() && args.duration.is_none_or(|d| t0.elapsed() < d) {
