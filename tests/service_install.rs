@@ -293,20 +293,7 @@ fn the_installed_unit_starts_from_root_and_each_start_gets_its_own_run_directory
 fn the_installed_unit_keeps_its_exposure_at_most_3() {
     let tmp = tempfile::tempdir().unwrap();
     make_install(tmp.path());
-    let out = Command::new("systemd-analyze")
-        .args(["security", "--offline=true"])
-        .arg(tmp.path().join("etc/systemd/system/aar-hil.service"))
-        .output()
-        .expect("systemd-analyze (Debian package systemd) is installed by make test");
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line =
-        text.lines().find(|l| l.contains("Overall exposure level")).unwrap_or_else(|| panic!("{text}"));
-    let score: f64 = line
-        .split(':')
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|s| s.parse().ok())
-        .unwrap();
+    let (score, line) = common::systemd_exposure(&tmp.path().join("etc/systemd/system/aar-hil.service"));
     eprintln!("{line}");
     assert!(score <= 3.0, "{line}");
 }

@@ -1,7 +1,7 @@
 //! The service unit: hardened to an exposure of at most 3.0 by systemd's own
 //! assessment, and wired for sd_notify (Type=notify, a watchdog).
 
-use std::process::Command;
+mod common;
 
 fn unit() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("systemd/aar-hil.service")
@@ -9,20 +9,7 @@ fn unit() -> std::path::PathBuf {
 
 #[test]
 fn exposure_is_at_most_3() {
-    let out = Command::new("systemd-analyze")
-        .args(["security", "--offline=true"])
-        .arg(unit())
-        .output()
-        .expect("systemd-analyze (Debian package systemd) is installed by make test");
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line =
-        text.lines().find(|l| l.contains("Overall exposure level")).unwrap_or_else(|| panic!("{text}"));
-    let score: f64 = line
-        .split(':')
-        .nth(1)
-        .and_then(|s| s.split_whitespace().next())
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("{line}"));
+    let (score, line) = common::systemd_exposure(&unit());
     eprintln!("{line}");
     assert!(score <= 3.0, "{line}");
 }

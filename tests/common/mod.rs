@@ -45,3 +45,26 @@ pub fn config_in_temp(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
     std::fs::write(&path, text).unwrap();
     (dir, path)
 }
+
+/// `systemd-analyze security --offline=true UNIT`: the overall exposure
+/// level it prints (0 safest, 10 most exposed) and that line.
+pub fn systemd_exposure(unit: &std::path::Path) -> (f64, String) {
+    let out = std::process::Command::new("systemd-analyze")
+        .args(["security", "--offline=true"])
+        .arg(unit)
+        .output()
+        .expect("systemd-analyze (Debian package systemd) is installed by make test");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.contains("Overall exposure level"))
+        .unwrap_or_else(|| panic!("{text}"))
+        .to_string();
+    let score: f64 = line
+        .split(':')
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    (score, line)
+}
