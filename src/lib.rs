@@ -33,7 +33,8 @@
 //! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
 //! - [`batch`]: the digital simulation in simulated time, the vision pipeline in the loop
 //!   (`montecarlo --vision pipeline`).
-//! - [`vision`]: frame to pose: Itti saliency, HSI LEDs, Munkres matching, GLSDC/LHM.
+//! - [`vision`]: frame to pose: Itti saliency, LED segmentation (chroma, or the paper's HSI),
+//!   Munkres matching, GLSDC/LHM; `camera_chain` maps pixels through the screen a rig films.
 
 pub mod batch;
 pub mod calibration;
