@@ -71,8 +71,5 @@ fn main() {
     }
     println!("replay_pipeline: {FRAMES} frames 700x540 BGR8, {tracking} tracking");
     println!("  baseline, reading only:        median {:.0} frames/s", median(read_fps));
-    println!(
-        "  replay through the pipeline:   median {:.0} frames/s (issue 7: >= 300)",
-        median(pipeline_fps)
-    );
+    println!("  replay through the pipeline:   median {:.0} frames/s (target: >= 300)", median(pipeline_fps));
 }

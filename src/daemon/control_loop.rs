@@ -1,5 +1,5 @@
 //! The control side's per-frame work: each measurement from the vision is
-//! turned into a command at once (the latency the issue measures ends here),
+//! turned into a command at once (the frame-to-command latency ends here),
 //! scored against the truth it was rendered from where there is one, and
 //! written out as one telemetry record.
 

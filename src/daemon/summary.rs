@@ -1,5 +1,5 @@
 //! What a finished run reports: the JSON object `sim` and `run` print as
-//! their last line (the issue names its first seven keys).
+//! their last line (its first seven keys are the README's sample line).
 
 use std::path::PathBuf;
 
