@@ -106,16 +106,11 @@ pub fn pick_board_views(
     let mut picked = Picked::default();
     let mut kept_corners: Vec<Vector<Point2f>> = Vec::new();
     while picked.kept.len() < opts.views && t0.elapsed() < opts.timeout && !stop() {
-        let frame = match source.next_frame() {
-            Ok(Some(f)) => f,
-            Ok(None) => break,
-            Err(e) => {
-                picked.source_errors += 1;
-                tracing::debug!(error = %e, "no frame");
-                continue;
-            }
+        let frame = match next_counted(source, &mut picked) {
+            Some(Some(f)) => f,
+            Some(None) => continue,
+            None => break,
         };
-        picked.frames += 1;
         let (bgr, grey) = bgr_and_grey(&frame)?;
         // The quick pass only: a frame is refined (and kept) only when new.
         let det = chessboard::detect(&grey, board, SubPixWindow::Adaptive)
@@ -136,6 +131,24 @@ pub fn pick_board_views(
     Ok(picked)
 }
 
+/// The source's next frame, counted in `picked`: `None` when the source has
+/// ended, `Some(None)` for a frame it could not deliver (counted as a source
+/// error; the caller tries the next one).
+fn next_counted(source: &mut dyn FrameSource, picked: &mut Picked) -> Option<Option<Frame>> {
+    match source.next_frame() {
+        Ok(Some(f)) => {
+            picked.frames += 1;
+            Some(Some(f))
+        }
+        Ok(None) => None,
+        Err(e) => {
+            picked.source_errors += 1;
+            tracing::debug!(error = %e, "no frame");
+            Some(None)
+        }
+    }
+}
+
 /// Writes the next `count` frames of the source (after skipping `skip`, so
 /// that a pattern just put on screen is shown) as `DIR/frame-NNN.png`.
 pub fn save_frames(
@@ -149,16 +162,11 @@ pub fn save_frames(
     let t0 = Instant::now();
     let mut picked = Picked::default();
     while picked.kept.len() < count && t0.elapsed() < timeout {
-        let frame = match source.next_frame() {
-            Ok(Some(f)) => f,
-            Ok(None) => break,
-            Err(e) => {
-                picked.source_errors += 1;
-                tracing::debug!(error = %e, "no frame");
-                continue;
-            }
+        let frame = match next_counted(source, &mut picked) {
+            Some(Some(f)) => f,
+            Some(None) => continue,
+            None => break,
         };
-        picked.frames += 1;
         if picked.frames as usize <= skip {
             continue;
         }
