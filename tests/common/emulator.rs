@@ -13,7 +13,7 @@ pub struct EmulatorLock(#[allow(dead_code)] File);
 
 pub fn lock_emulator() -> EmulatorLock {
     let path = std::env::temp_dir().join("aar-hil-gige-emulator.lock");
-    let file = File::options().create(true).truncate(false).write(true).open(&path).unwrap();
+    let file = super::lock_file(&path);
     file.lock().unwrap();
     EmulatorLock(file)
 }

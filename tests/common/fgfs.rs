@@ -48,12 +48,7 @@ pub fn free_ports() -> (u16, u16, u16) {
 /// would wait for its own run forever.
 fn lock_flightgear() -> File {
     let path = std::env::temp_dir().join("aar-hil-fgfs-test.lock");
-    let file = File::options()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()));
+    let file = super::lock_file(&path);
     file.lock().unwrap_or_else(|e| panic!("cannot lock {}: {e}", path.display()));
     file
 }

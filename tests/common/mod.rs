@@ -68,3 +68,14 @@ pub fn systemd_exposure(unit: &std::path::Path) -> (f64, String) {
         .unwrap_or_else(|| panic!("{line}"));
     (score, line)
 }
+
+/// Opens (creating it if need be) a file used only for its lock; panics
+/// naming it if that fails. The callers take the lock they need on it.
+pub fn lock_file(path: &std::path::Path) -> std::fs::File {
+    std::fs::File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)
+        .unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()))
+}

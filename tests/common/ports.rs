@@ -49,12 +49,7 @@ fn claim_block(owned: &mut Owned) {
     for i in 0..BLOCKS {
         let block = (start + i) % BLOCKS;
         let path = dir.join(format!("{block}.lock"));
-        let file = File::options()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()));
+        let file = super::lock_file(&path);
         match file.try_lock() {
             Ok(()) => {
                 owned.locks.push(file);

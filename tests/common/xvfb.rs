@@ -96,12 +96,7 @@ impl Stopped {
 /// owns exclusively; machine-wide, as Xvfb's display numbers are.
 fn numbering_lock() -> File {
     let path = std::env::temp_dir().join("aar-hil-xvfb-numbering.lock");
-    File::options()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()))
+    super::lock_file(&path)
 }
 
 impl Drop for Xvfb {
