@@ -17,11 +17,13 @@
 //! the receiver from there before the first frame is measured.
 
 use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
 use nalgebra::Vector3;
 
 use crate::calibration::CameraModel;
 use crate::camera::synthetic::{Scene, SyntheticCamera};
+use crate::camera::{Frame, PixelFormat};
 use crate::config::Config;
 use crate::control::episode::{RunOutcome, VisionStats};
 use crate::control::measurement::RelativePoseMeasurement;
@@ -30,11 +32,33 @@ use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
 use crate::vision::{Pipeline, TrackStatus};
 
+/// How the episode's frames are rendered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RenderPath {
+    /// [`SyntheticCamera::render_into`]: the background made once, buffers
+    /// kept, noise from a bank (the batch simulation's).
+    Batch,
+    /// [`SyntheticCamera::render`]: new buffers and fresh noise every frame
+    /// (the reference, and the benchmark's baseline).
+    Reference,
+}
+
+/// Where one frame's wall time went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameTime {
+    pub render: Duration,
+    pub vision: Duration,
+}
+
 /// A docking run with the vision pipeline in the loop.
 pub struct PipelineEpisode {
     pub world: ControlWorld,
     camera: SyntheticCamera,
     pipeline: Pipeline,
+    path: RenderPath,
+    frame: Frame,
+    /// Per-frame wall times, when [`Self::time_frames`] asked for them.
+    pub times: Option<Vec<FrameTime>>,
     receptacle_in_receiver_m: Vector3<f64>,
     frame_period_s: f64,
     latency_s: f64,
@@ -65,6 +89,10 @@ impl PipelineEpisode {
             world,
             camera,
             pipeline,
+            path: RenderPath::Batch,
+            frame: Frame::new(0, 1, 1, PixelFormat::Bgr8, vec![0u8; 3], 0)
+                .map_err(|e| WorldError::Vision(e.to_string()))?,
+            times: None,
             receptacle_in_receiver_m,
             frame_period_s: 1.0 / frame_rate_hz,
             latency_s: cfg.control.vision_model.latency_s,
@@ -72,6 +100,20 @@ impl PipelineEpisode {
             pending: VecDeque::new(),
             stats: VisionStats::default(),
         })
+    }
+
+    /// Renders with `path` (the batch renderer unless told).
+    #[must_use]
+    pub fn with_render_path(mut self, path: RenderPath) -> Self {
+        self.path = path;
+        self
+    }
+
+    /// Records where each frame's wall time goes, in [`Self::times`].
+    #[must_use]
+    pub fn time_frames(mut self) -> Self {
+        self.times = Some(Vec::new());
+        self
     }
 
     /// Exposes and measures a frame if one is due now.
@@ -87,9 +129,21 @@ impl PipelineEpisode {
         let truth =
             camera_pose::true_cam_from_rcv(&snapshot, self.world.mount(), &self.receptacle_in_receiver_m);
         // A frame the renderer or the pipeline cannot handle is a lost frame.
-        let Ok(mut frame) = self.camera.render(seq, &truth) else { return };
-        frame.stamp_ns = (t_s.max(0.0) * 1e9).round() as u64;
-        let Ok(m) = self.pipeline.process(&frame) else { return };
+        let started = Instant::now();
+        let rendered = match self.path {
+            RenderPath::Batch => self.camera.render_into(seq, &truth, &mut self.frame),
+            RenderPath::Reference => self.camera.render(seq, &truth).map(|f| self.frame = f),
+        };
+        if rendered.is_err() {
+            return;
+        }
+        self.frame.stamp_ns = (t_s.max(0.0) * 1e9).round() as u64;
+        let rendered_at = Instant::now();
+        let measured = self.pipeline.process(&self.frame);
+        if let Some(times) = &mut self.times {
+            times.push(FrameTime { render: rendered_at - started, vision: rendered_at.elapsed() });
+        }
+        let Ok(m) = measured else { return };
         if let (TrackStatus::Tracking, Some(pose)) = (m.status, m.cam_from_rcv) {
             self.stats.frames_tracked += 1;
             self.stats.first_lock_frame.get_or_insert(seq);

@@ -26,6 +26,17 @@ use opencv::prelude::*;
 
 use super::CameraError;
 use super::bayer::mosaic_rggb_from_bgr;
+use super::noise_bank::NoiseBank;
+
+/// Where the sensor's noise comes from.
+#[derive(Clone, Copy)]
+pub enum SensorNoise<'a> {
+    /// Fresh deviates of σ `sigma_dn` (before the gain) from OpenCV's RNG
+    /// seeded by `seed`.
+    Fresh { sigma_dn: f64, seed: u64 },
+    /// Frame `seq`'s deviates from a bank made at σ × gain.
+    Bank { bank: &'a NoiseBank, seq: u64 },
+}
 
 /// How each LED is imaged.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -153,10 +164,25 @@ impl Appearance {
         Ok(out)
     }
 
+    /// Whether the sensor is exposure, gain and noise alone (no mosaic,
+    /// colour processing or compression).
+    #[must_use]
+    pub fn plain_sensor(&self) -> bool {
+        !self.bayer
+            && self.crosstalk <= 0.0
+            && self.white_balance == [1.0, 1.0, 1.0]
+            && self.jpeg_quality.is_none()
+    }
+
     /// The sensor and its processing: exposure × gain, noise (σ × gain, per
     /// photosite through the mosaic when `bayer`), demosaicing, crosstalk,
     /// white balance, JPEG. `seed` fixes the noise.
     pub fn sensor(&self, img: &Mat, noise_sigma_dn: f64, seed: u64) -> Result<Mat, CameraError> {
+        self.sensor_with(img, SensorNoise::Fresh { sigma_dn: noise_sigma_dn, seed })
+    }
+
+    /// [`Self::sensor`] with its noise from `noise`.
+    pub fn sensor_with(&self, img: &Mat, noise: SensorNoise<'_>) -> Result<Mat, CameraError> {
         let scale = self.exposure * self.gain;
         let mut out = if (scale - 1.0).abs() > 1e-12 {
             let mut d = Mat::default();
@@ -165,18 +191,17 @@ impl Appearance {
         } else {
             img.try_clone().map_err(cv)?
         };
-        let sigma = noise_sigma_dn * self.gain;
-        let mut rng = core::RNG::new(seed).map_err(cv)?;
+        let mut noise = NoiseStream::of(noise, self.gain)?;
         if self.bayer {
             let (w, h) = (out.cols(), out.rows());
             let raw = mosaic_rggb_from_bgr(out.data_bytes().map_err(cv)?, w as usize, h as usize);
             let raw = Mat::new_rows_cols_with_data(h, w, &raw).map_err(cv)?.try_clone().map_err(cv)?;
-            let raw = add_noise(&raw, sigma, &mut rng, core::CV_16SC1)?;
+            let raw = noise.add(&raw, core::CV_16SC1)?;
             let mut bgr = Mat::default();
             imgproc::cvt_color_def(&raw, &mut bgr, crate::camera::bayer::CV_RGGB_TO_BGR).map_err(cv)?;
             out = bgr;
         } else {
-            out = add_noise(&out, sigma, &mut rng, core::CV_16SC3)?;
+            out = noise.add(&out, core::CV_16SC3)?;
         }
         if self.crosstalk > 0.0 || self.white_balance != [1.0, 1.0, 1.0] {
             // One 3x3 colour matrix on BGR: white balance after crosstalk.
@@ -263,6 +288,36 @@ impl Appearance {
             }
         }
         Ok(img)
+    }
+}
+
+/// A [`SensorNoise`] ready to add: OpenCV's seeded RNG or a bank.
+enum NoiseStream<'a> {
+    Fresh { sigma: f64, rng: core::RNG },
+    Bank { bank: &'a NoiseBank, seq: u64 },
+}
+
+impl<'a> NoiseStream<'a> {
+    fn of(noise: SensorNoise<'a>, gain: f64) -> Result<Self, CameraError> {
+        Ok(match noise {
+            SensorNoise::Fresh { sigma_dn, seed } => {
+                Self::Fresh { sigma: sigma_dn * gain, rng: core::RNG::new(seed).map_err(cv)? }
+            }
+            SensorNoise::Bank { bank, seq } => Self::Bank { bank, seq },
+        })
+    }
+
+    /// `img` (8-bit, continuous) with the noise added, saturated; `ty` is
+    /// the 16-bit type of the fresh noise image.
+    fn add(&mut self, img: &Mat, ty: i32) -> Result<Mat, CameraError> {
+        match self {
+            Self::Fresh { sigma, rng } => add_noise(img, *sigma, rng, ty),
+            Self::Bank { bank, seq } => {
+                let mut out = img.try_clone().map_err(cv)?;
+                bank.add(*seq, img.data_bytes().map_err(cv)?, out.data_bytes_mut().map_err(cv)?);
+                Ok(out)
+            }
+        }
     }
 }
 

@@ -14,6 +14,7 @@
 //! - [`ros2`]: the CDR encoding of the ROS 2 messages recordings hold.
 //! - [`config`]: the `[camera]` config section.
 //! - [`synthetic`]: the rendered tanker camera (scene, LEDs, distractors, noise, distortion).
+//! - [`noise_bank`]: the synthetic camera's sensor noise read from deviates made once (the batch simulation's).
 //! - [`appearance`]: how a real camera images it (LED profiles, backgrounds, blur, Bayer, white balance, JPEG).
 
 pub mod appearance;
@@ -22,6 +23,7 @@ pub mod bayer;
 pub mod config;
 pub mod frame;
 pub mod latest;
+pub mod noise_bank;
 pub mod recorder;
 pub mod replay;
 pub mod ros2;

@@ -41,7 +41,8 @@ use opencv::core::{self, Mat, Point, Scalar, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::appearance::{Appearance, LedProfile};
+use super::appearance::{Appearance, LedProfile, SensorNoise};
+use super::noise_bank::NoiseBank;
 use super::{CameraError, Frame, FrameSource, PixelFormat};
 use crate::calibration::CameraModel;
 use crate::vision::markers::MarkerLayout;
@@ -115,6 +116,12 @@ pub struct SyntheticCamera {
     background: Mat,
     /// For each output pixel, the ideal-image pixel it shows (None: no distortion).
     distortion_maps: Option<(Mat, Mat)>,
+    /// [`Self::render_into`]'s drawing buffer, kept from frame to frame.
+    canvas: Mat,
+    /// Where the canvas differs from the background (None: unknown).
+    canvas_dirty: Option<Dirty>,
+    /// [`Self::render_into`]'s noise, made at its first frame.
+    bank: Option<std::sync::Arc<NoiseBank>>,
 }
 
 fn cv(e: opencv::Error) -> CameraError {
@@ -160,6 +167,9 @@ impl SyntheticCamera {
             seed,
             background,
             distortion_maps,
+            canvas: Mat::default(),
+            canvas_dirty: None,
+            bank: None,
         })
     }
 
@@ -191,6 +201,7 @@ impl SyntheticCamera {
     fn fill(
         &self,
         img: &mut Mat,
+        dirty: &mut Dirty,
         pts_cam: &[Vector3<f64>],
         colour: Scalar,
         hull: bool,
@@ -198,6 +209,10 @@ impl SyntheticCamera {
         let pts: Vec<Point> = pts_cam.iter().filter(|p| p.z > 0.3).filter_map(|p| self.to_px(p)).collect();
         if pts.len() < 3 {
             return Ok(());
+        }
+        for p in &pts {
+            // 4 fractional bits; the anti-aliased edge reaches a pixel out.
+            dirty.add(f64::from(p.x) / 16.0, f64::from(p.y) / 16.0, 2.0);
         }
         let pts = Vector::<Point>::from_iter(pts);
         let poly = if hull {
@@ -210,9 +225,153 @@ impl SyntheticCamera {
         imgproc::fill_convex_poly(img, &poly, colour, imgproc::LINE_AA, 4).map_err(cv)
     }
 
-    /// Renders the scene at `cam_from_rcv` as frame `seq`.
+    /// Renders the scene at `cam_from_rcv` as frame `seq`, with fresh
+    /// noise (OpenCV's RNG seeded by the camera's seed and `seq`) and new
+    /// buffers: the reference for [`Self::render_into`].
     pub fn render(&self, seq: u64, cam_from_rcv: &Isometry3<f64>) -> Result<Frame, CameraError> {
         let mut img = self.background.try_clone().map_err(cv)?;
+        let mut dirty = Dirty::NONE;
+        self.draw_scene(&mut img, &mut dirty, cam_from_rcv)?;
+        // Optics, lens distortion, then the sensor.
+        let app = &self.scene.appearance;
+        let distorted = self.optics_and_lens(img)?;
+        let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ seq.wrapping_add(1);
+        let out = app.sensor(&distorted, self.scene.noise_sigma_dn, noise_seed)?;
+        let data = out.data_bytes().map_err(cv)?.to_vec();
+        Frame::new(seq, self.model.width, self.model.height, PixelFormat::Bgr8, data, self.stamp_ns(seq))
+    }
+
+    fn stamp_ns(&self, seq: u64) -> u64 {
+        u64::try_from(self.period.as_nanos()).unwrap_or(u64::MAX).saturating_mul(seq)
+    }
+
+    /// The appearance model's optics, then the lens distortion.
+    fn optics_and_lens(&self, img: Mat) -> Result<Mat, CameraError> {
+        let app = &self.scene.appearance;
+        let img = if app.has_optics() { app.optics(&img)? } else { img };
+        Ok(match &self.distortion_maps {
+            Some((mx, my)) => {
+                let mut d = Mat::default();
+                imgproc::remap(
+                    &img,
+                    &mut d,
+                    mx,
+                    my,
+                    imgproc::INTER_LINEAR,
+                    core::BORDER_REPLICATE,
+                    Scalar::default(),
+                )
+                .map_err(cv)?;
+                d
+            }
+            None => img,
+        })
+    }
+
+    /// Renders the scene at `cam_from_rcv` as frame `seq` into `frame`, the
+    /// batch simulation's renderer: the same drawing as [`Self::render`],
+    /// over the background made once, into buffers kept from frame to frame
+    /// (`frame`'s pixels are overwritten in place when nothing else holds
+    /// them), with the sensor noise read from the camera's bank
+    /// ([`super::noise_bank`]). With the plain sensor (no optics, lens
+    /// distortion, mosaic, colour processing or JPEG) exposure and noise are
+    /// one pass from the drawn image into the frame. Every pixel of the
+    /// frame is formed anew: only the noise's source differs from
+    /// [`Self::render`], and with no noise the two frames are identical.
+    pub fn render_into(
+        &mut self,
+        seq: u64,
+        cam_from_rcv: &Isometry3<f64>,
+        frame: &mut Frame,
+    ) -> Result<(), CameraError> {
+        let bank = match &self.bank {
+            Some(b) => b.clone(),
+            None => {
+                let sigma = self.scene.noise_sigma_dn * self.scene.appearance.gain;
+                let b = std::sync::Arc::new(NoiseBank::new(sigma, self.seed));
+                self.bank = Some(b.clone());
+                b
+            }
+        };
+        // The canvas is the background but for what the last frame drew:
+        // put the background back there (all of it the first time, or
+        // after a failure), then draw this frame.
+        let mut canvas = std::mem::take(&mut self.canvas);
+        match self.canvas_dirty.take() {
+            Some(d) if canvas.size().ok() == self.background.size().ok() => self.restore(&mut canvas, d)?,
+            _ => self.background.copy_to(&mut canvas).map_err(cv)?,
+        }
+        let mut dirty = Dirty::NONE;
+        let drawn = self.draw_scene(&mut canvas, &mut dirty, cam_from_rcv);
+        let result = drawn.and_then(|()| self.form_into(&canvas, &bank, seq, frame));
+        self.canvas = canvas;
+        result?;
+        self.canvas_dirty = Some(dirty);
+        frame.seq = seq;
+        frame.stamp_ns = self.stamp_ns(seq);
+        frame.received_at = std::time::Instant::now();
+        Ok(())
+    }
+
+    /// Copies the background's pixels in `dirty` over `canvas`.
+    fn restore(&self, canvas: &mut Mat, dirty: Dirty) -> Result<(), CameraError> {
+        let (w, h) = (i64::from(self.background.cols()), i64::from(self.background.rows()));
+        let Some((x0, y0, x1, y1)) = dirty.within(w, h) else { return Ok(()) };
+        let stride = 3 * w as usize;
+        let bg = self.background.data_bytes().map_err(cv)?;
+        let out = canvas.data_bytes_mut().map_err(cv)?;
+        for y in y0..y1 {
+            let row = y * stride;
+            out[row + 3 * x0..row + 3 * x1].copy_from_slice(&bg[row + 3 * x0..row + 3 * x1]);
+        }
+        Ok(())
+    }
+
+    /// The drawn `canvas` through the optics, lens and sensor into `frame`.
+    fn form_into(
+        &self,
+        canvas: &Mat,
+        bank: &NoiseBank,
+        seq: u64,
+        frame: &mut Frame,
+    ) -> Result<(), CameraError> {
+        let (w, h) = (self.model.width, self.model.height);
+        let len = w as usize * h as usize * 3;
+        let fresh = frame.width != w
+            || frame.height != h
+            || frame.format != PixelFormat::Bgr8
+            || frame.data.len() != len
+            || std::sync::Arc::get_mut(&mut frame.data).is_none();
+        if fresh {
+            *frame = Frame::new(seq, w, h, PixelFormat::Bgr8, vec![0u8; len], 0)?;
+        }
+        let Some(out) = std::sync::Arc::get_mut(&mut frame.data) else {
+            return Err(cv(opencv::Error::new(core::StsError, "frame buffer is shared")));
+        };
+        let app = &self.scene.appearance;
+        if app.has_optics() || self.distortion_maps.is_some() || !app.plain_sensor() {
+            let distorted = self.optics_and_lens(canvas.try_clone().map_err(cv)?)?;
+            let img = app.sensor_with(&distorted, SensorNoise::Bank { bank, seq })?;
+            out.copy_from_slice(img.data_bytes().map_err(cv)?);
+            return Ok(());
+        }
+        let src = canvas.data_bytes().map_err(cv)?;
+        let scale = app.exposure * app.gain;
+        if (scale - 1.0).abs() > 1e-12 {
+            bank.add_exposed(seq, src, scale, out);
+        } else {
+            bank.add(seq, src, out);
+        }
+        Ok(())
+    }
+
+    /// Draws the scene at `cam_from_rcv` over `img` (the background).
+    fn draw_scene(
+        &self,
+        img: &mut Mat,
+        dirty: &mut Dirty,
+        cam_from_rcv: &Isometry3<f64>,
+    ) -> Result<(), CameraError> {
         let to_cam =
             |x: f64, y: f64, z: f64| -> Vector3<f64> { (cam_from_rcv * Point3::new(x, y, z)).coords };
         // Wings (two convex quads), then the fuselage hull.
@@ -223,7 +382,7 @@ impl SyntheticCamera {
                 to_cam(side * 5.2, -6.6, -0.95),
                 to_cam(side * 0.7, -6.4, -0.9),
             ];
-            self.fill(&mut img, &quad, Scalar::new(96.0, 100.0, 104.0, 0.0), false)?;
+            self.fill(img, dirty, &quad, Scalar::new(96.0, 100.0, 104.0, 0.0), false)?;
         }
         let mut body = Vec::new();
         let sections =
@@ -234,7 +393,7 @@ impl SyntheticCamera {
                 body.push(to_cam(r * a.cos(), y, -0.8 + r * a.sin()));
             }
         }
-        self.fill(&mut img, &body, Scalar::new(116.0, 112.0, 108.0, 0.0), true)?;
+        self.fill(img, dirty, &body, Scalar::new(116.0, 112.0, 108.0, 0.0), true)?;
         // The receptacle marking on the curved top, and its slot.
         let top = |x: f64, y: f64| to_cam(x, y, -x * x / 1.6);
         // Optionally the paint reaches forward to one LED, which then sits on its edge.
@@ -248,12 +407,12 @@ impl SyntheticCamera {
             .iter()
             .map(|&(x, y)| top(x, y))
             .collect();
-        self.fill(&mut img, &marking, Scalar::all(225.0), false)?;
+        self.fill(img, dirty, &marking, Scalar::all(225.0), false)?;
         let slot: Vec<_> = [(-0.08, -0.1), (0.08, -0.1), (0.08, 0.15), (-0.08, 0.15)]
             .iter()
             .map(|&(x, y)| top(x, y))
             .collect();
-        self.fill(&mut img, &slot, Scalar::all(45.0), false)?;
+        self.fill(img, dirty, &slot, Scalar::all(45.0), false)?;
         // LEDs and the beacon.
         let mut lights: Vec<Vector3<f64>> =
             self.scene.leds_m.iter().map(|p| (cam_from_rcv * p).coords).collect();
@@ -267,14 +426,15 @@ impl SyntheticCamera {
                     LedProfile::Disc => {
                         // Closer than 15 m the sensor over-exposes the LED's centre.
                         let bloom = self.scene.led_bloom_dn * (15.0 / p.z - 1.0).max(0.0);
-                        self.draw_light(&mut img, c, radius, LED_RGB, self.scene.led_glow_dn, bloom)?;
+                        self.draw_light(img, dirty, c, radius, LED_RGB, self.scene.led_glow_dn, bloom)?;
                     }
                     LedProfile::Glow { rgb } => {
-                        draw_blend(&mut img, c, (0.6 * radius).max(0.8), 1.0, rgb, None)?;
+                        draw_blend(img, dirty, c, (0.6 * radius).max(0.8), 1.0, rgb, None)?;
                     }
                     LedProfile::CoreHalo => {
                         draw_blend(
-                            &mut img,
+                            img,
+                            dirty,
                             c,
                             radius.max(1.0),
                             0.9,
@@ -301,8 +461,11 @@ impl SyntheticCamera {
                 let thickness = (0.35 * self.k.fx / tip.z).clamp(1.0, 200.0);
                 let (a, b) = (self.to_px(&pivot), self.to_px(&tip));
                 if let (Some(a), Some(b)) = (a, b) {
+                    for p in [a, b] {
+                        dirty.add(f64::from(p.x) / 16.0, f64::from(p.y) / 16.0, thickness / 2.0 + 2.0);
+                    }
                     imgproc::line(
-                        &mut img,
+                        img,
                         a,
                         b,
                         Scalar::new(72.0, 70.0, 70.0, 0.0),
@@ -315,35 +478,9 @@ impl SyntheticCamera {
             }
         }
         if let Some(g) = self.scene.sun_glint_px {
-            self.draw_light(&mut img, g, 10.0, [255.0, 250.0, 235.0], 0.0, 400.0)?;
+            self.draw_light(img, dirty, g, 10.0, [255.0, 250.0, 235.0], 0.0, 400.0)?;
         }
-        // Optics, lens distortion, then the sensor.
-        let app = &self.scene.appearance;
-        if app.has_optics() {
-            img = app.optics(&img)?;
-        }
-        let distorted = match &self.distortion_maps {
-            Some((mx, my)) => {
-                let mut d = Mat::default();
-                imgproc::remap(
-                    &img,
-                    &mut d,
-                    mx,
-                    my,
-                    imgproc::INTER_LINEAR,
-                    core::BORDER_REPLICATE,
-                    Scalar::default(),
-                )
-                .map_err(cv)?;
-                d
-            }
-            None => img,
-        };
-        let noise_seed = self.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ seq.wrapping_add(1);
-        let out = app.sensor(&distorted, self.scene.noise_sigma_dn, noise_seed)?;
-        let data = out.data_bytes().map_err(cv)?.to_vec();
-        let stamp_ns = u64::try_from(self.period.as_nanos()).unwrap_or(u64::MAX).saturating_mul(seq);
-        Frame::new(seq, self.model.width, self.model.height, PixelFormat::Bgr8, data, stamp_ns)
+        Ok(())
     }
 
     /// An emissive disk of `radius` px seen through the optics' blur: it
@@ -352,9 +489,15 @@ impl SyntheticCamera {
     /// `rgb` (DN). `glow` adds a red halo (DN at the centre, Gaussian of 1.5
     /// radii) and `bloom` a white over-exposed core (DN added to every
     /// channel, over a blurred disk of half the radius).
+    ///
+    /// Cost. The halo is a product of a row and a column Gaussian (made once
+    /// per light, not one `exp` per pixel), and the two logistic edges are
+    /// evaluated only where they can add more than [`NEGLIGIBLE_DN`] (a few
+    /// pixels beyond their edge); further out they are taken as 0.
     fn draw_light(
         &self,
         img: &mut Mat,
+        dirty: &mut Dirty,
         c: Point2<f64>,
         radius: f64,
         rgb: [f64; 3],
@@ -365,22 +508,43 @@ impl SyntheticCamera {
         let reach = (3.0 * radius + 3.0).ceil() as i64;
         let (cx, cy) = (c.x.round() as i64, c.y.round() as i64);
         let s_glow = 1.5 * radius;
+        let (x0, x1) = ((cx - reach).max(0), (cx + reach).min(w - 1));
+        let (y0, y1) = ((cy - reach).max(0), (cy + reach).min(h - 1));
+        if x0 > x1 || y0 > y1 {
+            return Ok(());
+        }
+        dirty.add_box(x0, y0, x1, y1);
+        // The halo's row and column factors: exp(−r²/2s²) = gx·gy.
+        let gauss = |d: f64| (-d * d / (2.0 * s_glow * s_glow)).exp();
+        let gx: Vec<f64> = (x0..=x1).map(|x| glow * gauss(x as f64 - c.x)).collect();
+        // A logistic edge k/(1+e^(1.702(r−edge)/0.5)) is below NEGLIGIBLE_DN
+        // beyond edge + 0.5·ln(k/NEGLIGIBLE_DN)/1.702.
+        let cut = |k: f64, edge: f64| edge + 0.5 * (k / NEGLIGIBLE_DN).max(1.0).ln() / 1.702;
+        let alpha_cut = cut(255.0, radius);
+        let white_cut = if bloom > 0.0 { cut(bloom, 0.5 * radius) } else { f64::NEG_INFINITY };
         let data = img.data_bytes_mut().map_err(cv)?;
-        for y in (cy - reach).max(0)..=(cy + reach).min(h - 1) {
-            for x in (cx - reach).max(0)..=(cx + reach).min(w - 1) {
-                let r2 = (x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2);
+        let emit = [rgb[2], rgb[1], rgb[0]]; // B, G, R
+        for y in y0..=y1 {
+            let dy = y as f64 - c.y;
+            let gy = gauss(dy);
+            for (x, gx) in (x0..=x1).zip(&gx) {
+                let r2 = (x as f64 - c.x).powi(2) + dy * dy;
                 let r = r2.sqrt();
-                let alpha = 1.0 / (1.0 + (1.702 * (r - radius) / 0.5).exp());
-                let halo = glow * (-r2 / (2.0 * s_glow * s_glow)).exp();
-                let white = bloom / (1.0 + (1.702 * (r - 0.5 * radius) / 0.5).exp());
+                let alpha =
+                    if r < alpha_cut { 1.0 / (1.0 + (1.702 * (r - radius) / 0.5).exp()) } else { 0.0 };
+                let halo = gx * gy;
+                let white = if r < white_cut {
+                    bloom / (1.0 + (1.702 * (r - 0.5 * radius) / 0.5).exp())
+                } else {
+                    0.0
+                };
                 let i = 3 * (y * w + x) as usize;
-                let emit = [rgb[2], rgb[1], rgb[0]]; // B, G, R
                 for k in 0..3 {
                     let mut v = (1.0 - alpha) * f64::from(data[i + k]) + alpha * emit[k] + white;
                     if k == 2 {
                         v += halo;
                     }
-                    data[i + k] = v.round().clamp(0.0, 255.0) as u8;
+                    data[i + k] = to_dn(v);
                 }
             }
         }
@@ -388,11 +552,62 @@ impl SyntheticCamera {
     }
 }
 
+/// The pixels a frame's drawing may have changed: a box, in pixels,
+/// inclusive (empty when `x0 > x1`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Dirty {
+    x0: i64,
+    y0: i64,
+    x1: i64,
+    y1: i64,
+}
+
+impl Dirty {
+    const NONE: Dirty = Dirty { x0: i64::MAX, y0: i64::MAX, x1: i64::MIN, y1: i64::MIN };
+
+    fn add_box(&mut self, x0: i64, y0: i64, x1: i64, y1: i64) {
+        (self.x0, self.y0) = (self.x0.min(x0), self.y0.min(y0));
+        (self.x1, self.y1) = (self.x1.max(x1), self.y1.max(y1));
+    }
+
+    /// A point (px) and everything within `margin` px of it.
+    fn add(&mut self, x: f64, y: f64, margin: f64) {
+        let c = |v: f64| v.clamp(-1e9, 1e9) as i64;
+        self.add_box(
+            c((x - margin).floor()),
+            c((y - margin).floor()),
+            c((x + margin).ceil()),
+            c((y + margin).ceil()),
+        );
+    }
+
+    /// The box within a `w`×`h` image: (x0, y0, x1, y1) exclusive, if any.
+    fn within(self, w: i64, h: i64) -> Option<(usize, usize, usize, usize)> {
+        let (x0, y0) = (self.x0.max(0), self.y0.max(0));
+        let (x1, y1) = (self.x1.saturating_add(1).min(w), self.y1.saturating_add(1).min(h));
+        (x0 < x1 && y0 < y1).then(|| (x0 as usize, y0 as usize, x1 as usize, y1 as usize))
+    }
+}
+
+/// What a light's logistic edge may leave out of a pixel, DN: far below the
+/// 8-bit step and the sensor noise.
+const NEGLIGIBLE_DN: f64 = 1e-3;
+
+/// A drawn value as an 8-bit DN: rounded half up, saturated. (Adding ½ and
+/// truncating is what `f64::round` then `as u8` gives for every value in
+/// range but those less than 10⁻¹⁶ below ½, and it is inlined where
+/// `round` is a library call.)
+#[inline]
+fn to_dn(v: f64) -> u8 {
+    (v.clamp(0.0, 255.0) + 0.5) as u8
+}
+
 /// A light blended over the background: coverage α(r) = `peak`·exp(−r²/2σ²)
 /// of colour `rgb` (R, G, B DN), then optionally a clipped white core of
 /// radius `core` px with a 0.5 px blurred edge.
 fn draw_blend(
     img: &mut Mat,
+    dirty: &mut Dirty,
     c: Point2<f64>,
     sigma: f64,
     peak: f64,
@@ -402,6 +617,7 @@ fn draw_blend(
     let (w, h) = (img.cols() as i64, img.rows() as i64);
     let reach = (3.5 * sigma + 2.0).ceil() as i64;
     let (cx, cy) = (c.x.round() as i64, c.y.round() as i64);
+    dirty.add_box(cx - reach, cy - reach, cx + reach, cy + reach);
     let data = img.data_bytes_mut().map_err(cv)?;
     let emit = [rgb[2], rgb[1], rgb[0]]; // B, G, R
     for y in (cy - reach).max(0)..=(cy + reach).min(h - 1) {
@@ -413,7 +629,7 @@ fn draw_blend(
             for k in 0..3 {
                 let v = (1.0 - alpha) * f64::from(data[i + k]) + alpha * emit[k];
                 let v = (1.0 - white) * v + white * 255.0;
-                data[i + k] = v.round().clamp(0.0, 255.0) as u8;
+                data[i + k] = to_dn(v);
             }
         }
     }
@@ -485,6 +701,77 @@ mod tests {
         assert_eq!(fa.data, fb.data);
         assert_ne!(fa.data, fc.data);
         assert_eq!(fa.stamp_ns, 33_000_000);
+    }
+
+    /// The batch renderer against the reference over an approach: with no
+    /// noise every frame is the same image (so the background put back
+    /// where the last frame drew is all of it), and with noise each differs
+    /// from it by deviates of σ.
+    fn batch_matches_reference(scene: Scene) {
+        let model = CameraModel::nominal();
+        let poses = approach_poses(12, 32.0, 8.0);
+        let quiet = Scene { noise_sigma_dn: 0.0, ..scene.clone() };
+        let reference =
+            SyntheticCamera::new(&model, quiet.clone(), poses.clone(), Duration::from_millis(33), 5).unwrap();
+        let mut batch =
+            SyntheticCamera::new(&model, quiet, poses.clone(), Duration::from_millis(33), 5).unwrap();
+        let mut noisy =
+            SyntheticCamera::new(&model, scene, poses.clone(), Duration::from_millis(33), 5).unwrap();
+        let mut frame = Frame::new(0, 1, 1, PixelFormat::Bgr8, vec![0u8; 3], 0).unwrap();
+        let mut noisy_frame = frame.clone();
+        // Forwards and back: large views followed by small ones.
+        for (n, i) in (0..poses.len()).chain((0..poses.len()).rev()).enumerate() {
+            let seq = n as u64;
+            let want = reference.render(seq, &poses[i]).unwrap();
+            batch.render_into(seq, &poses[i], &mut frame).unwrap();
+            assert_eq!((frame.seq, frame.stamp_ns, frame.width), (want.seq, want.stamp_ns, want.width));
+            assert!(frame.data == want.data, "frame {n} (pose {i}) differs from the reference");
+            noisy.render_into(seq, &poses[i], &mut noisy_frame).unwrap();
+            // Away from saturation, where the noise is not clipped.
+            let d: Vec<f64> = noisy_frame
+                .data
+                .iter()
+                .zip(want.data.iter())
+                .filter(|&(_, &b)| (10..=245).contains(&b))
+                .map(|(&a, &b)| f64::from(a) - f64::from(b))
+                .collect();
+            let saturated = want.data.iter().filter(|&&b| !(10..=245).contains(&b)).count();
+            let mean = d.iter().sum::<f64>() / d.len() as f64;
+            let sd = (d.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / d.len() as f64).sqrt();
+            assert!(
+                mean.abs() < 0.05 && (sd - 2.0).abs() < 0.15,
+                "frame {n}: noise mean {mean}, σ {sd} ({saturated} values near saturation)"
+            );
+        }
+    }
+
+    #[test]
+    fn the_batch_renderer_draws_what_the_reference_draws() {
+        batch_matches_reference(Scene::default());
+        let bright = Appearance { exposure: 1.3, boom_occlusion: true, ..Appearance::default() };
+        batch_matches_reference(Scene { appearance: bright, ..Scene::with_distractors() });
+    }
+
+    #[test]
+    fn the_batch_renderer_takes_the_full_sensor_path_too() {
+        let filmed = Appearance {
+            led_profile: LedProfile::CoreHalo,
+            defocus_sigma_px: 0.8,
+            bayer: true,
+            white_balance: [1.1, 1.0, 0.9],
+            ..Appearance::default()
+        };
+        let model = CameraModel::nominal();
+        let poses = approach_poses(4, 25.0, 10.0);
+        let scene = Scene { noise_sigma_dn: 0.0, appearance: filmed, ..Scene::default() };
+        let reference =
+            SyntheticCamera::new(&model, scene.clone(), poses.clone(), Duration::ZERO, 2).unwrap();
+        let mut batch = SyntheticCamera::new(&model, scene, poses.clone(), Duration::ZERO, 2).unwrap();
+        let mut frame = Frame::new(0, 1, 1, PixelFormat::Bgr8, vec![0u8; 3], 0).unwrap();
+        for (i, p) in poses.iter().enumerate() {
+            batch.render_into(i as u64, p, &mut frame).unwrap();
+            assert!(frame.data == reference.render(i as u64, p).unwrap().data, "frame {i}");
+        }
     }
 
     #[test]

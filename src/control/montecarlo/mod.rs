@@ -174,14 +174,22 @@ pub fn run_one_with(
     seed: u64,
     runner: &Runner<'_>,
 ) -> Result<RunRecord, MonteCarloError> {
+    let (run_seed, setup) = run_setup(cfg, run, seed);
+    let initial_offset_m = setup.initial_offset_m;
+    let (outcome, vision) =
+        runner(cfg, &setup, run_seed).map_err(|source| MonteCarloError::World { run, source })?;
+    Ok(RunRecord { run, run_seed, initial_offset_m, outcome, vision })
+}
+
+/// Run `run`'s seed and setup (turbulence seed, initial offset) in the
+/// campaign of `seed`.
+#[must_use]
+pub fn run_setup(cfg: &Config, run: usize, seed: u64) -> (u64, RunSetup) {
     let run_seed = sub_seed(seed, run as u64);
     let mut g = Gaussian::new(sub_seed(run_seed, 11));
     let spread = Vector3::from(cfg.control.montecarlo.initial_offset_m);
     let initial_offset_m = Vector3::from_fn(|k, _| (2.0 * g.uniform() - 1.0) * spread[k]);
-    let setup = RunSetup { turbulence_seed: sub_seed(run_seed, 10), initial_offset_m };
-    let (outcome, vision) =
-        runner(cfg, &setup, run_seed).map_err(|source| MonteCarloError::World { run, source })?;
-    Ok(RunRecord { run, run_seed, initial_offset_m, outcome, vision })
+    (run_seed, RunSetup { turbulence_seed: sub_seed(run_seed, 10), initial_offset_m })
 }
 
 /// Runs the campaign in parallel; `progress(done, total)` is called from the
