@@ -1,5 +1,6 @@
 //! The batch simulation's speed: whole docking runs of the shipped scenario
-//! (`config/sim.toml`, light turbulence, campaign seed 3) with the vision
+//! (`config/sim.toml` with its `[control.montecarlo.appearance]` draws,
+//! light turbulence, campaign seed 3) with the vision
 //! pipeline in the loop, in simulated time on one thread, as
 //! `aar-hil montecarlo --vision pipeline` runs them.
 //!
@@ -17,7 +18,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use aar_hil::batch::{PipelineEpisode, RenderPath};
+use aar_hil::batch::{PipelineEpisode, RenderPath, scene_for_run};
 use aar_hil::camera::synthetic::Scene;
 use aar_hil::config::Config;
 use aar_hil::control::montecarlo::run_setup;
@@ -58,7 +59,8 @@ fn measure(cfg: &Config, path: RenderPath, runs: usize) -> Figures {
     for run in 0..runs {
         let (run_seed, setup) = run_setup(cfg, run, 3);
         let (start, start_cpu) = (Instant::now(), cpu_s());
-        let mut ep = PipelineEpisode::new(cfg, &setup, run_seed, &Scene::default())
+        let (scene, _) = scene_for_run(cfg, &Scene::default(), run_seed);
+        let mut ep = PipelineEpisode::new(cfg, &setup, run_seed, &scene)
             .expect("episode")
             .with_render_path(path)
             .time_frames();

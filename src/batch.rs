@@ -15,6 +15,13 @@
 //! The pipeline's first prior is the true pose at the start, as in `aar-hil
 //! sim`: the run's initial offset (up to a metre) and the turbulence move
 //! the receiver from there before the first frame is measured.
+//!
+//! The camera's look (exposure, blur, the red navigation light, a sun
+//! glint, the boom over the receptacle) is drawn per run from
+//! `[control.montecarlo.appearance]` ([`scene_for_run`]) and recorded in the
+//! run's row. Frames come from [`SyntheticCamera::render_into`]: the same
+//! drawing as the reference renderer over a background made once, with the
+//! sensor noise read from a bank (`docs/batch-simulation.md` has the cost).
 
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -27,6 +34,7 @@ use crate::camera::{Frame, PixelFormat};
 use crate::config::Config;
 use crate::control::episode::{RunOutcome, VisionStats};
 use crate::control::measurement::RelativePoseMeasurement;
+use crate::control::montecarlo::appearance::AppearanceDraw;
 use crate::control::noise::sub_seed;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
@@ -175,6 +183,30 @@ impl PipelineEpisode {
     }
 }
 
+/// The scene run `run_seed` sees: `scene` with the look it draws from
+/// `[control.montecarlo.appearance]` (exposure scales the scene's, a drawn
+/// blur replaces none, a drawn light or occlusion is added to the scene's).
+#[must_use]
+pub fn scene_for_run(cfg: &Config, scene: &Scene, run_seed: u64) -> (Scene, AppearanceDraw) {
+    let draw = cfg.control.montecarlo.appearance.draw(run_seed);
+    let model = CameraModel::nominal();
+    let mut s = scene.clone();
+    let a = &mut s.appearance;
+    a.exposure *= draw.exposure;
+    if draw.defocus_sigma_px > 0.0 {
+        a.defocus_sigma_px = draw.defocus_sigma_px;
+    }
+    if draw.motion_blur_px > 0.0 {
+        (a.motion_blur_px, a.motion_blur_deg) = (draw.motion_blur_px, draw.motion_blur_deg);
+    }
+    a.boom_occlusion |= draw.boom_occlusion;
+    s.red_beacon |= draw.red_beacon;
+    if let Some([u, v]) = draw.sun_glint_at {
+        s.sun_glint_px = Some(nalgebra::Point2::new(u * f64::from(model.width), v * f64::from(model.height)));
+    }
+    (s, draw)
+}
+
 /// A Monte Carlo member with the pipeline in the loop (a
 /// [`crate::control::montecarlo::Runner`]).
 pub fn pipeline_run(
@@ -186,7 +218,41 @@ pub fn pipeline_run(
     // One OpenCV thread: the campaign's parallelism is across runs, and a
     // run's frames must not depend on how OpenCV splits its work.
     let _ = opencv::core::set_num_threads(1);
-    let mut ep = PipelineEpisode::new(cfg, setup, run_seed, scene)?;
+    let (scene, draw) = scene_for_run(cfg, scene, run_seed);
+    let mut ep = PipelineEpisode::new(cfg, setup, run_seed, &scene)?;
     let outcome = ep.run_to_end(cfg.control.scenario.timeout_s);
+    ep.stats.appearance = Some(draw);
     Ok((outcome, Some(ep.stats)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::montecarlo::appearance::AppearanceDistribution;
+
+    #[test]
+    fn a_run_sees_the_look_it_draws() {
+        let mut cfg =
+            Config::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml")).unwrap();
+        let (plain, draw) = scene_for_run(&cfg, &Scene::default(), 9);
+        assert_eq!(plain, Scene::default(), "the shipped config draws the plain camera");
+        assert_eq!(draw.exposure, 1.0);
+        cfg.control.montecarlo.appearance = AppearanceDistribution {
+            exposure: [0.5, 0.5],
+            defocus_sigma_px: [1.0, 1.0],
+            motion_blur_px: [2.0, 2.0],
+            red_beacon: 1.0,
+            sun_glint: 1.0,
+            boom_occlusion: 1.0,
+        };
+        let (s, draw) = scene_for_run(&cfg, &Scene::default(), 9);
+        assert_eq!(scene_for_run(&cfg, &Scene::default(), 9), (s.clone(), draw));
+        let a = &s.appearance;
+        assert_eq!((a.exposure, a.defocus_sigma_px, a.motion_blur_px), (0.5, 1.0, 2.0));
+        assert_eq!(a.motion_blur_deg, draw.motion_blur_deg);
+        assert!(s.red_beacon && a.boom_occlusion);
+        let [u, v] = draw.sun_glint_at.unwrap();
+        let g = s.sun_glint_px.unwrap();
+        assert!((g.x - 700.0 * u).abs() < 1e-9 && (g.y - 540.0 * v).abs() < 1e-9);
+    }
 }

@@ -60,6 +60,14 @@ fn pipeline_in_the_loop_is_deterministic_and_docks() {
         assert!(r["first_lock_frame"].as_u64().unwrap() <= 10, "{r}");
         // Near contact the boom hides LEDs (measured: 0.04-0.19 m at worst).
         assert!(r["worst_error_m"].as_f64().unwrap() < 0.3, "{r}");
+        // The shipped config draws the plain camera, and the row says so.
+        let look = &r["appearance"];
+        assert_eq!(
+            (look["exposure"].as_f64(), look["red_beacon"].as_bool()),
+            (Some(1.0), Some(false)),
+            "{r}"
+        );
+        assert!(look["sun_glint_at"].is_null(), "{r}");
     }
     assert!(err.contains("x real time per thread"), "{err}");
 }

@@ -73,6 +73,8 @@ pub struct VisionStats {
     /// The largest distance between a measured and the true receptacle
     /// position over the tracked frames, m.
     pub worst_error_m: f64,
+    /// The camera's look drawn for the run.
+    pub appearance: Option<super::montecarlo::appearance::AppearanceDraw>,
 }
 
 /// A world and its measurement source.

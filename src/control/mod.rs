@@ -55,6 +55,10 @@ pub enum PoseSource {
 pub struct MonteCarloConfig {
     /// Initial receptacle offsets are drawn uniformly within ± this per axis, m.
     pub initial_offset_m: [f64; 3],
+    /// `[control.montecarlo.appearance]`: the camera's look drawn per run
+    /// with the pipeline in the loop (none drawn when absent).
+    #[serde(default)]
+    pub appearance: montecarlo::appearance::AppearanceDistribution,
 }
 
 /// `[control]`: everything the simulated world needs beyond `[world]`.
@@ -140,6 +144,7 @@ impl Validate for ControlConfig {
             for (i, o) in self.montecarlo.initial_offset_m.iter().enumerate() {
                 v.non_negative(&format!("initial_offset_m[{i}]"), *o);
             }
+            v.section("appearance", |v| self.montecarlo.appearance.validate(v));
         });
         // The docking point must be reachable inside the contact envelope.
         let geometry = self.boom.geometry();

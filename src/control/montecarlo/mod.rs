@@ -8,6 +8,7 @@
 //! have computed: the summary is a function of the per-run rows alone
 //! ([`RunRow`], the JSON-lines records), taken in run order.
 
+pub mod appearance;
 pub mod shard;
 
 use std::collections::BTreeMap;
@@ -77,6 +78,12 @@ pub struct Summary {
     pub p95_miss_m: f64,
     pub mean_miss_m: f64,
     pub max_miss_m: f64,
+    /// Time from the start to contact over the docked runs: median and 95th
+    /// percentile (nearest rank), s (None when none docked).
+    #[serde(default)]
+    pub median_time_to_dock_s: Option<f64>,
+    #[serde(default)]
+    pub p95_time_to_dock_s: Option<f64>,
     /// Turbulence level name.
     pub turbulence: String,
     pub sigma_mps: f64,
@@ -114,6 +121,9 @@ pub struct RunRow {
     pub frames_tracked: Option<u64>,
     pub first_lock_frame: Option<u64>,
     pub worst_error_m: Option<f64>,
+    /// With the vision pipeline in the loop: the camera's look this run
+    /// drew from `[control.montecarlo.appearance]`.
+    pub appearance: Option<appearance::AppearanceDraw>,
 }
 
 impl From<&RunRecord> for RunRow {
@@ -138,6 +148,7 @@ impl From<&RunRecord> for RunRow {
             frames_tracked: r.vision.map(|v| v.frames_tracked),
             first_lock_frame: r.vision.and_then(|v| v.first_lock_frame),
             worst_error_m: r.vision.map(|v| v.worst_error_m),
+            appearance: r.vision.and_then(|v| v.appearance),
         }
     }
 }
@@ -311,6 +322,8 @@ pub fn summarise(rows: &[RunRow], campaign: &Campaign, wall_time_s: f64) -> Summ
     let successes = rows.iter().filter(|r| r.docked).count();
     let (ci95_low, ci95_high) = wilson95(successes, n);
     let misses: Vec<f64> = rows.iter().map(|r| r.miss_m).collect();
+    let docking: Vec<f64> = rows.iter().filter(|r| r.docked).filter_map(|r| r.contact_time_s).collect();
+    let time_to_dock = |q: f64| (!docking.is_empty()).then(|| percentile(&docking, q));
     let mut failures = BTreeMap::new();
     for r in rows.iter().filter(|r| !r.docked) {
         *failures.entry(r.final_state.clone()).or_insert(0) += 1;
@@ -324,6 +337,8 @@ pub fn summarise(rows: &[RunRow], campaign: &Campaign, wall_time_s: f64) -> Summ
         p95_miss_m: percentile(&misses, 0.95),
         mean_miss_m: misses.iter().sum::<f64>() / n as f64,
         max_miss_m: misses.iter().copied().fold(0.0, f64::max),
+        median_time_to_dock_s: time_to_dock(0.5),
+        p95_time_to_dock_s: time_to_dock(0.95),
         turbulence: campaign.turbulence.clone(),
         sigma_mps: campaign.sigma_mps,
         vision: campaign.vision.clone(),
@@ -341,14 +356,14 @@ pub fn write_csv(path: &Path, records: &[RunRecord]) -> Result<(), MonteCarloErr
     let mut write = || -> std::io::Result<()> {
         writeln!(
             w,
-            "run,run_seed,offset_x_m,offset_y_m,offset_z_m,docked,final_state,miss_m,closure_mps,contact_time_s,sim_time_s,attempts,frames,frames_dropped,reason,frames_tracked,first_lock_frame,worst_error_m"
+            "run,run_seed,offset_x_m,offset_y_m,offset_z_m,docked,final_state,miss_m,closure_mps,contact_time_s,sim_time_s,attempts,frames,frames_dropped,reason,frames_tracked,first_lock_frame,worst_error_m,exposure,defocus_sigma_px,motion_blur_px,motion_blur_deg,red_beacon,sun_glint_u,sun_glint_v,boom_occlusion"
         )?;
         for r in records {
             let o = &r.outcome;
             let opt = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
             writeln!(
                 w,
-                "{},{},{:.4},{:.4},{:.4},{},{},{:.4},{},{},{:.2},{},{},{},\"{}\",{},{},{}",
+                "{},{},{:.4},{:.4},{:.4},{},{},{:.4},{},{},{:.2},{},{},{},\"{}\",{},{},{},{}",
                 r.run,
                 r.run_seed,
                 r.initial_offset_m.x,
@@ -367,11 +382,29 @@ pub fn write_csv(path: &Path, records: &[RunRecord]) -> Result<(), MonteCarloErr
                 r.vision.map_or(String::new(), |v| v.frames_tracked.to_string()),
                 r.vision.and_then(|v| v.first_lock_frame).map_or(String::new(), |f| f.to_string()),
                 opt(r.vision.map(|v| v.worst_error_m)),
+                appearance_csv(r.vision.and_then(|v| v.appearance)),
             )?;
         }
         w.flush()
     };
     write().map_err(err)
+}
+
+/// The CSV columns of a run's drawn look (empty without one).
+fn appearance_csv(a: Option<appearance::AppearanceDraw>) -> String {
+    let Some(a) = a else { return ",,,,,,,".into() };
+    let glint = |k: usize| a.sun_glint_at.map_or(String::new(), |g| format!("{:.4}", g[k]));
+    format!(
+        "{:.4},{:.3},{:.3},{:.1},{},{},{},{}",
+        a.exposure,
+        a.defocus_sigma_px,
+        a.motion_blur_px,
+        a.motion_blur_deg,
+        a.red_beacon,
+        glint(0),
+        glint(1),
+        a.boom_occlusion
+    )
 }
 
 impl Summary {
@@ -394,5 +427,43 @@ mod tests {
         assert!(lo > 0.996 && hi == 1.0);
         let v: Vec<f64> = (1..=100).map(f64::from).collect();
         assert_eq!(percentile(&v, 0.95), 95.0);
+    }
+
+    #[test]
+    fn time_to_dock_is_over_the_docked_runs() {
+        let row = |run: usize, docked: bool, t: Option<f64>| RunRow {
+            run,
+            run_seed: 0,
+            offset_x_m: 0.0,
+            offset_y_m: 0.0,
+            offset_z_m: 0.0,
+            docked,
+            final_state: if docked { "contact" } else { "abort" }.into(),
+            miss_m: 0.1,
+            closure_mps: None,
+            contact_time_s: t,
+            sim_time_s: 20.0,
+            attempts: 1,
+            frames: 0,
+            frames_dropped: 0,
+            reason: String::new(),
+            frames_tracked: None,
+            first_lock_frame: None,
+            worst_error_m: None,
+            appearance: None,
+        };
+        let campaign =
+            Campaign { runs: 4, seed: 0, turbulence: "light".into(), sigma_mps: 1.0, vision: "model".into() };
+        // A failed run's contact time (a touch outside the envelope) is not a docking.
+        let rows = [
+            row(0, true, Some(17.0)),
+            row(1, false, Some(5.0)),
+            row(2, true, Some(19.0)),
+            row(3, true, Some(18.0)),
+        ];
+        let s = summarise(&rows, &campaign, 1.0);
+        assert_eq!((s.median_time_to_dock_s, s.p95_time_to_dock_s), (Some(18.0), Some(19.0)));
+        let s = summarise(&rows[1..2], &campaign, 1.0);
+        assert_eq!((s.median_time_to_dock_s, s.p95_time_to_dock_s), (None, None));
     }
 }
