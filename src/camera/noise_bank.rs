@@ -78,8 +78,11 @@ impl NoiseBank {
         let noise = self.frame(seq, src.len());
         let n = src.len().min(dst.len()).min(noise.len());
         let (src, dst, noise) = (&src[..n], &mut dst[..n], &noise[..n]);
+        // In the signed domain (s − 128, by flipping the top bit) a
+        // saturating i8 add clamps exactly where s + n leaves 0..=255: one
+        // vector instruction per 16 values, no widening.
         for i in 0..n {
-            dst[i] = (i16::from(src[i]) + i16::from(noise[i])).clamp(0, 255) as u8;
+            dst[i] = (((src[i] ^ 0x80) as i8).saturating_add(noise[i]) as u8) ^ 0x80;
         }
     }
 

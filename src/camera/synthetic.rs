@@ -210,10 +210,8 @@ impl SyntheticCamera {
         if pts.len() < 3 {
             return Ok(());
         }
-        for p in &pts {
-            // 4 fractional bits; the anti-aliased edge reaches a pixel out.
-            dirty.add(f64::from(p.x) / 16.0, f64::from(p.y) / 16.0, 2.0);
-        }
+        // 4 fractional bits; the anti-aliased edge reaches a pixel out.
+        dirty.add_points(pts.iter().map(|p| (f64::from(p.x) / 16.0, f64::from(p.y) / 16.0)), 2.0);
         let pts = Vector::<Point>::from_iter(pts);
         let poly = if hull {
             let mut h = Vector::<Point>::new();
@@ -230,8 +228,7 @@ impl SyntheticCamera {
     /// buffers: the reference for [`Self::render_into`].
     pub fn render(&self, seq: u64, cam_from_rcv: &Isometry3<f64>) -> Result<Frame, CameraError> {
         let mut img = self.background.try_clone().map_err(cv)?;
-        let mut dirty = Dirty::NONE;
-        self.draw_scene(&mut img, &mut dirty, cam_from_rcv)?;
+        self.draw_scene(&mut img, &mut Dirty::default(), cam_from_rcv)?;
         // Optics, lens distortion, then the sensor.
         let app = &self.scene.appearance;
         let distorted = self.optics_and_lens(img)?;
@@ -298,10 +295,10 @@ impl SyntheticCamera {
         // after a failure), then draw this frame.
         let mut canvas = std::mem::take(&mut self.canvas);
         match self.canvas_dirty.take() {
-            Some(d) if canvas.size().ok() == self.background.size().ok() => self.restore(&mut canvas, d)?,
+            Some(d) if canvas.size().ok() == self.background.size().ok() => self.restore(&mut canvas, &d)?,
             _ => self.background.copy_to(&mut canvas).map_err(cv)?,
         }
-        let mut dirty = Dirty::NONE;
+        let mut dirty = Dirty::default();
         let drawn = self.draw_scene(&mut canvas, &mut dirty, cam_from_rcv);
         let result = drawn.and_then(|()| self.form_into(&canvas, &bank, seq, frame));
         self.canvas = canvas;
@@ -314,15 +311,16 @@ impl SyntheticCamera {
     }
 
     /// Copies the background's pixels in `dirty` over `canvas`.
-    fn restore(&self, canvas: &mut Mat, dirty: Dirty) -> Result<(), CameraError> {
+    fn restore(&self, canvas: &mut Mat, dirty: &Dirty) -> Result<(), CameraError> {
         let (w, h) = (i64::from(self.background.cols()), i64::from(self.background.rows()));
-        let Some((x0, y0, x1, y1)) = dirty.within(w, h) else { return Ok(()) };
         let stride = 3 * w as usize;
         let bg = self.background.data_bytes().map_err(cv)?;
         let out = canvas.data_bytes_mut().map_err(cv)?;
-        for y in y0..y1 {
-            let row = y * stride;
-            out[row + 3 * x0..row + 3 * x1].copy_from_slice(&bg[row + 3 * x0..row + 3 * x1]);
+        for (x0, y0, x1, y1) in dirty.within(w, h) {
+            for y in y0..y1 {
+                let row = y * stride;
+                out[row + 3 * x0..row + 3 * x1].copy_from_slice(&bg[row + 3 * x0..row + 3 * x1]);
+            }
         }
         Ok(())
     }
@@ -461,9 +459,8 @@ impl SyntheticCamera {
                 let thickness = (0.35 * self.k.fx / tip.z).clamp(1.0, 200.0);
                 let (a, b) = (self.to_px(&pivot), self.to_px(&tip));
                 if let (Some(a), Some(b)) = (a, b) {
-                    for p in [a, b] {
-                        dirty.add(f64::from(p.x) / 16.0, f64::from(p.y) / 16.0, thickness / 2.0 + 2.0);
-                    }
+                    let ends = [a, b].map(|p| (f64::from(p.x) / 16.0, f64::from(p.y) / 16.0));
+                    dirty.add_points(ends.into_iter(), thickness / 2.0 + 2.0);
                     imgproc::line(
                         img,
                         a,
@@ -552,40 +549,44 @@ impl SyntheticCamera {
     }
 }
 
-/// The pixels a frame's drawing may have changed: a box, in pixels,
-/// inclusive (empty when `x0 > x1`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Dirty {
-    x0: i64,
-    y0: i64,
-    x1: i64,
-    y1: i64,
-}
+/// The pixels a frame's drawing may have changed: one box per thing drawn
+/// (x0, y0, x1, y1 in pixels, inclusive), so that a long thin boom and a
+/// wide wing do not make one box of most of the frame.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+struct Dirty(Vec<[i64; 4]>);
 
 impl Dirty {
-    const NONE: Dirty = Dirty { x0: i64::MAX, y0: i64::MAX, x1: i64::MIN, y1: i64::MIN };
-
     fn add_box(&mut self, x0: i64, y0: i64, x1: i64, y1: i64) {
-        (self.x0, self.y0) = (self.x0.min(x0), self.y0.min(y0));
-        (self.x1, self.y1) = (self.x1.max(x1), self.y1.max(y1));
+        if x0 <= x1 && y0 <= y1 {
+            self.0.push([x0, y0, x1, y1]);
+        }
     }
 
-    /// A point (px) and everything within `margin` px of it.
-    fn add(&mut self, x: f64, y: f64, margin: f64) {
+    /// The box around `points` (px) and everything within `margin` px.
+    fn add_points(&mut self, points: impl Iterator<Item = (f64, f64)>, margin: f64) {
+        let (mut x0, mut y0, mut x1, mut y1) =
+            (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for (x, y) in points {
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+        }
         let c = |v: f64| v.clamp(-1e9, 1e9) as i64;
-        self.add_box(
-            c((x - margin).floor()),
-            c((y - margin).floor()),
-            c((x + margin).ceil()),
-            c((y + margin).ceil()),
-        );
+        if x0 <= x1 && y0 <= y1 {
+            self.add_box(
+                c((x0 - margin).floor()),
+                c((y0 - margin).floor()),
+                c((x1 + margin).ceil()),
+                c((y1 + margin).ceil()),
+            );
+        }
     }
 
-    /// The box within a `w`×`h` image: (x0, y0, x1, y1) exclusive, if any.
-    fn within(self, w: i64, h: i64) -> Option<(usize, usize, usize, usize)> {
-        let (x0, y0) = (self.x0.max(0), self.y0.max(0));
-        let (x1, y1) = (self.x1.saturating_add(1).min(w), self.y1.saturating_add(1).min(h));
-        (x0 < x1 && y0 < y1).then(|| (x0 as usize, y0 as usize, x1 as usize, y1 as usize))
+    /// The boxes within a `w`×`h` image: (x0, y0, x1, y1), exclusive ends.
+    fn within(&self, w: i64, h: i64) -> impl Iterator<Item = (usize, usize, usize, usize)> + '_ {
+        self.0.iter().filter_map(move |&[x0, y0, x1, y1]| {
+            let (x0, y0) = (x0.max(0), y0.max(0));
+            let (x1, y1) = (x1.saturating_add(1).min(w), y1.saturating_add(1).min(h));
+            (x0 < x1 && y0 < y1).then_some((x0 as usize, y0 as usize, x1 as usize, y1 as usize))
+        })
     }
 }
 

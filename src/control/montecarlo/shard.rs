@@ -300,4 +300,33 @@ mod tests {
             assert!(Shard::parse(bad).is_err(), "{bad}");
         }
     }
+
+    #[test]
+    fn a_shard_file_gives_back_the_very_numbers_written() {
+        // Light turbulence's σ at the shipped altitude, and a sum that is not
+        // the decimal it prints as: without serde_json's exact float parser
+        // both come back one unit in the last place off, and a merged
+        // summary would differ from the single-machine one.
+        let campaign = Campaign {
+            runs: 1,
+            seed: 0,
+            turbulence: "light".into(),
+            sigma_mps: 1.562_239_999_999_999_9,
+            vision: "pipeline".into(),
+        };
+        let row: RunRow = serde_json::from_str(
+            r#"{"run":0,"run_seed":1,"offset_x_m":0.1,"offset_y_m":0.2,"offset_z_m":0.3,"docked":true,
+            "final_state":"contact","miss_m":0.1,"closure_mps":null,"contact_time_s":16.219999999999736,
+            "sim_time_s":19.2,"attempts":1,"frames":3,"frames_dropped":0,"reason":"","frames_tracked":3,
+            "first_lock_frame":0,"worst_error_m":0.2}"#,
+        )
+        .unwrap();
+        let row = RunRow { miss_m: 0.1 + 0.2, ..row };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.jsonl");
+        write(&path, &campaign, Shard::WHOLE, std::slice::from_ref(&row), 1.0).unwrap();
+        let back = read(&path).unwrap();
+        assert_eq!(back.start.campaign.sigma_mps.to_bits(), campaign.sigma_mps.to_bits());
+        assert_eq!(back.rows, [row], "an old shard file's row (no appearance) reads as None too");
+    }
 }
