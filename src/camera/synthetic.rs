@@ -424,7 +424,7 @@ impl SyntheticCamera {
                     LedProfile::Disc => {
                         // Closer than 15 m the sensor over-exposes the LED's centre.
                         let bloom = self.scene.led_bloom_dn * (15.0 / p.z - 1.0).max(0.0);
-                        self.draw_light(img, dirty, c, radius, LED_RGB, self.scene.led_glow_dn, bloom)?;
+                        Self::draw_light(img, dirty, c, radius, LED_RGB, self.scene.led_glow_dn, bloom)?;
                     }
                     LedProfile::Glow { rgb } => {
                         draw_blend(img, dirty, c, (0.6 * radius).max(0.8), 1.0, rgb, None)?;
@@ -475,7 +475,7 @@ impl SyntheticCamera {
             }
         }
         if let Some(g) = self.scene.sun_glint_px {
-            self.draw_light(img, dirty, g, 10.0, [255.0, 250.0, 235.0], 0.0, 400.0)?;
+            Self::draw_light(img, dirty, g, 10.0, [255.0, 250.0, 235.0], 0.0, 400.0)?;
         }
         Ok(())
     }
@@ -492,7 +492,6 @@ impl SyntheticCamera {
     /// evaluated only where they can add more than [`NEGLIGIBLE_DN`] (a few
     /// pixels beyond their edge); further out they are taken as 0.
     fn draw_light(
-        &self,
         img: &mut Mat,
         dirty: &mut Dirty,
         c: Point2<f64>,
