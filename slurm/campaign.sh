@@ -4,7 +4,12 @@
 # merge has ended, with its exit status, and prints the summary.
 #
 #   slurm/campaign.sh --shards 8 --runs 10000 --turbulence moderate --seed 0 \
-#       --out /shared/campaigns/mod-0 [--config config/sim.toml] [--aar-hil PATH] [--wait]
+#       --out /shared/campaigns/mod-0 [--config config/sim.toml] [--aar-hil PATH] [--wait] \
+#       [--vision model|pipeline] [--scene clean|distractors]
+#
+# --vision pipeline puts the synthetic camera and the vision pipeline in the
+# loop (each run then costs seconds instead of milliseconds: the campaigns
+# that need more than one machine).
 #
 # The output folder must be visible from every node (shared storage): the
 # shards write shard-K.jsonl and shard-K.csv into it, the merge summary.json,
@@ -12,6 +17,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 shards="" runs="" turbulence="" seed=0 out="" config="$here/../config/sim.toml" wait=""
+vision=model scene=clean
 aar_hil="$(command -v aar-hil || true)"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -23,6 +29,8 @@ while [ $# -gt 0 ]; do
     --config) config="$2"; shift 2 ;;
     --aar-hil) aar_hil="$2"; shift 2 ;;
     --wait) wait=1; shift ;;
+    --vision) vision="$2"; shift 2 ;;
+    --scene) scene="$2"; shift 2 ;;
     *) echo "error: unknown argument $1 (see the head of $0)" >&2; exit 2 ;;
   esac
 done
@@ -37,6 +45,7 @@ mkdir -p "$out"
 out="$(cd "$out" && pwd)"
 export AAR_HIL="$(cd "$(dirname "$aar_hil")" && pwd)/$(basename "$aar_hil")"
 export CAMPAIGN_DIR="$out" MC_RUNS="$runs" MC_TURBULENCE="$turbulence" MC_SEED="$seed"
+export MC_VISION="$vision" MC_SCENE="$scene"
 export MC_CONFIG="$(cd "$(dirname "$config")" && pwd)/$(basename "$config")"
 array=$(sbatch --parsable --array="0-$((shards - 1))" --output="$out/slurm-shard-%a.out" \
   "$here/montecarlo-shard.sbatch")

@@ -19,4 +19,5 @@ n="${SLURM_ARRAY_TASK_COUNT:?not a task of a job array}"
 export RAYON_NUM_THREADS="${SLURM_CPUS_PER_TASK:-1}"
 exec "$AAR_HIL" montecarlo --config "$MC_CONFIG" --runs "$MC_RUNS" \
     --turbulence "$MC_TURBULENCE" --seed "$MC_SEED" --shard "$k/$n" \
+    --vision "${MC_VISION:-model}" --scene "${MC_SCENE:-clean}" \
     --jsonl "$CAMPAIGN_DIR/shard-$k.jsonl" --csv "$CAMPAIGN_DIR/shard-$k.csv"
