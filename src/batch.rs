@@ -18,7 +18,7 @@
 
 use std::collections::VecDeque;
 
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 
 use crate::calibration::CameraModel;
 use crate::camera::synthetic::{Scene, SyntheticCamera};
@@ -28,7 +28,21 @@ use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::noise::sub_seed;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
-use crate::vision::{Pipeline, TrackStatus};
+use crate::vision::{Measurement, Pipeline, TrackStatus};
+
+/// One exposed frame of a run, kept when [`PipelineEpisode::record_frames`]
+/// asked for it (`aar-hil compare`).
+#[derive(Debug, Clone)]
+pub struct FrameRecord {
+    /// World time of the exposure, s.
+    pub t_s: f64,
+    /// The true `cam_from_rcv` the frame was rendered at.
+    pub truth: Isometry3<f64>,
+    /// What the pipeline measured (`None`: the frame could not be rendered or measured).
+    pub measurement: Option<Measurement>,
+    /// Wall time of the pipeline's `process` on this frame, s.
+    pub process_s: f64,
+}
 
 /// A docking run with the vision pipeline in the loop.
 pub struct PipelineEpisode {
@@ -41,6 +55,8 @@ pub struct PipelineEpisode {
     next_frame_s: f64,
     pending: VecDeque<RelativePoseMeasurement>,
     pub stats: VisionStats,
+    /// Every frame's record, when recording.
+    pub records: Option<Vec<FrameRecord>>,
 }
 
 impl PipelineEpisode {
@@ -71,7 +87,13 @@ impl PipelineEpisode {
             next_frame_s: 0.0,
             pending: VecDeque::new(),
             stats: VisionStats::default(),
+            records: None,
         })
+    }
+
+    /// Keep a [`FrameRecord`] of every frame from now on (in `records`).
+    pub fn record_frames(&mut self) {
+        self.records.get_or_insert_with(Vec::new);
     }
 
     /// Exposes and measures a frame if one is due now.
@@ -89,7 +111,13 @@ impl PipelineEpisode {
         // A frame the renderer or the pipeline cannot handle is a lost frame.
         let Ok(mut frame) = self.camera.render(seq, &truth) else { return };
         frame.stamp_ns = (t_s.max(0.0) * 1e9).round() as u64;
-        let Ok(m) = self.pipeline.process(&frame) else { return };
+        let started = std::time::Instant::now();
+        let measured = self.pipeline.process(&frame);
+        let process_s = started.elapsed().as_secs_f64();
+        if let Some(records) = self.records.as_mut() {
+            records.push(FrameRecord { t_s, truth, measurement: measured.as_ref().ok().cloned(), process_s });
+        }
+        let Ok(m) = measured else { return };
         if let (TrackStatus::Tracking, Some(pose)) = (m.status, m.cam_from_rcv) {
             self.stats.frames_tracked += 1;
             self.stats.first_lock_frame.get_or_insert(seq);

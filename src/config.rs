@@ -77,6 +77,9 @@ impl Config {
         if let Some(p) = self.vision.markers_csv.as_mut() {
             files.push(("vision.markers_csv", p));
         }
+        if let Some(p) = self.vision.shape.template.as_mut() {
+            files.push(("vision.shape.template", p));
+        }
         if let Some(camera) = self.camera.as_mut() {
             if let Some(p) = camera.calibration.as_mut() {
                 files.push(("camera.calibration", p));

@@ -168,6 +168,9 @@ fn markers_error(cfg: &Config, e: VisionError) -> DaemonError {
             }
             None => DaemonError::Markers { key: "vision.markers_m", file: "(inline)".into(), message },
         },
+        VisionError::Template { path, message } => {
+            DaemonError::Markers { key: "vision.shape.template", file: path, message }
+        }
         other => DaemonError::Vision(other),
     }
 }

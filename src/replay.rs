@@ -104,7 +104,9 @@ impl ReplayError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            ReplayError::Model(_) | ReplayError::Source(_) | ReplayError::Vision(VisionError::Markers { .. })
+            ReplayError::Model(_)
+                | ReplayError::Source(_)
+                | ReplayError::Vision(VisionError::Markers { .. } | VisionError::Template { .. })
         )
     }
 }

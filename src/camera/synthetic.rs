@@ -45,6 +45,7 @@ use super::appearance::{Appearance, LedProfile};
 use super::{CameraError, Frame, FrameSource, PixelFormat};
 use crate::calibration::CameraModel;
 use crate::vision::markers::MarkerLayout;
+use crate::vision::marking;
 use crate::vision::pose::{Pinhole, nominal_cam_from_rcv};
 
 /// What to draw.
@@ -236,24 +237,18 @@ impl SyntheticCamera {
         }
         self.fill(&mut img, &body, Scalar::new(116.0, 112.0, 108.0, 0.0), true)?;
         // The receptacle marking on the curved top, and its slot.
-        let top = |x: f64, y: f64| to_cam(x, y, -x * x / 1.6);
         // Optionally the paint reaches forward to one LED, which then sits on its edge.
         let front = self
             .scene
             .appearance
             .paint_to_led
             .and_then(|i| self.scene.leds_m.get(i))
-            .map_or(0.45, |p| p.y.max(0.45));
-        let marking: Vec<_> = [(-0.22, -0.35), (0.22, -0.35), (0.22, front), (-0.22, front)]
-            .iter()
-            .map(|&(x, y)| top(x, y))
-            .collect();
-        self.fill(&mut img, &marking, Scalar::all(225.0), false)?;
-        let slot: Vec<_> = [(-0.08, -0.1), (0.08, -0.1), (0.08, 0.15), (-0.08, 0.15)]
-            .iter()
-            .map(|&(x, y)| top(x, y))
-            .collect();
-        self.fill(&mut img, &slot, Scalar::all(45.0), false)?;
+            .map_or(marking::FORE_M, |p| p.y.max(marking::FORE_M));
+        // The one model of it the shape detectors also use (`vision::marking`).
+        let paint: Vec<_> = marking::corners_m(front).iter().map(|p| to_cam(p.x, p.y, p.z)).collect();
+        self.fill(&mut img, &paint, Scalar::all(marking::PAINT_DN), false)?;
+        let slot: Vec<_> = marking::slot_corners_m().iter().map(|p| to_cam(p.x, p.y, p.z)).collect();
+        self.fill(&mut img, &slot, Scalar::all(marking::SLOT_DN), false)?;
         // LEDs and the beacon.
         let mut lights: Vec<Vector3<f64>> =
             self.scene.leds_m.iter().map(|p| (cam_from_rcv * p).coords).collect();

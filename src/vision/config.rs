@@ -38,6 +38,12 @@ impl DetectorMode {
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct VisionConfig {
+    /// Which marker detector: `"leds"` (default), `"sift"`, `"orb"` or
+    /// `"snake"` (the last three find the painted receptacle marking:
+    /// `[vision.shape]`, `docs/shape-detectors.md`).
+    pub marker_detector: super::shape_config::MarkerDetector,
+    /// The marking detectors' settings.
+    pub shape: super::shape_config::ShapeConfig,
     /// The LED colour test: `"chroma"` (default) or `"hsi"` (the paper's).
     pub detector: DetectorMode,
     /// Chroma detector: the smallest red dominance R − max(G, B) a pixel
@@ -115,6 +121,8 @@ pub struct VisionConfig {
 impl Default for VisionConfig {
     fn default() -> Self {
         Self {
+            marker_detector: super::shape_config::MarkerDetector::Leds,
+            shape: super::shape_config::ShapeConfig::default(),
             detector: DetectorMode::Chroma,
             min_red_dominance_dn: 30.0,
             dominance_sigmas: 5.0,
@@ -150,6 +158,7 @@ impl Default for VisionConfig {
 
 impl Validate for VisionConfig {
     fn validate(&self, v: &mut Validator) {
+        v.section("shape", |v| self.shape.validate(v));
         v.in_range("min_red_dominance_dn", self.min_red_dominance_dn, 1.0, 255.0);
         v.in_range("dominance_sigmas", self.dominance_sigmas, 0.0, 50.0);
         v.in_range("min_contrast_dn", self.min_contrast_dn, 1.0, 255.0);

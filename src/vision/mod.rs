@@ -13,6 +13,10 @@
 //!   through the screen a rig's camera films.
 //! - [`markers`]: the LED layout (receiver marker frame, metres).
 //! - [`config`]: the `[vision]` config section.
+//! - [`marking`], [`shape_config`], [`shape_template`], [`shape_features`],
+//!   [`snake`], [`shape_tracker`]: the other marker detectors, on the white
+//!   receptacle marking: SIFT/ORB matching of a template and a greedy active
+//!   contour (`[vision] marker_detector`, `docs/shape-detectors.md`).
 //! - [`scorecard`]: the corpus of imaging conditions and the numbers the pipeline scores on it.
 //!
 //! Conventions: pixel centres are integers (OpenCV's: pixel `i` covers
@@ -24,15 +28,22 @@ pub mod config;
 pub mod debug;
 pub mod leds;
 pub mod markers;
+pub mod marking;
 pub mod matching;
 pub mod pipeline;
 pub mod pose;
 pub mod saliency;
 pub mod scorecard;
+pub mod shape_config;
+pub mod shape_features;
+pub mod shape_template;
+pub mod shape_tracker;
+pub mod snake;
 
 pub use config::VisionConfig;
 pub use markers::MarkerLayout;
-pub use pipeline::{Measurement, Pipeline, TrackStatus};
+pub use pipeline::{MarkerPoint, Measurement, Pipeline, TrackStatus};
+pub use shape_config::MarkerDetector;
 
 /// What the vision stages can fail with. Expected misses (too few LEDs) are
 /// not errors: they are a [`TrackStatus`] of the measurement.
@@ -49,6 +60,9 @@ pub enum VisionError {
     /// A marker layout file could not be read or parsed.
     #[error("{path}: {message}")]
     Markers { path: String, message: String },
+    /// The feature matcher's template image cannot be used (bad input).
+    #[error("{path}: {message}")]
+    Template { path: String, message: String },
     /// A debug image could not be written.
     #[error("{path}: cannot write debug image")]
     DebugImage { path: String },

@@ -89,6 +89,21 @@ pub struct Measurement {
     /// any seed's pose reached, px. Why a frame did not lock.
     pub acquire_matched: usize,
     pub acquire_rms_px: Option<f64>,
+    /// The marker points the pose used: each one's model point and its
+    /// detected, undistorted pixel (what eq. 43's detection error compares
+    /// with the true projection). Empty when held or lost.
+    pub marker_points: Vec<MarkerPoint>,
+    /// When held or lost: why this frame gave no pose.
+    pub hold_reason: Option<String>,
+}
+
+/// One detected marker point: an LED's centroid or a corner of the painted marking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerPoint {
+    /// Where it is on the receiver, marker frame, m.
+    pub model_m: Point3<f64>,
+    /// Where it was detected, ideal (undistorted) pixels of the measuring camera.
+    pub ideal_px: Point2<f64>,
 }
 
 /// What the last frame looked like inside, for `--debug-dir`.
@@ -121,6 +136,7 @@ struct Solved {
     rms_px: f64,
     covariance: Matrix6<f64>,
     iterations: usize,
+    points: Vec<MarkerPoint>,
 }
 
 /// The vision pipeline: construct once, call [`Pipeline::process`] per frame.
@@ -140,6 +156,9 @@ pub struct Pipeline {
     report: AcquireReport,
     /// Poses `refine` rejected (residual too large), for the report.
     rejected: std::cell::Cell<AcquireReport>,
+    /// `[vision] marker_detector` other than the LEDs: the marking tracker
+    /// that measures every frame instead.
+    shape: Option<super::shape_tracker::ShapeTracker>,
 }
 
 /// The best an acquisition got in one frame (see the module doc).
@@ -188,7 +207,13 @@ impl Pipeline {
         let prior = initial
             .or_else(|| cfg.initial_pose.map(|p| from_rodrigues([p[0], p[1], p[2]], [p[3], p[4], p[5]])))
             .unwrap_or_else(default_initial_pose);
+        let shape = if cfg.marker_detector.is_shape() {
+            Some(super::shape_tracker::ShapeTracker::new(cfg, cfg.marker_detector, prior)?)
+        } else {
+            None
+        };
         Ok(Self {
+            shape,
             cfg: cfg.clone(),
             chain,
             layout,
@@ -236,6 +261,9 @@ impl Pipeline {
         }
         if frame.format != PixelFormat::Bgr8 {
             return Err(VisionError::Format { seq: frame.seq, format: frame.format });
+        }
+        if let Some(shape) = self.shape.as_mut() {
+            return shape.process(&self.chain, frame);
         }
         let (w, h) = (frame.width as usize, frame.height as usize);
         let view = BgrView { data: &frame.data, width: w, height: h };
@@ -327,6 +355,8 @@ impl Pipeline {
             iterations: 0,
             acquire_matched: report.matched,
             acquire_rms_px: report.rms_px,
+            marker_points: Vec::new(),
+            hold_reason: None,
         };
         Ok(match (solved, &mut self.track) {
             (Some(s), _) => {
@@ -338,16 +368,19 @@ impl Pipeline {
                     rms_px: s.rms_px,
                     covariance: Some(s.covariance),
                     iterations: s.iterations,
+                    marker_points: s.points,
                     ..base
                 }
             }
             (None, Track::Tracking { pose, held }) => {
                 *held += 1;
+                let hold_reason =
+                    Some(format!("fewer than {} LEDs matched, or the pose was rejected", self.cfg.min_leds));
                 if *held > self.cfg.hold_max_frames {
                     self.track = Track::Searching { prior };
-                    base
+                    Measurement { hold_reason, ..base }
                 } else {
-                    Measurement { status: TrackStatus::Held, cam_from_rcv: Some(*pose), ..base }
+                    Measurement { status: TrackStatus::Held, cam_from_rcv: Some(*pose), hold_reason, ..base }
                 }
             }
             (None, Track::Searching { .. }) => base,
@@ -449,6 +482,13 @@ impl Pipeline {
                         rms_px: r.estimate.rms_px,
                         covariance: r.covariance,
                         iterations: r.estimate.iterations,
+                        points: pairs
+                            .iter()
+                            .map(|&(led, b)| MarkerPoint {
+                                model_m: self.layout.leds_m[led],
+                                ideal_px: points[b],
+                            })
+                            .collect(),
                     });
                 }
             }

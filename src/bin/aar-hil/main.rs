@@ -18,6 +18,7 @@ use aar_hil::daemon::{self, DaemonOptions, SourceKind};
 use aar_hil::flightgear::view::ViewDriver;
 
 mod calibrate_cmd;
+mod compare_cmd;
 mod fg_scene;
 mod montecarlo;
 mod record;
@@ -70,6 +71,17 @@ enum Command {
     /// error (fig. 11) and the latency histogram. Plots whose columns are
     /// empty are skipped. Needs a TrueType font (Debian's fonts-dejavu-core).
     Report(report_cmd::ReportArgs),
+    /// Compare the marker detectors in the closed loop (the paper's fig. 11 and Table I).
+    ///
+    /// Runs the digital simulation's approach in simulated time once per
+    /// detector (LED segmentation, SIFT and ORB matching of the painted
+    /// receptacle marking, a greedy active contour on it), each one's pose
+    /// closing the loop, with the same turbulence and camera-noise seeds.
+    /// Writes the detection error per frame (eq. 43, fig11_marker_error.png),
+    /// GLSDC against LHM on the same markers (pose_error_glsdc_lhm.png),
+    /// compare.md (time per frame, errors, docking outcome) and frames.csv,
+    /// and prints the Markdown. OpenCV runs on one thread.
+    Compare(compare_cmd::CompareArgs),
     /// Calibrate the camera from chessboard images and write the camera model.
     ///
     /// Finds the board's inner corners in every image of DIR (OpenCV's
@@ -185,6 +197,7 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => calibrate_cmd::run_calibrate(args),
         Command::CalibrateScreen(args) => calibrate_cmd::run_calibrate_screen(args),
         Command::Report(args) => report_cmd::run_report(args),
+        Command::Compare(args) => compare_cmd::run_compare(args),
         Command::Montecarlo(args) => montecarlo::run_montecarlo(args),
         Command::Margins(args) => montecarlo::run_margins(args),
         Command::Cameras => record::run_cameras(),

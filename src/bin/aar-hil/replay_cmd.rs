@@ -34,6 +34,9 @@ pub(crate) struct ReplayArgs {
     /// as the camera delivered them.
     #[arg(long, value_enum, default_value = "fast")]
     pace: PaceArg,
+    /// The marker detector: leds, sift, orb or snake; replaces [vision] marker_detector.
+    #[arg(long, value_name = "NAME", value_parser = super::compare_cmd::parse_detector)]
+    marker_detector: Option<aar_hil::vision::MarkerDetector>,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -57,13 +60,16 @@ pub(crate) fn parse_pose(s: &str) -> Result<[f64; 6], String> {
 }
 
 pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
-    let vision = match &args.config {
+    let mut vision = match &args.config {
         Some(p) => match load(p) {
             Ok(c) => c.vision,
             Err(code) => return code,
         },
         None => aar_hil::vision::VisionConfig::default(),
     };
+    if let Some(d) = args.marker_detector {
+        vision.marker_detector = d;
+    }
     if args.calibration.is_none() {
         tracing::warn!("no --calibration: using the nominal 700x540, 41 degree camera without distortion");
     }

@@ -39,6 +39,9 @@ pub(crate) struct SimArgs {
     /// replaces flightgear.window.telnet.
     #[arg(long, value_name = "HOST:PORT")]
     fg_telnet: Option<String>,
+    /// The marker detector: leds, sift, orb or snake; replaces [vision] marker_detector.
+    #[arg(long, value_name = "NAME", value_parser = super::compare_cmd::parse_detector)]
+    marker_detector: Option<aar_hil::vision::MarkerDetector>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -48,10 +51,13 @@ pub(crate) enum CameraChoice {
 }
 
 pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
-    let cfg = match load(&args.config) {
+    let mut cfg = match load(&args.config) {
         Ok(c) => c,
         Err(code) => return code,
     };
+    if let Some(d) = args.marker_detector {
+        cfg.vision.marker_detector = d;
+    }
     let (source, view) = match args.camera {
         CameraChoice::Synthetic => (SourceKind::SyntheticWorld, None),
         CameraChoice::Flightgear => {
