@@ -28,13 +28,15 @@
 //! - [`emulator`]: the rig's camera emulated over GigE Vision, filming an X display (`screen-camera`, `show-pattern`).
 //! - [`notify`]: systemd readiness, watchdog and status (sd_notify protocol).
 //! - [`run_dir`]: a new, time-named directory for each run of a service.
-//! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them.
+//! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them; the
+//!   marker detectors compared in the loop (`aar-hil compare`).
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
 //! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
 //! - [`batch`]: the digital simulation in simulated time, the vision pipeline in the loop
 //!   (`montecarlo --vision pipeline`).
 //! - [`vision`]: frame to pose: Itti saliency, LED segmentation (chroma, or the paper's HSI),
-//!   Munkres matching, GLSDC/LHM; `camera_chain` maps pixels through the screen a rig films.
+//!   Munkres matching, GLSDC/LHM; `camera_chain` maps pixels through the screen a rig films;
+//!   the paper's other marker detectors on the painted receptacle marking (SIFT/ORB, a snake).
 
 pub mod batch;
 pub mod calibration;
