@@ -26,7 +26,7 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-use nalgebra::Vector3;
+use nalgebra::{Isometry3, Vector3};
 
 use crate::calibration::CameraModel;
 use crate::camera::synthetic::{Scene, SyntheticCamera};
@@ -38,7 +38,21 @@ use crate::control::montecarlo::appearance::AppearanceDraw;
 use crate::control::noise::sub_seed;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
-use crate::vision::{Pipeline, TrackStatus};
+use crate::vision::{Measurement, Pipeline, TrackStatus};
+
+/// One exposed frame of a run, kept when [`PipelineEpisode::record_frames`]
+/// asked for it (`aar-hil compare`).
+#[derive(Debug, Clone)]
+pub struct FrameRecord {
+    /// World time of the exposure, s.
+    pub t_s: f64,
+    /// The true `cam_from_rcv` the frame was rendered at.
+    pub truth: Isometry3<f64>,
+    /// What the pipeline measured (`None`: the frame could not be rendered or measured).
+    pub measurement: Option<Measurement>,
+    /// Wall time of the pipeline's `process` on this frame, s.
+    pub process_s: f64,
+}
 
 /// How the episode's frames are rendered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -73,6 +87,8 @@ pub struct PipelineEpisode {
     next_frame_s: f64,
     pending: VecDeque<RelativePoseMeasurement>,
     pub stats: VisionStats,
+    /// Every frame's record, when recording.
+    pub records: Option<Vec<FrameRecord>>,
 }
 
 impl PipelineEpisode {
@@ -107,6 +123,7 @@ impl PipelineEpisode {
             next_frame_s: 0.0,
             pending: VecDeque::new(),
             stats: VisionStats::default(),
+            records: None,
         })
     }
 
@@ -122,6 +139,11 @@ impl PipelineEpisode {
     pub fn time_frames(mut self) -> Self {
         self.times = Some(Vec::new());
         self
+    }
+
+    /// Keep a [`FrameRecord`] of every frame from now on (in `records`).
+    pub fn record_frames(&mut self) {
+        self.records.get_or_insert_with(Vec::new);
     }
 
     /// Exposes and measures a frame if one is due now.
@@ -148,8 +170,13 @@ impl PipelineEpisode {
         self.frame.stamp_ns = (t_s.max(0.0) * 1e9).round() as u64;
         let rendered_at = Instant::now();
         let measured = self.pipeline.process(&self.frame);
+        let vision = rendered_at.elapsed();
         if let Some(times) = &mut self.times {
-            times.push(FrameTime { render: rendered_at - started, vision: rendered_at.elapsed() });
+            times.push(FrameTime { render: rendered_at - started, vision });
+        }
+        if let Some(records) = self.records.as_mut() {
+            let measurement = measured.as_ref().ok().cloned();
+            records.push(FrameRecord { t_s, truth, measurement, process_s: vision.as_secs_f64() });
         }
         let Ok(m) = measured else { return };
         if let (TrackStatus::Tracking, Some(pose)) = (m.status, m.cam_from_rcv) {
