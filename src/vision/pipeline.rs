@@ -17,11 +17,12 @@
 //! If the pose fails, the last pose is *held* for up to `hold_max_frames`,
 //! then the track is *lost* and acquisition restarts from the last pose.
 //!
-//! Region. With saliency on, acquisition searches its ROI; while tracking,
-//! the search window is the box around the predicted LEDs (grown by the gate
-//! and 8 px), provided the ROI contains it. The whole frame is used when the
-//! map is flat, when the predicted LEDs are not inside the ROI, or when the
-//! region gave no pose.
+//! Region. While tracking, the search window is the box around the predicted
+//! LEDs (grown by the gate and 8 px). Without a track, or when that window
+//! gave no pose, the saliency ROI is searched (with saliency on), and the
+//! whole frame when the map is flat or the ROI gave no pose either. The map
+//! is therefore computed only when the track needs finding (and for the
+//! debug images), not on every tracked frame.
 
 use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
@@ -78,7 +79,8 @@ pub struct Measurement {
     pub covariance: Option<Matrix6<f64>>,
     /// LED candidates found.
     pub blobs: usize,
-    /// The saliency ROI (`None`: flat map or saliency off).
+    /// The saliency ROI (`None`: flat map, saliency off, or not computed:
+    /// a frame tracked in the predicted window needs no map).
     pub roi: Option<Rect>,
     /// Whether the whole frame was searched.
     pub full_frame: bool,
@@ -241,51 +243,42 @@ impl Pipeline {
         let view = BgrView { data: &frame.data, width: w, height: h };
         let whole = Rect::new(0, 0, w as i32, h as i32);
 
-        let (roi, saliency_map) = if self.cfg.saliency_enabled {
-            let flat =
-                Mat::new_rows_cols_with_data(h as i32, (3 * w) as i32, &frame.data[..]).stage("frame")?;
-            let bgr = flat.reshape(3, h as i32).stage("frame")?;
-            let s = self.saliency.compute(&bgr)?;
-            (s.roi, self.keep_debug.then_some(s.map))
-        } else {
-            (None, None)
-        };
-
         let prior = match &self.track {
             Track::Searching { prior } => *prior,
             Track::Tracking { pose, .. } => *pose,
         };
         let tracking = matches!(self.track, Track::Tracking { .. });
-        // While tracking, search the window around the predicted LEDs, if the
-        // saliency ROI holds it; otherwise (or with no ROI) the whole frame.
-        let mut region = roi.unwrap_or(whole);
-        if tracking {
-            region = whole;
-            let pred: Vec<Point2<f64>> =
-                self.layout.leds_m.iter().filter_map(|p| self.chain.raw_from_cam(&(prior * p))).collect();
-            if let (Some(r), false) = (roi, pred.is_empty()) {
-                let m = self.cfg.track_gate_px + 8.0;
-                let x0 = pred.iter().map(|q| q.x).fold(f64::INFINITY, f64::min) - m;
-                let y0 = pred.iter().map(|q| q.y).fold(f64::INFINITY, f64::min) - m;
-                let x1 = pred.iter().map(|q| q.x).fold(f64::NEG_INFINITY, f64::max) + m;
-                let y1 = pred.iter().map(|q| q.y).fold(f64::NEG_INFINITY, f64::max) + m;
-                let inside = x0 >= f64::from(r.x)
-                    && y0 >= f64::from(r.y)
-                    && x1 <= f64::from(r.x + r.width)
-                    && y1 <= f64::from(r.y + r.height);
-                if inside {
-                    region = Rect::new(
-                        x0.floor() as i32,
-                        y0.floor() as i32,
-                        (x1 - x0).ceil() as i32,
-                        (y1 - y0).ceil() as i32,
-                    );
-                }
-            }
+        // While tracking, the window around the predicted LEDs comes first,
+        // and the saliency map is computed only if that window gives no pose
+        // (or for the debug images): on the rig's 1292x964 frames the map is
+        // most of a tracked frame's cost (docs/rig-procedure.md, "Where the
+        // time goes").
+        let mut result = (None, Vec::new());
+        let window = tracking.then(|| self.predicted_window(&prior, whole)).flatten();
+        let mut region = whole;
+        let mut searched: Vec<Rect> = Vec::with_capacity(3);
+        if let Some(win) = window {
+            region = win;
+            searched.push(win);
+            result = self.detect_and_solve(&view, region, &prior, tracking)?;
         }
-        let mut result = self.detect_and_solve(&view, region, &prior, tracking)?;
-        if result.0.is_none() && region != whole {
-            region = whole;
+        let mut salient = None;
+        if self.cfg.saliency_enabled && (result.0.is_none() || self.keep_debug) {
+            let flat =
+                Mat::new_rows_cols_with_data(h as i32, (3 * w) as i32, &frame.data[..]).stage("frame")?;
+            let bgr = flat.reshape(3, h as i32).stage("frame")?;
+            salient = Some(self.saliency.compute(&bgr)?);
+        }
+        let roi = salient.as_ref().and_then(|s| s.roi);
+        let saliency_map = salient.filter(|_| self.keep_debug).map(|s| s.map);
+        // No track, or the window lost it: the saliency ROI, then the whole
+        // frame, each unless already searched.
+        for next in [roi.unwrap_or(whole), whole] {
+            if result.0.is_some() || searched.contains(&next) {
+                continue;
+            }
+            searched.push(next);
+            region = next;
             result = self.detect_and_solve(&view, region, &prior, tracking)?;
         }
         let (solved, blobs) = result;
@@ -352,6 +345,25 @@ impl Pipeline {
             }
             (None, Track::Searching { .. }) => base,
         })
+    }
+
+    /// The box around the LEDs `pose` predicts in the raw frame, grown by
+    /// the tracking gate and 8 px, inside the frame; `None` if no LED
+    /// projects into it.
+    fn predicted_window(&self, pose: &Isometry3<f64>, whole: Rect) -> Option<Rect> {
+        let pred: Vec<Point2<f64>> =
+            self.layout.leds_m.iter().filter_map(|p| self.chain.raw_from_cam(&(pose * p))).collect();
+        if pred.is_empty() {
+            return None;
+        }
+        let m = self.cfg.track_gate_px + 8.0;
+        let fold =
+            |f: fn(f64, f64) -> f64, init: f64, c: fn(&Point2<f64>) -> f64| pred.iter().map(c).fold(init, f);
+        let x0 = (fold(f64::min, f64::INFINITY, |q| q.x) - m).floor().max(0.0);
+        let y0 = (fold(f64::min, f64::INFINITY, |q| q.y) - m).floor().max(0.0);
+        let x1 = (fold(f64::max, f64::NEG_INFINITY, |q| q.x) + m).ceil().min(f64::from(whole.width));
+        let y1 = (fold(f64::max, f64::NEG_INFINITY, |q| q.y) + m).ceil().min(f64::from(whole.height));
+        (x1 > x0 && y1 > y0).then(|| Rect::new(x0 as i32, y0 as i32, (x1 - x0) as i32, (y1 - y0) as i32))
     }
 
     /// Blobs in `region`, undistorted, and the pose from them.
