@@ -9,8 +9,10 @@
 //! the pipeline measures it through the lens model and the true screen
 //! homography.
 //!
-//! Baseline in the same run: the same pipeline on the 700x540 picture
-//! itself (the loop through FlightGear's window, no camera). Also priced:
+//! Baselines in the same run: the same pipeline on the 700x540 picture
+//! itself (the loop through FlightGear's window, no camera), and the chain
+//! with the saliency map computed on every tracked frame (what it did before
+//! the predicted window came first). Also priced:
 //! the demosaic, the saliency map of a whole 1292x964 frame, the LED test on
 //! a whole frame, and the first lock.
 //!
@@ -125,6 +127,13 @@ fn bench(c: &mut Criterion) {
         &filmed,
     );
     g.bench_function("tracking_through_chain", |b| b.iter(|| black_box(rig())));
+    // What every tracked frame cost before the window came first: the
+    // saliency map of the whole frame on each one (kept for the debug
+    // images, which also copies the LED mask).
+    let mut p = Pipeline::with_chain(&cfg, chain(&cam), MarkerLayout::default(), None).expect("pipeline");
+    p.set_keep_debug(true);
+    let mut every = tracking(p, &filmed);
+    g.bench_function("tracking_through_chain_map_every_frame", |b| b.iter(|| black_box(every())));
     g.bench_function("demosaic", |b| b.iter(|| bayer::to_bgr(black_box(&mosaic)).expect("demosaic")));
     let mat = Mat::new_rows_cols_with_data(h as i32, (3 * w) as i32, &filmed[0].data[..]).expect("mat");
     let bgr = mat.reshape(3, h as i32).expect("bgr").try_clone().expect("bgr");
@@ -157,6 +166,7 @@ fn main() {
         &[
             "baseline_tracking_700x540_window",
             "tracking_through_chain",
+            "tracking_through_chain_map_every_frame",
             "demosaic",
             "saliency_whole_frame",
             "leds_whole_frame",

@@ -19,15 +19,12 @@
 //! Figures are printed (`--no-capture`); with AAR_HIL_DOCS_DIR set, the
 //! pictures of docs/rig-procedure.md are copied there.
 //!
-//! Not part of the test command yet (ignored): in the test build the chain
-//! cannot keep up on two cores. Run it with `cargo test --release --test
-//! rig_chain_live -- --include-ignored --nocapture`.
-//!
-//! On this project's 2-core machine it passes in release (28.5 frames/s,
-//! all frames after the first lock tracked, ranges within 0.84 %, docked)
-//! and fails at step 3 in the test build: there the daemon's vision takes
-//! 81 to 207 ms per 1292x964 frame, so the chain falls behind and loses
-//! track before docking (docs/rig-procedure.md, "Where the time goes").
+//! In the test command: the test build optimises the crate and its
+//! dependencies (Cargo.toml's `[profile.dev.package]`), and the vision
+//! searches the predicted window before it computes the saliency map, so the
+//! chain keeps up with the camera on two cores (docs/rig-procedure.md, "Where
+//! the time goes"). When it fails, its working folder (calibrations, both
+//! runs' telemetry, the debug images) is kept and its path printed.
 
 mod common;
 
@@ -210,6 +207,26 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
     }
 }
 
+/// The test's working folder, removed when the test passes and kept (its
+/// path printed) when it fails, so a failed run can be looked at.
+struct KeptOnFailure(Option<tempfile::TempDir>);
+
+impl KeptOnFailure {
+    fn path(&self) -> &Path {
+        self.0.as_ref().map_or(Path::new("/nonexistent"), tempfile::TempDir::path)
+    }
+}
+
+impl Drop for KeptOnFailure {
+    fn drop(&mut self) {
+        if std::thread::panicking()
+            && let Some(dir) = self.0.take()
+        {
+            eprintln!("the test's folder is kept: {}", dir.keep().display());
+        }
+    }
+}
+
 fn median(v: Vec<Option<f64>>) -> f64 {
     let mut v: Vec<f64> = v.into_iter().flatten().collect();
     v.sort_by(f64::total_cmp);
@@ -241,13 +258,12 @@ fn draw_corners(frame: &Path, out: &Path) {
 }
 
 #[test]
-#[ignore = "needs a release build on a 2-core machine: cargo test --release --test rig_chain_live -- --include-ignored"]
 fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     // The emulator's lock here; FlightGear's test lock is taken by
     // `Fgfs::start` (tests/common/fgfs.rs). No other test takes both.
     let _gige = common::emulator::lock_emulator();
     let t0 = Instant::now();
-    let dir = tempfile::tempdir().unwrap();
+    let dir = KeptOnFailure(Some(tempfile::tempdir().unwrap()));
     let d = |n: &str| -> PathBuf { dir.path().join(n) };
     let camera_yml = d("camera.yml");
     let screen_yml = d("screen.yml");
@@ -384,7 +400,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
         &config_path,
         &out,
         "30",
-        &["--debug-dir", debug.to_str().unwrap(), "--debug-every", "60", "--debug-frames", "8"],
+        &["--debug-dir", debug.to_str().unwrap(), "--debug-every", "75", "--debug-frames", "10"],
     );
     eprintln!("3. through the camera with H: {}\n   {}", with_h.describe(), with_h.summary);
 
@@ -400,14 +416,25 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     draw_corners(&d("pattern").join("frame-000.png"), &d("pattern-corners.png"));
     copy_doc(&d("pattern-corners.png"), "rig-pattern-corners.png");
     copy_doc(&d("corners").join("view-003.png"), "rig-chessboard-corners.png");
-    for (stem, name) in [
-        ("000240_saliency", "rig-saliency.png"),
-        ("000240_mask", "rig-leds.png"),
-        ("000240_overlay", "rig-overlay.png"),
-        ("000420_overlay", "rig-docking.png"),
-    ] {
-        if debug.join(format!("{stem}.png")).exists() {
-            copy_doc(&debug.join(format!("{stem}.png")), name);
+    // Debug images are named by the camera's frame number: the third one
+    // taken (about 5 s in, tracking) shows the saliency, LEDs and overlay;
+    // the last (about 24 s in, at or near contact) the docking.
+    let mut stems: Vec<String> = std::fs::read_dir(&debug)
+        .map(|r| {
+            r.flatten()
+                .filter_map(|e| e.file_name().to_str()?.strip_suffix("_overlay.png").map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    stems.sort();
+    if let (Some(early), Some(last)) = (stems.get(2), stems.last()) {
+        for (file, name) in [
+            (format!("{early}_saliency.png"), "rig-saliency.png"),
+            (format!("{early}_mask.png"), "rig-leds.png"),
+            (format!("{early}_overlay.png"), "rig-overlay.png"),
+            (format!("{last}_overlay.png"), "rig-docking.png"),
+        ] {
+            copy_doc(&debug.join(file), name);
         }
     }
 
