@@ -7,7 +7,8 @@
 //! `AAR_SCORECARD_FRAMES` (default 120 per approach) and
 //! `AAR_SCORECARD_SEEDS` (default 2: seeds 1 and 2, two different first
 //! guesses) change the size; `AAR_SCORECARD_ONLY=text` keeps the conditions
-//! whose name contains the text.
+//! whose name contains the text; `AAR_SCORECARD_MODE=chroma` (or `hsi`)
+//! runs one detector only.
 
 use std::time::Instant;
 
@@ -25,6 +26,7 @@ fn main() {
     let frames = env_usize("AAR_SCORECARD_FRAMES", 120);
     let seeds: Vec<u64> = (1..=env_usize("AAR_SCORECARD_SEEDS", 2) as u64).collect();
     let only = std::env::var("AAR_SCORECARD_ONLY").ok();
+    let mode_only = std::env::var("AAR_SCORECARD_MODE").ok();
     let t0 = Instant::now();
     println!(
         "\nvision scorecard: {frames} frames per approach 31 m -> 9 m, seeds {seeds:?}, rough first guess"
@@ -37,6 +39,9 @@ fn main() {
         }
         total += 1;
         for (k, mode) in [DetectorMode::Chroma, DetectorMode::Hsi].into_iter().enumerate() {
+            if mode_only.as_ref().is_some_and(|m| m != mode.as_str()) {
+                continue;
+            }
             let cfg = VisionConfig { detector: mode, ..VisionConfig::default() };
             let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
             met[k] += usize::from(s.meets_bounds());

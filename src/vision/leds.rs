@@ -203,6 +203,12 @@ pub struct LedDetector {
     max_blobs: usize,
     mask: Mat,
     red: Vec<bool>,
+    /// The labels of the last call, with merged LEDs split (ROI-sized).
+    label_buf: Vec<i32>,
+    /// The predicted smallest LED spacing, px (no splitting without it).
+    spacing_px: Option<f64>,
+    /// Scratch: local maxima of one component.
+    peaks: Vec<(i32, i32, i16)>,
     /// Chroma: red dominance of each region pixel, DN.
     dominance: Vec<i16>,
     closed: Mat,
@@ -212,8 +218,7 @@ pub struct LedDetector {
     kernel: Mat,
     border: Vec<i32>,
     last: ChromaStats,
-    /// Chroma: d clamped to 0..255, its top-hat, and the top-hat's square side.
-    d8: Mat,
+    /// Chroma: the top-hat of d (signed 16 bit) and the top-hat's square side.
     tophat: Mat,
     tophat_px: u32,
 }
@@ -230,7 +235,7 @@ const CHROMA_CORE_MIN: u8 = 250;
 
 /// The chroma centroid's cut, as a fraction of the blob's height (peak minus
 /// surroundings): weights are d above it (`docs/vision.md`).
-const CENTROID_CUT_FRACTION: f64 = 0.25;
+const CENTROID_CUT_FRACTION: f64 = 0.1;
 
 impl LedDetector {
     pub fn new(cfg: &VisionConfig) -> Result<Self, VisionError> {
@@ -253,6 +258,9 @@ impl LedDetector {
             max_blobs: cfg.max_blobs,
             mask: Mat::default(),
             red: Vec::new(),
+            label_buf: Vec::new(),
+            peaks: Vec::new(),
+            spacing_px: None,
             dominance: Vec::new(),
             closed: Mat::default(),
             labels: Mat::default(),
@@ -261,7 +269,6 @@ impl LedDetector {
             kernel,
             border: Vec::new(),
             last: ChromaStats::default(),
-            d8: Mat::default(),
             tophat: Mat::default(),
             tophat_px: 21,
         })
@@ -360,14 +367,6 @@ impl LedDetector {
             contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast),
             tophat_px: self.tophat_px,
         };
-        self.d8 = Mat::new_rows_cols_with_default(roi.height, roi.width, core::CV_8UC1, Scalar::all(0.0))
-            .stage("leds: dominance")?;
-        {
-            let d8 = self.d8.data_bytes_mut().stage("leds: dominance")?;
-            for (o, d) in d8.iter_mut().zip(&self.dominance) {
-                *o = (*d).clamp(0, 255) as u8;
-            }
-        }
         let k = self.tophat_px as i32;
         let kernel = imgproc::get_structuring_element(
             imgproc::MORPH_RECT,
@@ -375,8 +374,12 @@ impl LedDetector {
             core::Point::new(-1, -1),
         )
         .stage("leds: top-hat kernel")?;
+        // On the signed d: an LED is redder than what surrounds it even
+        // where white balance or a blue sky push every d below zero.
+        let d16 = Mat::new_rows_cols_with_data(roi.height, roi.width, &self.dominance[..])
+            .stage("leds: dominance")?;
         imgproc::morphology_ex(
-            &self.d8,
+            &d16,
             &mut self.tophat,
             imgproc::MORPH_TOPHAT,
             &kernel,
@@ -386,8 +389,8 @@ impl LedDetector {
             Scalar::all(0.0),
         )
         .stage("leds: top-hat")?;
-        let t = threshold.ceil().min(255.0) as u8;
-        let th = self.tophat.data_bytes().stage("leds: top-hat")?;
+        let t = threshold.ceil().min(510.0) as i16;
+        let th = self.tophat.data_typed::<i16>().stage("leds: top-hat")?;
         let m = self.mask.data_bytes_mut().stage("leds: mask data")?;
         for (mi, v) in m.iter_mut().zip(th) {
             if *v >= t {
@@ -402,6 +405,7 @@ impl LedDetector {
     /// neighbour, so a square of 0.8 of it removes the background and
     /// keeps the LED. Clamped to 9-61 px, odd; `None`: 21 px.
     pub fn set_led_spacing_px(&mut self, spacing: Option<f64>) {
+        self.spacing_px = spacing.filter(|s| s.is_finite() && *s > 0.0);
         let k = spacing.filter(|s| s.is_finite()).map_or(21.0, |s| (0.8 * s).clamp(9.0, 61.0));
         self.tophat_px = (k.round() as u32) | 1;
     }
@@ -445,23 +449,50 @@ impl LedDetector {
             core::CV_32S,
         )
         .stage("leds: components")?;
-        let labels = self.labels.data_typed::<i32>().stage("leds: labels")?;
-        let mut candidates = Vec::new();
-        let mut blobs = Vec::new();
+        let mut labels = std::mem::take(&mut self.label_buf);
+        labels.clear();
+        labels.extend_from_slice(self.labels.data_typed::<i32>().stage("leds: labels")?);
+        let mut components = Vec::with_capacity(n.max(1) as usize);
+        let mut next_label = n;
         for label in 1..n {
             let s = |k: i32| self.stats.at_2d::<i32>(label, k).copied();
-            let (bx, by, bw, bh, area) = (
+            let bbox = Rect::new(
                 s(imgproc::CC_STAT_LEFT).stage("leds: stats")?,
                 s(imgproc::CC_STAT_TOP).stage("leds: stats")?,
                 s(imgproc::CC_STAT_WIDTH).stage("leds: stats")?,
                 s(imgproc::CC_STAT_HEIGHT).stage("leds: stats")?,
-                s(imgproc::CC_STAT_AREA).stage("leds: stats")?,
             );
-            let area_u = area.max(0) as u32;
-            // 4. Blob filters: area, shape, and enough genuinely red pixels.
-            if area_u < self.min_area || area_u > self.max_area {
+            let area = s(imgproc::CC_STAT_AREA).stage("leds: stats")?.max(0) as u32;
+            if area < self.min_area || area > self.max_area {
                 continue;
             }
+            let cx = *self.centroids.at_2d::<f64>(label, 0).stage("leds: centroids")?;
+            let cy = *self.centroids.at_2d::<f64>(label, 1).stage("leds: centroids")?;
+            let whole = Component { label, bbox, area, centroid: Point2::new(cx, cy) };
+            if let (DetectorMode::Chroma, Some(spacing), true) =
+                (self.mode, self.spacing_px, area >= 2 * self.min_area)
+            {
+                let th = self.tophat.data_typed::<i16>().stage("leds: top-hat")?;
+                let min_sep = SPLIT_MIN_SPACING_FRACTION * spacing;
+                let planes = SplitPlanes { tophat: th, core: &self.red, width: w };
+                let split =
+                    split_component(&mut labels, &planes, &whole, min_sep, &mut next_label, &mut self.peaks);
+                if split.len() > 1 {
+                    components.extend(split);
+                    continue;
+                }
+            }
+            components.push(whole);
+        }
+        let mut candidates = Vec::new();
+        let mut blobs = Vec::new();
+        for c in &components {
+            let (bx, by, bw, bh) = (c.bbox.x, c.bbox.y, c.bbox.width, c.bbox.height);
+            let (label, area) = (c.label, c.area as i32);
+            if c.area < self.min_area {
+                continue;
+            }
+            // 4. Blob filters: shape, and enough genuinely red pixels.
             let aspect = f64::from(bw.max(bh)) / f64::from(bw.min(bh).max(1));
             // Chroma: an over-exposed core inside a red ring is not in the
             // mask; it counts towards the fill.
@@ -485,22 +516,22 @@ impl LedDetector {
             {
                 continue;
             }
-            let cx = *self.centroids.at_2d::<f64>(label, 0).stage("leds: centroids")?;
-            let cy = *self.centroids.at_2d::<f64>(label, 1).stage("leds: centroids")?;
             let bbox = Rect::new(bx + roi.x, by + roi.y, bw, bh);
-            let binary = Point2::new(cx + f64::from(roi.x), cy + f64::from(roi.y));
-            candidates.push((bbox, binary, area_u, label));
+            let binary = Point2::new(c.centroid.x + f64::from(roi.x), c.centroid.y + f64::from(roi.y));
+            candidates.push((bbox, binary, c.area, label));
         }
-        for (bbox, binary, area, label) in candidates {
+        let centres: Vec<Point2<f64>> = candidates.iter().map(|c| c.1).collect();
+        for &(bbox, binary, area, label) in &candidates {
             let blob = match self.mode {
                 DetectorMode::Hsi => weighted_centroid(&mut self.border, img, bbox, binary, area),
                 DetectorMode::Chroma => {
                     let ctx = ChromaWindow {
                         dominance: &self.dominance,
-                        labels,
+                        labels: &labels,
                         roi,
                         label,
                         contrast_dn: self.last.contrast_dn,
+                        centres: &centres,
                     };
                     dominance_centroid(&mut self.border, &ctx, bbox, binary, area)
                 }
@@ -509,6 +540,7 @@ impl LedDetector {
                 blobs.push(b);
             }
         }
+        self.label_buf = labels;
         blobs.sort_by(|a, b| b.signal.total_cmp(&a.signal));
         blobs.truncate(self.max_blobs);
         Ok(blobs)
@@ -527,6 +559,156 @@ fn hist_quantile(hist: &[u32], rank: u32) -> usize {
     hist.len().saturating_sub(1)
 }
 
+/// A connected component of the mask (or a part of one, after a split),
+/// in region pixels.
+#[derive(Debug, Clone, Copy)]
+struct Component {
+    label: i32,
+    bbox: Rect,
+    area: u32,
+    centroid: Point2<f64>,
+}
+
+/// A saddle between two peaks of the top-hat is a real gap between two LEDs
+/// if it falls below this fraction of the lower peak (`docs/vision.md`).
+const SPLIT_SADDLE_FRACTION: f64 = 0.7;
+
+/// Two peaks closer than this fraction of the predicted smallest LED
+/// spacing are one LED (a ring around an over-exposed core has its peaks
+/// within the lens's diameter, under half the spacing of the layout's
+/// closest pair; the fraction leaves room for a prior 25 % off in range).
+const SPLIT_MIN_SPACING_FRACTION: f64 = 0.65;
+
+/// What [`split_component`] reads, region-sized: the top-hat of d, the
+/// over-exposed pixels and the region's width.
+#[derive(Clone, Copy)]
+struct SplitPlanes<'a> {
+    tophat: &'a [i16],
+    core: &'a [bool],
+    width: usize,
+}
+
+/// Splits a component that holds two or more LEDs joined by their halos (at
+/// long range the constellation's closest pair is a few pixels apart). The
+/// peaks are the local maxima of the top-hat `th` in the component; a lower
+/// peak is a separate LED if, on the straight line to every higher peak
+/// kept, the top-hat dips below [`SPLIT_SADDLE_FRACTION`] of it, and it lies
+/// at least `min_separation_px` from each of them. An
+/// over-exposed (white) pixel on that line is part of one LED's core and is
+/// no dip, so a ring around a white core stays one LED. The component's
+/// pixels go to the nearest kept peak; each part gets its own label (the
+/// first keeps the component's). Returns the parts (empty or one: no split).
+fn split_component(
+    labels: &mut [i32],
+    planes: &SplitPlanes<'_>,
+    c: &Component,
+    min_separation_px: f64,
+    next_label: &mut i32,
+    peaks: &mut Vec<(i32, i32, i16)>,
+) -> Vec<Component> {
+    let SplitPlanes { tophat: th, core, width: w } = *planes;
+    let (bx, by, bw, bh) = (c.bbox.x, c.bbox.y, c.bbox.width, c.bbox.height);
+    let at = |x: i32, y: i32| y as usize * w + x as usize;
+    peaks.clear();
+    for y in by..by + bh {
+        for x in bx..bx + bw {
+            let i = at(x, y);
+            if labels[i] != c.label || core[i] {
+                continue;
+            }
+            let v = th[i];
+            let mut is_max = true;
+            'n: for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if (dx, dy) == (0, 0) || nx < bx || ny < by || nx >= bx + bw || ny >= by + bh {
+                        continue;
+                    }
+                    let j = at(nx, ny);
+                    // Ties go to the first pixel in raster order.
+                    let later = (dy, dx) > (0, 0);
+                    if labels[j] == c.label && (th[j] > v || (th[j] == v && !later)) {
+                        is_max = false;
+                        break 'n;
+                    }
+                }
+            }
+            if is_max {
+                peaks.push((x, y, v));
+            }
+        }
+    }
+    if peaks.len() < 2 {
+        return Vec::new();
+    }
+    peaks.sort_by_key(|p| std::cmp::Reverse(p.2));
+    let mut kept: Vec<(i32, i32, i16)> = vec![peaks[0]];
+    for &(x, y, v) in peaks.iter().skip(1) {
+        let gap_to_all = kept.iter().all(|&(kx, ky, _)| {
+            if f64::from((kx - x).pow(2) + (ky - y).pow(2)) < min_separation_px * min_separation_px {
+                return false;
+            }
+            let n = (kx - x).abs().max((ky - y).abs());
+            let mut dip = f64::INFINITY;
+            for s in 1..n {
+                let t = f64::from(s) / f64::from(n);
+                let px = (f64::from(x) + t * f64::from(kx - x)).round() as i32;
+                let py = (f64::from(y) + t * f64::from(ky - y)).round() as i32;
+                let i = at(px, py);
+                if !core[i] {
+                    dip = dip.min(if labels[i] == c.label { f64::from(th[i]) } else { 0.0 });
+                }
+            }
+            dip < SPLIT_SADDLE_FRACTION * f64::from(v)
+        });
+        if gap_to_all {
+            kept.push((x, y, v));
+        }
+    }
+    if kept.len() < 2 {
+        return Vec::new();
+    }
+    let mut parts: Vec<(i32, Rect, u32, f64, f64)> = kept
+        .iter()
+        .enumerate()
+        .map(|(k, _)| {
+            let label = if k == 0 { c.label } else { *next_label + k as i32 - 1 };
+            (label, Rect::new(i32::MAX, i32::MAX, i32::MIN, i32::MIN), 0u32, 0.0, 0.0)
+        })
+        .collect();
+    *next_label += kept.len() as i32 - 1;
+    for y in by..by + bh {
+        for x in bx..bx + bw {
+            let i = at(x, y);
+            if labels[i] != c.label {
+                continue;
+            }
+            let k = kept
+                .iter()
+                .enumerate()
+                .min_by_key(|(_, p)| (p.0 - x).pow(2) + (p.1 - y).pow(2))
+                .map_or(0, |(k, _)| k);
+            let p = &mut parts[k];
+            labels[i] = p.0;
+            // bbox as (x0, y0, x1, y1) while accumulating.
+            p.1 = Rect::new(p.1.x.min(x), p.1.y.min(y), p.1.width.max(x), p.1.height.max(y));
+            p.2 += 1;
+            p.3 += f64::from(x);
+            p.4 += f64::from(y);
+        }
+    }
+    parts
+        .into_iter()
+        .filter(|p| p.2 > 0)
+        .map(|(label, r, area, sx, sy)| Component {
+            label,
+            bbox: Rect::new(r.x, r.y, r.width - r.x + 1, r.height - r.y + 1),
+            area,
+            centroid: Point2::new(sx / f64::from(area), sy / f64::from(area)),
+        })
+        .collect()
+}
+
 /// What the chroma centroid reads: the region's red dominance and labels.
 struct ChromaWindow<'a> {
     dominance: &'a [i16],
@@ -534,6 +716,9 @@ struct ChromaWindow<'a> {
     roi: Rect,
     label: i32,
     contrast_dn: f64,
+    /// The binary centroids of every candidate blob, full-frame pixels: an
+    /// unlabelled pixel belongs to the nearest.
+    centres: &'a [Point2<f64>],
 }
 
 impl ChromaWindow<'_> {
@@ -542,6 +727,15 @@ impl ChromaWindow<'_> {
     fn at(&self, x: i32, y: i32) -> (f64, i32) {
         let i = (y - self.roi.y) as usize * self.roi.width as usize + (x - self.roi.x) as usize;
         (f64::from(self.dominance[i]), self.labels[i])
+    }
+
+    /// Whether an unlabelled pixel is nearer to `own` than to any other
+    /// candidate, so a neighbour's halo gives this blob no weight.
+    #[inline]
+    fn nearest_is(&self, x: i32, y: i32, own: Point2<f64>) -> bool {
+        let p = Point2::new(f64::from(x), f64::from(y));
+        let d_own = (p - own).norm_squared();
+        self.centres.iter().all(|c| (p - c).norm_squared() >= d_own - 1e-9)
     }
 }
 
@@ -598,7 +792,7 @@ fn dominance_centroid(
     for y in y0..y1 {
         for x in x0..x1 {
             let (d, l) = ctx.at(x, y);
-            if d > cut && (l == 0 || l == ctx.label) {
+            if d > cut && (l == ctx.label || (l == 0 && ctx.nearest_is(x, y, binary))) {
                 let wgt = d - cut;
                 let (fx, fy) = (f64::from(x), f64::from(y));
                 sw += wgt;
@@ -616,7 +810,7 @@ fn dominance_centroid(
     for y in y0..y1 {
         for x in x0..x1 {
             let (d, l) = ctx.at(x, y);
-            if d > cut && (l == 0 || l == ctx.label) {
+            if d > cut && (l == ctx.label || (l == 0 && ctx.nearest_is(x, y, binary))) {
                 spread += ((f64::from(x) - c.x).powi(2) + (f64::from(y) - c.y).powi(2)) / 2.0;
             }
         }
@@ -868,6 +1062,35 @@ mod tests {
         let (e_hsi, e_chroma) = (nearest_error(&hsi_blobs, on_edge), nearest_error(&chroma_blobs, on_edge));
         assert!(e_chroma < 0.05, "chroma on the paint's edge: {e_chroma} px");
         assert!(e_hsi > 0.2, "HSI on the paint's edge: {e_hsi} px (expected the paint's pull)");
+    }
+
+    /// Two glows whose halos join into one component (5.5 px apart, σ 1.6
+    /// px: the mask's threshold lies below their saddle) come out as two
+    /// LEDs with their own centroids once the LED spacing is known; a blob
+    /// with a white core in a red ring stays one LED.
+    #[test]
+    fn chroma_splits_two_joined_leds_but_not_a_ring_around_a_white_core() {
+        let (w, h) = (80, 60);
+        let spots = [(30.3, 30.2, 1.6), (35.8, 30.6, 1.6)];
+        let img = glows_on_paint(w, h, -10.0, [255.0, 60.0, 60.0], &spots);
+        let view = BgrView { data: &img, width: w, height: h };
+        let whole = Rect::new(0, 0, w as i32, h as i32);
+        let mut d = LedDetector::new(&VisionConfig::default()).unwrap();
+        assert_eq!(d.detect(&view, whole).unwrap().len(), 1, "without a spacing the halos are one blob");
+        d.set_led_spacing_px(Some(6.0));
+        let blobs = d.detect(&view, whole).unwrap();
+        assert_eq!(blobs.len(), 2, "{blobs:?}");
+        for &(sx, sy, _) in &spots {
+            let e = nearest_error(&blobs, (sx, sy));
+            assert!(e < 0.25, "joined glow at ({sx},{sy}) off by {e} px");
+        }
+        // Blooming: a 5 px red ring around a white core, spacing 12 px.
+        let img = render(w, h, &[(40.4, 30.3, 5.0, [255.0, 10.0, 20.0], 600.0)]);
+        let view = BgrView { data: &img, width: w, height: h };
+        d.set_led_spacing_px(Some(12.0));
+        let blobs = d.detect(&view, whole).unwrap();
+        assert_eq!(blobs.len(), 1, "{blobs:?}");
+        assert!(nearest_error(&blobs, (40.4, 30.3)) < 0.1, "{blobs:?}");
     }
 
     /// A reddish textured background whose red dominance is above the
