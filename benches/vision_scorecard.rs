@@ -5,7 +5,7 @@
 //!
 //! Run: `cargo bench --bench vision_scorecard` (about three minutes in release).
 //! `AAR_SCORECARD_FRAMES` (default 120 per approach) and
-//! `AAR_SCORECARD_SEEDS` (default 2: seeds 1 and 2, two different first
+//! `AAR_SCORECARD_SEEDS` (default 3: seeds 1-3, three different first
 //! guesses) change the size; `AAR_SCORECARD_ONLY=text` keeps the conditions
 //! whose name contains the text; `AAR_SCORECARD_MODE=chroma` (or `hsi`)
 //! runs one detector only.
@@ -24,7 +24,7 @@ fn main() {
     // `cargo bench` passes `--bench`; nothing else to parse.
     opencv::core::set_num_threads(1).expect("one OpenCV thread");
     let frames = env_usize("AAR_SCORECARD_FRAMES", 120);
-    let seeds: Vec<u64> = (1..=env_usize("AAR_SCORECARD_SEEDS", 2) as u64).collect();
+    let seeds: Vec<u64> = (1..=env_usize("AAR_SCORECARD_SEEDS", 3) as u64).collect();
     let only = std::env::var("AAR_SCORECARD_ONLY").ok();
     let mode_only = std::env::var("AAR_SCORECARD_MODE").ok();
     let t0 = Instant::now();

@@ -207,14 +207,13 @@ pub struct LedDetector {
     label_buf: Vec<i32>,
     /// The predicted smallest LED spacing, px (no splitting without it).
     spacing_px: Option<f64>,
+    /// Scratch: the flood fill's stack of pixel indices.
+    stack: Vec<usize>,
     /// Scratch: local maxima of one component.
     peaks: Vec<(i32, i32, i16)>,
     /// Chroma: red dominance of each region pixel, DN.
     dominance: Vec<i16>,
     closed: Mat,
-    labels: Mat,
-    stats: Mat,
-    centroids: Mat,
     kernel: Mat,
     border: Vec<i32>,
     last: ChromaStats,
@@ -260,12 +259,10 @@ impl LedDetector {
             red: Vec::new(),
             label_buf: Vec::new(),
             peaks: Vec::new(),
+            stack: Vec::new(),
             spacing_px: None,
             dominance: Vec::new(),
             closed: Mat::default(),
-            labels: Mat::default(),
-            stats: Mat::default(),
-            centroids: Mat::default(),
             kernel,
             border: Vec::new(),
             last: ChromaStats::default(),
@@ -439,36 +436,24 @@ impl LedDetector {
             Scalar::all(0.0),
         )
         .stage("leds: close")?;
-        // 3. Connected components.
-        let n = imgproc::connected_components_with_stats(
-            &self.closed,
-            &mut self.labels,
-            &mut self.stats,
-            &mut self.centroids,
-            8,
-            core::CV_32S,
-        )
-        .stage("leds: components")?;
+        // 3. Connected components (8-connected), labelled here: the mask is
+        // sparse, and a flood fill from its few set pixels costs far less
+        // than a general labelling of the whole region.
         let mut labels = std::mem::take(&mut self.label_buf);
-        labels.clear();
-        labels.extend_from_slice(self.labels.data_typed::<i32>().stage("leds: labels")?);
-        let mut components = Vec::with_capacity(n.max(1) as usize);
-        let mut next_label = n;
-        for label in 1..n {
-            let s = |k: i32| self.stats.at_2d::<i32>(label, k).copied();
-            let bbox = Rect::new(
-                s(imgproc::CC_STAT_LEFT).stage("leds: stats")?,
-                s(imgproc::CC_STAT_TOP).stage("leds: stats")?,
-                s(imgproc::CC_STAT_WIDTH).stage("leds: stats")?,
-                s(imgproc::CC_STAT_HEIGHT).stage("leds: stats")?,
-            );
-            let area = s(imgproc::CC_STAT_AREA).stage("leds: stats")?.max(0) as u32;
+        let found = label_components(
+            self.closed.data_bytes().stage("leds: closed mask")?,
+            w,
+            h,
+            &mut labels,
+            &mut self.stack,
+        );
+        let mut components = Vec::with_capacity(found.len());
+        let mut next_label = found.len() as i32 + 1;
+        for whole in found {
+            let area = whole.area;
             if area < self.min_area || area > self.max_area {
                 continue;
             }
-            let cx = *self.centroids.at_2d::<f64>(label, 0).stage("leds: centroids")?;
-            let cy = *self.centroids.at_2d::<f64>(label, 1).stage("leds: centroids")?;
-            let whole = Component { label, bbox, area, centroid: Point2::new(cx, cy) };
             if let (DetectorMode::Chroma, Some(spacing), true) =
                 (self.mode, self.spacing_px, area >= 2 * self.min_area)
             {
@@ -578,6 +563,56 @@ const SPLIT_SADDLE_FRACTION: f64 = 0.7;
 /// within the lens's diameter, under half the spacing of the layout's
 /// closest pair; the fraction leaves room for a prior 25 % off in range).
 const SPLIT_MIN_SPACING_FRACTION: f64 = 0.65;
+
+/// 8-connected components of the set pixels of `mask` (`w`×`h`): `labels`
+/// becomes the label of each pixel (0: background, components from 1 in
+/// raster order of their first pixel), and each component's bounding box,
+/// area and binary centroid are returned.
+fn label_components(
+    mask: &[u8],
+    w: usize,
+    h: usize,
+    labels: &mut Vec<i32>,
+    stack: &mut Vec<usize>,
+) -> Vec<Component> {
+    labels.clear();
+    labels.resize(w * h, 0);
+    let mut out = Vec::new();
+    for start in 0..w * h {
+        if mask[start] == 0 || labels[start] != 0 {
+            continue;
+        }
+        let label = out.len() as i32 + 1;
+        labels[start] = label;
+        stack.clear();
+        stack.push(start);
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        let (mut area, mut sx, mut sy) = (0u32, 0.0f64, 0.0f64);
+        while let Some(i) = stack.pop() {
+            let (x, y) = (i % w, i / w);
+            (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+            area += 1;
+            sx += x as f64;
+            sy += y as f64;
+            for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    let j = ny * w + nx;
+                    if mask[j] != 0 && labels[j] == 0 {
+                        labels[j] = label;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        out.push(Component {
+            label,
+            bbox: Rect::new(x0 as i32, y0 as i32, (x1 - x0 + 1) as i32, (y1 - y0 + 1) as i32),
+            area,
+            centroid: Point2::new(sx / f64::from(area), sy / f64::from(area)),
+        });
+    }
+    out
+}
 
 /// What [`split_component`] reads, region-sized: the top-hat of d, the
 /// over-exposed pixels and the region's width.

@@ -480,32 +480,76 @@ impl Pipeline {
             return (None, report);
         }
         let t = prior.translation.vector;
-        if let Some(s) = self.acquire_from(&t, prior, points, weights, &mut report) {
-            return (Some(s), report);
+        // First the prior moved onto the blobs: shifted so the predicted
+        // centre of the LEDs falls on the blobs' median and its range scaled
+        // so the predicted spread matches theirs. That seed is usually
+        // within the gate at once, which makes the first lock cheap; then the
+        // prior as given, then shifted only.
+        let seeds: Vec<Vector3<f64>> = match self.prior_on_blobs(prior, points) {
+            Some((shifted, fitted)) => vec![fitted, t, shifted],
+            None => vec![t],
+        };
+        let mut best: Option<Solved> = None;
+        for seed in &seeds {
+            let Some(s) = self.acquire_from(seed, prior, points, weights, &mut report) else {
+                continue;
+            };
+            let complete = self.explains_all(&s, points);
+            if best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px)) {
+                best = Some(s);
+            }
+            if complete {
+                break;
+            }
         }
-        // The seeds again, shifted so the predicted centre of the LEDs lands
-        // on the blobs' median.
+        (best, report)
+    }
+
+    /// A lock that matched every LED, or every blob, with a residual well
+    /// inside the limit: no other seed can do better, so the search stops.
+    fn explains_all(&self, s: &Solved, points: &[Point2<f64>]) -> bool {
+        s.used >= self.layout.len().min(points.len()) && s.rms_px < 0.5 * self.cfg.max_rms_px
+    }
+
+    /// The prior's translation shifted sideways so the predicted centre of
+    /// the LEDs lands on the blobs' median, and that shifted translation with
+    /// its range also scaled by the ratio of the predicted LEDs' median
+    /// distance from their centre to the blobs' (clamped to 0.5-2: a few
+    /// distractors move a median little). `None` without a prediction.
+    fn prior_on_blobs(
+        &self,
+        prior: &Isometry3<f64>,
+        points: &[Point2<f64>],
+    ) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let t = prior.translation.vector;
         let pred: Vec<Point2<f64>> = self.predict(prior).into_iter().flatten().collect();
-        if pred.is_empty() || t.z <= 0.0 {
-            return (None, report);
+        if pred.is_empty() || points.is_empty() || t.z <= 0.0 {
+            return None;
         }
-        let median = |v: &mut Vec<f64>| {
+        let median = |mut v: Vec<f64>| {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
         };
-        let c_pred =
-            pred.iter().fold(Vector3::zeros(), |a, p| a + Vector3::new(p.x, p.y, 0.0)) / pred.len() as f64;
-        let (mx, my) = (
-            median(&mut points.iter().map(|p| p.x).collect()),
-            median(&mut points.iter().map(|p| p.y).collect()),
+        let c_pred = Point2::new(
+            median(pred.iter().map(|p| p.x).collect()),
+            median(pred.iter().map(|p| p.y).collect()),
         );
-        let shifted = t + Vector3::new(
-            (mx - c_pred.x) / self.chain.pinhole().fx * t.z,
-            (my - c_pred.y) / self.chain.pinhole().fy * t.z,
-            0.0,
+        let c_blobs = Point2::new(
+            median(points.iter().map(|p| p.x).collect()),
+            median(points.iter().map(|p| p.y).collect()),
         );
-        let solved = self.acquire_from(&shifted, prior, points, weights, &mut report);
-        (solved, report)
+        let k = self.chain.pinhole();
+        let shifted =
+            t + Vector3::new((c_blobs.x - c_pred.x) / k.fx * t.z, (c_blobs.y - c_pred.y) / k.fy * t.z, 0.0);
+        let r_pred = median(pred.iter().map(|p| (p - c_pred).norm()).collect());
+        let r_blobs = median(points.iter().map(|p| (p - c_blobs).norm()).collect());
+        if r_pred <= 0.0 || r_blobs <= 0.0 {
+            return Some((shifted, shifted));
+        }
+        // Range scales as 1/size; the shift scales with range about the
+        // camera, so scale the whole translation.
+        let scale = (r_pred / r_blobs).clamp(0.5, 2.0);
+        Some((shifted, shifted * scale))
     }
 
     /// The seeds around translation `t` and the prior's attitude: the one
@@ -546,7 +590,7 @@ impl Pipeline {
                     && s.used >= self.cfg.acquire_min_leds
                     && best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px))
                 {
-                    let done = s.used == self.layout.len() && s.rms_px < 0.5 * self.cfg.max_rms_px;
+                    let done = self.explains_all(&s, points);
                     best = Some(s);
                     if done {
                         return best;
