@@ -16,10 +16,13 @@
 //! frame leaves it at the floor. Each blob must then
 //! stand out from its own surroundings (a local top-hat): its peak d minus
 //! the median d on the border of its window at least `min_contrast_dn` and
-//! `dominance_sigmas` standard deviations. Centroids weight d above a cut at
-//! a quarter of the blob's height over that border: symmetric about the
-//! LED's centre for any symmetric profile, and white paint (d ≈ 0) next to
-//! an LED gets no weight, so they stay unbiased on glows and on paint.
+//! `dominance_sigmas` standard deviations. Two LEDs joined by their halos are
+//! split at the saddle between their peaks. Centroids weight d above a cut
+//! at a tenth of the blob's height over that border, over the blob's pixels
+//! and the unlabelled ones nearest to it: symmetric about the LED's centre
+//! for any symmetric profile, and white paint (d ≈ 0) next to an LED gets
+//! no weight, so they stay unbiased on glows, on paint and through a Bayer
+//! demosaic.
 //!
 //! *HSI* (the paper's, for comparison). The paper's HSI (eq. 1-4):
 //! H₁ = acos(½[(R−G)+(R−B)] /
@@ -233,7 +236,8 @@ pub fn red_dominance(r: u8, g: u8, b: u8) -> i16 {
 const CHROMA_CORE_MIN: u8 = 250;
 
 /// The chroma centroid's cut, as a fraction of the blob's height (peak minus
-/// surroundings): weights are d above it (`docs/vision.md`).
+/// surroundings): weights are d above it. Low, so an LED undersampled by a
+/// Bayer mosaic keeps its first moment (`docs/vision.md`).
 const CENTROID_CUT_FRACTION: f64 = 0.1;
 
 impl LedDetector {
@@ -778,8 +782,8 @@ impl ChromaWindow<'_> {
 /// centroid. The window is the blob's bounding box grown by half its size
 /// (at least 2 px), inside the region; its border's median d is the local
 /// background. The blob must rise above it by the contrast threshold; the
-/// weights are d above a cut at a quarter of that rise (at least 3 σ of the
-/// border), over pixels that are not part of another blob.
+/// weights are d above a cut at a tenth of that rise (at least 3 σ of the
+/// border), over this blob's pixels and the unlabelled pixels nearest to it.
 fn dominance_centroid(
     border: &mut Vec<i32>,
     ctx: &ChromaWindow<'_>,

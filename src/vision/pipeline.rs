@@ -6,11 +6,14 @@
 //! projection of a rough prior (the configured initial pose, or the last good
 //! pose after a loss). Because the prior may be 20° and 25 % of range off,
 //! acquisition tries a few seeds around it (range ×0.8, ×1, ×1.25; rolls of
-//! 0°, ±10°, ±20° about the line of sight), and from each runs a short
+//! 0°, ±10°, ±20° about the line of sight; about the prior moved onto the
+//! blobs' centre and spread first, then the prior itself, then the prior
+//! shifted onto the blobs' centre), and from each runs a short
 //! match → LHM+GLSDC → re-match loop whose gate shrinks from a fraction of the
 //! constellation's image size down to the tracking gate. The seed that
 //! matches the most LEDs with the smallest residual wins if it matches at
-//! least `acquire_min_leds` within `max_rms_px`. *Tracking*: the last pose
+//! least `acquire_min_leds` within `max_rms_px`; the search stops at a lock
+//! that explains every LED or every blob. *Tracking*: the last pose
 //! predicts the LEDs, the gate is `track_gate_px`, GLSDC starts from the last
 //! pose. Matched LEDs whose residual exceeds `residual_gate_px` are dropped
 //! and the pose solved again (a distractor that slipped inside the gate).
