@@ -69,3 +69,15 @@ fn a_camera_filming_a_monitor_through_a_bayer_sensor() {
     let name = "monitor: crosstalk + bayer + blur";
     assert_bounds(name, &chroma(name, 5));
 }
+
+#[test]
+fn a_bayer_sensor_undersampling_the_far_leds() {
+    let name = "bayer + demosaic";
+    assert_bounds(name, &chroma(name, 6));
+}
+
+#[test]
+fn a_cool_white_balance_that_makes_the_blue_sky_bluer_than_the_far_leds_are_red() {
+    let name = "cool white balance";
+    assert_bounds(name, &chroma(name, 7));
+}
