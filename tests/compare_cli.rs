@@ -23,10 +23,8 @@ fn an_unknown_detector_name_exits_2_naming_it() {
         assert_eq!(code, Some(2), "{args:?}: {err}");
         assert!(err.contains("surf") && err.contains("sift"), "{args:?}: {err}");
     }
-    let (_dir, cfg) = common::sim_config_with(&[(
-        "\ndetector = \"hsi\"\n",
-        "\ndetector = \"hsi\"\nmarker_detector = \"surf\"\n",
-    )]);
+    let (_dir, cfg) =
+        common::sim_config_with(&[("\n[vision]\n", "\n[vision]\nmarker_detector = \"surf\"\n")]);
     let (code, err) = stderr_of(&["compare", "--config", cfg.to_str().unwrap(), "--out", out]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("marker_detector") && err.contains("surf"), "{err}");
@@ -42,10 +40,10 @@ fn a_template_that_cannot_be_read_exits_2_naming_the_file() {
         }
         let path = dir.path().join(name);
         let shape = format!(
-            "\ndetector = \"hsi\"\nmarker_detector = \"sift\"\nshape.template = \"{}\"\nshape.template_corners_px = [[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]]\n",
+            "\n[vision]\nmarker_detector = \"sift\"\nshape.template = \"{}\"\nshape.template_corners_px = [[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]]\n",
             path.display()
         );
-        let (_cfg_dir, cfg) = common::sim_config_with(&[("\ndetector = \"hsi\"\n", &shape)]);
+        let (_cfg_dir, cfg) = common::sim_config_with(&[("\n[vision]\n", &shape)]);
         let (code, err) =
             stderr_of(&["compare", "--config", cfg.to_str().unwrap(), "--out", out.to_str().unwrap()]);
         assert_eq!(code, Some(2), "{name}: {err}");
