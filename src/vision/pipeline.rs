@@ -102,6 +102,30 @@ pub struct Measurement {
     pub hold_reason: Option<String>,
 }
 
+impl Measurement {
+    /// Frame `frame` with nothing measured: lost, no markers, no pose.
+    #[must_use]
+    pub fn lost(frame: &Frame) -> Self {
+        Self {
+            seq: frame.seq,
+            stamp_ns: frame.stamp_ns,
+            status: TrackStatus::Lost,
+            markers: 0,
+            cam_from_rcv: None,
+            rms_px: 0.0,
+            covariance: None,
+            blobs: 0,
+            roi: None,
+            full_frame: false,
+            iterations: 0,
+            acquire_matched: 0,
+            acquire_rms_px: None,
+            marker_points: Vec::new(),
+            hold_reason: None,
+        }
+    }
+}
+
 /// One detected marker point: an LED's centroid or a corner of the painted marking.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MarkerPoint {
@@ -338,21 +362,12 @@ impl Pipeline {
         }
 
         let base = Measurement {
-            seq: frame.seq,
-            stamp_ns: frame.stamp_ns,
-            status: TrackStatus::Lost,
-            markers: 0,
-            cam_from_rcv: None,
-            rms_px: 0.0,
-            covariance: None,
             blobs: blobs.len(),
             roi,
             full_frame: region == whole,
-            iterations: 0,
             acquire_matched: report.matched,
             acquire_rms_px: report.rms_px,
-            marker_points: Vec::new(),
-            hold_reason: None,
+            ..Measurement::lost(frame)
         };
         Ok(match (solved, &mut self.track) {
             (Some(s), _) => {

@@ -154,23 +154,7 @@ impl ShapeTracker {
             Ok(points) => self.solve(chain, &prior, points, max_step),
             Err(miss) => Err(miss),
         };
-        let base = Measurement {
-            seq: frame.seq,
-            stamp_ns: frame.stamp_ns,
-            status: TrackStatus::Lost,
-            markers: 0,
-            cam_from_rcv: None,
-            rms_px: 0.0,
-            covariance: None,
-            blobs: 0,
-            roi: None,
-            full_frame: false,
-            iterations: 0,
-            acquire_matched: 0,
-            acquire_rms_px: None,
-            marker_points: Vec::new(),
-            hold_reason: None,
-        };
+        let base = Measurement::lost(frame);
         Ok(match (solved, &mut self.track) {
             (Ok((m, pose)), _) => {
                 self.track = Track::Tracking { pose, held: 0 };
