@@ -584,8 +584,8 @@ impl Pipeline {
     /// The prior's translation shifted sideways so the predicted centre of
     /// the LEDs lands on the blobs' median, and that shifted translation with
     /// its range also scaled by the ratio of the predicted LEDs' median
-    /// distance from their centre to the blobs' (clamped to 0.5-2: a few
-    /// distractors move a median little). `None` without a prediction.
+    /// distance from their centre to the blobs' (clamped to 0.8-1.25, the
+    /// prior's range tolerance). `None` without a prediction.
     fn prior_on_blobs(
         &self,
         prior: &Isometry3<f64>,
@@ -617,8 +617,12 @@ impl Pipeline {
             return Some((shifted, shifted));
         }
         // Range scales as 1/size; the shift scales with range about the
-        // camera, so scale the whole translation.
-        let scale = (r_pred / r_blobs).clamp(0.5, 2.0);
+        // camera, so scale the whole translation. The scale stays within the
+        // prior's own tolerance (its range up to 25 % off): a wider one let
+        // a cluster of blobs elsewhere in the frame (FlightGear still
+        // drawing its models in, a rig run) pull the first lock to twice the
+        // range, 300 px from the LEDs.
+        let scale = (r_pred / r_blobs).clamp(0.8, 1.25);
         Some((shifted, shifted * scale))
     }
 
