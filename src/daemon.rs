@@ -120,6 +120,8 @@ pub struct DaemonOptions {
     pub mcap: bool,
     /// Write the vision's debug images of some frames (`--debug-dir`).
     pub debug: Option<stages::DebugImages>,
+    /// Serve the live view (Foxglove WebSocket) while the loop runs.
+    pub live: Option<crate::live::LiveOptions>,
     /// Keep FlightGear's view at the tanker camera through this property
     /// server ([`view::follow`]): for the loop through FlightGear's window,
     /// and for the rig, whose camera films FlightGear's screen.
@@ -147,6 +149,8 @@ pub enum DaemonError {
     Markers { key: &'static str, file: String, message: String },
     #[error(transparent)]
     Mcap(#[from] McapLogError),
+    #[error(transparent)]
+    Live(#[from] crate::live::LiveServerError),
     #[error("a stage did not stop within 2 s: {0}")]
     Hung(&'static str),
 }
@@ -249,6 +253,14 @@ pub async fn run(
         std::fs::create_dir_all(&d.dir).map_err(|source| DaemonError::Io { path: d.dir.clone(), source })?;
         stage.debug = Some(d.clone());
     }
+    let (live, live_states) = match &opts.live {
+        Some(o) => {
+            let (server, images, states) = crate::live::LiveServer::start(o, model.clone())?;
+            stage.live = Some(images);
+            (Some(server), Some(states))
+        }
+        None => (None, None),
+    };
     let images_dropped = Arc::new(AtomicU64::new(0));
     let mcap_frames = opts.mcap.then(|| {
         let (tx, rx) = sync_channel(telemetry_writer::MCAP_FRAME_QUEUE);
@@ -275,6 +287,8 @@ pub async fn run(
         use_truth: cfg.control.pose_source == PoseSource::True,
         ready_sent: false,
         clock,
+        live: live_states,
+        tanker_from_cam: world.mount().tanker_from_cam,
     };
     let tick_s = 1.0 / cfg.world.step_rate_hz;
     let substeps = (tick_s / cfg.control.dt_s).round().max(1.0) as usize;
@@ -389,6 +403,14 @@ pub async fn run(
         join_within(v, "view").await?;
     }
     drop(tele_tx);
+    control.live = None;
+    let live = match live {
+        Some(server) => match tokio::task::spawn_blocking(move || server.finish()).await {
+            Ok(c) => Some(c),
+            Err(_) => return Err(DaemonError::Hung("live")),
+        },
+        None => None,
+    };
     let written = match tokio::task::spawn_blocking(move || telemetry_thread.join()).await {
         Ok(Ok(r)) => r?,
         _ => return Err(DaemonError::Hung("telemetry")),
@@ -427,6 +449,7 @@ pub async fn run(
             images: c.images,
             images_dropped: images_dropped.load(Ordering::Relaxed),
         }),
+        live,
     })
 }
 

@@ -47,6 +47,7 @@ pub mod daemon;
 pub mod emulator;
 pub mod flightgear;
 pub mod geometry;
+pub mod live;
 pub mod notify;
 pub mod replay;
 pub mod report;

@@ -88,6 +88,8 @@ pub enum ReplayError {
     Vision(#[from] VisionError),
     #[error("{0}")]
     Source(CameraError),
+    #[error(transparent)]
+    Live(crate::live::LiveServerError),
     #[error("{path}: {source}")]
     Output {
         path: PathBuf,
@@ -140,6 +142,17 @@ pub fn run_until(
     stop: CancellationToken,
     progress: impl FnMut(&ReplaySummary),
 ) -> Result<ReplaySummary, ReplayError> {
+    run_with_live(job, None, stop, progress).map(|(s, _)| s)
+}
+
+/// [`run_until`], serving the frames, their annotations and the camera
+/// calibration to the live view (`replay --foxglove`) as they are measured.
+pub fn run_with_live(
+    job: &ReplayJob,
+    live: Option<&crate::live::LiveOptions>,
+    stop: CancellationToken,
+    progress: impl FnMut(&ReplaySummary),
+) -> Result<(ReplaySummary, Option<crate::live::LiveCounts>), ReplayError> {
     let model = match &job.calibration {
         Some(p) => CameraModel::load(p)?,
         None => CameraModel::nominal(),
@@ -160,6 +173,22 @@ pub fn run_until(
         stages::spawn_source(source, Feed::File, stop.clone(), counters.clone()).map_err(spawn_err)?;
     let mut stage = VisionStage::new(pipeline, &model);
     stage.debug = job.debug_dir.clone().map(|dir| DebugImages { dir, frames: job.debug_frames, every: 1 });
+    // A replay has no control: the state hand-over is dropped at once.
+    let live = match live {
+        Some(o) => match crate::live::LiveServer::start(o, model.clone()) {
+            Ok((server, images, _states)) => {
+                stage.live = Some(images);
+                Some(server)
+            }
+            Err(e) => {
+                stop.cancel();
+                frames.close();
+                let _ = source_thread.join();
+                return Err(ReplayError::Live(e));
+            }
+        },
+        None => None,
+    };
     let (rows_tx, rows_rx) = sync_channel::<VisionEvent>(ROW_QUEUE);
     let vision_thread = match stages::spawn_vision(stage, frames.clone(), rows_tx, counters) {
         Ok(t) => t,
@@ -177,9 +206,10 @@ pub fn run_until(
     let vision = vision_thread.join();
     frames.close();
     let _ = source_thread.join();
+    let live = live.map(crate::live::LiveServer::finish);
     let summary = written?;
     match vision {
-        Ok(Ok(())) => Ok(summary),
+        Ok(Ok(())) => Ok((summary, live)),
         Ok(Err(e)) => Err(ReplayError::Vision(e)),
         Err(panic) => std::panic::resume_unwind(panic),
     }

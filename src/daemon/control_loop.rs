@@ -38,6 +38,10 @@ pub(super) struct ControlLoop {
     pub(super) use_truth: bool,
     pub(super) ready_sent: bool,
     pub(super) clock: FrameClock,
+    /// The live view's state hand-over (`--foxglove`).
+    pub(super) live: Option<crate::live::StateTap>,
+    /// The camera's mount, for the live view's 3D panel.
+    pub(super) tanker_from_cam: Isometry3<f64>,
 }
 
 /// What world time a frame shows.
@@ -137,6 +141,16 @@ impl ControlLoop {
         };
         if let Some(e) = &out.error {
             tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");
+        }
+        if let Some(live) = &self.live {
+            live.offer(crate::live::LiveState {
+                record: record.clone(),
+                received_at: out.received_at,
+                measured: out.cam_from_rcv,
+                truth: truth.map(|t| t.cam_from_rcv),
+                tanker_from_cam: self.tanker_from_cam,
+                tip_m: world.truth().tip_m,
+            });
         }
         match tele.try_send(record) {
             Ok(()) => {}

@@ -211,12 +211,14 @@ pub struct VisionStage {
     pub model_size: (u32, u32),
     pub debug: Option<DebugImages>,
     pub tap: Option<FrameTap>,
+    /// The live view's images (`--foxglove`), offered at its rate.
+    pub live: Option<crate::live::ImageTap>,
 }
 
 impl VisionStage {
     #[must_use]
     pub fn new(pipeline: Pipeline, model: &CameraModel) -> Self {
-        Self { pipeline, model_size: (model.width, model.height), debug: None, tap: None }
+        Self { pipeline, model_size: (model.width, model.height), debug: None, tap: None, live: None }
     }
 
     /// Measures one frame (demosaicing Bayer and mono frames first); the BGR
@@ -297,6 +299,11 @@ pub fn spawn_vision(
             {
                 break Err(e);
             }
+            if let Some(live) = &mut stage.live
+                && live.due(frame.received_at)
+            {
+                live.offer(live_image(&stage.pipeline, &frame, &measured));
+            }
             let out = match measured {
                 Ok((m, _)) => VisionOut {
                     seq: frame.seq,
@@ -350,4 +357,49 @@ pub fn spawn_vision(
         frames.close();
         result
     })
+}
+
+/// What the live view shows of one frame: the frame (the BGR one made for
+/// the vision where there is one) and the marker points in its raw pixels.
+fn live_image(
+    pipeline: &Pipeline,
+    frame: &Frame,
+    measured: &Result<(Measurement, Option<Frame>), String>,
+) -> crate::live::LiveImage {
+    let chain = pipeline.chain();
+    let k = chain.pinhole();
+    let (m, bgr) = match measured {
+        Ok((m, bgr)) => (Some(m), bgr.as_ref()),
+        Err(_) => (None, None),
+    };
+    // A detected point is an ideal pixel of the measuring camera: back to a
+    // ray in that camera, then through the chain to the frame's pixels.
+    let detected_px = m
+        .map(|m| {
+            m.marker_points
+                .iter()
+                .filter_map(|p| {
+                    let ray = nalgebra::Point3::new(
+                        (p.ideal_px.x - k.cx) / k.fx,
+                        (p.ideal_px.y - k.cy) / k.fy,
+                        1.0,
+                    );
+                    chain.raw_from_cam(&ray)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let reprojected_px = m
+        .and_then(|m| m.cam_from_rcv)
+        .map(|pose| pipeline.layout().leds_m.iter().filter_map(|p| chain.raw_from_cam(&(pose * p))).collect())
+        .unwrap_or_default();
+    crate::live::LiveImage {
+        frame: bgr.unwrap_or(frame).clone(),
+        status: m.map_or(TrackStatus::Lost, |m| m.status),
+        markers: m.map_or(0, |m| m.markers),
+        rms_px: m.map_or(f64::NAN, |m| m.rms_px),
+        detected_px,
+        reprojected_px,
+        roi: m.and_then(|m| m.roi).map(|r| [r.x, r.y, r.width, r.height]),
+    }
 }

@@ -27,6 +27,8 @@ pub struct RunSummary {
     pub camera: Option<CounterSnapshot>,
     /// What went into `telemetry.mcap`, with `--mcap`.
     pub mcap: Option<McapSummary>,
+    /// What the live view published, with `--foxglove`.
+    pub live: Option<crate::live::LiveCounts>,
 }
 
 /// Messages in `telemetry.mcap`.
@@ -60,10 +62,16 @@ impl RunSummary {
                 m.images_dropped
             )
         });
+        let live = self.live.map_or(String::new(), |l| {
+            format!(
+                ",\"foxglove\":{{\"port\":{},\"images\":{},\"states\":{},\"dropped\":{}}}",
+                l.port, l.images, l.states, l.dropped
+            )
+        });
         format!(
             "{{\"final_state\":\"{}\",\"docked\":{},\"miss_m\":{:.4},\"frames\":{},\"frames_tracking\":{},\
 \"latency_ms_p50\":{:.3},\"latency_ms_p99\":{:.3},\"sim_time_s\":{:.3},\"separation_m\":{:.3},\
-\"frames_dropped\":{},\"measurements_dropped\":{},\"telemetry_dropped\":{},\"packets_sent\":{},\"refused\":{}{camera}{mcap}}}",
+\"frames_dropped\":{},\"measurements_dropped\":{},\"telemetry_dropped\":{},\"packets_sent\":{},\"refused\":{}{camera}{mcap}{live}}}",
             self.final_state,
             self.docked,
             self.miss_m,

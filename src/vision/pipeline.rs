@@ -240,6 +240,12 @@ impl Pipeline {
         &self.debug
     }
 
+    /// The camera chain the poses are measured through.
+    #[must_use]
+    pub fn chain(&self) -> &CameraChain {
+        &self.chain
+    }
+
     /// The LED layout in use.
     #[must_use]
     pub fn layout(&self) -> &MarkerLayout {

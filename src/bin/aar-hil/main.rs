@@ -307,6 +307,40 @@ pub(crate) struct DaemonOutput {
     /// camera's take ~0.7 MB each, 22 MB/s at 30 fps.
     #[arg(long)]
     mcap: bool,
+    #[command(flatten)]
+    live: LiveArgs,
+}
+
+/// The live view's options, shared by `sim`, `run` and `replay`.
+#[derive(Args)]
+pub(crate) struct LiveArgs {
+    /// Serve the live view to Foxglove (or Lichtblick) over the Foxglove
+    /// WebSocket protocol at [HOST:]PORT while the loop runs: the camera
+    /// image (JPEG) with the detected and reprojected LEDs, the 3D formation,
+    /// the poses and the telemetry (docs/foxglove.md). A bare PORT listens on
+    /// 127.0.0.1 only; 0.0.0.0:PORT opens it to the network. Slow clients
+    /// never slow the loop: what they cannot take is dropped and counted.
+    #[arg(long, value_name = "[HOST:]PORT", value_parser = aar_hil::live::parse_listen)]
+    foxglove: Option<(String, u16)>,
+    /// With --foxglove: camera images a second sent (annotations go with each).
+    #[arg(long, value_name = "HZ", default_value_t = aar_hil::live::DEFAULT_IMAGE_RATE_HZ, value_parser = parse_rate)]
+    foxglove_image_rate: f64,
+}
+
+impl LiveArgs {
+    pub(crate) fn options(&self) -> Option<aar_hil::live::LiveOptions> {
+        self.foxglove.clone().map(|(host, port)| aar_hil::live::LiveOptions {
+            image_rate_hz: self.foxglove_image_rate,
+            ..aar_hil::live::LiveOptions::new(host, port)
+        })
+    }
+}
+
+fn parse_rate(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(hz) if hz.is_finite() && hz > 0.0 => Ok(hz),
+        _ => Err(format!("{s:?}: must be a positive number of images a second")),
+    }
 }
 
 impl DaemonOutput {

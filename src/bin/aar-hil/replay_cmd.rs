@@ -37,6 +37,8 @@ pub(crate) struct ReplayArgs {
     /// The marker detector: leds, sift, orb or snake; replaces [vision] marker_detector.
     #[arg(long, value_name = "NAME", value_parser = super::compare_cmd::parse_detector)]
     marker_detector: Option<aar_hil::vision::MarkerDetector>,
+    #[command(flatten)]
+    live: super::LiveArgs,
 }
 
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -98,7 +100,8 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
         Ok(r) => r,
         Err(code) => return code,
     };
-    let result = aar_hil::replay::run_until(&job, stop, |s| {
+    let live = args.live.options();
+    let result = aar_hil::replay::run_with_live(&job, live.as_ref(), stop, |s| {
         let n = s.frames - last.frames;
         let fps = n as f64 / last_at.elapsed().as_secs_f64();
         let tracking_pct = 100.0 * (s.tracking - last.tracking) as f64 / n.max(1) as f64;
@@ -114,9 +117,15 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
         );
     });
     match result {
-        Ok(s) => {
+        Ok((s, live)) => {
+            let live = live.map_or(String::new(), |l| {
+                format!(
+                    ",\"foxglove\":{{\"port\":{},\"images\":{},\"dropped\":{}}}",
+                    l.port, l.images, l.dropped
+                )
+            });
             println!(
-                "{{\"frames\":{},\"tracking\":{},\"held\":{},\"lost\":{},\"errors\":{}}}",
+                "{{\"frames\":{},\"tracking\":{},\"held\":{},\"lost\":{},\"errors\":{}{live}}}",
                 s.frames, s.tracking, s.held, s.lost, s.errors
             );
             ExitCode::SUCCESS

@@ -136,6 +136,7 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         debug: args.output.debug_images(),
         view,
         mcap: args.output.mcap,
+        live: args.output.live.options(),
     };
     drive(cfg, opts, true)
 }

@@ -87,6 +87,7 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
         debug: args.output.debug_images(),
         view,
         mcap: args.output.mcap,
+        live: args.output.live.options(),
     };
     drive(cfg, opts, !args.no_report)
 }
