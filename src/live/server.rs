@@ -38,6 +38,24 @@ pub const POSE_TRUE_TOPIC: &str = "/receiver/pose_true";
 /// latencies), the schema of `telemetry.mcap`'s record channel.
 pub const STATE_TOPIC: &str = "/aar_hil/telemetry";
 
+/// How long the end of a run waits for the server to close its clients.
+/// A client that stopped reading never lets its connection drain, so the
+/// wait is bounded and such a connection is left to the process's exit.
+const SHUTDOWN_WAIT: Duration = Duration::from_secs(1);
+
+/// Stops the server, waiting at most `wait` for its connections to close.
+fn stop_within(server: foxglove::WebSocketServerHandle, wait: Duration) {
+    let shutdown = server.stop();
+    let (done_tx, done_rx) = sync_channel::<()>(1);
+    let waiter = std::thread::Builder::new().name("live-stop".into()).spawn(move || {
+        shutdown.wait_blocking();
+        let _ = done_tx.send(());
+    });
+    if waiter.is_ok() && done_rx.recv_timeout(wait).is_err() {
+        warn!(wait_s = wait.as_secs_f64(), "live view: a client did not close in time; left to exit");
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum LiveServerError {
     #[error("--foxglove {host}:{port}: cannot serve: {message}")]
@@ -117,7 +135,7 @@ impl LiveServer {
             };
             let _ = started_tx.send(Ok(server.port()));
             let counts = publish(&channels, &model, opts.jpeg_quality, &image_rx, &state_rx);
-            server.stop().wait_blocking();
+            stop_within(server, SHUTDOWN_WAIT);
             counts
         })?;
         let port = match started_rx.recv() {
