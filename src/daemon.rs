@@ -61,7 +61,6 @@ use crate::flightgear::camera_pose;
 use crate::flightgear::sender::{self, SenderError};
 use crate::flightgear::view::{self, ViewDriver};
 use crate::notify::Notifier;
-use crate::telemetry::FrameRecord;
 use crate::telemetry::mcap_log::McapLogError;
 use crate::vision::camera_chain::{CameraChain, FilmedScreen};
 use crate::vision::{Pipeline, VisionError};
@@ -271,7 +270,7 @@ pub async fn run(
         .map_err(|source| DaemonError::Io { path: "vision thread".into(), source })?;
 
     // Telemetry thread: bounded, never blocks control.
-    let (tele_tx, tele_rx) = sync_channel::<FrameRecord>(1024);
+    let (tele_tx, tele_rx) = sync_channel::<crate::live::LiveState>(1024);
     let telemetry_thread = telemetry_writer::spawn(files, tele_rx, mcap_frames)
         .map_err(|source| DaemonError::Io { path: "telemetry thread".into(), source })?;
 

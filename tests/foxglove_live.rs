@@ -400,3 +400,72 @@ fn a_client_offering_only_the_old_subprotocol_name_is_refused() {
     }
     assert!(child.wait().unwrap().success());
 }
+
+#[test]
+fn telemetry_mcap_carries_the_view_channels_with_their_schemas() {
+    let out = tempfile::tempdir().unwrap();
+    let closed = common::fgfs::bind_udp_low().local_addr().unwrap();
+    let run = common::aar_hil()
+        .args([
+            "-q",
+            "sim",
+            "--no-report",
+            "--mcap",
+            "--duration",
+            "3",
+            "--fg-addr",
+            &closed.to_string(),
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    // Read back with the mcap crate's reader, not the writer's own code.
+    let bytes = std::fs::read(out.path().join("telemetry.mcap")).unwrap();
+    let mut schema_of = HashMap::new();
+    let mut count: HashMap<String, u64> = HashMap::new();
+    let mut image_times = HashMap::new();
+    let mut annotation_times = HashMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().unwrap();
+        schema_of.insert(m.channel.topic.clone(), (schema.name.clone(), m.channel.message_encoding.clone()));
+        *count.entry(m.channel.topic.clone()).or_default() += 1;
+        assert_eq!(m.log_time, m.publish_time, "{}", m.channel.topic);
+        match m.channel.topic.as_str() {
+            "/camera/image/compressed" => {
+                let f = fields(&m.data);
+                assert_eq!(string_of(&f, 3), "jpeg");
+                assert_eq!(&bytes_of(&f, 2)[0][..2], &[0xFF, 0xD8]);
+                image_times.insert(m.sequence, m.log_time);
+            }
+            "/camera/annotations" => {
+                annotation_times.insert(m.sequence, m.log_time);
+            }
+            _ => {}
+        }
+    }
+    for (topic, schema, encoding) in [
+        ("/camera/image", "sensor_msgs/msg/Image", "cdr"),
+        ("/camera/image/compressed", "foxglove.CompressedImage", "protobuf"),
+        ("/camera/calibration", "foxglove.CameraCalibration", "protobuf"),
+        ("/camera/annotations", "foxglove.ImageAnnotations", "protobuf"),
+        ("/tf", "foxglove.FrameTransforms", "protobuf"),
+        ("/receiver/pose_measured", "foxglove.PoseInFrame", "protobuf"),
+        ("/receiver/pose_true", "foxglove.PoseInFrame", "protobuf"),
+        ("/aar_hil/telemetry", "aar_hil/FrameRecord", "json"),
+    ] {
+        assert_eq!(
+            schema_of.get(topic),
+            Some(&(schema.to_string(), encoding.to_string())),
+            "{topic}: {schema_of:?}"
+        );
+    }
+    // 10 images a second of 3 s (a debug build on a loaded machine measures fewer frames).
+    let jpegs = count["/camera/image/compressed"];
+    assert!((10..=31).contains(&jpegs), "{count:?}");
+    assert!(jpegs < count["/camera/image"], "{count:?}");
+    // An image and its annotations carry one time.
+    assert_eq!(image_times, annotation_times);
+}

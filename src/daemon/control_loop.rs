@@ -13,6 +13,7 @@ use super::stages::VisionOut;
 use crate::camera::world_view::CameraTruth;
 use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::world::ControlWorld;
+use crate::live::LiveState;
 use crate::telemetry::FrameRecord;
 use crate::vision::pose::Pinhole;
 use crate::vision::{MarkerLayout, TrackStatus};
@@ -92,7 +93,7 @@ impl ControlLoop {
         &mut self,
         world: &mut ControlWorld,
         out: &VisionOut,
-        tele: &SyncSender<FrameRecord>,
+        tele: &SyncSender<LiveState>,
         hold: bool,
     ) {
         self.measurements_seen += 1;
@@ -142,17 +143,18 @@ impl ControlLoop {
         if let Some(e) = &out.error {
             tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");
         }
+        let state = LiveState {
+            record,
+            received_at: out.received_at,
+            measured: out.cam_from_rcv,
+            truth: truth.map(|t| t.cam_from_rcv),
+            tanker_from_cam: self.tanker_from_cam,
+            tip_m: world.truth().tip_m,
+        };
         if let Some(live) = &self.live {
-            live.offer(crate::live::LiveState {
-                record: record.clone(),
-                received_at: out.received_at,
-                measured: out.cam_from_rcv,
-                truth: truth.map(|t| t.cam_from_rcv),
-                tanker_from_cam: self.tanker_from_cam,
-                tip_m: world.truth().tip_m,
-            });
+            live.offer(state.clone());
         }
-        match tele.try_send(record) {
+        match tele.try_send(state) {
             Ok(()) => {}
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => self.telemetry_dropped += 1,
         }

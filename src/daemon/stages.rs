@@ -194,12 +194,13 @@ pub struct DebugImages {
     pub every: u64,
 }
 
-/// A copy of every measured frame for a recorder on another thread. Offered
-/// with `try_send`, so a slow recorder costs frames of the recording (counted
-/// in `dropped`), never time in the vision.
+/// A copy of every measured frame, with what the vision found in it, for a
+/// recorder on another thread. Offered with `try_send`, so a slow recorder
+/// costs frames of the recording (counted in `dropped`), never time in the
+/// vision.
 #[derive(Debug, Clone)]
 pub struct FrameTap {
-    pub tx: SyncSender<Frame>,
+    pub tx: SyncSender<crate::live::LiveImage>,
     pub dropped: Arc<AtomicU64>,
 }
 
@@ -299,10 +300,11 @@ pub fn spawn_vision(
             {
                 break Err(e);
             }
-            if let Some(live) = &mut stage.live
-                && live.due(frame.received_at)
-            {
-                live.offer(live_image(&stage.pipeline, &frame, &measured));
+            let wants_live = stage.live.as_mut().is_some_and(|l| l.due(frame.received_at));
+            let image =
+                (wants_live || stage.tap.is_some()).then(|| live_image(&stage.pipeline, &frame, &measured));
+            if let (Some(live), true, Some(image)) = (&stage.live, wants_live, &image) {
+                live.offer(image.clone());
             }
             let out = match measured {
                 Ok((m, _)) => VisionOut {
@@ -341,8 +343,8 @@ pub fn spawn_vision(
             counters.frames.fetch_add(1, Ordering::Relaxed);
             // The recorder gets the frame before the result goes on, so a
             // writer that drains the tap after each result finds it there.
-            if let Some(tap) = &stage.tap {
-                match tap.tx.try_send(frame) {
+            if let (Some(tap), Some(image)) = (&stage.tap, image) {
+                match tap.tx.try_send(image) {
                     Ok(()) => {}
                     Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
                         tap.dropped.fetch_add(1, Ordering::Relaxed);
@@ -359,8 +361,8 @@ pub fn spawn_vision(
     })
 }
 
-/// What the live view shows of one frame: the frame (the BGR one made for
-/// the vision where there is one) and the marker points in its raw pixels.
+/// What the live view and the recording show of one frame: the frame as it
+/// came (Bayer frames stay Bayer) and the marker points in its raw pixels.
 fn live_image(
     pipeline: &Pipeline,
     frame: &Frame,
@@ -368,10 +370,7 @@ fn live_image(
 ) -> crate::live::LiveImage {
     let chain = pipeline.chain();
     let k = chain.pinhole();
-    let (m, bgr) = match measured {
-        Ok((m, bgr)) => (Some(m), bgr.as_ref()),
-        Err(_) => (None, None),
-    };
+    let m = measured.as_ref().ok().map(|(m, _)| m);
     // A detected point is an ideal pixel of the measuring camera: back to a
     // ray in that camera, then through the chain to the frame's pixels.
     let detected_px = m
@@ -394,7 +393,7 @@ fn live_image(
         .map(|pose| pipeline.layout().leds_m.iter().filter_map(|p| chain.raw_from_cam(&(pose * p))).collect())
         .unwrap_or_default();
     crate::live::LiveImage {
-        frame: bgr.unwrap_or(frame).clone(),
+        frame: frame.clone(),
         status: m.map_or(TrackStatus::Lost, |m| m.status),
         markers: m.map_or(0, |m| m.markers),
         rms_px: m.map_or(f64::NAN, |m| m.rms_px),

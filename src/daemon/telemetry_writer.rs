@@ -15,9 +15,9 @@ use std::thread::JoinHandle;
 
 use super::DaemonError;
 use crate::calibration::CameraModel;
-use crate::camera::Frame;
+use crate::live::{LiveImage, LiveState};
+use crate::telemetry::CsvWriter;
 use crate::telemetry::mcap_log::{McapCounts, TelemetryMcap};
-use crate::telemetry::{CsvWriter, FrameRecord};
 
 /// Camera frames the MCAP writer may lag behind the vision: one second at
 /// 30 frames/s (30 frames of 700x540 BGR are 34 MB, of the Manta's 1292x964
@@ -56,25 +56,27 @@ impl TelemetryFiles {
         Ok(Self { csv, csv_path, mcap })
     }
 
-    fn write(&mut self, r: &FrameRecord, frames: Option<&Receiver<Frame>>) -> Result<(), DaemonError> {
-        self.csv.write(r).map_err(|source| DaemonError::Io { path: self.csv_path.clone(), source })?;
+    fn write(&mut self, s: &LiveState, frames: Option<&Receiver<LiveImage>>) -> Result<(), DaemonError> {
+        self.csv
+            .write(&s.record)
+            .map_err(|source| DaemonError::Io { path: self.csv_path.clone(), source })?;
         if let Some(m) = &mut self.mcap {
-            m.write_record(r)?;
+            m.write_state(s)?;
             for f in frames.into_iter().flat_map(Receiver::try_iter) {
-                m.write_frame(&f)?;
+                m.write_image(&f)?;
             }
         }
         Ok(())
     }
 
     /// Flushes the CSV and finishes the MCAP file with the frames still queued.
-    fn finish(self, frames: Option<&Receiver<Frame>>) -> Result<TelemetryCounts, DaemonError> {
+    fn finish(self, frames: Option<&Receiver<LiveImage>>) -> Result<TelemetryCounts, DaemonError> {
         let csv_path = self.csv_path;
         self.csv.finish().map_err(|source| DaemonError::Io { path: csv_path, source })?;
         let mcap = match self.mcap {
             Some(mut m) => {
                 for f in frames.into_iter().flat_map(Receiver::try_iter) {
-                    m.write_frame(&f)?;
+                    m.write_image(&f)?;
                 }
                 Some(m.finish()?)
             }
@@ -88,8 +90,8 @@ impl TelemetryFiles {
 /// files. `frames` are the vision's frame tap, with `--mcap`.
 pub(super) fn spawn(
     mut files: TelemetryFiles,
-    records: Receiver<FrameRecord>,
-    frames: Option<Receiver<Frame>>,
+    records: Receiver<LiveState>,
+    frames: Option<Receiver<LiveImage>>,
 ) -> std::io::Result<JoinHandle<Result<TelemetryCounts, DaemonError>>> {
     std::thread::Builder::new().name("telemetry".into()).spawn(move || {
         for r in records {

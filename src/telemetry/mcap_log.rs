@@ -1,6 +1,11 @@
 //! Telemetry in MCAP, with the camera frames (`sim --mcap`, `run --mcap`).
 //!
-//! One file, three channels:
+//! One file, the three channels below and the live view's (`--foxglove`,
+//! `docs/foxglove.md`) in their `foxglove.*` protobuf schemas, so Foxglove
+//! shows the overlay, the 3D formation and the poses with no setup:
+//! `/camera/image/compressed` (JPEG), `/camera/calibration` and
+//! `/camera/annotations` at [`VIEW_RATE_HZ`], `/tf` and the two
+//! `/receiver/pose_*` with every record. The base channels:
 //! - [`TELEMETRY_TOPIC`]: one [`FrameRecord`] per processed frame as JSON,
 //!   the same fields as the CSV's record, described by a JSON Schema in the
 //!   file ([`record_schema`]), so Foxglove plots them by name;
@@ -24,10 +29,46 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use std::time::Duration;
+
+use foxglove::Encode;
+use foxglove::messages::{
+    CameraCalibration, CompressedImage, FrameTransforms, ImageAnnotations, PoseInFrame,
+};
+
 use super::FrameRecord;
 use crate::calibration::CameraModel;
 use crate::camera::Frame;
 use crate::camera::recorder::{CameraChannels, wall_clock_ns_at, write_options};
+use crate::live::server as topics;
+use crate::live::{LiveImage, LiveState, messages};
+
+/// JPEG images (with their calibration and annotations) a second in the
+/// file, beside every raw frame: the live view's default rate.
+pub const VIEW_RATE_HZ: f64 = crate::live::DEFAULT_IMAGE_RATE_HZ;
+/// JPEG quality of the file's compressed images.
+const JPEG_QUALITY: i32 = 80;
+
+/// The `foxglove.*` channels of the file.
+struct ViewChannels {
+    image: u16,
+    calibration: u16,
+    annotations: u16,
+    tf: u16,
+    pose_measured: u16,
+    pose_true: u16,
+}
+
+/// Adds `topic` with the protobuf schema of `T` (its FileDescriptorSet).
+fn add_proto<T: Encode, W: std::io::Write + std::io::Seek>(
+    writer: &mut mcap::Writer<W>,
+    topic: &str,
+) -> Result<u16, mcap::McapError> {
+    let schema = T::get_schema()
+        .ok_or_else(|| mcap::McapError::Io(std::io::Error::other(format!("{topic}: no schema"))))?;
+    let id = writer.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+    writer.add_channel(id, topic, &T::get_message_encoding(), &BTreeMap::new())
+}
 
 /// The topic of the per-frame telemetry records.
 pub const TELEMETRY_TOPIC: &str = "/aar_hil/telemetry";
@@ -111,8 +152,12 @@ pub struct TelemetryMcap {
     writer: mcap::Writer<BufWriter<File>>,
     record_channel: u16,
     camera: CameraChannels,
+    view: ViewChannels,
+    model: CameraModel,
+    next_view_at: Option<Instant>,
     counts: McapCounts,
     json: Vec<u8>,
+    proto: Vec<u8>,
 }
 
 impl TelemetryMcap {
@@ -129,13 +174,28 @@ impl TelemetryMcap {
         let record_channel =
             writer.add_channel(schema, TELEMETRY_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err)?;
         let camera = CameraChannels::add(&mut writer, Some(model)).map_err(mcap_err)?;
+        let view = ViewChannels {
+            image: add_proto::<CompressedImage, _>(&mut writer, topics::IMAGE_TOPIC).map_err(mcap_err)?,
+            calibration: add_proto::<CameraCalibration, _>(&mut writer, topics::CALIBRATION_TOPIC)
+                .map_err(mcap_err)?,
+            annotations: add_proto::<ImageAnnotations, _>(&mut writer, topics::ANNOTATIONS_TOPIC)
+                .map_err(mcap_err)?,
+            tf: add_proto::<FrameTransforms, _>(&mut writer, topics::TF_TOPIC).map_err(mcap_err)?,
+            pose_measured: add_proto::<PoseInFrame, _>(&mut writer, topics::POSE_MEASURED_TOPIC)
+                .map_err(mcap_err)?,
+            pose_true: add_proto::<PoseInFrame, _>(&mut writer, topics::POSE_TRUE_TOPIC).map_err(mcap_err)?,
+        };
         Ok(Self {
             path: path.to_path_buf(),
             writer,
             record_channel,
             camera,
+            view,
+            model: model.clone(),
+            next_view_at: None,
             counts: McapCounts::default(),
             json: Vec::with_capacity(1024),
+            proto: Vec::with_capacity(1 << 16),
         })
     }
 
@@ -163,6 +223,74 @@ impl TelemetryMcap {
         written.map_err(self.write_err())?;
         self.counts.records += 1;
         Ok(())
+    }
+
+    /// Appends one protobuf message; log and publish time are `log_time`.
+    fn write_proto<T: Encode>(
+        &mut self,
+        channel_id: u16,
+        sequence: u32,
+        log_time: u64,
+        msg: &T,
+    ) -> Result<(), McapLogError> {
+        self.proto.clear();
+        if msg.encode(&mut self.proto).is_err() {
+            let e = std::io::Error::other(format!("channel {channel_id}: message not encoded"));
+            return Err(McapLogError::Write { path: self.path.clone(), source: mcap::McapError::Io(e) });
+        }
+        let header = mcap::records::MessageHeader { channel_id, sequence, log_time, publish_time: log_time };
+        let proto = std::mem::take(&mut self.proto);
+        let written = self.writer.write_to_known_channel(&header, &proto);
+        self.proto = proto;
+        written.map_err(self.write_err())
+    }
+
+    /// Appends one control state: its record, and the formation's
+    /// transforms and the receiver poses, stamped with the arrival of the
+    /// frame they were computed from.
+    pub fn write_state(&mut self, s: &LiveState) -> Result<(), McapLogError> {
+        self.write_record(&s.record)?;
+        let t = wall_clock_ns_at(s.received_at);
+        let seq = s.record.frame as u32;
+        self.write_proto(self.view.tf, seq, t, &messages::transforms(s, t))?;
+        if let Some(p) = &s.measured {
+            self.write_proto(self.view.pose_measured, seq, t, &messages::pose_in_camera(p, t))?;
+        }
+        if let Some(p) = &s.truth {
+            self.write_proto(self.view.pose_true, seq, t, &messages::pose_in_camera(p, t))?;
+        }
+        Ok(())
+    }
+
+    /// Appends one frame as the recorder does, and at [`VIEW_RATE_HZ`] also
+    /// as JPEG with its calibration and annotations, all stamped with the
+    /// frame's arrival (the raw image's header keeps the camera's stamp).
+    pub fn write_image(&mut self, image: &LiveImage) -> Result<(), McapLogError> {
+        self.write_frame(&image.frame)?;
+        let at = image.frame.received_at;
+        if self.next_view_at.is_some_and(|n| at < n) {
+            return Ok(());
+        }
+        self.next_view_at = Some(at + Duration::from_secs_f64(1.0 / VIEW_RATE_HZ));
+        let t = wall_clock_ns_at(at);
+        let seq = image.frame.seq as u32;
+        match crate::live::jpeg::encode(&image.frame, JPEG_QUALITY) {
+            Ok(data) => {
+                let msg = CompressedImage {
+                    timestamp: Some(messages::timestamp(t)),
+                    frame_id: messages::CAMERA_FRAME.into(),
+                    data: data.into(),
+                    format: "jpeg".into(),
+                };
+                self.write_proto(self.view.image, seq, t, &msg)?;
+            }
+            Err(e) => {
+                tracing::warn!(frame_seq = image.frame.seq, err = e, "telemetry.mcap: frame not encoded")
+            }
+        }
+        let calibration = messages::calibration(&self.model, t);
+        self.write_proto(self.view.calibration, seq, t, &calibration)?;
+        self.write_proto(self.view.annotations, seq, t, &messages::annotations(image, t))
     }
 
     /// Appends one camera frame and its camera info, as the recorder does.
