@@ -101,8 +101,11 @@ fn client(port: u16, stop: Arc<AtomicBool>, read: Arc<AtomicU64>) {
 fn main() {
     let (runs, seconds) = (env_or("RUNS", 3), env_or("SECONDS", 10));
     let out = tempfile::tempdir().expect("temp dir");
-    // FlightGear's port: bound and never read, so the packets go nowhere.
-    let fg = UdpSocket::bind("127.0.0.1:0").expect("udp");
+    // FlightGear's port: bound and never read, so the packets go nowhere;
+    // below 32768, as the MP config requires.
+    let fg = (30_000..32_000)
+        .find_map(|p| UdpSocket::bind(("127.0.0.1", p)).ok())
+        .expect("a free UDP port below 32000");
     let fg = fg.local_addr().expect("addr").to_string();
     let (mut without, mut with) = (Vec::new(), Vec::new());
     for i in 0..runs {

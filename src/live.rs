@@ -139,13 +139,9 @@ pub struct ImageTap {
 }
 
 impl ImageTap {
-    /// Whether a frame arriving `at` is due (then the next is due `every` later).
+    /// Whether a frame arriving `at` is due.
     pub fn due(&mut self, at: Instant) -> bool {
-        if self.next_at.is_some_and(|n| at < n) {
-            return false;
-        }
-        self.next_at = Some(at + self.every);
-        true
+        due_at(&mut self.next_at, self.every, at)
     }
 
     /// Offers one image; a full queue drops it (counted).
@@ -154,6 +150,21 @@ impl ImageTap {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
+}
+
+/// Whether a frame arriving `at` is due at one every `every`: the next is
+/// due `every` after this one was, not after it came, so frames 33 ms apart
+/// at a 100 ms rate give 10 a second rather than every fourth (7.5); a
+/// schedule fallen behind by more than `every` starts again from `at`.
+pub(crate) fn due_at(next_at: &mut Option<Instant>, every: Duration, at: Instant) -> bool {
+    if next_at.is_some_and(|n| at < n) {
+        return false;
+    }
+    *next_at = Some(match *next_at {
+        Some(n) if at < n + every => n + every,
+        _ => at + every,
+    });
+    true
 }
 
 /// The control loop's end: offers every state.
@@ -193,7 +204,17 @@ mod tests {
             ImageTap { tx, every: Duration::from_millis(100), next_at: None, dropped: Arc::default() };
         let t0 = Instant::now();
         let due: Vec<bool> = (0..10).map(|i| tap.due(t0 + Duration::from_millis(i * 33))).collect();
-        // Frames at 0, 33, ..., 297 ms: due at 0, 132 and 264 ms.
-        assert_eq!(due, [true, false, false, false, true, false, false, false, true, false]);
+        // Frames at 0, 33, ..., 297 ms: due at 0, 132 and 231 ms (the
+        // first at or after 0, 100 and 200 ms).
+        assert_eq!(due, [true, false, false, false, true, false, false, true, false, false]);
+        // 30 frames a second for 10 s give 100 at 10 Hz.
+        let mut tap = ImageTap {
+            tx: tap.tx,
+            every: Duration::from_millis(100),
+            next_at: None,
+            dropped: Arc::default(),
+        };
+        let n = (0..300).filter(|i| tap.due(t0 + Duration::from_micros(i * 33_333))).count();
+        assert_eq!(n, 100);
     }
 }

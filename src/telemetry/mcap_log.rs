@@ -268,10 +268,9 @@ impl TelemetryMcap {
     pub fn write_image(&mut self, image: &LiveImage) -> Result<(), McapLogError> {
         self.write_frame(&image.frame)?;
         let at = image.frame.received_at;
-        if self.next_view_at.is_some_and(|n| at < n) {
+        if !crate::live::due_at(&mut self.next_view_at, Duration::from_secs_f64(1.0 / VIEW_RATE_HZ), at) {
             return Ok(());
         }
-        self.next_view_at = Some(at + Duration::from_secs_f64(1.0 / VIEW_RATE_HZ));
         let t = wall_clock_ns_at(at);
         let seq = image.frame.seq as u32;
         match crate::live::jpeg::encode(&image.frame, JPEG_QUALITY) {

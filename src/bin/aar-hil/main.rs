@@ -177,14 +177,27 @@ fn init_logging(verbose: u8, quiet: u8) {
         _ => "error",
     };
     let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(level));
-    // Under systemd the journal adds its own timestamps and shows no colours.
-    let journald = std::env::var_os("JOURNAL_STREAM").is_some();
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
-    if journald {
-        builder.with_ansi(false).without_time().init();
-    } else {
-        builder.init();
+    // Under systemd (JOURNAL_STREAM set: stderr is the journal's stream) log
+    // to the journal natively: each event's level as its priority and its
+    // fields as journal fields (`journalctl -o verbose` shows them, and
+    // `journalctl FRAMES=...` filters on them). Without the journal's socket,
+    // plain lines as below, without the timestamps the journal adds itself.
+    if std::env::var_os("JOURNAL_STREAM").is_some() {
+        use tracing_subscriber::layer::SubscriberExt;
+        use tracing_subscriber::util::SubscriberInitExt;
+        match tracing_journald::layer() {
+            Ok(journal) => {
+                tracing_subscriber::registry().with(filter).with(journal).init();
+                return;
+            }
+            Err(_) => {
+                let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+                builder.with_ansi(false).without_time().init();
+                return;
+            }
+        }
     }
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
 }
 
 fn main() -> ExitCode {
