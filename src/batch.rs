@@ -15,16 +15,26 @@
 //! The pipeline's first prior is the true pose at the start, as in `aar-hil
 //! sim`: the run's initial offset (up to a metre) and the turbulence move
 //! the receiver from there before the first frame is measured.
+//!
+//! The camera's look (exposure, blur, the red navigation light, a sun
+//! glint, the boom over the receptacle) is drawn per run from
+//! `[control.montecarlo.appearance]` ([`scene_for_run`]) and recorded in the
+//! run's row. Frames come from [`SyntheticCamera::render_into`]: the same
+//! drawing as the reference renderer over a background made once, with the
+//! sensor noise read from a bank (`docs/batch-simulation.md` has the cost).
 
 use std::collections::VecDeque;
+use std::time::{Duration, Instant};
 
 use nalgebra::{Isometry3, Vector3};
 
 use crate::calibration::CameraModel;
 use crate::camera::synthetic::{Scene, SyntheticCamera};
+use crate::camera::{Frame, PixelFormat};
 use crate::config::Config;
 use crate::control::episode::{RunOutcome, VisionStats};
 use crate::control::measurement::RelativePoseMeasurement;
+use crate::control::montecarlo::appearance::AppearanceDraw;
 use crate::control::noise::sub_seed;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
@@ -44,11 +54,33 @@ pub struct FrameRecord {
     pub process_s: f64,
 }
 
+/// How the episode's frames are rendered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RenderPath {
+    /// [`SyntheticCamera::render_into`]: the background made once, buffers
+    /// kept, noise from a bank (the batch simulation's).
+    Batch,
+    /// [`SyntheticCamera::render`]: new buffers and fresh noise every frame
+    /// (the reference, and the benchmark's baseline).
+    Reference,
+}
+
+/// Where one frame's wall time went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameTime {
+    pub render: Duration,
+    pub vision: Duration,
+}
+
 /// A docking run with the vision pipeline in the loop.
 pub struct PipelineEpisode {
     pub world: ControlWorld,
     camera: SyntheticCamera,
     pipeline: Pipeline,
+    path: RenderPath,
+    frame: Frame,
+    /// Per-frame wall times, when [`Self::time_frames`] asked for them.
+    pub times: Option<Vec<FrameTime>>,
     receptacle_in_receiver_m: Vector3<f64>,
     frame_period_s: f64,
     latency_s: f64,
@@ -81,6 +113,10 @@ impl PipelineEpisode {
             world,
             camera,
             pipeline,
+            path: RenderPath::Batch,
+            frame: Frame::new(0, 1, 1, PixelFormat::Bgr8, vec![0u8; 3], 0)
+                .map_err(|e| WorldError::Vision(e.to_string()))?,
+            times: None,
             receptacle_in_receiver_m,
             frame_period_s: 1.0 / frame_rate_hz,
             latency_s: cfg.control.vision_model.latency_s,
@@ -89,6 +125,20 @@ impl PipelineEpisode {
             stats: VisionStats::default(),
             records: None,
         })
+    }
+
+    /// Renders with `path` (the batch renderer unless told).
+    #[must_use]
+    pub fn with_render_path(mut self, path: RenderPath) -> Self {
+        self.path = path;
+        self
+    }
+
+    /// Records where each frame's wall time goes, in [`Self::times`].
+    #[must_use]
+    pub fn time_frames(mut self) -> Self {
+        self.times = Some(Vec::new());
+        self
     }
 
     /// Keep a [`FrameRecord`] of every frame from now on (in `records`).
@@ -109,13 +159,24 @@ impl PipelineEpisode {
         let truth =
             camera_pose::true_cam_from_rcv(&snapshot, self.world.mount(), &self.receptacle_in_receiver_m);
         // A frame the renderer or the pipeline cannot handle is a lost frame.
-        let Ok(mut frame) = self.camera.render(seq, &truth) else { return };
-        frame.stamp_ns = (t_s.max(0.0) * 1e9).round() as u64;
-        let started = std::time::Instant::now();
-        let measured = self.pipeline.process(&frame);
-        let process_s = started.elapsed().as_secs_f64();
+        let started = Instant::now();
+        let rendered = match self.path {
+            RenderPath::Batch => self.camera.render_into(seq, &truth, &mut self.frame),
+            RenderPath::Reference => self.camera.render(seq, &truth).map(|f| self.frame = f),
+        };
+        if rendered.is_err() {
+            return;
+        }
+        self.frame.stamp_ns = (t_s.max(0.0) * 1e9).round() as u64;
+        let rendered_at = Instant::now();
+        let measured = self.pipeline.process(&self.frame);
+        let vision = rendered_at.elapsed();
+        if let Some(times) = &mut self.times {
+            times.push(FrameTime { render: rendered_at - started, vision });
+        }
         if let Some(records) = self.records.as_mut() {
-            records.push(FrameRecord { t_s, truth, measurement: measured.as_ref().ok().cloned(), process_s });
+            let measurement = measured.as_ref().ok().cloned();
+            records.push(FrameRecord { t_s, truth, measurement, process_s: vision.as_secs_f64() });
         }
         let Ok(m) = measured else { return };
         if let (TrackStatus::Tracking, Some(pose)) = (m.status, m.cam_from_rcv) {
@@ -149,6 +210,30 @@ impl PipelineEpisode {
     }
 }
 
+/// The scene run `run_seed` sees: `scene` with the look it draws from
+/// `[control.montecarlo.appearance]` (exposure scales the scene's, a drawn
+/// blur replaces none, a drawn light or occlusion is added to the scene's).
+#[must_use]
+pub fn scene_for_run(cfg: &Config, scene: &Scene, run_seed: u64) -> (Scene, AppearanceDraw) {
+    let draw = cfg.control.montecarlo.appearance.draw(run_seed);
+    let model = CameraModel::nominal();
+    let mut s = scene.clone();
+    let a = &mut s.appearance;
+    a.exposure *= draw.exposure;
+    if draw.defocus_sigma_px > 0.0 {
+        a.defocus_sigma_px = draw.defocus_sigma_px;
+    }
+    if draw.motion_blur_px > 0.0 {
+        (a.motion_blur_px, a.motion_blur_deg) = (draw.motion_blur_px, draw.motion_blur_deg);
+    }
+    a.boom_occlusion |= draw.boom_occlusion;
+    s.red_beacon |= draw.red_beacon;
+    if let Some([u, v]) = draw.sun_glint_at {
+        s.sun_glint_px = Some(nalgebra::Point2::new(u * f64::from(model.width), v * f64::from(model.height)));
+    }
+    (s, draw)
+}
+
 /// A Monte Carlo member with the pipeline in the loop (a
 /// [`crate::control::montecarlo::Runner`]).
 pub fn pipeline_run(
@@ -160,7 +245,41 @@ pub fn pipeline_run(
     // One OpenCV thread: the campaign's parallelism is across runs, and a
     // run's frames must not depend on how OpenCV splits its work.
     let _ = opencv::core::set_num_threads(1);
-    let mut ep = PipelineEpisode::new(cfg, setup, run_seed, scene)?;
+    let (scene, draw) = scene_for_run(cfg, scene, run_seed);
+    let mut ep = PipelineEpisode::new(cfg, setup, run_seed, &scene)?;
     let outcome = ep.run_to_end(cfg.control.scenario.timeout_s);
+    ep.stats.appearance = Some(draw);
     Ok((outcome, Some(ep.stats)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::montecarlo::appearance::AppearanceDistribution;
+
+    #[test]
+    fn a_run_sees_the_look_it_draws() {
+        let mut cfg =
+            Config::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml")).unwrap();
+        let (plain, draw) = scene_for_run(&cfg, &Scene::default(), 9);
+        assert_eq!(plain, Scene::default(), "the shipped config draws the plain camera");
+        assert_eq!(draw.exposure, 1.0);
+        cfg.control.montecarlo.appearance = AppearanceDistribution {
+            exposure: [0.5, 0.5],
+            defocus_sigma_px: [1.0, 1.0],
+            motion_blur_px: [2.0, 2.0],
+            red_beacon: 1.0,
+            sun_glint: 1.0,
+            boom_occlusion: 1.0,
+        };
+        let (s, draw) = scene_for_run(&cfg, &Scene::default(), 9);
+        assert_eq!(scene_for_run(&cfg, &Scene::default(), 9), (s.clone(), draw));
+        let a = &s.appearance;
+        assert_eq!((a.exposure, a.defocus_sigma_px, a.motion_blur_px), (0.5, 1.0, 2.0));
+        assert_eq!(a.motion_blur_deg, draw.motion_blur_deg);
+        assert!(s.red_beacon && a.boom_occlusion);
+        let [u, v] = draw.sun_glint_at.unwrap();
+        let g = s.sun_glint_px.unwrap();
+        assert!((g.x - 700.0 * u).abs() < 1e-9 && (g.y - 540.0 * v).abs() < 1e-9);
+    }
 }

@@ -6,22 +6,26 @@
 //! projection of a rough prior (the configured initial pose, or the last good
 //! pose after a loss). Because the prior may be 20° and 25 % of range off,
 //! acquisition tries a few seeds around it (range ×0.8, ×1, ×1.25; rolls of
-//! 0°, ±10°, ±20° about the line of sight), and from each runs a short
+//! 0°, ±10°, ±20° about the line of sight; about the prior moved onto the
+//! blobs' centre and spread first, then the prior itself, then the prior
+//! shifted onto the blobs' centre), and from each runs a short
 //! match → LHM+GLSDC → re-match loop whose gate shrinks from a fraction of the
 //! constellation's image size down to the tracking gate. The seed that
 //! matches the most LEDs with the smallest residual wins if it matches at
-//! least `acquire_min_leds` within `max_rms_px`. *Tracking*: the last pose
+//! least `acquire_min_leds` within `max_rms_px`; the search stops at a lock
+//! that explains every LED or every blob. *Tracking*: the last pose
 //! predicts the LEDs, the gate is `track_gate_px`, GLSDC starts from the last
 //! pose. Matched LEDs whose residual exceeds `residual_gate_px` are dropped
 //! and the pose solved again (a distractor that slipped inside the gate).
 //! If the pose fails, the last pose is *held* for up to `hold_max_frames`,
 //! then the track is *lost* and acquisition restarts from the last pose.
 //!
-//! Region. With saliency on, acquisition searches its ROI; while tracking,
-//! the search window is the box around the predicted LEDs (grown by the gate
-//! and 8 px), provided the ROI contains it. The whole frame is used when the
-//! map is flat, when the predicted LEDs are not inside the ROI, or when the
-//! region gave no pose.
+//! Region. While tracking, the search window is the box around the predicted
+//! LEDs (grown by the gate and 8 px). Without a track, or when that window
+//! gave no pose, the saliency ROI is searched (with saliency on), and the
+//! whole frame when the map is flat or the ROI gave no pose either. The map
+//! is therefore computed only when the track needs finding (and for the
+//! debug images), not on every tracked frame.
 
 use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
@@ -78,7 +82,8 @@ pub struct Measurement {
     pub covariance: Option<Matrix6<f64>>,
     /// LED candidates found.
     pub blobs: usize,
-    /// The saliency ROI (`None`: flat map or saliency off).
+    /// The saliency ROI (`None`: flat map, saliency off, or not computed:
+    /// a frame tracked in the predicted window needs no map).
     pub roi: Option<Rect>,
     /// Whether the whole frame was searched.
     pub full_frame: bool,
@@ -95,6 +100,30 @@ pub struct Measurement {
     pub marker_points: Vec<MarkerPoint>,
     /// When held or lost: why this frame gave no pose.
     pub hold_reason: Option<String>,
+}
+
+impl Measurement {
+    /// Frame `frame` with nothing measured: lost, no markers, no pose.
+    #[must_use]
+    pub fn lost(frame: &Frame) -> Self {
+        Self {
+            seq: frame.seq,
+            stamp_ns: frame.stamp_ns,
+            status: TrackStatus::Lost,
+            markers: 0,
+            cam_from_rcv: None,
+            rms_px: 0.0,
+            covariance: None,
+            blobs: 0,
+            roi: None,
+            full_frame: false,
+            iterations: 0,
+            acquire_matched: 0,
+            acquire_rms_px: None,
+            marker_points: Vec::new(),
+            hold_reason: None,
+        }
+    }
 }
 
 /// One detected marker point: an LED's centroid or a corner of the painted marking.
@@ -275,51 +304,42 @@ impl Pipeline {
         let view = BgrView { data: &frame.data, width: w, height: h };
         let whole = Rect::new(0, 0, w as i32, h as i32);
 
-        let (roi, saliency_map) = if self.cfg.saliency_enabled {
-            let flat =
-                Mat::new_rows_cols_with_data(h as i32, (3 * w) as i32, &frame.data[..]).stage("frame")?;
-            let bgr = flat.reshape(3, h as i32).stage("frame")?;
-            let s = self.saliency.compute(&bgr)?;
-            (s.roi, self.keep_debug.then_some(s.map))
-        } else {
-            (None, None)
-        };
-
         let prior = match &self.track {
             Track::Searching { prior } => *prior,
             Track::Tracking { pose, .. } => *pose,
         };
         let tracking = matches!(self.track, Track::Tracking { .. });
-        // While tracking, search the window around the predicted LEDs, if the
-        // saliency ROI holds it; otherwise (or with no ROI) the whole frame.
-        let mut region = roi.unwrap_or(whole);
-        if tracking {
-            region = whole;
-            let pred: Vec<Point2<f64>> =
-                self.layout.leds_m.iter().filter_map(|p| self.chain.raw_from_cam(&(prior * p))).collect();
-            if let (Some(r), false) = (roi, pred.is_empty()) {
-                let m = self.cfg.track_gate_px + 8.0;
-                let x0 = pred.iter().map(|q| q.x).fold(f64::INFINITY, f64::min) - m;
-                let y0 = pred.iter().map(|q| q.y).fold(f64::INFINITY, f64::min) - m;
-                let x1 = pred.iter().map(|q| q.x).fold(f64::NEG_INFINITY, f64::max) + m;
-                let y1 = pred.iter().map(|q| q.y).fold(f64::NEG_INFINITY, f64::max) + m;
-                let inside = x0 >= f64::from(r.x)
-                    && y0 >= f64::from(r.y)
-                    && x1 <= f64::from(r.x + r.width)
-                    && y1 <= f64::from(r.y + r.height);
-                if inside {
-                    region = Rect::new(
-                        x0.floor() as i32,
-                        y0.floor() as i32,
-                        (x1 - x0).ceil() as i32,
-                        (y1 - y0).ceil() as i32,
-                    );
-                }
-            }
+        // While tracking, the window around the predicted LEDs comes first,
+        // and the saliency map is computed only if that window gives no pose
+        // (or for the debug images): on the rig's 1292x964 frames the map is
+        // most of a tracked frame's cost (docs/rig-procedure.md, "Where the
+        // time goes").
+        let mut result = (None, Vec::new());
+        let window = tracking.then(|| self.predicted_window(&prior, whole)).flatten();
+        let mut region = whole;
+        let mut searched: Vec<Rect> = Vec::with_capacity(3);
+        if let Some(win) = window {
+            region = win;
+            searched.push(win);
+            result = self.detect_and_solve(&view, region, &prior, tracking)?;
         }
-        let mut result = self.detect_and_solve(&view, region, &prior, tracking)?;
-        if result.0.is_none() && region != whole {
-            region = whole;
+        let mut salient = None;
+        if self.cfg.saliency_enabled && (result.0.is_none() || self.keep_debug) {
+            let flat =
+                Mat::new_rows_cols_with_data(h as i32, (3 * w) as i32, &frame.data[..]).stage("frame")?;
+            let bgr = flat.reshape(3, h as i32).stage("frame")?;
+            salient = Some(self.saliency.compute(&bgr)?);
+        }
+        let roi = salient.as_ref().and_then(|s| s.roi);
+        let saliency_map = salient.filter(|_| self.keep_debug).map(|s| s.map);
+        // No track, or the window lost it: the saliency ROI, then the whole
+        // frame, each unless already searched.
+        for next in [roi.unwrap_or(whole), whole] {
+            if result.0.is_some() || searched.contains(&next) {
+                continue;
+            }
+            searched.push(next);
+            region = next;
             result = self.detect_and_solve(&view, region, &prior, tracking)?;
         }
         let (solved, blobs) = result;
@@ -348,21 +368,12 @@ impl Pipeline {
         }
 
         let base = Measurement {
-            seq: frame.seq,
-            stamp_ns: frame.stamp_ns,
-            status: TrackStatus::Lost,
-            markers: 0,
-            cam_from_rcv: None,
-            rms_px: 0.0,
-            covariance: None,
             blobs: blobs.len(),
             roi,
             full_frame: region == whole,
-            iterations: 0,
             acquire_matched: report.matched,
             acquire_rms_px: report.rms_px,
-            marker_points: Vec::new(),
-            hold_reason: None,
+            ..Measurement::lost(frame)
         };
         Ok(match (solved, &mut self.track) {
             (Some(s), _) => {
@@ -391,6 +402,25 @@ impl Pipeline {
             }
             (None, Track::Searching { .. }) => base,
         })
+    }
+
+    /// The box around the LEDs `pose` predicts in the raw frame, grown by
+    /// the tracking gate and 8 px, inside the frame; `None` if no LED
+    /// projects into it.
+    fn predicted_window(&self, pose: &Isometry3<f64>, whole: Rect) -> Option<Rect> {
+        let pred: Vec<Point2<f64>> =
+            self.layout.leds_m.iter().filter_map(|p| self.chain.raw_from_cam(&(pose * p))).collect();
+        if pred.is_empty() {
+            return None;
+        }
+        let m = self.cfg.track_gate_px + 8.0;
+        let fold =
+            |f: fn(f64, f64) -> f64, init: f64, c: fn(&Point2<f64>) -> f64| pred.iter().map(c).fold(init, f);
+        let x0 = (fold(f64::min, f64::INFINITY, |q| q.x) - m).floor().max(0.0);
+        let y0 = (fold(f64::min, f64::INFINITY, |q| q.y) - m).floor().max(0.0);
+        let x1 = (fold(f64::max, f64::NEG_INFINITY, |q| q.x) + m).ceil().min(f64::from(whole.width));
+        let y1 = (fold(f64::max, f64::NEG_INFINITY, |q| q.y) + m).ceil().min(f64::from(whole.height));
+        (x1 > x0 && y1 > y0).then(|| Rect::new(x0 as i32, y0 as i32, (x1 - x0) as i32, (y1 - y0) as i32))
     }
 
     /// Blobs in `region`, undistorted, and the pose from them.
@@ -526,32 +556,76 @@ impl Pipeline {
             return (None, report);
         }
         let t = prior.translation.vector;
-        if let Some(s) = self.acquire_from(&t, prior, points, weights, &mut report) {
-            return (Some(s), report);
+        // First the prior moved onto the blobs: shifted so the predicted
+        // centre of the LEDs falls on the blobs' median and its range scaled
+        // so the predicted spread matches theirs. That seed is usually
+        // within the gate at once, which makes the first lock cheap; then the
+        // prior as given, then shifted only.
+        let seeds: Vec<Vector3<f64>> = match self.prior_on_blobs(prior, points) {
+            Some((shifted, fitted)) => vec![fitted, t, shifted],
+            None => vec![t],
+        };
+        let mut best: Option<Solved> = None;
+        for seed in &seeds {
+            let Some(s) = self.acquire_from(seed, prior, points, weights, &mut report) else {
+                continue;
+            };
+            let complete = self.explains_all(&s, points);
+            if best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px)) {
+                best = Some(s);
+            }
+            if complete {
+                break;
+            }
         }
-        // The seeds again, shifted so the predicted centre of the LEDs lands
-        // on the blobs' median.
+        (best, report)
+    }
+
+    /// A lock that matched every LED, or every blob, with a residual well
+    /// inside the limit: no other seed can do better, so the search stops.
+    fn explains_all(&self, s: &Solved, points: &[Point2<f64>]) -> bool {
+        s.used >= self.layout.len().min(points.len()) && s.rms_px < 0.5 * self.cfg.max_rms_px
+    }
+
+    /// The prior's translation shifted sideways so the predicted centre of
+    /// the LEDs lands on the blobs' median, and that shifted translation with
+    /// its range also scaled by the ratio of the predicted LEDs' median
+    /// distance from their centre to the blobs' (clamped to 0.5-2: a few
+    /// distractors move a median little). `None` without a prediction.
+    fn prior_on_blobs(
+        &self,
+        prior: &Isometry3<f64>,
+        points: &[Point2<f64>],
+    ) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let t = prior.translation.vector;
         let pred: Vec<Point2<f64>> = self.predict(prior).into_iter().flatten().collect();
-        if pred.is_empty() || t.z <= 0.0 {
-            return (None, report);
+        if pred.is_empty() || points.is_empty() || t.z <= 0.0 {
+            return None;
         }
-        let median = |v: &mut Vec<f64>| {
+        let median = |mut v: Vec<f64>| {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
         };
-        let c_pred =
-            pred.iter().fold(Vector3::zeros(), |a, p| a + Vector3::new(p.x, p.y, 0.0)) / pred.len() as f64;
-        let (mx, my) = (
-            median(&mut points.iter().map(|p| p.x).collect()),
-            median(&mut points.iter().map(|p| p.y).collect()),
+        let c_pred = Point2::new(
+            median(pred.iter().map(|p| p.x).collect()),
+            median(pred.iter().map(|p| p.y).collect()),
         );
-        let shifted = t + Vector3::new(
-            (mx - c_pred.x) / self.chain.pinhole().fx * t.z,
-            (my - c_pred.y) / self.chain.pinhole().fy * t.z,
-            0.0,
+        let c_blobs = Point2::new(
+            median(points.iter().map(|p| p.x).collect()),
+            median(points.iter().map(|p| p.y).collect()),
         );
-        let solved = self.acquire_from(&shifted, prior, points, weights, &mut report);
-        (solved, report)
+        let k = self.chain.pinhole();
+        let shifted =
+            t + Vector3::new((c_blobs.x - c_pred.x) / k.fx * t.z, (c_blobs.y - c_pred.y) / k.fy * t.z, 0.0);
+        let r_pred = median(pred.iter().map(|p| (p - c_pred).norm()).collect());
+        let r_blobs = median(points.iter().map(|p| (p - c_blobs).norm()).collect());
+        if r_pred <= 0.0 || r_blobs <= 0.0 {
+            return Some((shifted, shifted));
+        }
+        // Range scales as 1/size; the shift scales with range about the
+        // camera, so scale the whole translation.
+        let scale = (r_pred / r_blobs).clamp(0.5, 2.0);
+        Some((shifted, shifted * scale))
     }
 
     /// The seeds around translation `t` and the prior's attitude: the one
@@ -592,7 +666,7 @@ impl Pipeline {
                     && s.used >= self.cfg.acquire_min_leds
                     && best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px))
                 {
-                    let done = s.used == self.layout.len() && s.rms_px < 0.5 * self.cfg.max_rms_px;
+                    let done = self.explains_all(&s, points);
                     best = Some(s);
                     if done {
                         return best;
