@@ -194,12 +194,13 @@ pub struct DebugImages {
     pub every: u64,
 }
 
-/// A copy of every measured frame for a recorder on another thread. Offered
-/// with `try_send`, so a slow recorder costs frames of the recording (counted
-/// in `dropped`), never time in the vision.
+/// A copy of every measured frame, with what the vision found in it, for a
+/// recorder on another thread. Offered with `try_send`, so a slow recorder
+/// costs frames of the recording (counted in `dropped`), never time in the
+/// vision.
 #[derive(Debug, Clone)]
 pub struct FrameTap {
-    pub tx: SyncSender<Frame>,
+    pub tx: SyncSender<crate::live::LiveImage>,
     pub dropped: Arc<AtomicU64>,
 }
 
@@ -211,12 +212,14 @@ pub struct VisionStage {
     pub model_size: (u32, u32),
     pub debug: Option<DebugImages>,
     pub tap: Option<FrameTap>,
+    /// The live view's images (`--foxglove`), offered at its rate.
+    pub live: Option<crate::live::ImageTap>,
 }
 
 impl VisionStage {
     #[must_use]
     pub fn new(pipeline: Pipeline, model: &CameraModel) -> Self {
-        Self { pipeline, model_size: (model.width, model.height), debug: None, tap: None }
+        Self { pipeline, model_size: (model.width, model.height), debug: None, tap: None, live: None }
     }
 
     /// Measures one frame (demosaicing Bayer and mono frames first); the BGR
@@ -297,6 +300,12 @@ pub fn spawn_vision(
             {
                 break Err(e);
             }
+            let wants_live = stage.live.as_mut().is_some_and(|l| l.due(frame.received_at));
+            let image =
+                (wants_live || stage.tap.is_some()).then(|| live_image(&stage.pipeline, &frame, &measured));
+            if let (Some(live), true, Some(image)) = (&stage.live, wants_live, &image) {
+                live.offer(image.clone());
+            }
             let out = match measured {
                 Ok((m, _)) => VisionOut {
                     seq: frame.seq,
@@ -334,8 +343,8 @@ pub fn spawn_vision(
             counters.frames.fetch_add(1, Ordering::Relaxed);
             // The recorder gets the frame before the result goes on, so a
             // writer that drains the tap after each result finds it there.
-            if let Some(tap) = &stage.tap {
-                match tap.tx.try_send(frame) {
+            if let (Some(tap), Some(image)) = (&stage.tap, image) {
+                match tap.tx.try_send(image) {
                     Ok(()) => {}
                     Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => {
                         tap.dropped.fetch_add(1, Ordering::Relaxed);
@@ -350,4 +359,46 @@ pub fn spawn_vision(
         frames.close();
         result
     })
+}
+
+/// What the live view and the recording show of one frame: the frame as it
+/// came (Bayer frames stay Bayer) and the marker points in its raw pixels.
+fn live_image(
+    pipeline: &Pipeline,
+    frame: &Frame,
+    measured: &Result<(Measurement, Option<Frame>), String>,
+) -> crate::live::LiveImage {
+    let chain = pipeline.chain();
+    let k = chain.pinhole();
+    let m = measured.as_ref().ok().map(|(m, _)| m);
+    // A detected point is an ideal pixel of the measuring camera: back to a
+    // ray in that camera, then through the chain to the frame's pixels.
+    let detected_px = m
+        .map(|m| {
+            m.marker_points
+                .iter()
+                .filter_map(|p| {
+                    let ray = nalgebra::Point3::new(
+                        (p.ideal_px.x - k.cx) / k.fx,
+                        (p.ideal_px.y - k.cy) / k.fy,
+                        1.0,
+                    );
+                    chain.raw_from_cam(&ray)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let reprojected_px = m
+        .and_then(|m| m.cam_from_rcv)
+        .map(|pose| pipeline.layout().leds_m.iter().filter_map(|p| chain.raw_from_cam(&(pose * p))).collect())
+        .unwrap_or_default();
+    crate::live::LiveImage {
+        frame: frame.clone(),
+        status: m.map_or(TrackStatus::Lost, |m| m.status),
+        markers: m.map_or(0, |m| m.markers),
+        rms_px: m.map_or(f64::NAN, |m| m.rms_px),
+        detected_px,
+        reprojected_px,
+        roi: m.and_then(|m| m.roi).map(|r| [r.x, r.y, r.width, r.height]),
+    }
 }
