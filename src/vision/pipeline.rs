@@ -43,6 +43,15 @@ use super::{CvContext, MarkerLayout, VisionConfig, VisionError};
 use crate::calibration::CameraModel;
 use crate::camera::{Frame, PixelFormat};
 
+/// The largest change of range, as a fraction of the last range, that a
+/// pose tracked from fewer than `acquire_min_leds` LEDs may show. The last
+/// pose is at most `hold_max_frames` (15, half a second at 30 frames/s)
+/// old, and in the shipped scenarios the camera's range to the receiver
+/// changes by at most about 0.6 m/s (the rig's and the loop's telemetry), so
+/// the true step is under 0.3 m, 3.3 % at the 9 m docking range; 10 % leaves
+/// room for the measurement's own noise and faster approaches.
+const SPARSE_TRACK_MAX_RANGE_STEP: f64 = 0.10;
+
 /// The state a measurement reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TrackStatus {
@@ -444,6 +453,7 @@ impl Pipeline {
             .collect();
         let solved = if tracking {
             self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
+                .filter(|s| self.plausible_step(prior, s))
         } else {
             self.rejected.set(AcquireReport::default());
             let (solved, mut report) = self.acquire(prior, &points, &weights);
@@ -453,6 +463,26 @@ impl Pipeline {
             solved
         };
         Ok((solved, blobs))
+    }
+
+    /// Whether a tracked pose from fewer LEDs than a lock needs is one the
+    /// receiver can have reached from the last pose: its range within
+    /// [`SPARSE_TRACK_MAX_RANGE_STEP`] of the last one. Four nearly coplanar
+    /// LEDs fit a second pose that trades range for tilt with a small
+    /// residual (seen on the rig at low frame rates: 4 LEDs matched, the
+    /// range 18 % short, 11 px from the true LEDs); five or more do not.
+    fn plausible_step(&self, last: &Isometry3<f64>, s: &Solved) -> bool {
+        if s.used >= self.cfg.acquire_min_leds {
+            return true;
+        }
+        let (r_last_m, r_m) = (last.translation.vector.norm(), s.pose.translation.vector.norm());
+        let ok = (r_m - r_last_m).abs() <= SPARSE_TRACK_MAX_RANGE_STEP * r_last_m;
+        if !ok {
+            let mut seen = self.rejected.get();
+            seen.note(s.used, Some(s.rms_px));
+            self.rejected.set(seen);
+        }
+        ok
     }
 
     /// Undistorted predicted pixels of every LED.
