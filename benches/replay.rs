@@ -1,6 +1,6 @@
 //! Replay throughput: reading a 700x540 BGR8 MCAP recording (our recorder's
-//! format: ROS 2 Image in CDR, zstd chunks) as fast as possible. The issue
-//! asks for more than 1000 frames/s on the 2-core CI machine. Two recordings:
+//! format: ROS 2 Image in CDR, zstd chunks) as fast as possible. The target
+//! is more than 1000 frames/s on a 2-core machine. Two recordings:
 //! "rendered" (a clean moving gradient, like the synthetic camera's frames)
 //! and "noisy" (the same with 3 bits of noise in every byte, the worst case
 //! for any compressor).

@@ -8,7 +8,7 @@
 #     kill $FGFS_PID $DBUS_PID $XVFB_PID
 # On failure it stops what it started, prints the log tail and exits 1.
 #
-# Why each piece (reference/flightgear-mp.md §5, checked live on 2020.3.16):
+# Why each piece (docs/flightgear-mp.md, checked live on 2020.3.16):
 # - fgfs aborts without a session bus (screensaver_control.cxx), so it runs
 #   under dbus-run-session;
 # - there is no off-screen renderer in 2020.3, so it needs an X server, and

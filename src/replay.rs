@@ -1,7 +1,7 @@
 //! `aar-hil replay`: the vision pipeline over a recording or an image folder,
 //! one telemetry row per frame.
 //!
-//! The CSV's first columns are fixed by issue 5:
+//! The CSV's first columns are fixed (`tests/vision_replay.rs` reads them):
 //! `frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz` — status `tracking`,
 //! `held` or `lost`, markers the number of matched LEDs, t (m) and r (a
 //! Rodrigues vector, rad) of `cam_from_rcv` (empty when lost). Then

@@ -14,7 +14,8 @@ use aar_hil::calibration::model_file::{self, ModelFormat};
 
 /// OpenCV's reference calibration of the 13 files (findChessboardCorners,
 /// cornerSubPix with an 11x11 half-window, calibrateCamera with 5
-/// coefficients), as quoted in issue #4. Not computed by this code.
+/// coefficients), run outside this repository and kept here as the target.
+/// Not computed by this code.
 const REF_FX: f64 = 536.07;
 const REF_FY: f64 = 536.02;
 const REF_CX: f64 = 342.37;

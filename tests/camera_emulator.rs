@@ -242,7 +242,7 @@ fn json_u64(line: &str, key: &str) -> u64 {
     rest[..rest.find(|c: char| !c.is_ascii_digit()).unwrap_or(rest.len())].parse().unwrap()
 }
 
-/// The acceptance figure: 60 s at 30 fps, 1292x964 BayerRG8, no frame dropped in the recorder.
+/// The recorder's acceptance figure: 60 s at 30 fps, 1292x964 BayerRG8, no frame dropped in the recorder.
 #[test]
 fn sixty_seconds_of_bayer_at_30_fps_record_without_a_drop() {
     let _lock = lock_emulator();

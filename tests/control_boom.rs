@@ -64,7 +64,7 @@ fn step_responses_settle_without_saturation() {
     for (channel, step) in [(0, 1f64.to_radians()), (1, 1f64.to_radians()), (2, 0.3)] {
         let s = step_response(&c.boom, trim, cfg.world.airspeed_mps, c.dt_s, channel, step, 10.0).unwrap();
         eprintln!("channel {channel}: {s:?}");
-        // Shared reference control.md §5 T3: overshoot <= 10 %, 2 % settling
+        // docs/control-constants.md: overshoot <= 10 %, 2 % settling
         // <= 3 s for the angles and <= 2 s for the telescope.
         assert!(s.overshoot_pct <= 10.0, "channel {channel}: overshoot {} %", s.overshoot_pct);
         let settle_max = if channel < 2 { 3.0 } else { 2.0 };

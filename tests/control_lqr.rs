@@ -1,5 +1,5 @@
-//! The DARE solver against known solutions (shared reference control.md
-//! §3.3, computed there with SciPy) and on random stabilisable systems.
+//! The DARE solver against known solutions (`docs/control-constants.md`,
+//! computed with SciPy) and on random stabilisable systems.
 
 use aar_hil::control::lqr::{c2d_zoh, dare_residual, solve_dare, spectral_radius};
 use aar_hil::control::noise::Gaussian;

@@ -141,7 +141,7 @@ fn dryden_statistics_at_dt_0_05() {
 #[test]
 fn autocorrelation_matches_the_8785c_forms() {
     // R_u(ξ) = σ² e^(−ξ/L); R_w(ξ) = σ² (1 − ξ/(2L)) e^(−ξ/L): at ξ = L,
-    // e^-1 = 0.368 and 0.184 (shared reference control.md §1.1).
+    // e^-1 = 0.368 and 0.184 (docs/control-constants.md).
     let dt = 0.02;
     let tau = L / V;
     let n = (1200.0 * tau / dt) as usize;

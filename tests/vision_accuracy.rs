@@ -1,5 +1,5 @@
 //! Accuracy of the whole pipeline on approach footage rendered by the
-//! synthetic camera (issue 5): 31 m down to 9 m, 700x540, 41° hfov, sensor
+//! synthetic camera: 31 m down to 9 m, 700x540, 41° hfov, sensor
 //! noise, lens distortion, the seven shipped LEDs (~1.9 m spread); once
 //! clean and once with a red beacon and a sun glint in view.
 //!

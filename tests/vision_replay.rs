@@ -19,7 +19,7 @@ fn write_png(path: &Path, data: &[u8], w: i32, h: i32) {
 }
 
 #[test]
-fn replay_writes_one_row_per_frame_with_the_issue_columns() {
+fn replay_writes_one_row_per_frame_with_the_fixed_columns() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     std::fs::create_dir(&frames).unwrap();

@@ -5,7 +5,7 @@
 //! pattern by the second and third pixels of the *second* row, so RGGB is
 //! `COLOR_BayerBG2BGR` (46), not `COLOR_BayerRG2BGR` (which swaps red and blue);
 //! `COLOR_BayerRGGB2BGR` is the same value under an unambiguous name, and it is
-//! the one used here (shared reference `aravis.md` §5).
+//! the one used here (`docs/aravis.md`, "Demosaicing BayerRG8").
 
 use opencv::core::Mat;
 use opencv::imgproc;

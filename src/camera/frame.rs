@@ -12,7 +12,7 @@ pub enum PixelFormat {
     Mono8,
     /// One byte per pixel, Bayer mosaic whose first row starts R G R G
     /// (GenICam `BayerRG8`; OpenCV names this pattern by its second row: see
-    /// `reference/aravis.md` §5 for the conversion code).
+    /// `docs/aravis.md`, "Demosaicing BayerRG8").
     BayerRg8,
     /// Three bytes per pixel, blue, green, red (OpenCV's native order).
     Bgr8,

@@ -25,7 +25,7 @@
 //! A22 and A44 (aerodynamic damping) are not in the paper's matrix, which
 //! has zeros there; they are kept as parameters (0 reproduces the paper).
 //! Every coefficient is an order-of-magnitude assumption from assumed boom
-//! geometry (shared reference control.md §2): the paper gives the symbolic
+//! geometry (`docs/control-constants.md`): the paper gives the symbolic
 //! form only. The actuators are first-order lags with rate and position
 //! limits; the telescope has a speed limit and its stroke.
 

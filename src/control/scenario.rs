@@ -56,9 +56,10 @@ pub struct ScenarioConfig {
     pub docking_speed_mps: f64,
     /// How far past the measured receptacle the telescope is commanded, m.
     pub overtravel_m: f64,
-    /// Contact: tip within this distance of the receptacle, m (issue: 0.20).
+    /// Contact: tip within this distance of the receptacle, m (0.20: the
+    /// paper's docking accuracy, `docs/control-constants.md`).
     pub contact_radius_m: f64,
-    /// Contact: closure rate at most this, m/s (issue: 1.5).
+    /// Contact: closure rate at most this, m/s (1.5, `docs/control-constants.md`).
     pub max_closure_mps: f64,
     /// Contact must be held this long for the docking to count, s.
     pub contact_hold_s: f64,

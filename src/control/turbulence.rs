@@ -472,7 +472,7 @@ mod tests {
 
     #[test]
     fn exceedance_sigmas_at_4000_m_match_the_reference_interpolation() {
-        // control.md §1.2: 1.56 / 2.60 / 6.85 m/s at 13,123 ft.
+        // docs/control-constants.md: 1.56 / 2.60 / 6.85 m/s at 13,123 ft.
         assert!((TurbulenceLevel::Light.sigma_mps(4000.0) - 1.5625).abs() < 2e-3);
         assert!((TurbulenceLevel::Moderate.sigma_mps(4000.0) - 2.599).abs() < 2e-3);
         assert!((TurbulenceLevel::Severe.sigma_mps(4000.0) - 6.852).abs() < 2e-3);

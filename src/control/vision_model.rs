@@ -2,7 +2,7 @@
 //! until the real pipeline feeds [`RelativePoseMeasurement`]s.
 //!
 //! # Where the figures come from
-//! The model is the closed form of the shared reference vision.md §2.3,
+//! The model is the closed form of `docs/vision-measurements.md`,
 //!
 //!   σ_range ≈ Z² σ_px / (f r √(N/2)),   σ_lateral ≈ Z σ_px / (f √N),
 //!
@@ -35,7 +35,7 @@ pub struct VisionModelConfig {
     pub frame_rate_hz: f64,
     /// Exposure-to-pose latency, s.
     pub latency_s: f64,
-    /// Centroid noise, px (vision.md §2.1: 0.5).
+    /// Centroid noise, px (0.5 in `docs/vision-measurements.md`).
     pub pixel_sigma_px: f64,
     /// Focal length, px (41° over 700 px: 936.1).
     pub focal_px: f64,
@@ -181,7 +181,7 @@ mod tests {
 
     #[test]
     fn noise_matches_the_reference_closed_form() {
-        // vision.md §2.3: Z = 10 m gives σ_Z ≈ 0.095 m.
+        // docs/vision-measurements.md: Z = 10 m gives σ_Z ≈ 0.095 m.
         let s = cfg().sigma_cam_m(10.0);
         assert!((s.z - 0.0954).abs() < 1e-3, "{s:?}");
         let mut m = VisionModel::new(&cfg(), 4);

@@ -2,7 +2,7 @@
 //!
 //! Each aircraft always carries the same property set, in the same order:
 //! FlightGear only interpolates properties between packets whose id lists
-//! match (`reference/flightgear-mp.md` §4.3).
+//! match (`docs/flightgear-mp.md`, "Time and lag").
 //!
 //! The tanker's boom travels in generic slots (documented in
 //! `flightgear/README.md`, the one place a FlightGear-side model reads them):

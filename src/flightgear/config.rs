@@ -59,8 +59,8 @@ pub struct WindowConfig {
     /// Time from an MP packet sent to the captured frame that shows it, s.
     /// A measurement is taken to be valid this long before it arrived.
     /// Measured with FlightGear 2020.3 under Xvfb at `--fps 30`
-    /// (tests/fg_scene_live.rs): median 96 ms on a quiet machine, 142 ms
-    /// with the machine loaded.
+    /// (tests/fg_scene_live.rs prints the median; about 0.1 s, more when the
+    /// machine is loaded).
     pub latency_s: f64,
 }
 

@@ -3,7 +3,7 @@
 //! Pure byte work, no sockets: [`encode_position`] writes one datagram into a
 //! reused buffer, [`decode`] reads any byte string into a [`Message`] or an
 //! [`MpError`] and never panics. Offsets, magic numbers and the receiver's
-//! rules are those of `reference/flightgear-mp.md` (§1–§4), which was checked
+//! rules are those of `docs/flightgear-mp.md`, which was checked
 //! against a live fgfs 2020.3.16. All multi-byte fields are big-endian (XDR).
 //!
 //! Layout of a position datagram:
@@ -436,7 +436,7 @@ fn c_str(field: &[u8]) -> String {
 }
 
 /// Decodes one datagram, applying the acceptance checks of a FlightGear
-/// receiver (`reference/flightgear-mp.md` §4.1). Total: every input gives a
+/// receiver (`docs/flightgear-mp.md`, "What a receiver checks"). Total: every input gives a
 /// value or an error.
 pub fn decode(bytes: &[u8]) -> Result<Message, MpError> {
     if bytes.len() <= HEADER_LEN {

@@ -1,7 +1,7 @@
 //! The multiplayer property-id table of FlightGear 2020.3 (`sIdPropertyList`
 //! in `src/MultiPlayer/multiplaymgr.cxx`; identical on `next`), as facts:
 //! each id's property type and the form protocol V2 transmits it in.
-//! Summarised in `reference/flightgear-mp.md` §3.3.
+//! Summarised in `docs/flightgear-mp.md` ("Properties").
 //!
 //! The decoder needs this to know how long a classic value is (strings) and
 //! how to scale a packed short; the encoder needs it to pick the wire form.

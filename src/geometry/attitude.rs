@@ -2,7 +2,7 @@
 //!
 //! FlightGear's multiplayer position message carries orientation as an
 //! angle-axis vector of the rotation from the ECEF frame to the body frame
-//! (`reference/flightgear-mp.md` §2.1, from `multiplaymgr.cxx` `Send()` and
+//! (`docs/flightgear-mp.md`, "Orientation", from `multiplaymgr.cxx` `Send()` and
 //! SimGear's `SGQuat`). The derivation, in Hamilton quaternions:
 //!
 //! 1. q_ec2hl = Rz(λ) · Ry(−π/2 − φ): ECEF to the local horizontal frame
@@ -108,7 +108,7 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    /// `reference/flightgear-mp.md` §2.1: position, heading/pitch/roll, and the
+    /// `docs/flightgear-mp.md`, "Orientation": position, heading/pitch/roll, and the
     /// angle-axis vector FlightGear sends (printed there to 1e-6 rad).
     /// (lat°, lon°, alt m, [heading, pitch, roll]°, expected angle-axis rad)
     type Vector = (f64, f64, f64, [f64; 3], [f64; 3]);

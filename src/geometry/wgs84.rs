@@ -126,7 +126,7 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    /// Test vectors from `reference/flightgear-mp.md` §2.1 (computed there with
+    /// Test vectors from `docs/flightgear-mp.md` ("Orientation"; computed with
     /// SimGear's formulas and matched against a live fgfs 2020.3.16).
     const VECTORS: [(f64, f64, f64, [f64; 3]); 4] = [
         (0.0, 0.0, 0.0, [6_378_137.0, 0.0, 0.0]),

@@ -944,7 +944,7 @@ mod tests {
     fn hsi_matches_the_paper_and_wraps_around_red() {
         let (h, s, i) = hsi(255, 0, 0);
         assert_eq!((h, s, i), (Some(0.0), 1.0, 1.0));
-        // A blue-tinted red lands near 360° (reference/vision.md §3.2 table).
+        // A blue-tinted red lands near 360° (docs/vision-measurements.md).
         let (h, s, _) = hsi(255, 0, 30);
         assert!((h.unwrap() / 360.0 - 0.983).abs() < 0.001 && s == 1.0, "{h:?}");
         let t = RedTest::new(0.1, 0.9, 0.95);

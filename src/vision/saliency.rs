@@ -33,7 +33,8 @@
 //! Ī = Σ N(I(c,s)), C̄ = Σ [N(RG(c,s)) + N(BY(c,s))], Ō = Σ_θ N(Σ N(O(c,s,θ))),
 //! and the saliency map S = (N(Ī) + N(C̄) + N(Ō))/3 at level 4.
 //!
-//! Speed (issue 5: at most 1.5 ms per 700x540 frame on one core). The steps
+//! Speed (the budget is 1.5 ms per 700x540 frame on one core; the `saliency`
+//! case of `cargo bench --bench vision` measures it). The steps
 //! are fused so that every level-2 map is read a small number of times: the
 //! interpolation, difference and area mean of a feature map are one pass
 //! over the centre's rows ([`centre_surround`]); N(.) only measures its gain
@@ -41,10 +42,10 @@
 //! added into its conspicuity map. All image buffers are allocated on the
 //! first frame (and again only if the frame size changes), none per frame.
 //! `tests` check the result against the plain step-by-step computation.
-//! Measured (`cargo bench --bench vision`, 700x540, one OpenCV thread, this
-//! 2-core Xeon at load ≈ 2): median 1.07 ms; the step-by-step version took
-//! 1.81 ms. Of the 1.07 ms, by timing the OpenCV calls alone, the two 8-bit
-//! `pyrDown`s to level 2 are ≈ 0.36 ms and the Gabor filters ≈ 0.15 ms.
+//! `cargo bench --bench vision` prints the median on the machine at hand;
+//! the fused form took about 60 % of the step-by-step one's time, and of what
+//! remains the two 8-bit `pyrDown`s to level 2 and the Gabor filters are the
+//! largest parts.
 //!
 //! Region of interest. Winner-take-all without the neuron dynamics (which
 //! only matter for scan paths): the winner is the maximum of S; the region is

@@ -15,7 +15,7 @@
 //! E never increases. The loop stops when the relative decrease of E falls
 //! below `tolerance` or at `max_iterations`. On the refuelling geometry (a
 //! ~2 m constellation at 9-31 m, close to weak perspective) it converges
-//! slowly, hundreds of iterations to 1e-12 (reference/vision.md §0.4), which
+//! slowly, hundreds of iterations to 1e-12 (docs/vision-measurements.md), which
 //! is why the pipeline uses it only to initialise GLSDC at acquisition.
 
 use nalgebra::{Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
