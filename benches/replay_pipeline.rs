@@ -1,7 +1,7 @@
 //! Replay through the whole measurement pipeline, as fast as possible:
 //! `aar_hil::replay::run` (MCAP reader → Itti saliency → LEDs → matching →
 //! GLSDC → telemetry CSV) over 300 synthetic 700x540 BGR8 approach frames
-//! with the red beacon and the sun glint in view. Issue 7 asks for at least
+//! with the red beacon and the sun glint in view. The target is at least
 //! 300 frames/s.
 //!
 //! Baseline in the same run: reading the same recording without the vision

@@ -1,7 +1,7 @@
 //! Per-frame cost of the vision pipeline on a 700x540 BGR frame, on one core
 //! (OpenCV is pinned to one thread), with a baseline measured in the same run.
 //!
-//! Run: `cargo bench --bench vision`. Issue 5's budget: whole pipeline median
+//! Run: `cargo bench --bench vision`. The budget: whole pipeline median
 //! ≤ 3 ms, saliency ≤ 1.5 ms of it.
 //!
 //! Benchmarks:
