@@ -31,6 +31,7 @@
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them; the
 //!   marker detectors compared in the loop (`aar-hil compare`).
 //! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
+//! - [`json_line`]: how the commands' one-line JSON summaries round their figures.
 //! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
 //! - [`batch`]: the digital simulation in simulated time, the vision pipeline in the loop
 //!   (`montecarlo --vision pipeline`).
@@ -47,6 +48,7 @@ pub mod daemon;
 pub mod emulator;
 pub mod flightgear;
 pub mod geometry;
+pub mod json_line;
 pub mod live;
 pub mod notify;
 pub mod replay;

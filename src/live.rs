@@ -84,8 +84,8 @@ pub fn parse_listen(s: &str) -> Result<(String, u16), String> {
     Ok((host.to_string(), port))
 }
 
-/// What the live thread has done.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// What the live thread has done: the `foxglove` object of a summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct LiveCounts {
     /// Camera images published.
     pub images: u64,

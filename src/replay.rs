@@ -68,8 +68,8 @@ pub struct ReplayJob {
     pub pace: Pace,
 }
 
-/// Counts of one replay.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// Counts of one replay (the first keys of `aar-hil replay`'s summary line).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct ReplaySummary {
     pub frames: u64,
     pub tracking: u64,

@@ -1,7 +1,9 @@
 //! Per-frame telemetry: one record per processed frame, written as CSV.
 //!
-//! The column names are declared here once, and the writer, the report and
-//! the tests all use them, so a renamed column cannot silently drop a plot.
+//! The fields are declared here once ([`FIELDS`]): the CSV header, the CSV
+//! rows and the MCAP record schema all follow from that list, and the report
+//! and the tests read columns by those names, so a renamed column cannot
+//! silently drop a plot.
 //! Empty cells mean "not known" (no truth in replay, no pose when lost).
 //! The first ten columns are the measurement itself, in the order the replay
 //! interface promises: `frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz`
@@ -55,46 +57,198 @@ pub struct FrameRecord {
     pub tanker_cmd_mps2: Option<[f64; 3]>,
 }
 
-/// Column names, in file order.
-pub const COLUMNS: [&str; 37] = [
-    "frame",
-    "stamp_ns",
-    "status",
-    "markers",
-    "tx",
-    "ty",
-    "tz",
-    "rx",
-    "ry",
-    "rz",
-    "true_tx",
-    "true_ty",
-    "true_tz",
-    "true_rx",
-    "true_ry",
-    "true_rz",
-    "err_x_m",
-    "err_y_m",
-    "err_z_m",
-    "marker_error_px",
-    "t_s",
-    "latency_ms",
-    "vision_ms",
-    "scenario",
-    "distance_m",
-    "boom_elevation_deg",
-    "boom_azimuth_deg",
-    "boom_extension_m",
-    "cmd_elevation_deg",
-    "cmd_azimuth_deg",
-    "cmd_extension_m",
-    "contact",
-    "pose_error_m",
-    "queue_ms",
-    "cmd_tanker_ax_mps2",
-    "cmd_tanker_ay_mps2",
-    "cmd_tanker_az_mps2",
+/// What kind of value a [`Field`] holds, which fixes its CSV cells and its
+/// JSON Schema.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A whole number, always present.
+    Integer,
+    /// `tracking`, `held` or `lost`.
+    Status,
+    /// A number; an empty cell / `null` when not known.
+    Number,
+    /// Text; an empty cell / `null` when not known.
+    Text,
+    /// `1`/`0` in the CSV, a boolean in JSON; empty / `null` when not known.
+    Flag,
+    /// Numbers of a fixed count, one CSV column each; an array in JSON.
+    Numbers,
+}
+
+/// One cell group of a record as the CSV writer sees it.
+enum Cell<'a> {
+    Integer(u64),
+    Text(&'a str),
+    /// Written only when finite.
+    Number(Option<f64>),
+    /// Written as it formats, NaN included.
+    Unfiltered(Option<f64>),
+    Flag(Option<bool>),
+    /// Up to six numbers, as many written as the field has columns.
+    Numbers(Option<[f64; 6]>),
+}
+
+/// One field of the telemetry: its JSON key, its CSV columns, what it holds
+/// and how to read it off a [`FrameRecord`]. [`FIELDS`] is the one list the
+/// CSV header, the CSV rows and the MCAP record schema are made from.
+pub struct Field {
+    /// Its key in the JSON record (MCAP, live view); `None` for a CSV column
+    /// computed from other fields.
+    pub key: Option<&'static str>,
+    /// Its CSV columns, in file order: one, or one per array element.
+    pub columns: &'static [&'static str],
+    pub kind: Kind,
+    /// What it holds, with units: the schema's description.
+    pub description: &'static str,
+    cell: for<'a> fn(&'a FrameRecord) -> Cell<'a>,
+}
+
+/// Three numbers in the six slots of [`Cell::Numbers`].
+fn three(a: Option<[f64; 3]>) -> Cell<'static> {
+    Cell::Numbers(a.map(|[x, y, z]| [x, y, z, 0.0, 0.0, 0.0]))
+}
+
+/// Every field of a record, in CSV column order.
+pub const FIELDS: [Field; 19] = [
+    Field {
+        key: Some("frame"),
+        columns: &["frame"],
+        kind: Kind::Integer,
+        description: "frame id from the source",
+        cell: |r| Cell::Integer(r.frame),
+    },
+    Field {
+        key: Some("stamp_ns"),
+        columns: &["stamp_ns"],
+        kind: Kind::Integer,
+        description: "exposure timestamp, ns",
+        cell: |r| Cell::Integer(r.stamp_ns),
+    },
+    Field {
+        key: Some("status"),
+        columns: &["status"],
+        kind: Kind::Status,
+        description: "tracking, held or lost",
+        cell: |r| Cell::Text(&r.status),
+    },
+    Field {
+        key: Some("markers"),
+        columns: &["markers"],
+        kind: Kind::Integer,
+        description: "matched LEDs",
+        cell: |r| Cell::Integer(u64::from(r.markers)),
+    },
+    Field {
+        key: Some("pose"),
+        columns: &["tx", "ty", "tz", "rx", "ry", "rz"],
+        kind: Kind::Numbers,
+        description: "measured cam_from_rcv: tx, ty, tz (m), rx, ry, rz (Rodrigues, rad)",
+        cell: |r| Cell::Numbers(r.pose),
+    },
+    Field {
+        key: Some("true_pose"),
+        columns: &["true_tx", "true_ty", "true_tz", "true_rx", "true_ry", "true_rz"],
+        kind: Kind::Numbers,
+        description: "true cam_from_rcv, where known: tx, ty, tz (m), rx, ry, rz (rad)",
+        cell: |r| Cell::Numbers(r.true_pose),
+    },
+    Field {
+        key: None,
+        columns: &["err_x_m", "err_y_m", "err_z_m"],
+        kind: Kind::Numbers,
+        description: "position error, measured - true, m (paper eq. 44)",
+        cell: |r| three(r.error_m()),
+    },
+    Field {
+        key: Some("marker_error_px"),
+        columns: &["marker_error_px"],
+        kind: Kind::Number,
+        description: "mean LED reprojection gap between measured and true pose, px",
+        cell: |r| Cell::Number(r.marker_error_px),
+    },
+    Field {
+        key: Some("t_s"),
+        columns: &["t_s"],
+        kind: Kind::Number,
+        description: "simulation time, s",
+        cell: |r| Cell::Number(r.t_s),
+    },
+    Field {
+        key: Some("latency_ms"),
+        columns: &["latency_ms"],
+        kind: Kind::Number,
+        description: "frame arrival to the control command computed from it, ms",
+        cell: |r| Cell::Number(r.latency_ms),
+    },
+    Field {
+        key: Some("vision_ms"),
+        columns: &["vision_ms"],
+        kind: Kind::Number,
+        description: "time in the vision pipeline, ms",
+        cell: |r| Cell::Number(r.vision_ms),
+    },
+    Field {
+        key: Some("scenario"),
+        columns: &["scenario"],
+        kind: Kind::Text,
+        description: "scenario state",
+        cell: |r| Cell::Text(r.scenario.as_deref().unwrap_or("")),
+    },
+    Field {
+        key: Some("distance_m"),
+        columns: &["distance_m"],
+        kind: Kind::Number,
+        description: "tanker boom pivot to receptacle distance, m",
+        cell: |r| Cell::Number(r.distance_m),
+    },
+    Field {
+        key: Some("boom"),
+        columns: &["boom_elevation_deg", "boom_azimuth_deg", "boom_extension_m"],
+        kind: Kind::Numbers,
+        description: "boom elevation, azimuth (deg), extension (m)",
+        cell: |r| three(r.boom),
+    },
+    Field {
+        key: Some("boom_cmd"),
+        columns: &["cmd_elevation_deg", "cmd_azimuth_deg", "cmd_extension_m"],
+        kind: Kind::Numbers,
+        description: "boom commands: elevation, azimuth (deg), extension (m)",
+        cell: |r| three(r.boom_cmd),
+    },
+    Field {
+        key: Some("contact"),
+        columns: &["contact"],
+        kind: Kind::Flag,
+        description: "boom tip in contact",
+        cell: |r| Cell::Flag(r.contact),
+    },
+    Field {
+        key: None,
+        columns: &["pose_error_m"],
+        kind: Kind::Number,
+        description: "length of the position error, m",
+        cell: |r| Cell::Unfiltered(r.error_m().map(|e| (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt())),
+    },
+    Field {
+        key: Some("queue_ms"),
+        columns: &["queue_ms"],
+        kind: Kind::Number,
+        description: "frame arrival to the start of its vision (hand-over wait), ms",
+        cell: |r| Cell::Number(r.queue_ms),
+    },
+    Field {
+        key: Some("tanker_cmd_mps2"),
+        columns: &["cmd_tanker_ax_mps2", "cmd_tanker_ay_mps2", "cmd_tanker_az_mps2"],
+        kind: Kind::Numbers,
+        description: "tanker stationkeeping command (APF acceleration), tanker frame x fwd, y right, z down, m/s^2",
+        cell: |r| three(r.tanker_cmd_mps2),
+    },
 ];
+
+/// Column names, in file order.
+pub fn columns() -> impl Iterator<Item = &'static str> {
+    FIELDS.iter().flat_map(|f| f.columns.iter().copied())
+}
 
 impl FrameRecord {
     /// The position error (measured − true), m, per axis (paper eq. 44).
@@ -112,41 +266,34 @@ impl FrameRecord {
             }
             out.push(',');
         }
-        let _ = write!(out, "{},{},{},{},", self.frame, self.stamp_ns, self.status, self.markers);
-        for i in 0..6 {
-            num(out, self.pose.map(|p| p[i]));
-        }
-        for i in 0..6 {
-            num(out, self.true_pose.map(|p| p[i]));
-        }
-        let err = self.error_m();
-        for i in 0..3 {
-            num(out, err.map(|e| e[i]));
-        }
-        num(out, self.marker_error_px);
-        num(out, self.t_s);
-        num(out, self.latency_ms);
-        num(out, self.vision_ms);
-        out.push_str(self.scenario.as_deref().unwrap_or(""));
-        out.push(',');
-        num(out, self.distance_m);
-        for i in 0..3 {
-            num(out, self.boom.map(|b| b[i]));
-        }
-        for i in 0..3 {
-            num(out, self.boom_cmd.map(|b| b[i]));
-        }
-        if let Some(c) = self.contact {
-            out.push_str(if c { "1" } else { "0" });
-        }
-        out.push(',');
-        if let Some(e) = err {
-            let _ = write!(out, "{}", (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt());
-        }
-        out.push(',');
-        num(out, self.queue_ms);
-        for i in 0..3 {
-            num(out, self.tanker_cmd_mps2.map(|a| a[i]));
+        for field in &FIELDS {
+            match (field.cell)(self) {
+                Cell::Integer(n) => {
+                    let _ = write!(out, "{n},");
+                }
+                Cell::Text(t) => {
+                    out.push_str(t);
+                    out.push(',');
+                }
+                Cell::Number(v) => num(out, v),
+                Cell::Unfiltered(v) => {
+                    if let Some(v) = v {
+                        let _ = write!(out, "{v}");
+                    }
+                    out.push(',');
+                }
+                Cell::Flag(f) => {
+                    if let Some(f) = f {
+                        out.push_str(if f { "1" } else { "0" });
+                    }
+                    out.push(',');
+                }
+                Cell::Numbers(a) => {
+                    for i in 0..field.columns.len() {
+                        num(out, a.map(|a| a[i]));
+                    }
+                }
+            }
         }
         out.pop(); // the last separator
         out.push('\n');
@@ -162,7 +309,7 @@ pub struct CsvWriter<W: Write> {
 impl<W: Write> CsvWriter<W> {
     /// Writes the header line.
     pub fn new(mut out: W) -> io::Result<Self> {
-        writeln!(out, "{}", COLUMNS.join(","))?;
+        writeln!(out, "{}", columns().collect::<Vec<_>>().join(","))?;
         Ok(Self { out, line: String::with_capacity(512) })
     }
 
@@ -254,7 +401,7 @@ mod tests {
     fn header_and_line_have_the_same_width() {
         let mut line = String::new();
         FrameRecord::default().write_csv_line(&mut line);
-        assert_eq!(line.trim_end().split(',').count(), COLUMNS.len());
+        assert_eq!(line.trim_end().split(',').count(), columns().count());
         let full = FrameRecord {
             frame: 3,
             stamp_ns: 99,
@@ -276,7 +423,7 @@ mod tests {
         };
         line.clear();
         full.write_csv_line(&mut line);
-        assert_eq!(line.trim_end().split(',').count(), COLUMNS.len());
+        assert_eq!(line.trim_end().split(',').count(), columns().count());
     }
 
     #[test]

@@ -36,7 +36,10 @@ use foxglove::messages::{
     CameraCalibration, CompressedImage, FrameTransforms, ImageAnnotations, PoseInFrame,
 };
 
-use super::FrameRecord;
+use serde::Serialize;
+use serde_json::json;
+
+use super::{FIELDS, Field, FrameRecord, Kind};
 use crate::calibration::CameraModel;
 use crate::camera::Frame;
 use crate::camera::recorder::{CameraChannels, wall_clock_ns_at, write_options};
@@ -100,50 +103,48 @@ pub struct McapCounts {
 }
 
 /// The JSON Schema (draft 2020-12) of a record on [`TELEMETRY_TOPIC`]: the
-/// fields of [`FrameRecord`], with their units. `null` where the CSV has an
+/// keyed fields of [`FIELDS`], with their units. `null` where the CSV has an
 /// empty cell.
 #[must_use]
 pub fn record_schema() -> String {
-    fn num(desc: &str) -> String {
-        format!(r#"{{"type":["number","null"],"description":"{desc}"}}"#)
+    /// The schema object, its properties in field order.
+    #[derive(Serialize)]
+    struct Schema {
+        #[serde(rename = "$schema")]
+        dialect: &'static str,
+        title: &'static str,
+        #[serde(rename = "type")]
+        kind: &'static str,
+        #[serde(serialize_with = "properties")]
+        properties: (),
+        required: Vec<&'static str>,
     }
-    fn arr(n: usize, desc: &str) -> String {
-        format!(
-            r#"{{"type":["array","null"],"items":{{"type":"number"}},"minItems":{n},"maxItems":{n},"description":"{desc}"}}"#
-        )
+    fn properties<S: serde::Serializer>((): &(), s: S) -> Result<S::Ok, S::Error> {
+        s.collect_map(FIELDS.iter().filter_map(|f| Some((f.key?, property(f)))))
     }
-    let props = [
-        ("frame", r#"{"type":"integer","description":"frame id from the source"}"#.to_string()),
-        ("stamp_ns", r#"{"type":"integer","description":"exposure timestamp, ns"}"#.to_string()),
-        ("status", r#"{"enum":["tracking","held","lost"]}"#.to_string()),
-        ("markers", r#"{"type":"integer","description":"matched LEDs"}"#.to_string()),
-        ("pose", arr(6, "measured cam_from_rcv: tx, ty, tz (m), rx, ry, rz (Rodrigues, rad)")),
-        ("true_pose", arr(6, "true cam_from_rcv, where known: tx, ty, tz (m), rx, ry, rz (rad)")),
-        ("marker_error_px", num("mean LED reprojection gap between measured and true pose, px")),
-        ("t_s", num("simulation time, s")),
-        ("latency_ms", num("frame arrival to the control command computed from it, ms")),
-        ("vision_ms", num("time in the vision pipeline, ms")),
-        ("scenario", r#"{"type":["string","null"],"description":"scenario state"}"#.to_string()),
-        ("distance_m", num("tanker boom pivot to receptacle distance, m")),
-        ("boom", arr(3, "boom elevation, azimuth (deg), extension (m)")),
-        ("boom_cmd", arr(3, "boom commands: elevation, azimuth (deg), extension (m)")),
-        ("contact", r#"{"type":["boolean","null"],"description":"boom tip in contact"}"#.to_string()),
-        ("queue_ms", num("frame arrival to the start of its vision (hand-over wait), ms")),
-        (
-            "tanker_cmd_mps2",
-            arr(
-                3,
-                "tanker stationkeeping command (APF acceleration), tanker frame x fwd, y right, z down, m/s^2",
-            ),
-        ),
-    ];
-    let body: Vec<String> = props.iter().map(|(k, v)| format!(r#""{k}":{v}"#)).collect();
-    let required: Vec<String> = props.iter().map(|(k, _)| format!(r#""{k}""#)).collect();
-    format!(
-        r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"{RECORD_SCHEMA_NAME}","type":"object","properties":{{{}}},"required":[{}]}}"#,
-        body.join(","),
-        required.join(",")
-    )
+    fn property(f: &Field) -> serde_json::Value {
+        let d = f.description;
+        match f.kind {
+            Kind::Integer => json!({"type": "integer", "description": d}),
+            Kind::Status => json!({"enum": ["tracking", "held", "lost"], "description": d}),
+            Kind::Number => json!({"type": ["number", "null"], "description": d}),
+            Kind::Text => json!({"type": ["string", "null"], "description": d}),
+            Kind::Flag => json!({"type": ["boolean", "null"], "description": d}),
+            Kind::Numbers => {
+                let n = f.columns.len();
+                json!({"type": ["array", "null"], "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": d})
+            }
+        }
+    }
+    let schema = Schema {
+        dialect: "https://json-schema.org/draft/2020-12/schema",
+        title: RECORD_SCHEMA_NAME,
+        kind: "object",
+        properties: (),
+        required: FIELDS.iter().filter_map(|f| f.key).collect(),
+    };
+    // Strings, numbers and maps with string keys: serialising cannot fail.
+    serde_json::to_string(&schema).unwrap_or_default()
 }
 
 /// Writes telemetry records and camera frames into one MCAP file.

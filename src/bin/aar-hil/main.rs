@@ -280,8 +280,7 @@ fn drive(cfg: Config, opts: DaemonOptions, report: bool) -> ExitCode {
                     Err(e) => eprintln!("warning: report not written: {e}"),
                 }
             }
-            print_line(&summary.to_json());
-            ExitCode::SUCCESS
+            print_json(&summary.to_json())
         }
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -399,4 +398,19 @@ fn connect_view(telnet: &str, model: &CameraModel) -> Result<ViewDriver, ExitCod
 fn print_line(line: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stdout(), "{line}");
+}
+
+/// Prints a command's JSON summary line: success, or exit 1 if it could
+/// not be serialised.
+fn print_json(line: &serde_json::Result<String>) -> ExitCode {
+    match line {
+        Ok(line) => {
+            print_line(line);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: cannot write the summary: {e}");
+            ExitCode::from(1)
+        }
+    }
 }

@@ -1,6 +1,7 @@
 //! `aar-hil record` and `cameras`.
 
 use super::*;
+use aar_hil::json_line::rounded;
 
 #[derive(Args)]
 pub(crate) struct RecordArgs {
@@ -103,37 +104,30 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
     tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");
     let stats = recorder::record(source, recorder, args.duration, &|| shutdown.is_cancelled());
     match stats {
-        Ok(s) => {
-            let counters = camera
-                .as_ref()
-                .map(|c| {
-                    let k = c.counters();
-                    format!(
-                        ",\"camera\":{{\"completed\":{},\"failed\":{},\"underruns\":{},\"missing_packets\":{},\"resent_packets\":{},\"missing_frame_ids\":{},\"dropped_downstream\":{},\"losses\":{}}}",
-                        k.completed,
-                        k.failed,
-                        k.underruns,
-                        k.missing_packets,
-                        k.resent_packets,
-                        k.missing_frame_ids,
-                        k.dropped_downstream,
-                        k.losses
-                    )
-                })
-                .unwrap_or_default();
-            println!(
-                "{{\"frames_written\":{},\"dropped_in_recorder\":{},\"source_errors\":{},\"elapsed_s\":{:.3},\"fps\":{:.2}{counters}}}",
-                s.frames_written,
-                s.dropped_in_recorder,
-                s.source_errors,
-                s.elapsed.as_secs_f64(),
-                s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9)
-            );
-            ExitCode::SUCCESS
-        }
+        Ok(s) => print_json(&serde_json::to_string(&RecordLine {
+            frames_written: s.frames_written,
+            dropped_in_recorder: s.dropped_in_recorder,
+            source_errors: s.source_errors,
+            elapsed_s: rounded(s.elapsed.as_secs_f64(), 3),
+            fps: rounded(s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9), 2),
+            camera: camera.as_ref().map(|c| c.counters()),
+        })),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(1)
         }
     }
+}
+
+/// `record`'s summary line.
+#[derive(serde::Serialize)]
+struct RecordLine {
+    frames_written: u64,
+    dropped_in_recorder: u64,
+    source_errors: u64,
+    elapsed_s: f64,
+    fps: f64,
+    /// The camera's stream counters, when recording from a camera.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    camera: Option<aar_hil::camera::aravis::counters::CounterSnapshot>,
 }

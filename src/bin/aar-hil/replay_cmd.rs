@@ -117,22 +117,19 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
         );
     });
     match result {
-        Ok((s, live)) => {
-            let live = live.map_or(String::new(), |l| {
-                format!(
-                    ",\"foxglove\":{{\"port\":{},\"images\":{},\"dropped\":{}}}",
-                    l.port, l.images, l.dropped
-                )
-            });
-            println!(
-                "{{\"frames\":{},\"tracking\":{},\"held\":{},\"lost\":{},\"errors\":{}{live}}}",
-                s.frames, s.tracking, s.held, s.lost, s.errors
-            );
-            ExitCode::SUCCESS
-        }
+        Ok((counts, foxglove)) => print_json(&serde_json::to_string(&ReplayLine { counts, foxglove })),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
         }
     }
+}
+
+/// `replay`'s summary line: the counts, then what the live view published.
+#[derive(serde::Serialize)]
+struct ReplayLine {
+    #[serde(flatten)]
+    counts: aar_hil::replay::ReplaySummary,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    foxglove: Option<aar_hil::live::LiveCounts>,
 }

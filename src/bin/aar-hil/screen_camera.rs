@@ -4,6 +4,7 @@ use super::*;
 use aar_hil::emulator::pattern_window::PatternWindow;
 use aar_hil::emulator::serve::{self, Scene, ServeOptions};
 use aar_hil::emulator::settings::Settings;
+use aar_hil::json_line::rounded;
 
 #[derive(Args)]
 pub(crate) struct ScreenCameraArgs {
@@ -47,10 +48,15 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> ExitCode {
     };
     let stop = || shutdown.is_cancelled();
     let mut on_ready = |id: &aar_hil::emulator::gige::Identity| {
-        print_line(&format!(
-            "{{\"serving\":\"{}\",\"serial\":\"{}\",\"vendor\":\"{}\",\"model\":\"{}\",\"width\":{},\"height\":{},\"frame_rate_hz\":{}}}",
-            id.interface, id.serial, id.vendor, id.model, id.width, id.height, id.frame_rate_hz
-        ));
+        let _ = print_json(&serde_json::to_string(&ServingLine {
+            serving: &id.interface,
+            serial: &id.serial,
+            vendor: &id.vendor,
+            model: &id.model,
+            width: id.width,
+            height: id.height,
+            frame_rate_hz: id.frame_rate_hz,
+        }));
     };
     let opts = ServeOptions {
         settings,
@@ -66,18 +72,14 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> ExitCode {
         on_ready: &mut on_ready,
     };
     match serve::serve(opts) {
-        Ok(s) => {
-            print_line(&format!(
-                "{{\"rendered\":{},\"served\":{},\"elapsed_s\":{:.3},\"render_fps\":{:.2},\"render_ms_p50\":{:.2},\"render_ms_p99\":{:.2}}}",
-                s.rendered,
-                s.served,
-                s.elapsed_s,
-                s.rendered as f64 / s.elapsed_s.max(1e-9),
-                s.render_ms_p50,
-                s.render_ms_p99
-            ));
-            ExitCode::SUCCESS
-        }
+        Ok(s) => print_json(&serde_json::to_string(&ServedLine {
+            rendered: s.rendered,
+            served: s.served,
+            elapsed_s: rounded(s.elapsed_s, 3),
+            render_fps: rounded(s.rendered as f64 / s.elapsed_s.max(1e-9), 2),
+            render_ms_p50: rounded(s.render_ms_p50, 2),
+            render_ms_p99: rounded(s.render_ms_p99, 2),
+        })),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
@@ -118,15 +120,15 @@ pub(crate) fn run_show_pattern(args: ShowPatternArgs) -> ExitCode {
             });
         }
     };
-    print_line(&format!(
-        "{{\"showing\":\"{}x{}\",\"board\":\"{}\",\"square_px\":{},\"first_corner_px\":[{},{}]}}",
-        window.width,
-        window.height,
-        board.size,
-        board.square_px,
-        board.first_corner_px.0,
-        board.first_corner_px.1
-    ));
+    let shown = serde_json::to_string(&ShowingLine {
+        showing: format!("{}x{}", window.width, window.height),
+        board: board.size.to_string(),
+        square_px: board.square_px,
+        first_corner_px: [board.first_corner_px.0, board.first_corner_px.1],
+    });
+    if print_json(&shown) != ExitCode::SUCCESS {
+        return ExitCode::from(1);
+    }
     // The runtime runs the signal handlers: it lives to the end of the command.
     let (_runtime, shutdown) = match runtime_with_shutdown() {
         Ok(r) => r,
@@ -141,4 +143,36 @@ pub(crate) fn run_show_pattern(args: ShowPatternArgs) -> ExitCode {
         }
     }
     ExitCode::SUCCESS
+}
+
+/// `screen-camera`'s first line: the camera it serves.
+#[derive(serde::Serialize)]
+struct ServingLine<'a> {
+    serving: &'a str,
+    serial: &'a str,
+    vendor: &'a str,
+    model: &'a str,
+    width: u32,
+    height: u32,
+    frame_rate_hz: f64,
+}
+
+/// `screen-camera`'s last line: what it rendered and served.
+#[derive(serde::Serialize)]
+struct ServedLine {
+    rendered: u64,
+    served: u64,
+    elapsed_s: f64,
+    render_fps: f64,
+    render_ms_p50: f64,
+    render_ms_p99: f64,
+}
+
+/// `show-pattern`'s line: the board on screen.
+#[derive(serde::Serialize)]
+struct ShowingLine {
+    showing: String,
+    board: String,
+    square_px: f64,
+    first_corner_px: [f64; 2],
 }

@@ -18,8 +18,9 @@ pub struct Counters {
     pub connects: AtomicU64,
 }
 
-/// A copy of the counters at one instant, for logs and telemetry.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// A copy of the counters at one instant, for logs and telemetry; the
+/// `camera` object of the `run`, `sim` and `record` summaries, all keys.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct CounterSnapshot {
     /// Buffers received complete.
     pub completed: u64,
