@@ -515,6 +515,8 @@ impl LedDetector {
                 DetectorMode::Hsi => weighted_centroid(&mut self.border, img, bbox, binary, area),
                 DetectorMode::Chroma => {
                     let ctx = ChromaWindow {
+                        img,
+                        core: &self.red,
                         dominance: &self.dominance,
                         labels: &labels,
                         roi,
@@ -750,6 +752,10 @@ fn split_component(
 
 /// What the chroma centroid reads: the region's red dominance and labels.
 struct ChromaWindow<'a> {
+    /// The frame, for the luminance of the pixels around a blob.
+    img: &'a BgrView<'a>,
+    /// Over-exposed white pixels of the region.
+    core: &'a [bool],
     dominance: &'a [i16],
     labels: &'a [i32],
     roi: Rect,
@@ -768,6 +774,12 @@ impl ChromaWindow<'_> {
         (f64::from(self.dominance[i]), self.labels[i])
     }
 
+    /// Whether full-frame pixel (x, y) of the region is over-exposed white.
+    #[inline]
+    fn core_at(&self, x: i32, y: i32) -> bool {
+        self.core[(y - self.roi.y) as usize * self.roi.width as usize + (x - self.roi.x) as usize]
+    }
+
     /// Whether an unlabelled pixel is nearer to `own` than to any other
     /// candidate, so a neighbour's halo gives this blob no weight.
     #[inline]
@@ -784,6 +796,11 @@ impl ChromaWindow<'_> {
 /// background. The blob must rise above it by the contrast threshold; the
 /// weights are d above a cut at a tenth of that rise (at least 3 σ of the
 /// border), over this blob's pixels and the unlabelled pixels nearest to it.
+/// Where the centroid above a second cut at half the rise lies more than
+/// `CHROMA_PARTED_PX` from it, the chroma profile is taken as distorted and
+/// the luminance centroid ([`luma_centroid`]) is used where it can be
+/// measured; otherwise the chroma centroid is kept with its σ raised to that
+/// parting (`docs/vision.md`, "Where the LED is: luminance").
 fn dominance_centroid(
     border: &mut Vec<i32>,
     ctx: &ChromaWindow<'_>,
@@ -855,7 +872,186 @@ fn dominance_centroid(
         }
     }
     let sigma_px = (sigma_bg * spread.sqrt() / sw).hypot(SIGMA_FLOOR_PX);
-    Some(Blob { centroid_px: c, binary_centroid_px: binary, sigma_px, area_px: area, bbox, signal: sw })
+    let chroma =
+        Blob { centroid_px: c, binary_centroid_px: binary, sigma_px, area_px: area, bbox, signal: sw };
+    let owned = |x: i32, y: i32| {
+        let l = ctx.at(x, y).1;
+        l == ctx.label || (l == 0 && ctx.nearest_is(x, y, binary))
+    };
+    // The same pixels weighted above half the blob's height: for a clean
+    // symmetric profile (disc, glow, blurred or demosaiced) both centroids
+    // are the LED's centre; where the colour was coded at less resolution
+    // and quantised (JPEG) they part.
+    let cut_hi = bg + (CHROMA_HIGH_CUT_FRACTION * rise).max(3.0 * sigma_bg);
+    let (mut sw_hi, mut sx_hi, mut sy_hi) = (0.0, 0.0, 0.0);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let (d, l) = ctx.at(x, y);
+            if d > cut_hi && (l == ctx.label || (l == 0 && ctx.nearest_is(x, y, binary))) {
+                let wgt = d - cut_hi;
+                sw_hi += wgt;
+                sx_hi += wgt * f64::from(x);
+                sy_hi += wgt * f64::from(y);
+            }
+        }
+    }
+    let parted_px = if sw_hi > 0.0 { (Point2::new(sx_hi / sw_hi, sy_hi / sw_hi) - c).norm() } else { 0.0 };
+    if parted_px <= CHROMA_PARTED_PX {
+        return Some(chroma);
+    }
+    // An over-exposed core is brighter and its red halo may be darker than
+    // the surroundings: no single-signed luminance profile.
+    let clipped = (y0..y1).any(|y| (x0..x1).any(|x| ctx.core_at(x, y)));
+    let luma = if clipped { None } else { luma_centroid(border, ctx.img, ctx.roi, bbox, c, &owned) };
+    Some(match luma {
+        Some(l) => Blob { centroid_px: l.centroid_px, sigma_px: l.sigma_px, ..chroma },
+        None => Blob { sigma_px: sigma_px.max(parted_px), ..chroma },
+    })
+}
+
+/// The second cut of the chroma profile, as a fraction of the blob's height.
+const CHROMA_HIGH_CUT_FRACTION: f64 = 0.5;
+
+/// How far the centroids above the two cuts may part before the chroma
+/// profile counts as distorted and the luminance centroid is used, px.
+const CHROMA_PARTED_PX: f64 = 0.25;
+
+/// Luminance of a pixel (ITU-R BT.601 weights, as JPEG's Y), DN.
+#[inline]
+fn luma(r: u8, g: u8, b: u8) -> f64 {
+    0.299 * f64::from(r) + 0.587 * f64::from(g) + 0.114 * f64::from(b)
+}
+
+/// The smallest rise of an LED's luminance over (or fall below) a uniform
+/// surrounding for its luminance centroid to be used, DN.
+const LUMA_MIN_CONTRAST_DN: f64 = 12.0;
+
+/// What [`luma_centroid`] measured.
+struct LumaCentroid {
+    centroid_px: Point2<f64>,
+    sigma_px: f64,
+}
+
+/// Step 5b, chroma: the LED's position from its luminance, for a blob whose
+/// chroma profile is distorted, where the luminance can be trusted
+/// (`docs/vision.md`, "Where the LED is: luminance"). Cameras and
+/// codecs keep luminance at full resolution but colour at less (a Bayer
+/// mosaic samples red on one photosite in four; JPEG and video codecs
+/// subsample chroma 2×2 and quantise it per 16×16 pixels), so the red
+/// dominance says *which* blob is an LED while the luminance says best
+/// *where* it is. The LED changes the luminance of what it covers by
+/// Y_LED − Y_background, of either sign (brighter than grey metal, darker
+/// than a blue sky or white paint); that is a clean profile only where the
+/// surroundings are uniform. So the luminance is read in a disc around the
+/// chroma centroid `chroma_c` of radius r (half the blob's bounding box,
+/// plus a pixel), against the ring just outside it (2 px wide): the ring
+/// must be of one level (its 10-90 % spread within a quarter of the LED's
+/// contrast, which rules out a paint edge or a second structure), the
+/// contrast at least `LUMA_MIN_CONTRAST_DN` and 8 σ of the ring, the
+/// weights |ΔY| above a cut at a tenth of the contrast (at least 3 σ), over
+/// pixels `owned` by this blob; the disc then follows the centroid twice.
+/// `None`: keep the chroma centroid.
+fn luma_centroid(
+    border: &mut Vec<i32>,
+    img: &BgrView<'_>,
+    roi: Rect,
+    bbox: Rect,
+    chroma_c: Point2<f64>,
+    owned: &dyn Fn(i32, i32) -> bool,
+) -> Option<LumaCentroid> {
+    let r = 0.5 * f64::from(bbox.width.max(bbox.height)) + 1.0;
+    let ring = r + 2.0;
+    // The disc may follow the centroid by up to r: the window holds that too.
+    let x0 = (chroma_c.x - ring - r).floor() as i32;
+    let y0 = (chroma_c.y - ring - r).floor() as i32;
+    let x1 = (chroma_c.x + ring + r).ceil() as i32 + 1;
+    let y1 = (chroma_c.y + ring + r).ceil() as i32 + 1;
+    if x0 < roi.x || y0 < roi.y || x1 > roi.x + roi.width || y1 > roi.y + roi.height {
+        return None;
+    }
+    let lum = |x: i32, y: i32| {
+        let (r, g, b) = img.px(x as usize, y as usize);
+        luma(r, g, b)
+    };
+    let dist = |x: i32, y: i32, c: Point2<f64>| (f64::from(x) - c.x).hypot(f64::from(y) - c.y);
+    // The ring's luminance ×4, as integers for its order statistics.
+    border.clear();
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let d = dist(x, y, chroma_c);
+            if d > r && d <= ring && owned(x, y) {
+                border.push((4.0 * lum(x, y)).round() as i32);
+            }
+        }
+    }
+    if border.len() < 8 {
+        return None;
+    }
+    border.sort_unstable();
+    let n = border.len();
+    let q = |f: f64| f64::from(border[((n - 1) as f64 * f).round() as usize]) / 4.0;
+    let bg4 = border[n / 2];
+    let (bg, spread_10_90) = (f64::from(bg4) / 4.0, q(0.9) - q(0.1));
+    let mut dev: Vec<i32> = border.iter().map(|v| (v - bg4).abs()).collect();
+    dev.sort_unstable();
+    let sigma_bg = (1.4826 * f64::from(dev[dev.len() / 2]) / 4.0).max(0.5);
+    // The sign and size of the LED's luminance contrast, from the disc.
+    let (mut sum, mut hi, mut lo) = (0.0, f64::NEG_INFINITY, f64::INFINITY);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            if dist(x, y, chroma_c) <= r && owned(x, y) {
+                let dy = lum(x, y) - bg;
+                sum += dy;
+                hi = hi.max(dy);
+                lo = lo.min(dy);
+            }
+        }
+    }
+    let (sign, contrast, against) = if sum >= 0.0 { (1.0, hi, -lo) } else { (-1.0, -lo, hi) };
+    let cut = (CENTROID_CUT_FRACTION * contrast).max(3.0 * sigma_bg);
+    // A profile of both signs (a white core brighter, its red halo darker
+    // than the surroundings) has no one luminance centroid.
+    if !contrast.is_finite()
+        || contrast < LUMA_MIN_CONTRAST_DN.max(8.0 * sigma_bg)
+        || spread_10_90 > 0.25 * contrast
+        || against > cut.max(0.25 * contrast)
+    {
+        return None;
+    }
+    let mut c = chroma_c;
+    let mut sigma_px = f64::INFINITY;
+    for _ in 0..3 {
+        let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        let mut taken: Vec<(i32, i32)> = Vec::new();
+        for y in y0..y1 {
+            for x in x0..x1 {
+                if dist(x, y, c) > r || !owned(x, y) {
+                    continue;
+                }
+                let wgt = sign * (lum(x, y) - bg) - cut;
+                if wgt > 0.0 {
+                    sw += wgt;
+                    sx += wgt * f64::from(x);
+                    sy += wgt * f64::from(y);
+                    taken.push((x, y));
+                }
+            }
+        }
+        if sw <= 0.0 {
+            return None;
+        }
+        let next = Point2::new(sx / sw, sy / sw);
+        // σ_c² = σ_bg² Σ (x − x_c)² / (Σ w)², averaged over both axes.
+        let r2 = |x: i32, y: i32| (f64::from(x) - next.x).powi(2) + (f64::from(y) - next.y).powi(2);
+        let spread: f64 = taken.iter().map(|&(x, y)| r2(x, y) / 2.0).sum();
+        sigma_px = (sigma_bg * spread.sqrt() / sw).hypot(SIGMA_FLOOR_PX);
+        let moved = (next - c).norm();
+        c = next;
+        if moved < 0.01 {
+            break;
+        }
+    }
+    ((c - chroma_c).norm() <= r).then_some(LumaCentroid { centroid_px: c, sigma_px })
 }
 
 /// Step 5, the intensity-weighted centroid in a window of the blob's bounding
