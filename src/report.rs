@@ -8,12 +8,15 @@
 //! | `marker_error.png` | LED detection error against the true projections | fig. 11 |
 //! | `latency.png` | histogram of frame-to-command latency | — |
 //!
-//! [`compare`] draws the marker detectors' comparison (`aar-hil compare`).
+//! [`compare`] draws the marker detectors' comparison (`aar-hil compare`),
+//! [`overlay`] the live view's image and annotations from a recording
+//! (`aar-hil overlay`).
 //!
 //! A plot whose columns hold no values (no truth in a replay, no boom in an
 //! open-loop run) is skipped, and the caller is told which were drawn.
 
 pub mod compare;
+pub mod overlay;
 
 use std::path::{Path, PathBuf};
 

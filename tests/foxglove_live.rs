@@ -469,3 +469,208 @@ fn telemetry_mcap_carries_the_view_channels_with_their_schemas() {
     // An image and its annotations carry one time.
     assert_eq!(image_times, annotation_times);
 }
+
+/// Runs `sim --mcap` for 3 s into `out`; returns its telemetry.mcap.
+fn record_sim(out: &std::path::Path) -> std::path::PathBuf {
+    let closed = common::fgfs::bind_udp_low().local_addr().unwrap();
+    let run = common::aar_hil()
+        .args(["-q", "sim", "--no-report", "--mcap", "--duration", "3", "--fg-addr", &closed.to_string()])
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    out.join("telemetry.mcap")
+}
+
+/// Where the annotations of one message draw, in Foxglove's image
+/// coordinates: circles (centre, diameter) and polylines (points, closed).
+#[derive(Debug, Default, Clone)]
+struct Marks {
+    circles: Vec<(f64, f64, f64)>,
+    dots: Vec<(f64, f64)>,
+    loops: Vec<Vec<(f64, f64)>>,
+    text: String,
+}
+
+fn marks(body: &[u8]) -> Marks {
+    let f = fields(body);
+    let xy = |b: &[u8]| {
+        let p = fields(b);
+        (double_of(&p, 1), double_of(&p, 2))
+    };
+    let mut m = Marks::default();
+    for c in bytes_of(&f, 1) {
+        let c = fields(c);
+        let (x, y) = xy(bytes_of(&c, 2)[0]);
+        m.circles.push((x, y, double_of(&c, 3)));
+    }
+    for p in bytes_of(&f, 2) {
+        let p = fields(p);
+        let kind =
+            p.iter().find_map(|(n, v)| if let (2, Field::Varint(k)) = (n, v) { Some(*k) } else { None });
+        let pts: Vec<(f64, f64)> = bytes_of(&p, 3).into_iter().map(xy).collect();
+        match kind {
+            Some(1) => m.dots.extend(pts),
+            Some(2) => m.loops.push(pts),
+            other => panic!("unexpected points type {other:?}"),
+        }
+    }
+    m.text = bytes_of(&f, 3).first().map(|t| string_of(&fields(t), 3)).unwrap_or_default();
+    m
+}
+
+fn segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    ((p.0 - a.0 - t * dx).powi(2) + (p.1 - a.1 - t * dy).powi(2)).sqrt()
+}
+
+/// Whether pixel (x, y) of OpenCV's (its centre at Foxglove's (x + ½, y + ½))
+/// is within reach of an annotation: a circle's ring, a dot, a loop's edge,
+/// or the label's band at the top.
+fn near_a_mark(m: &Marks, x: i32, y: i32) -> bool {
+    let p = (f64::from(x) + 0.5, f64::from(y) + 0.5);
+    let d = |q: (f64, f64)| ((p.0 - q.0).powi(2) + (p.1 - q.1).powi(2)).sqrt();
+    y < 40
+        || m.circles.iter().any(|&(cx, cy, dia)| d((cx, cy)) <= dia / 2.0 + 3.0)
+        || m.dots.iter().any(|&q| d(q) <= 5.0)
+        || m.loops
+            .iter()
+            .any(|l| (0..l.len()).any(|i| segment_distance(p, l[i], l[(i + 1) % l.len()]) <= 3.0))
+}
+
+#[test]
+fn the_overlay_draws_a_recordings_annotations_onto_its_image() {
+    use opencv::core::Vec3b;
+    use opencv::prelude::MatTraitConst;
+    let out = tempfile::tempdir().unwrap();
+    let recording = record_sim(out.path());
+    // The test's own pairing, from the independent reader: the first
+    // tracking annotations with their JPEG of the same log time.
+    let bytes = std::fs::read(&recording).unwrap();
+    let mut jpegs: HashMap<u64, Vec<u8>> = HashMap::new();
+    let mut chosen: Option<(u32, u64, Marks)> = None;
+    let mut last_frame = None;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            "/camera/image/compressed" => {
+                jpegs.insert(m.log_time, bytes_of(&fields(&m.data), 2)[0].to_vec());
+            }
+            "/camera/annotations" => {
+                last_frame = Some(m.sequence);
+                let marks = marks(&m.data);
+                if chosen.is_none() && marks.text.starts_with("tracking") && marks.circles.len() >= 4 {
+                    chosen = Some((m.sequence, m.log_time, marks));
+                }
+            }
+            _ => {}
+        }
+    }
+    let (frame, log_time, marks) = chosen.expect("no tracking annotations in 3 s of sim");
+    let png = out.path().join("overlay.png");
+    let run = common::aar_hil()
+        .args(["overlay", "--frame", &frame.to_string(), "--out"])
+        .arg(&png)
+        .arg(&recording)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let line: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&run.stdout).trim_end().lines().last().unwrap())
+            .unwrap();
+    assert_eq!(line["frame"], u64::from(frame), "{line}");
+    assert_eq!(line["log_time_ns"], log_time, "{line}");
+    assert_eq!(line["circles"], marks.circles.len(), "{line}");
+
+    let drawn = opencv::imgcodecs::imread(png.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    let plain = opencv::imgcodecs::imdecode(
+        &opencv::core::Vector::<u8>::from_slice(&jpegs[&log_time]),
+        opencv::imgcodecs::IMREAD_COLOR,
+    )
+    .unwrap();
+    assert_eq!((drawn.cols(), drawn.rows()), (700, 540));
+    assert_eq!((plain.cols(), plain.rows()), (700, 540));
+    let px = |img: &opencv::core::Mat, x: i32, y: i32| img.at_2d::<Vec3b>(y, x).unwrap().0;
+    // Each detected LED's ring is green (0.1, 1, 0.2) at its left, right,
+    // top and bottom (three of four at least: rings of LEDs close together overlap).
+    for &(cx, cy, dia) in &marks.circles {
+        let r = dia / 2.0;
+        let green = [(r, 0.0), (-r, 0.0), (0.0, r), (0.0, -r)]
+            .iter()
+            .filter(|(dx, dy)| {
+                let (x, y) = ((cx - 0.5 + dx).round() as i32, (cy - 0.5 + dy).round() as i32);
+                let [b, g, r] = px(&drawn, x, y);
+                g > 200 && b < 110 && r < 110
+            })
+            .count();
+        assert!(green >= 3, "the ring at ({cx}, {cy}) is green at {green} of 4 points");
+    }
+    // Every pixel the drawing changed is on an annotation; it changed some.
+    let (mut changed, mut stray) = (0, Vec::new());
+    for y in 0..540 {
+        for x in 0..700 {
+            if px(&drawn, x, y) != px(&plain, x, y) {
+                changed += 1;
+                if !near_a_mark(&marks, x, y) {
+                    stray.push((x, y));
+                }
+            }
+        }
+    }
+    assert!(changed > 100 * marks.circles.len(), "only {changed} pixels drawn");
+    assert!(
+        stray.is_empty(),
+        "{} pixels changed away from every annotation, e.g. {:?}",
+        stray.len(),
+        &stray[..stray.len().min(10)]
+    );
+
+    // Without --frame: the last view image of the file; --scale halves it.
+    let half = out.path().join("half.png");
+    let run = common::aar_hil()
+        .args(["overlay", "--scale", "0.5", "--out"])
+        .arg(&half)
+        .arg(&recording)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let line: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&run.stdout).trim_end().lines().last().unwrap())
+            .unwrap();
+    assert_eq!(line["frame"], u64::from(last_frame.unwrap()), "{line}");
+    let img = opencv::imgcodecs::imread(half.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
+    assert_eq!((img.cols(), img.rows()), (350, 270));
+}
+
+#[test]
+fn the_overlay_of_a_file_that_is_no_such_recording_exits_2_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let not_mcap = dir.path().join("notes.mcap");
+    std::fs::write(&not_mcap, "this is not an MCAP file\n").unwrap();
+    // A real MCAP file with a channel, but not the live view's.
+    let no_view = dir.path().join("frames-only.mcap");
+    {
+        let mut w =
+            mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&no_view).unwrap())).unwrap();
+        let schema = w.add_schema("aar_hil/FrameRecord", "jsonschema", b"{}").unwrap();
+        let ch = w.add_channel(schema, "/aar_hil/telemetry", "json", &Default::default()).unwrap();
+        let header =
+            mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: 1, publish_time: 1 };
+        w.write_to_known_channel(&header, b"{}").unwrap();
+        w.finish().unwrap();
+    }
+    let missing = dir.path().join("missing.mcap");
+    for (file, says) in
+        [(&not_mcap, "not an MCAP file"), (&no_view, "/camera/image/compressed"), (&missing, "No such file")]
+    {
+        let png = dir.path().join("o.png");
+        let run = common::aar_hil().args(["overlay", "--out"]).arg(&png).arg(file).output().unwrap();
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{}: {err}", file.display());
+        assert!(err.contains(&file.display().to_string()) && err.contains(says), "{err}");
+        assert!(!png.exists());
+    }
+}

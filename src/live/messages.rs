@@ -57,8 +57,11 @@ const CLEAR: Color = Color { r: 0.0, g: 0.0, b: 0.0, a: 0.0 };
 const SHADE: Color = Color { r: 0.0, g: 0.0, b: 0.0, a: 0.6 };
 const WHITE: Color = Color { r: 1.0, g: 1.0, b: 1.0, a: 1.0 };
 
+/// A pixel position of OpenCV's (the vision's: the top-left pixel's centre
+/// is (0, 0)) in Foxglove's image coordinates, whose origin is that pixel's
+/// top-left corner: half a pixel further right and down.
 fn point(p: &nalgebra::Point2<f64>) -> Point2 {
-    Point2 { x: p.x, y: p.y }
+    Point2 { x: p.x + 0.5, y: p.y + 0.5 }
 }
 
 /// The image's overlay: detected LEDs (green circles), LEDs reprojected with
@@ -238,6 +241,9 @@ mod tests {
         };
         let a = annotations(&image, 5);
         assert_eq!(a.circles.len(), 2);
+        // The pixel centre (1, 2) of OpenCV's is (1.5, 2.5) of Foxglove's.
+        let c = a.circles[0].position.unwrap();
+        assert_eq!((c.x, c.y), (1.5, 2.5));
         assert_eq!(a.points.len(), 2);
         assert_eq!(a.points[1].points[2].x, 40.0);
         assert_eq!(a.points[1].points[2].y, 60.0);

@@ -82,6 +82,17 @@ enum Command {
     /// compare.md (time per frame, errors, docking outcome) and frames.csv,
     /// and prints the Markdown. OpenCV runs on one thread.
     Compare(compare_cmd::CompareArgs),
+    /// Draw the live view's image with its annotations from a recording, as PNG.
+    ///
+    /// Reads telemetry.mcap (sim --mcap, run --mcap), takes a
+    /// foxglove.CompressedImage on /camera/image/compressed and the
+    /// foxglove.ImageAnnotations on /camera/annotations with the same log
+    /// time (the last in the file, or the first at or after --frame), draws
+    /// the detected LEDs, the reprojected LEDs, the saliency region and the
+    /// track state with OpenCV as a Foxglove viewer shows them, and writes
+    /// the PNG. Prints a JSON line naming it. Exit 2 on a file that is not
+    /// such a recording.
+    Overlay(report_cmd::OverlayArgs),
     /// Calibrate the camera from chessboard images and write the camera model.
     ///
     /// Finds the board's inner corners in every image of DIR (OpenCV's
@@ -211,6 +222,7 @@ fn main() -> ExitCode {
         Command::CalibrateScreen(args) => calibrate_cmd::run_calibrate_screen(args),
         Command::Report(args) => report_cmd::run_report(args),
         Command::Compare(args) => compare_cmd::run_compare(args),
+        Command::Overlay(args) => report_cmd::run_overlay(args),
         Command::Montecarlo(args) => montecarlo::run_montecarlo(args),
         Command::Margins(args) => montecarlo::run_margins(args),
         Command::Cameras => record::run_cameras(),

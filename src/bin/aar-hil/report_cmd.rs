@@ -1,4 +1,5 @@
-//! `aar-hil report`: plots from telemetry.
+//! `aar-hil report`: plots from telemetry; `aar-hil overlay`: the live
+//! view's image and annotations from a recording.
 
 use super::*;
 
@@ -30,6 +31,52 @@ pub(crate) fn run_report(args: ReportArgs) -> ExitCode {
                 aar_hil::report::ReportError::Io { .. } | aar_hil::report::ReportError::Table { .. }
             );
             ExitCode::from(if bad_input { 2 } else { 1 })
+        }
+    }
+}
+
+#[derive(Args)]
+pub(crate) struct OverlayArgs {
+    /// MCAP recording with the live view's channels (telemetry.mcap).
+    recording: PathBuf,
+    /// The PNG to write.
+    #[arg(long, default_value = "overlay.png")]
+    out: PathBuf,
+    /// Draw the first view image at or after this frame id (default: the last one).
+    #[arg(long)]
+    frame: Option<u64>,
+    /// The picture's size against the camera frame, e.g. 0.5 to halve it.
+    #[arg(long, default_value_t = 1.0, value_parser = parse_scale)]
+    scale: f64,
+}
+
+fn parse_scale(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 4.0 => Ok(v),
+        _ => Err(format!("{s:?}: the scale must be a number above 0 and at most 4")),
+    }
+}
+
+pub(crate) fn run_overlay(args: OverlayArgs) -> ExitCode {
+    let opts = aar_hil::report::overlay::OverlayOptions { frame: args.frame, scale: args.scale };
+    match aar_hil::report::overlay::run(&args.recording, &args.out, &opts) {
+        Ok(d) => {
+            let line = serde_json::json!({
+                "png": d.png.display().to_string(),
+                "frame": d.frame,
+                "log_time_ns": d.log_time_ns,
+                "width": d.width,
+                "height": d.height,
+                "circles": d.circles,
+                "points": d.points,
+                "texts": d.texts,
+            });
+            print_line(&line.to_string());
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
         }
     }
 }
