@@ -42,8 +42,9 @@ use crate::daemon::stages::{self, DebugImages, Feed, StageCounters, VisionEvent,
 use crate::vision::pose::rodrigues;
 use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
 
-/// How often `progress` is called.
-pub const PROGRESS_EVERY: Duration = Duration::from_secs(5);
+/// How often `progress` is called: often enough for a progress bar; a
+/// caller that logs picks its own, longer interval.
+pub const PROGRESS_EVERY: Duration = Duration::from_millis(250);
 /// Measured frames the writer may lag behind the vision.
 const ROW_QUEUE: usize = 8;
 
@@ -127,6 +128,13 @@ pub fn layout(markers: Option<&Path>, cfg: &VisionConfig) -> Result<MarkerLayout
 
 fn csv_escape(s: &str) -> String {
     format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
+}
+
+/// The frames the job's source holds, where known before reading it
+/// ([`replay::frame_count`]): a progress bar's total.
+#[must_use]
+pub fn expected_frames(job: &ReplayJob) -> Option<u64> {
+    replay::frame_count(&job.source, &ReplayOptions { pace: job.pace, ..ReplayOptions::default() })
 }
 
 /// Runs the job; `progress` is called every [`PROGRESS_EVERY`] with the

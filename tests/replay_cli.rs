@@ -1,6 +1,7 @@
 //! `aar-hil replay` pacing and progress: `--pace realtime` keeps the recorded
 //! timestamps' rate, `fast` does not wait, and a replay that runs for more
-//! than a few seconds logs a progress line with its rate.
+//! than a few seconds logs a progress line with its rate, or on a terminal
+//! shows a progress bar instead.
 
 mod common;
 
@@ -66,6 +67,8 @@ fn realtime_keeps_the_recorded_rate_and_logs_progress_fast_does_not_wait() {
     let fps = progress[0].split("fps=").nth(1).unwrap().split_whitespace().next().unwrap();
     let fps: f64 = fps.trim_matches('"').parse().unwrap_or_else(|e| panic!("{fps}: {e}"));
     assert!((1.5..2.5).contains(&fps), "{}", progress[0]);
+    // stderr is a pipe here: no progress bar in it.
+    assert!(!stderr.contains("replay ["), "{stderr}");
 
     let (out, took) = replay(&frames, "fast", &dir.path().join("fast.csv"));
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -148,4 +151,35 @@ fn every_file_of_a_folder_gets_a_row_with_its_error() {
     assert!(rows[1].starts_with("1,") && rows[1].contains("f001.png (frame 1): empty file"), "{}", rows[1]);
     assert!(rows[2].starts_with("2,") && rows[2].contains("20000x20000"), "{}", rows[2]);
     assert!(rows[3].starts_with(&format!("3,{},", 3 * GAP_NS)) && rows[3].ends_with(','), "{}", rows[3]);
+}
+
+#[test]
+fn on_a_terminal_the_replay_shows_a_bar_over_its_frames_instead_of_log_lines() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = folder(dir.path());
+    let csv = dir.path().join("rt.csv");
+    // util-linux's script(1) runs the command on a pseudo-terminal and
+    // copies what it writes there (stdout and stderr) to its own stdout.
+    let command = format!(
+        "'{}' replay --pace realtime --telemetry '{}' '{}'",
+        env!("CARGO_BIN_EXE_aar-hil"),
+        csv.display(),
+        frames.display()
+    );
+    let out = std::process::Command::new("script")
+        .args(["-q", "-e", "-c", &command, "/dev/null"])
+        .env("RUST_LOG", "info")
+        .env("NO_COLOR", "1")
+        .env("COLUMNS", "120")
+        .env("TERM", "xterm")
+        .output()
+        .unwrap();
+    let screen = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{screen}");
+    assert!(screen.contains(&format!("\"frames\":{FRAMES}")), "{screen}");
+    // The bar: its prefix, elapsed time and a count over the folder's frames.
+    assert!(screen.contains("replay [00:00:0"), "{screen}");
+    assert!(screen.contains(&format!("/{FRAMES} (")), "{screen}");
+    // …in place of the log lines.
+    assert!(!screen.contains("replay progress"), "{screen}");
 }

@@ -154,11 +154,23 @@ pub(crate) fn parse_xy(s: &str) -> Result<(f64, f64), String> {
     Ok((x, y))
 }
 
-pub(crate) fn print_progress(p: ImageProgress<'_>) {
-    let name =
-        p.path.file_name().map_or_else(|| p.path.display().to_string(), |n| n.to_string_lossy().into());
-    let what = if p.found { "board found" } else { "board NOT found" };
-    eprintln!("[{:>3}/{}] {name}: {what}", p.index, p.total);
+/// Each image's outcome: a line per image on stderr, or on a terminal a
+/// bar over the images with a line for each image without the board.
+pub(crate) fn image_progress() -> impl FnMut(ImageProgress<'_>) {
+    let mut bar: Option<Progress> = None;
+    move |p: ImageProgress<'_>| {
+        let bar = bar.get_or_insert_with(|| Progress::new("calibrate", Some(p.total as u64)));
+        let name =
+            p.path.file_name().map_or_else(|| p.path.display().to_string(), |n| n.to_string_lossy().into());
+        let what = if p.found { "board found" } else { "board NOT found" };
+        if !bar.shown() || !p.found {
+            bar.println(format!("[{:>3}/{}] {name}: {what}", p.index, p.total));
+        }
+        bar.set(p.index as u64, name);
+        if p.index == p.total {
+            bar.finish();
+        }
+    }
 }
 
 pub(crate) fn run_calibrate(args: CalibrateArgs) -> ExitCode {
@@ -178,7 +190,7 @@ pub(crate) fn run_calibrate(args: CalibrateArgs) -> ExitCode {
         },
     };
     let result = calibrate::image_files(&images).and_then(|files| {
-        calibrate::calibrate_images(&files, &board, window, args.debug_dir.as_deref(), print_progress)
+        calibrate::calibrate_images(&files, &board, window, args.debug_dir.as_deref(), image_progress())
     });
     let (cal, collected) = match result {
         Ok(r) => r,
@@ -297,7 +309,7 @@ pub(crate) fn run_calibrate_screen(args: CalibrateScreenArgs) -> ExitCode {
         };
         let model = CameraModel::load(model_path)?;
         let files = calibrate::image_files(images)?;
-        let hom = screen::calibrate_screen(&files, &board, &model, print_progress)?;
+        let hom = screen::calibrate_screen(&files, &board, &model, image_progress())?;
         let out = args.out.clone().unwrap_or_else(|| screen::default_path_beside(model_path));
         hom.save(&out)?;
         let m = &hom.camera_from_screen;

@@ -16,11 +16,13 @@ use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::config::{Config, ConfigError};
 use aar_hil::daemon::{self, DaemonOptions, SourceKind};
 use aar_hil::flightgear::view::ViewDriver;
+use progress::Progress;
 
 mod calibrate_cmd;
 mod compare_cmd;
 mod fg_scene;
 mod montecarlo;
+mod progress;
 mod record;
 mod replay_cmd;
 mod report_cmd;
@@ -214,6 +216,7 @@ fn init_logging(verbose: u8, quiet: u8) {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.verbose, cli.quiet);
+    progress::set_quiet(cli.quiet > 0);
     match cli.command {
         Command::Sim(args) => sim::run_sim(args),
         Command::Run(args) => rig::run_rig(args),

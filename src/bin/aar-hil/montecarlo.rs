@@ -107,8 +107,12 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
         args.seed,
         rayon::current_num_threads()
     );
+    // On a terminal a bar over the runs; otherwise a line every 5 %.
+    let bar = Progress::new("montecarlo", Some(range.len() as u64));
     let progress = |done: usize, total: usize| {
-        if done.is_multiple_of(step) || done == total {
+        if bar.shown() {
+            bar.set(done as u64, "runs");
+        } else if done.is_multiple_of(step) || done == total {
             eprintln!("montecarlo: {done}/{total} runs ({:.1} s)", start.elapsed().as_secs_f64());
         }
     };
@@ -123,6 +127,7 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
         VisionSource::Pipeline => (&pipeline, "pipeline"),
     };
     let result = montecarlo::run_range_with(&cfg, &opts, range, runner, vision, progress);
+    bar.finish();
     let (records, summary) = match result {
         Ok(r) => r,
         Err(e) => {

@@ -61,6 +61,9 @@ pub(crate) fn parse_pose(s: &str) -> Result<[f64; 6], String> {
     Ok(p)
 }
 
+/// The interval of the progress log lines without a terminal.
+const LOG_EVERY: Duration = Duration::from_secs(5);
+
 pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
     let mut vision = match &args.config {
         Some(p) => match load(p) {
@@ -91,8 +94,10 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
             PaceArg::Realtime => aar_hil::camera::replay::Pace::RealTime,
         },
     };
-    // One line every few seconds, like the daemon's: rate, counts, and the
-    // share of frames tracked since the last line.
+    // On a terminal a bar over the frames; otherwise one line every few
+    // seconds, like the daemon's: rate, counts, and the share of frames
+    // tracked since the last line.
+    let bar = Progress::new("replay", aar_hil::replay::expected_frames(&job));
     let (mut last_at, mut last) = (std::time::Instant::now(), aar_hil::replay::ReplaySummary::default());
     // SIGINT/SIGTERM end the replay between frames with the rows so far flushed.
     // The runtime runs the signal handlers: it lives to the end of the command.
@@ -102,6 +107,13 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
     };
     let live = args.live.options();
     let result = aar_hil::replay::run_with_live(&job, live.as_ref(), stop, |s| {
+        if bar.shown() {
+            bar.set(s.frames, format!("tracking {} · held {} · lost {}", s.tracking, s.held, s.lost));
+            return;
+        }
+        if last_at.elapsed() < LOG_EVERY {
+            return;
+        }
         let n = s.frames - last.frames;
         let fps = n as f64 / last_at.elapsed().as_secs_f64();
         let tracking_pct = 100.0 * (s.tracking - last.tracking) as f64 / n.max(1) as f64;
@@ -116,6 +128,7 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
             "replay progress"
         );
     });
+    bar.finish();
     match result {
         Ok((s, live)) => {
             let live = live.map_or(String::new(), |l| {

@@ -157,6 +157,38 @@ impl State {
     }
 }
 
+/// How many image messages of `topic` the file's summary section counts;
+/// `None` when it has none (a recording cut off before its end) or cannot
+/// be read: only the progress bar asks, and it then counts without a total.
+pub fn image_count(path: &Path, topic: &str) -> Option<u64> {
+    use mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
+    use std::io::Seek;
+    let mut file = File::open(path).ok()?;
+    let size = file.metadata().ok()?.len();
+    let mut reader = SummaryReader::new_with_options(
+        SummaryReaderOptions::default().with_file_size(size).with_record_length_limit(RECORD_LENGTH_LIMIT),
+    );
+    while let Some(event) = reader.next_event() {
+        match event.ok()? {
+            SummaryReadEvent::ReadRequest(need) => {
+                let n = read_full(&mut file, reader.insert(need)).ok()?;
+                reader.notify_read(n);
+            }
+            SummaryReadEvent::SeekRequest(to) => {
+                let pos = file.seek(to).ok()?;
+                reader.notify_seeked(pos);
+            }
+        }
+    }
+    let summary = reader.finish()?;
+    let counts = summary.stats?.channel_message_counts;
+    let images = summary
+        .channels
+        .values()
+        .filter(|ch| ch.topic == topic && ch.schema.as_ref().is_some_and(|s| is_image_schema(&s.name)));
+    Some(images.map(|ch| counts.get(&ch.id).copied().unwrap_or(0)).sum())
+}
+
 /// `sensor_msgs/msg/Image` as ROS 2 names it, or ROS 1's `sensor_msgs/Image`.
 fn is_image_schema(name: &str) -> bool {
     name == ros2::IMAGE_SCHEMA_NAME || name == "sensor_msgs/Image"

@@ -64,6 +64,18 @@ pub fn open(path: &Path, opts: &ReplayOptions) -> Result<Box<dyn FrameSource>, C
     }
 }
 
+/// How many frames one pass of the recording at `path` holds, if that is
+/// known without reading it: the images of a folder, the image messages an
+/// MCAP file's summary counts (none in a file cut off before its end).
+#[must_use]
+pub fn frame_count(path: &Path, opts: &ReplayOptions) -> Option<u64> {
+    if path.is_dir() {
+        folder::ImageFolder::open(path, opts.frame_rate_hz).ok().map(|f| f.len() as u64)
+    } else {
+        mcap_file::image_count(path, &opts.topic)
+    }
+}
+
 /// A recording read front to back, that can start over.
 pub trait Clip: Send {
     /// The next frame in recorded order; `seq` is its index in the clip.
