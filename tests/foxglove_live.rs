@@ -534,7 +534,9 @@ fn near_a_mark(m: &Marks, x: i32, y: i32) -> bool {
     let p = (f64::from(x) + 0.5, f64::from(y) + 0.5);
     let d = |q: (f64, f64)| ((p.0 - q.0).powi(2) + (p.1 - q.1).powi(2)).sqrt();
     y < 40
-        || m.circles.iter().any(|&(cx, cy, dia)| d((cx, cy)) <= dia / 2.0 + 3.0)
+        // A ring 2 px wide, whose anti-aliased fringe (a few levels of
+        // green) reaches 3 px past its outer edge.
+        || m.circles.iter().any(|&(cx, cy, dia)| d((cx, cy)) <= dia / 2.0 + 4.0)
         || m.dots.iter().any(|&q| d(q) <= 5.0)
         || m.loops
             .iter()
@@ -615,7 +617,7 @@ fn the_overlay_draws_a_recordings_annotations_onto_its_image() {
             if px(&drawn, x, y) != px(&plain, x, y) {
                 changed += 1;
                 if !near_a_mark(&marks, x, y) {
-                    stray.push((x, y));
+                    stray.push((x, y, px(&drawn, x, y), px(&plain, x, y)));
                 }
             }
         }
