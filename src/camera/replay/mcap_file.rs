@@ -420,6 +420,9 @@ mod tests {
         assert_eq!(summary.stats.unwrap().channel_message_counts[&info.id], 4);
         // The image topic still replays on its own.
         assert_eq!(read_all(&path, "/camera/image").0.len(), 4);
+        // The summary counts the images of the topic asked for, not the camera_info beside them.
+        assert_eq!(image_count(&path, "/camera/image"), Some(4));
+        assert_eq!(image_count(&path, "/camera/camera_info"), Some(0));
         std::fs::remove_file(&path).unwrap();
     }
 
@@ -501,6 +504,7 @@ mod tests {
             })
             .collect();
         record(&path, &want);
+        assert_eq!(image_count(&path, "/camera/image"), Some(6));
         let bytes = std::fs::read(&path).unwrap();
         // Cut in the middle: the frames before the cut come back, then the truncation.
         std::fs::write(&path, &bytes[..bytes.len() * 2 / 3]).unwrap();
@@ -511,6 +515,8 @@ mod tests {
         }
         let err = err.unwrap().to_string();
         assert!(err.contains("truncated") && err.contains(&format!("(frame {})", got.len())), "{err}");
+        // No summary section left: no count.
+        assert_eq!(image_count(&path, "/camera/image"), None);
 
         std::fs::write(&path, b"PNG? no, just text").unwrap();
         let err = McapImages::open(&path, "/camera/image").err().unwrap().to_string();
