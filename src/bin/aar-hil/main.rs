@@ -16,11 +16,13 @@ use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::config::{Config, ConfigError};
 use aar_hil::daemon::{self, DaemonOptions, SourceKind};
 use aar_hil::flightgear::view::ViewDriver;
+use progress::Progress;
 
 mod calibrate_cmd;
 mod compare_cmd;
 mod fg_scene;
 mod montecarlo;
+mod progress;
 mod record;
 mod replay_cmd;
 mod report_cmd;
@@ -82,6 +84,17 @@ enum Command {
     /// compare.md (time per frame, errors, docking outcome) and frames.csv,
     /// and prints the Markdown. OpenCV runs on one thread.
     Compare(compare_cmd::CompareArgs),
+    /// Draw the live view's image with its annotations from a recording, as PNG.
+    ///
+    /// Reads telemetry.mcap (sim --mcap, run --mcap), takes a
+    /// foxglove.CompressedImage on /camera/image/compressed and the
+    /// foxglove.ImageAnnotations on /camera/annotations with the same log
+    /// time (the last in the file, or the first at or after --frame), draws
+    /// the detected LEDs, the reprojected LEDs, the saliency region and the
+    /// track state with OpenCV as a Foxglove viewer shows them, and writes
+    /// the PNG. Prints a JSON line naming it. Exit 2 on a file that is not
+    /// such a recording.
+    Overlay(report_cmd::OverlayArgs),
     /// Calibrate the camera from chessboard images and write the camera model.
     ///
     /// Finds the board's inner corners in every image of DIR (OpenCV's
@@ -203,6 +216,7 @@ fn init_logging(verbose: u8, quiet: u8) {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.verbose, cli.quiet);
+    progress::set_quiet(cli.quiet > 0);
     match cli.command {
         Command::Sim(args) => sim::run_sim(args),
         Command::Run(args) => rig::run_rig(args),
@@ -211,6 +225,7 @@ fn main() -> ExitCode {
         Command::CalibrateScreen(args) => calibrate_cmd::run_calibrate_screen(args),
         Command::Report(args) => report_cmd::run_report(args),
         Command::Compare(args) => compare_cmd::run_compare(args),
+        Command::Overlay(args) => report_cmd::run_overlay(args),
         Command::Montecarlo(args) => montecarlo::run_montecarlo(args),
         Command::Margins(args) => montecarlo::run_margins(args),
         Command::Cameras => record::run_cameras(),
