@@ -21,13 +21,15 @@
 //!
 //! The test build can carry the chain (Cargo.toml's `[profile.dev.package]`
 //! optimises the crate and its dependencies, and the vision searches the
-//! predicted window before it computes the saliency map), but the test is
-//! not yet reliable enough for the test command, so it is ignored there: on
-//! this 2-core machine, with other work running (load average 4 to 10), about
-//! two runs in five did not dock, FlightGear's display lagging the packets
-//! and the loop closing on stale pictures (docs/rig-procedure.md, "What it
-//! does not cover"). Run it with `cargo test --test rig_chain_live --
-//! --include-ignored --nocapture`. When it fails, its working folder
+//! predicted window before it computes the saliency map) on a fast enough
+//! 2-core machine, but the test is not reliable enough for the test command,
+//! so it is ignored there. It runs in real time: FlightGear's software
+//! renderer, the emulator and the daemon share the two cores, and where they
+//! cannot keep up (other builds running, or a slower CPU: on one machine the
+//! emulator took 65 to 76 ms a frame where another took 20 ms) the camera
+//! films stale pictures and the loop closes on them (docs/rig-procedure.md,
+//! "What it does not cover"). Run it with `cargo test --test rig_chain_live
+//! -- --include-ignored --nocapture`. When it fails, its working folder
 //! (calibrations, both runs' telemetry, the debug images) is kept and its
 //! path printed.
 

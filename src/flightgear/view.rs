@@ -106,15 +106,10 @@ impl ViewDriver {
         Ok(d)
     }
 
-    /// Moves the viewpoint, and sets the view's offsets and field of view
-    /// again with it: FlightGear's view manager may put a view's own
-    /// defaults back (a view reset, a view change by key, a reinit), and a
-    /// wrong field of view scales every measured range. `set` has no reply
-    /// in data mode, so this never waits on FlightGear's frame loop.
+    /// Moves the viewpoint. `set` has no reply in data mode, so this never
+    /// waits on FlightGear's frame loop.
     pub fn set_pose(&mut self, at: &Geodetic, attitude: &Attitude) -> std::io::Result<()> {
-        let mut text = pose_commands(at, attitude);
-        text.push_str(&camera_view_commands(self.hfov_deg));
-        self.send(&text)
+        self.send(&pose_commands(at, attitude))
     }
 
     fn send(&mut self, text: &str) -> std::io::Result<()> {
@@ -140,8 +135,8 @@ fn connect_within(addr: &str, timeout: Duration) -> std::io::Result<TcpStream> {
 /// the same display rule as the packets ([`displayed_camera_pose`], with
 /// the same anchor: the tanker's position in the first world). In the
 /// formation display frame the tanker is pinned, so the pose changes only
-/// with the tanker's attitude; sending it (and the view's field of view) at
-/// every tick anyway puts the view back if FlightGear was reset. When FlightGear goes away the thread warns
+/// with the tanker's attitude; sending it at every tick anyway puts the view
+/// back if FlightGear was reset. When FlightGear goes away the thread warns
 /// once, retries every 2 s, and says when the view is back; it ends when
 /// `stop` fires or the world's sender is dropped.
 pub fn follow(
@@ -210,11 +205,7 @@ mod tests {
             s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
             let mut text = String::new();
             let mut buf = [0u8; 4096];
-            // The pose, then the view's field of view set again with it.
-            while !text
-                .split_once("roll-deg")
-                .is_some_and(|(_, after)| after.contains("field-of-view 41\r\n"))
-            {
+            while !text.contains("roll-deg") {
                 let n = s.read(&mut buf).unwrap();
                 assert!(n > 0, "closed early: {text}");
                 text.push_str(&String::from_utf8_lossy(&buf[..n]));
@@ -227,6 +218,5 @@ mod tests {
         assert!(text.starts_with("data\r\n"), "{text}");
         assert!(text.contains("set /sim/current-view/field-of-view 41\r\n"));
         assert!(text.contains("set /position/longitude-deg 2.0"));
-        assert_eq!(text.matches("set /sim/current-view/field-of-view 41\r\n").count(), 2, "{text}");
     }
 }
