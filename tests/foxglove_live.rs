@@ -470,6 +470,15 @@ fn telemetry_mcap_carries_the_view_channels_with_their_schemas() {
     assert_eq!(image_times, annotation_times);
 }
 
+/// Runs `aar-hil overlay ARGS --out PNG RECORDING`, which must succeed;
+/// returns its JSON line.
+fn overlay(args: &[&str], png: &std::path::Path, recording: &std::path::Path) -> serde_json::Value {
+    let run =
+        common::aar_hil().arg("overlay").args(args).arg("--out").arg(png).arg(recording).output().unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    serde_json::from_str(String::from_utf8_lossy(&run.stdout).trim_end().lines().last().unwrap()).unwrap()
+}
+
 /// Runs `sim --mcap` for 3 s into `out`; returns its telemetry.mcap.
 fn record_sim(out: &std::path::Path) -> std::path::PathBuf {
     let closed = common::fgfs::bind_udp_low().local_addr().unwrap();
@@ -573,16 +582,7 @@ fn the_overlay_draws_a_recordings_annotations_onto_its_image() {
     }
     let (frame, log_time, marks) = chosen.expect("no tracking annotations in 3 s of sim");
     let png = out.path().join("overlay.png");
-    let run = common::aar_hil()
-        .args(["overlay", "--frame", &frame.to_string(), "--out"])
-        .arg(&png)
-        .arg(&recording)
-        .output()
-        .unwrap();
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let line: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&run.stdout).trim_end().lines().last().unwrap())
-            .unwrap();
+    let line = overlay(&["--frame", &frame.to_string()], &png, &recording);
     assert_eq!(line["frame"], u64::from(frame), "{line}");
     assert_eq!(line["log_time_ns"], log_time, "{line}");
     assert_eq!(line["circles"], marks.circles.len(), "{line}");
@@ -632,16 +632,7 @@ fn the_overlay_draws_a_recordings_annotations_onto_its_image() {
 
     // Without --frame: the last view image of the file; --scale halves it.
     let half = out.path().join("half.png");
-    let run = common::aar_hil()
-        .args(["overlay", "--scale", "0.5", "--out"])
-        .arg(&half)
-        .arg(&recording)
-        .output()
-        .unwrap();
-    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
-    let line: serde_json::Value =
-        serde_json::from_str(String::from_utf8_lossy(&run.stdout).trim_end().lines().last().unwrap())
-            .unwrap();
+    let line = overlay(&["--scale", "0.5"], &half, &recording);
     assert_eq!(line["frame"], u64::from(last_frame.unwrap()), "{line}");
     let img = opencv::imgcodecs::imread(half.to_str().unwrap(), opencv::imgcodecs::IMREAD_COLOR).unwrap();
     assert_eq!((img.cols(), img.rows()), (350, 270));

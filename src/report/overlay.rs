@@ -18,7 +18,7 @@
 //! Drawing uses OpenCV's 4 fractional bits, so sub-pixel positions stay.
 
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 use foxglove::Decode;
@@ -30,6 +30,7 @@ use opencv::core::{self, Mat, Point, Rect, Scalar, Size, Vector};
 use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc};
 
+use crate::camera::replay::mcap_file::read_full;
 use crate::live::server::{ANNOTATIONS_TOPIC, IMAGE_TOPIC};
 
 /// The schemas the two topics must have.
@@ -352,20 +353,6 @@ impl PairState {
             .unwrap_or(u64::from(seq));
         Ok(Some(View { frame, log_time_ns: t, image, annotations }))
     }
-}
-
-/// Reads until `buf` is full or the end of the file.
-fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
-    let mut n = 0;
-    while n < buf.len() {
-        match r.read(&mut buf[n..]) {
-            Ok(0) => break,
-            Ok(k) => n += k,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(n)
 }
 
 /// An RGBA colour (components 0-1) as OpenCV's BGR scalar and its opacity.

@@ -200,8 +200,9 @@ fn new_reader() -> LinearReader {
     )
 }
 
-/// Reads until `buf` is full or the end of the file.
-fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+/// Reads until `buf` is full or the end of the file (the MCAP readers here
+/// feed the sans-io reader in chunks of the size it asks for).
+pub(crate) fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut n = 0;
     while n < buf.len() {
         match r.read(&mut buf[n..]) {
