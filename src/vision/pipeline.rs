@@ -476,13 +476,7 @@ impl Pipeline {
             return true;
         }
         let (r_last_m, r_m) = (last.translation.vector.norm(), s.pose.translation.vector.norm());
-        let ok = (r_m - r_last_m).abs() <= SPARSE_TRACK_MAX_RANGE_STEP * r_last_m;
-        if !ok {
-            let mut seen = self.rejected.get();
-            seen.note(s.used, Some(s.rms_px));
-            self.rejected.set(seen);
-        }
-        ok
+        (r_m - r_last_m).abs() <= SPARSE_TRACK_MAX_RANGE_STEP * r_last_m
     }
 
     /// Undistorted predicted pixels of every LED.
