@@ -18,10 +18,54 @@
 mod common;
 
 use std::process::Stdio;
-use std::time::Instant;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
+use aar_hil::geometry::Geodetic;
 use aar_hil::telemetry::Table;
-use common::fgfs::{Fgfs, repo};
+use common::fgfs::{Fgfs, Telnet, repo};
+
+/// What FlightGear itself showed at one moment of the run, read from its
+/// property server: the basis for telling a wrong measurement from a wrong
+/// picture when the test fails.
+struct Shown {
+    wall_s: f64,
+    /// Distance from the viewpoint to the receiver model's origin as
+    /// FlightGear places it (after its MP lag handling), m.
+    range_m: Option<f64>,
+    fov_deg: String,
+    frame_rate: String,
+}
+
+fn geodetic(fg: &mut Telnet, root: &str) -> Option<Geodetic> {
+    let mut v = |p: &str| fg.get(&format!("{root}/position/{p}")).parse::<f64>().ok();
+    Some(Geodetic::from_degrees(v("latitude-deg")?, v("longitude-deg")?, v("altitude-ft")? * 0.3048))
+}
+
+/// Samples what FlightGear shows every 250 ms until `stop`.
+fn watch(mut fg: Telnet, callsign: &str, t0: Instant, stop: &AtomicBool) -> Vec<Shown> {
+    let mut shown = Vec::new();
+    let mut mp_root = None;
+    while !stop.load(Ordering::Relaxed) {
+        if mp_root.is_none() {
+            mp_root = (0..4)
+                .map(|i| format!("/ai/models/multiplayer[{i}]"))
+                .find(|r| fg.get(&format!("{r}/callsign")) == callsign);
+        }
+        let eye = geodetic(&mut fg, "");
+        let receiver = mp_root.as_deref().and_then(|r| geodetic(&mut fg, r));
+        let range_m = eye.zip(receiver).map(|(a, b)| (a.to_ecef() - b.to_ecef()).norm());
+        shown.push(Shown {
+            wall_s: t0.elapsed().as_secs_f64(),
+            range_m,
+            fov_deg: fg.get("/sim/current-view/field-of-view"),
+            frame_rate: fg.get("/sim/frame-rate"),
+        });
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    shown
+}
 
 fn json_number(line: &str, key: &str) -> f64 {
     let at = line.find(&format!("\"{key}\":")).unwrap_or_else(|| panic!("{key} missing in {line}"));
@@ -48,7 +92,7 @@ fn the_loop_closes_through_flightgears_window() {
     let t0 = Instant::now();
     // 30 s: the scenario docks at about 21 s on this config; --duration keeps
     // the run at least 20 s long whatever happens.
-    let run = common::aar_hil()
+    let child = common::aar_hil()
         .current_dir(repo())
         .args(["sim", "--config", "config/fg-loop.toml", "--camera", "flightgear", "--duration", "30"])
         .args(["--fg-display", &fg.display])
@@ -61,9 +105,18 @@ fn the_loop_closes_through_flightgears_window() {
         .args(["--debug-every", "60", "--debug-frames", "8", "--no-report"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
-        .output()
+        .spawn()
         .unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let watcher = {
+        let (telnet, stop) = (fg.telnet(), Arc::clone(&stop));
+        std::thread::spawn(move || watch(telnet, "AARRCV", t0, &stop))
+    };
+    let run = child.wait_with_output().unwrap();
     let wall_s = t0.elapsed().as_secs_f64();
+    stop.store(true, Ordering::Relaxed);
+    // A FlightGear that stops answering ends the watcher, not the test.
+    let shown = watcher.join().unwrap_or_default();
     let stdout = String::from_utf8_lossy(&run.stdout);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "sim failed ({}):\n{stderr}", run.status);
@@ -119,6 +172,32 @@ fn the_loop_closes_through_flightgears_window() {
         json_number(&summary, "latency_ms_p50"),
         json_number(&summary, "latency_ms_p99"),
     );
+    // One line a second: the daemon's status and ranges beside what
+    // FlightGear showed then (nextest prints it when the test fails).
+    eprintln!(
+        "t s | status | LEDs | measured m | sent m | FlightGear about then (wall s since launch): \
+         eye to receiver model origin m, fov deg, frames/s"
+    );
+    for second in 0..sim_s as usize {
+        let Some(i) = t_s.iter().position(|t| t.is_some_and(|t| t >= second as f64)) else { break };
+        let range = |r: Option<f64>| r.map_or("-".to_string(), |r| format!("{r:.2}"));
+        let fg_line = shown
+            .iter()
+            .min_by(|a, b| (a.wall_s - second as f64).abs().total_cmp(&(b.wall_s - second as f64).abs()));
+        eprintln!(
+            "{second:>3} | {} | {} | {} | {} | {}",
+            status[i],
+            table.numbers("markers")[i].unwrap_or(0.0),
+            range(norm(tx[i], ty[i], tz[i])),
+            range(norm(gx[i], gy[i], gz[i])),
+            fg_line.map_or("-".to_string(), |f| format!(
+                "{}, {}, {}",
+                range(f.range_m),
+                f.fov_deg,
+                f.frame_rate
+            )),
+        );
+    }
     assert!(tracked_share >= 0.90, "tracked only {:.1} % of frames after lock", tracked_share * 100.0);
     assert!(range_err_pct.len() >= 30, "only {} measured frames over the approach", range_err_pct.len());
     let bad: Vec<_> = range_err_pct.iter().filter(|e| e.0.abs() > 5.0).collect();

@@ -106,10 +106,25 @@ impl ViewDriver {
         Ok(d)
     }
 
-    /// Moves the viewpoint. `set` has no reply in data mode, so this never
-    /// waits on FlightGear's frame loop.
+    /// Moves the viewpoint, and puts the view's offsets and field of view
+    /// back with it. `set` has no reply in data mode, so this never waits on
+    /// FlightGear's frame loop.
+    ///
+    /// Why the view too, every time: FlightGear resets the view's field of
+    /// view to its default (60° for the `ufo` flown here) by itself. Its
+    /// `Nasal/dynamic_view.nas` calls `view.resetView()` from a zero-delay
+    /// timer, and Nasal timers run on simulation time, which stands still
+    /// until the scenery has loaded: the reset comes on the first frame
+    /// after `/sim/sceneryloaded`, the moment a daemon started on that
+    /// signal connects (docs/flightgear-mp.md, "The view's field of view").
+    /// The middle mouse button does the same. Set once, a field of view
+    /// lost that way makes every range after it wrong by the ratio of the
+    /// half-angle tangents (+54 % for 60° against 41°) while the LEDs still
+    /// fit a pose; re-sent with each pose it is wrong for one tick at most.
     pub fn set_pose(&mut self, at: &Geodetic, attitude: &Attitude) -> std::io::Result<()> {
-        self.send(&pose_commands(at, attitude))
+        let mut text = pose_commands(at, attitude);
+        text.push_str(&camera_view_commands(self.hfov_deg));
+        self.send(&text)
     }
 
     fn send(&mut self, text: &str) -> std::io::Result<()> {
@@ -135,8 +150,9 @@ fn connect_within(addr: &str, timeout: Duration) -> std::io::Result<TcpStream> {
 /// the same display rule as the packets ([`displayed_camera_pose`], with
 /// the same anchor: the tanker's position in the first world). In the
 /// formation display frame the tanker is pinned, so the pose changes only
-/// with the tanker's attitude; sending it at every tick anyway puts the view
-/// back if FlightGear was reset. When FlightGear goes away the thread warns
+/// with the tanker's attitude; sending it (and the field of view, see
+/// [`ViewDriver::set_pose`]) at every tick anyway puts the view back if
+/// FlightGear reset it. When FlightGear goes away the thread warns
 /// once, retries every 2 s, and says when the view is back; it ends when
 /// `stop` fires or the world's sender is dropped.
 pub fn follow(
@@ -205,7 +221,7 @@ mod tests {
             s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
             let mut text = String::new();
             let mut buf = [0u8; 4096];
-            while !text.contains("roll-deg") {
+            while !text.contains("roll-deg") || !text.trim_end().ends_with("field-of-view 41") {
                 let n = s.read(&mut buf).unwrap();
                 assert!(n > 0, "closed early: {text}");
                 text.push_str(&String::from_utf8_lossy(&buf[..n]));
@@ -218,5 +234,8 @@ mod tests {
         assert!(text.starts_with("data\r\n"), "{text}");
         assert!(text.contains("set /sim/current-view/field-of-view 41\r\n"));
         assert!(text.contains("set /position/longitude-deg 2.0"));
+        // The field of view goes again with the pose, after it.
+        let after_pose = &text[text.find("roll-deg").unwrap()..];
+        assert!(after_pose.contains("set /sim/current-view/field-of-view 41\r\n"), "{text}");
     }
 }
