@@ -110,17 +110,15 @@ impl ViewDriver {
     /// back with it. `set` has no reply in data mode, so this never waits on
     /// FlightGear's frame loop.
     ///
-    /// Why the view too, every time: FlightGear resets the view's field of
-    /// view to its default (60° for the `ufo` flown here) by itself. Its
-    /// `Nasal/dynamic_view.nas` calls `view.resetView()` from a zero-delay
-    /// timer, and Nasal timers run on simulation time, which stands still
-    /// until the scenery has loaded: the reset comes on the first frame
-    /// after `/sim/sceneryloaded`, the moment a daemon started on that
-    /// signal connects (docs/flightgear-mp.md, "The view's field of view").
-    /// The middle mouse button does the same. Set once, a field of view
-    /// lost that way makes every range after it wrong by the ratio of the
-    /// half-angle tangents (+54 % for 60° against 41°) while the LEDs still
-    /// fit a pose; re-sent with each pose it is wrong for one tick at most.
+    /// Why the view too, every time: FlightGear can put the field of view
+    /// back to the aircraft's default (60° for the `ufo` flown here) by
+    /// itself or at an operator's hand: a view reset from Nasal, the middle
+    /// mouse button, the wheel, a view switch (docs/flightgear-mp.md, "The
+    /// view's field of view"). Set once, a field of view lost that way makes
+    /// every range after it wrong by the ratio of the half-angle tangents
+    /// (+54 % for 60° against 41°) while the LEDs still fit a pose; re-sent
+    /// with each pose it is wrong for one tick at most. The commands are a
+    /// few dozen bytes at the MP send rate.
     pub fn set_pose(&mut self, at: &Geodetic, attitude: &Attitude) -> std::io::Result<()> {
         let mut text = pose_commands(at, attitude);
         text.push_str(&camera_view_commands(self.hfov_deg));
