@@ -17,6 +17,7 @@
 
 pub mod compare;
 pub mod overlay;
+pub mod start_dependence;
 
 use std::path::{Path, PathBuf};
 

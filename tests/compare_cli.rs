@@ -1,7 +1,8 @@
 //! `aar-hil compare` and the `--marker-detector` choice as a user runs
 //! them: an unknown detector name (on the command line or in the config) and
 //! a template file that cannot be read exit 2 naming it; a short comparison
-//! writes its table, its CSV and its plots with a row per detector.
+//! writes its table, its CSV and its plots with a row per detector, and the
+//! table of each detector from varied starts.
 
 mod common;
 
@@ -71,6 +72,16 @@ fn a_short_comparison_writes_a_row_and_a_curve_per_detector() {
     }
     let md = std::fs::read_to_string(dir.path().join("compare.md")).unwrap();
     let csv = std::fs::read_to_string(dir.path().join("frames.csv")).unwrap();
+    // The start-dependence table: every detector from the true pose, the
+    // snake also from an outline twice too large, a value per range.
+    assert!(md.contains("### Where each detector starts from"), "{md}");
+    for (d, start) in [("leds", "true pose"), ("orb", "prior 20 cm sideways"), ("snake", "outline x2.0")] {
+        let row = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {d} | {start} |")))
+            .unwrap_or_else(|| panic!("no start row for {d} from {start}:\n{md}"));
+        assert_eq!(row.matches('|').count(), 6, "{row}");
+    }
     for d in ["leds", "orb", "snake"] {
         let row = md
             .lines()

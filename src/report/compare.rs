@@ -19,8 +19,9 @@
 //! It writes `fig11_marker_error.png` (ε per frame, every detector),
 //! `pose_error_glsdc_lhm.png` (x, y, z error of GLSDC and LHM on the LED
 //! run's markers, figs. 13-15), `compare.md` (Table I and each run's docking
-//! outcome), `frames.csv` (one row per detector and frame) and
-//! `template.png` (the rendered template of the feature matchers).
+//! outcome, and each detector's ε from varied starts:
+//! [`start_dependence`]), `frames.csv` (one row per detector and frame)
+//! and `template.png` (the rendered template of the feature matchers).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -28,6 +29,7 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Point2, Point3, Vector3};
 
+use super::start_dependence::{self, StartRow};
 use super::{BLUE, GREEN, GREY, RED, ReportError, Series, draw_panels, register_font};
 use crate::batch::{FrameRecord, PipelineEpisode};
 use crate::calibration::CameraModel;
@@ -100,6 +102,8 @@ pub struct DetectorRun {
 #[derive(Debug, Clone)]
 pub struct Comparison {
     pub runs: Vec<DetectorRun>,
+    /// Each detector from varied starts (single frames).
+    pub starts: Vec<StartRow>,
     pub files: Vec<PathBuf>,
     pub markdown: String,
 }
@@ -163,11 +167,17 @@ pub fn run(cfg: &Config, opts: &CompareOptions) -> Result<Comparison, CompareErr
     std::fs::write(&csv, frames_csv(&runs))
         .map_err(|source| ReportError::Io { path: csv.clone(), source })?;
     files.push(csv);
-    let markdown = markdown(&runs);
+    // The detectors' dependence on their start, from single frames.
+    tracing::info!("compare: each detector from varied starts");
+    let starts = start_dependence::measure(&cfg.vision, &layout, &opts.detectors, opts.seed)
+        .map_err(|message| CompareError::Run { detector: "starts", message })?;
+    let mut markdown = markdown(&runs);
+    markdown.push('\n');
+    markdown.push_str(&start_dependence::markdown(&starts));
     let md = opts.out_dir.join("compare.md");
     std::fs::write(&md, &markdown).map_err(|source| ReportError::Io { path: md.clone(), source })?;
     files.push(md);
-    Ok(Comparison { runs, files, markdown })
+    Ok(Comparison { runs, starts, files, markdown })
 }
 
 /// Per-frame rows: ε, the pipeline's time, and GLSDC and LHM again on the same points.
