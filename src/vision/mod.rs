@@ -30,6 +30,7 @@ pub mod leds;
 pub mod markers;
 pub mod marking;
 pub mod matching;
+pub mod measurement;
 pub mod pipeline;
 pub mod pose;
 pub mod saliency;
@@ -42,7 +43,8 @@ pub mod snake;
 
 pub use config::VisionConfig;
 pub use markers::MarkerLayout;
-pub use pipeline::{MarkerPoint, Measurement, Pipeline, TrackStatus};
+pub use measurement::{MarkerPoint, Measurement, TrackStatus};
+pub use pipeline::Pipeline;
 pub use shape_config::MarkerDetector;
 
 /// What the vision stages can fail with. Expected misses (too few LEDs) are

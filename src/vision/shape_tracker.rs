@@ -26,7 +26,7 @@ use opencv::prelude::*;
 
 use super::camera_chain::CameraChain;
 use super::marking;
-use super::pipeline::{MarkerPoint, Measurement, TrackStatus};
+use super::measurement::{MarkerPoint, Measurement, TrackStatus};
 use super::pose::glsdc::{self, GlsdcSettings};
 use super::shape_config::{MarkerDetector, ShapeConfig, SnakeInit};
 use super::shape_features::{FeatureKind, FeatureMatcher};
