@@ -23,6 +23,7 @@
 pub mod jpeg;
 pub mod messages;
 pub mod server;
+pub mod topics;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -20,6 +20,10 @@ use foxglove::messages::{
 use foxglove::{Channel, Context, PartialMetadata, RawChannel, Schema};
 use tracing::{info, warn};
 
+use super::topics::{
+    ANNOTATIONS_TOPIC, CALIBRATION_TOPIC, IMAGE_TOPIC, POSE_MEASURED_TOPIC, POSE_TRUE_TOPIC, STATE_TOPIC,
+    TF_TOPIC,
+};
 use super::{
     CLIENT_BACKLOG, IMAGE_QUEUE, ImageTap, LiveCounts, LiveImage, LiveOptions, LiveState, STATE_QUEUE,
     StateTap, jpeg, messages,
@@ -27,16 +31,6 @@ use super::{
 use crate::calibration::CameraModel;
 use crate::camera::recorder::wall_clock_ns_at;
 use crate::telemetry::mcap_log::{RECORD_SCHEMA_NAME, record_schema};
-
-pub const IMAGE_TOPIC: &str = "/camera/image/compressed";
-pub const CALIBRATION_TOPIC: &str = "/camera/calibration";
-pub const ANNOTATIONS_TOPIC: &str = "/camera/annotations";
-pub const TF_TOPIC: &str = "/tf";
-pub const POSE_MEASURED_TOPIC: &str = "/receiver/pose_measured";
-pub const POSE_TRUE_TOPIC: &str = "/receiver/pose_true";
-/// The telemetry record as JSON (scenario state, boom and its commands,
-/// latencies), the schema of `telemetry.mcap`'s record channel.
-pub const STATE_TOPIC: &str = "/aar_hil/telemetry";
 
 /// How long the end of a run waits for the server to close its clients.
 /// A client that stopped reading never lets its connection drain, so the

@@ -31,7 +31,7 @@ use opencv::prelude::*;
 use opencv::{imgcodecs, imgproc};
 
 use crate::camera::replay::mcap_file::read_full;
-use crate::live::server::{ANNOTATIONS_TOPIC, IMAGE_TOPIC};
+use crate::live::topics::{ANNOTATIONS_TOPIC, IMAGE_TOPIC};
 
 /// The schemas the two topics must have.
 const IMAGE_SCHEMA: &str = "foxglove.CompressedImage";

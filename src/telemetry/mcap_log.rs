@@ -43,7 +43,7 @@ use super::{FIELDS, Field, FrameRecord, Kind};
 use crate::calibration::CameraModel;
 use crate::camera::Frame;
 use crate::camera::recorder::{CameraChannels, wall_clock_ns_at, write_options};
-use crate::live::server as topics;
+use crate::live::topics;
 use crate::live::{LiveImage, LiveState, messages};
 
 /// JPEG images (with their calibration and annotations) a second in the
