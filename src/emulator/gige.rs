@@ -14,7 +14,7 @@ use std::sync::Arc;
 use aravis::glib::translate::ToGlibPtr;
 use aravis_sys as ffi;
 
-use super::slot::FrameSlot;
+use super::slot::{BAYER_RG8, FrameSlot};
 
 /// Registers of the fake camera's own GenICam description (libaravis
 /// `arvfakecamera.h`), written once at start so that the device presents
@@ -30,11 +30,6 @@ mod reg {
     pub const MANUFACTURER_NAME: u32 = 0x48;
     pub const MODEL_NAME: u32 = 0x68;
 }
-
-/// GenICam PFNC code of BayerRG8.
-pub const BAYER_RG8: u32 = 0x0108_0009;
-/// GenICam PFNC code of Mono8.
-pub const MONO8: u32 = 0x0108_0001;
 
 /// What the device presents.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,11 @@
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-use super::gige::{BAYER_RG8, MONO8};
+/// GenICam PFNC code of BayerRG8: the mosaic the slot holds, and the
+/// camera's pixel format by default.
+pub const BAYER_RG8: u32 = 0x0108_0009;
+/// GenICam PFNC code of Mono8: the other format a client may ask for.
+pub const MONO8: u32 = 0x0108_0001;
 
 /// The latest mosaic of a `width` x `height` sensor.
 pub struct FrameSlot {
