@@ -18,12 +18,14 @@
 //!
 //! Sections are owned by the modules that use them (the FlightGear output's
 //! section lives in [`crate::flightgear::config`]); this module only composes
-//! them and provides the validation machinery.
+//! them and turns what the validation machinery ([`crate::validate`])
+//! found into an error naming the file.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
+
+pub use crate::validate::{Issue, Validate, Validator};
 
 pub use crate::control::ControlConfig;
 pub use crate::flightgear::config::FlightGearConfig;
@@ -65,7 +67,7 @@ impl Config {
         config.resolve_files(origin.parent().unwrap_or(Path::new("")));
         let mut v = Validator::new();
         config.validate(&mut v);
-        v.finish(origin)?;
+        ConfigError::from_validation(v, origin)?;
         Ok(config)
     }
 
@@ -159,100 +161,15 @@ fn render_issues(path: &Path, issues: &[Issue]) -> String {
     issues.iter().map(|i| format!("  {}: {i}", path.display())).collect::<Vec<_>>().join("\n")
 }
 
-/// One value that failed validation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Issue {
-    /// Dotted key path, e.g. `flightgear.tanker.callsign`.
-    pub key: String,
-    /// The offending value as the user wrote it (rendered).
-    pub value: String,
-    /// What is wrong with it, phrased as the rule it breaks.
-    pub problem: String,
-}
-
-impl fmt::Display for Issue {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {}: {}", self.key, self.value, self.problem)
-    }
-}
-
-/// Implemented by every config section: check each value, record every problem.
-pub trait Validate {
-    fn validate(&self, v: &mut Validator);
-}
-
-/// Collects validation problems under the current key path.
-#[derive(Debug, Default)]
-pub struct Validator {
-    prefix: Vec<String>,
-    issues: Vec<Issue>,
-}
-
-impl Validator {
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Validates a nested section under `name`.
-    pub fn section(&mut self, name: &str, f: impl FnOnce(&mut Validator)) {
-        self.prefix.push(name.to_string());
-        f(self);
-        self.prefix.pop();
-    }
-
-    fn key(&self, leaf: &str) -> String {
-        let mut k = self.prefix.join(".");
-        if !leaf.is_empty() {
-            if !k.is_empty() {
-                k.push('.');
-            }
-            k.push_str(leaf);
-        }
-        k
-    }
-
-    /// Records a problem with `leaf` unless `ok`.
-    pub fn check(&mut self, ok: bool, leaf: &str, value: impl fmt::Debug, problem: impl Into<String>) {
-        if !ok {
-            self.issues.push(Issue {
-                key: self.key(leaf),
-                value: format!("{value:?}"),
-                problem: problem.into(),
-            });
-        }
-    }
-
-    /// A finite number strictly greater than zero.
-    pub fn positive(&mut self, leaf: &str, value: f64) {
-        self.check(value.is_finite() && value > 0.0, leaf, value, "must be a finite number > 0");
-    }
-
-    /// A finite number at or above zero.
-    pub fn non_negative(&mut self, leaf: &str, value: f64) {
-        self.check(value.is_finite() && value >= 0.0, leaf, value, "must be a finite number >= 0");
-    }
-
-    /// A finite number within `[lo, hi]`.
-    pub fn in_range(&mut self, leaf: &str, value: f64, lo: f64, hi: f64) {
-        self.check(
-            value.is_finite() && (lo..=hi).contains(&value),
-            leaf,
-            value,
-            format!("must be between {lo} and {hi}"),
-        );
-    }
-
-    /// The problems found so far.
-    pub fn issues(&self) -> &[Issue] {
-        &self.issues
-    }
-
-    /// Turns the collected problems into an error naming `origin`.
-    pub fn finish(self, origin: &Path) -> Result<(), ConfigError> {
-        if self.issues.is_empty() {
+impl ConfigError {
+    /// `Ok` when the validator found nothing, else every problem it
+    /// collected, naming `origin`.
+    pub fn from_validation(v: Validator, origin: &Path) -> Result<(), ConfigError> {
+        let issues = v.into_issues();
+        if issues.is_empty() {
             Ok(())
         } else {
-            Err(ConfigError::Invalid { path: origin.to_path_buf(), issues: self.issues })
+            Err(ConfigError::Invalid { path: origin.to_path_buf(), issues })
         }
     }
 }

@@ -56,5 +56,6 @@ pub mod report;
 pub mod run_dir;
 pub mod shutdown;
 pub mod telemetry;
+pub mod validate;
 pub mod vision;
 pub mod world;

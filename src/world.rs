@@ -8,8 +8,8 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
 use crate::geometry::{Attitude, Geodetic};
+use crate::validate::{Validate, Validator};
 
 /// `[world]`: the flight condition (paper §II-B: 240 m/s true airspeed at
 /// 4000 m) and where on Earth the formation starts.

@@ -21,7 +21,7 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// `[control.tanker]` and the dynamics part of `[control.receiver]`.
 #[derive(Debug, Clone, Deserialize)]

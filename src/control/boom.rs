@@ -32,7 +32,7 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// `[control.boom.envelope]`: the contact/disconnect envelope.
 #[derive(Debug, Clone, Deserialize)]

@@ -8,7 +8,7 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// `[control.estimator]`.
 #[derive(Debug, Clone, Deserialize)]

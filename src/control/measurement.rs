@@ -12,7 +12,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// One vision measurement. `None` in its place means "no pose this step"
 /// (no frame, or the pipeline found no valid pose).

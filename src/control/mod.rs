@@ -36,7 +36,7 @@ pub mod world;
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 use crate::world::WorldConfig;
 
 /// Which pose the controllers act on.

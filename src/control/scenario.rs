@@ -18,7 +18,7 @@
 use serde::Deserialize;
 use tracing::info;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// `[control.scenario]`.
 #[derive(Debug, Clone, Deserialize)]

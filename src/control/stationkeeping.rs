@@ -22,7 +22,7 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// `[control.stationkeeping]`.
 #[derive(Debug, Clone, Deserialize)]

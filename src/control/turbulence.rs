@@ -37,7 +37,7 @@ use nalgebra::{DMatrix, Matrix2, Vector3};
 use serde::Deserialize;
 
 use super::noise::Gaussian;
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// Feet to metres (exact, international foot).
 pub const M_PER_FT: f64 = 0.3048;

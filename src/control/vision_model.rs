@@ -25,7 +25,7 @@ use serde::Deserialize;
 
 use super::measurement::RelativePoseMeasurement;
 use super::noise::Gaussian;
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// `[control.vision_model]`.
 #[derive(Debug, Clone, Deserialize)]

@@ -10,7 +10,8 @@ use super::render::Sensor;
 use super::scene::StandOff;
 use super::screen::Display;
 use crate::calibration::chessboard::BoardSize;
-use crate::config::{ConfigError, Validate, Validator};
+use crate::config::ConfigError;
+use crate::validate::{Validate, Validator};
 
 /// The whole file.
 #[derive(Debug, Clone, Deserialize)]
@@ -103,7 +104,7 @@ impl Settings {
             .map_err(|e| crate::config::parse_error(&text, path, &e.path().to_string(), e.inner()))?;
         let mut v = Validator::new();
         s.validate(&mut v);
-        v.finish(path)?;
+        ConfigError::from_validation(v, path)?;
         Ok(s)
     }
 

@@ -4,7 +4,7 @@
 use serde::Deserialize;
 
 use super::mp::{CALLSIGN_MAX, MODEL_MAX, Protocol};
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// `[flightgear]`
 #[derive(Debug, Clone, Deserialize)]

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// Which colour test finds the LED pixels (`docs/vision.md`).
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Hash, Default)]

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use crate::config::{Validate, Validator};
+use crate::validate::{Validate, Validator};
 
 /// The marker detector: the LEDs (the default), or the painted marking by
 /// feature matching (SIFT or ORB) or by an active contour.

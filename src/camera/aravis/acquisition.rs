@@ -16,10 +16,10 @@ use aravis::{
 };
 use tracing::{debug, info, warn};
 
+use super::config::AravisConfig;
 use super::counters::{Counters, FrameIds};
 use super::{ReadBack, Shared};
 use crate::camera::Frame;
-use crate::camera::config::AravisConfig;
 
 /// How long one pop waits, so that a stop request is seen promptly.
 const POP_SLICE: Duration = Duration::from_millis(100);

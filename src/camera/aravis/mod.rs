@@ -8,6 +8,7 @@
 //! [`CameraError::Lost`] and reconnected in the background.
 
 mod acquisition;
+pub mod config;
 pub mod counters;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -18,9 +19,9 @@ use aravis::prelude::*;
 
 pub use counters::CounterSnapshot;
 
-use super::config::AravisConfig;
 use super::latest::{Handover, Latest};
 use super::{CameraError, Frame, FrameSource, PixelFormat};
+pub use config::{AravisConfig, pixel_format_from_name};
 
 /// The settings as the camera reports them after they were applied.
 #[derive(Debug, Clone, PartialEq)]
@@ -145,17 +146,6 @@ static ARAVIS: OnceLock<Mutex<Option<aravis::Aravis>>> = OnceLock::new();
 
 fn init_aravis() -> &'static Mutex<Option<aravis::Aravis>> {
     ARAVIS.get_or_init(|| Mutex::new(aravis::Aravis::initialize().ok()))
-}
-
-/// The GenICam pixel format names the config accepts.
-#[must_use]
-pub fn pixel_format_from_name(name: &str) -> Option<PixelFormat> {
-    match name {
-        "BayerRG8" => Some(PixelFormat::BayerRg8),
-        "Mono8" => Some(PixelFormat::Mono8),
-        "BGR8" | "BGR8Packed" | "RGB8" | "RGB8Packed" => Some(PixelFormat::Bgr8),
-        _ => None,
-    }
 }
 
 /// A buffer's pixel format → ours, and whether red and blue must be swapped.

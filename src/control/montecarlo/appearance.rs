@@ -12,8 +12,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Validate, Validator};
 use crate::control::noise::{Gaussian, sub_seed};
+use crate::validate::{Validate, Validator};
 
 /// `[control.montecarlo.appearance]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
