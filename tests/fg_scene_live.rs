@@ -39,7 +39,7 @@ use aar_hil::geometry::Geodetic;
 use aar_hil::vision::{self, Pipeline, TrackStatus};
 use aar_hil::world::WorldState;
 use common::fgfs::{Fgfs, repo};
-use nalgebra::{Point2, Point3, Vector3};
+use nalgebra::{Isometry3, Point2, Point3, Vector3};
 
 const CONFIG: &str = "config/fg-loop.toml";
 /// The nominal camera of the vision (paper: 41° horizontal field of view).
@@ -197,6 +197,9 @@ fn save_ppm(frame: &Frame, path: &Path) {
     bytes.extend(frame.data.chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]));
     std::fs::write(path, bytes).unwrap();
 }
+
+/// Captured frames, each with the true pose FlightGear was sent for it.
+type Approach = Vec<(Frame, Isometry3<f64>)>;
 
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -402,4 +405,182 @@ fn flightgear_draws_what_the_vision_measures() {
         grab_time.as_secs_f64() * 1e3 / f64::from(grabs)
     );
     assert!(median(&mut sorted) < 1000.0);
+}
+
+/// The corpus's scorecard on pictures FlightGear drew, as captured and as a
+/// camera would film them (`Appearance::film`: Bayer mosaic, defocus and
+/// noise, and the monitor's colour crosstalk): the receiver flown from 31 m
+/// to 9 m along the line from the scenario's start through the docking
+/// point, one captured frame per position (after FlightGear has drawn it),
+/// scored like a corpus condition (`vision::scorecard`) from three rough
+/// first guesses (20° and 25 % of range off), with the default detector and
+/// the paper's HSI thresholds. The default detector must track (≥ 95 %,
+/// first lock within 10 frames) over the whole approach and meet the
+/// corpus bounds on its near third. The rows are printed in the README's
+/// table format.
+#[test]
+fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_near_the_tanker() {
+    use aar_hil::camera::appearance::Appearance;
+    use aar_hil::vision::config::DetectorMode;
+    use aar_hil::vision::scorecard::{TABLE_HEADER, rough_prior, score_frames};
+
+    let cfg = load_config();
+    let aircraft_dir = repo().join("flightgear/Aircraft");
+    let fg = Fgfs::start(&[
+        "--models",
+        "--geometry",
+        &format!("{WIDTH}x{HEIGHT}"),
+        "--fps",
+        "30",
+        "--",
+        &format!("--fg-aircraft={}", aircraft_dir.display()),
+        "--prop:/sim/menubar/visibility=false",
+    ]);
+    let episode =
+        Episode::new(&cfg, &RunSetup { turbulence_seed: 1, initial_offset_m: Vector3::zeros() }, 1).unwrap();
+    let start = episode.world.snapshot(true);
+    let anchor = start.tanker.position;
+    let mount = CameraMount::new(&cfg.control.camera);
+    let receptacle = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
+
+    // The approach's line: from the docking point through the start, in the
+    // tanker's body axes; `along` 0 is the docking point, 1 the start, and
+    // the line goes on past both (9 m is nearer than the docking point).
+    let sc = &cfg.control.scenario;
+    let to_dock_body = Vector3::new(
+        sc.receiver_behind_m - sc.docking_behind_m,
+        0.0,
+        -(sc.receiver_below_m - sc.docking_below_m),
+    );
+    let ned_from_body = start.tanker.attitude.ned_from_body();
+    let at = |along: f64| {
+        let mut w = start;
+        let ned = ned_from_body * (to_dock_body * (1.0 - along));
+        w.receiver.position = start.receiver.position.offset_ned(&ned);
+        w
+    };
+    let range_at = |along: f64| true_cam_from_rcv(&at(along), &mount, &receptacle).translation.vector.norm();
+    // The `along` of a range, by bisection (the range grows along the line).
+    let along_of = |range_m: f64| {
+        let (mut lo, mut hi) = (-2.0, 4.0);
+        assert!(range_at(lo) < range_m && range_at(hi) > range_m, "the line does not span {range_m} m");
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if range_at(mid) < range_m { lo = mid } else { hi = mid }
+        }
+        0.5 * (lo + hi)
+    };
+
+    let feed = MpFeed::start(&cfg.flightgear, at(along_of(31.0)), anchor, fg.mp_in);
+    let mut view = ViewDriver::connect(&format!("127.0.0.1:{}", fg.telnet), HFOV_DEG).unwrap();
+    let (eye, attitude) = displayed_camera_pose(&cfg.flightgear, &start, &anchor, &mount);
+    view.set_pose(&eye, &attitude).unwrap();
+    let mut capture = X11Capture::open(Some(&fg.display), &WindowSelect::Root, None, 200.0).unwrap();
+    let t0 = Instant::now();
+    loop {
+        if red_centroid(&capture.grab().unwrap(), None).1 >= 10 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(45), "no LEDs drawn after 45 s; log {:?}", fg.log);
+        view.set_pose(&eye, &attitude).unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+
+    // One frame per position: set, wait until it went out and FlightGear
+    // has had time to draw it (its packet-to-frame latency is well under
+    // 300 ms at its 30 frames/s here, measured by the test above), then
+    // grab. A frame no different from the last one means FlightGear has
+    // not drawn the move yet (it can stall: with multisampling on the
+    // software renderer it drew one picture for 20 positions in a row):
+    // wait for a new one rather than pair a stale picture with new truth.
+    const FRAMES: usize = 120;
+    let mut captured: Approach = Vec::with_capacity(FRAMES);
+    let t_fly = Instant::now();
+    for i in 0..FRAMES {
+        let range_m = 31.0 - 22.0 * i as f64 / (FRAMES - 1) as f64;
+        let w = at(along_of(range_m));
+        let g = feed.set(w);
+        feed.sent_at(g);
+        std::thread::sleep(Duration::from_millis(300));
+        view.set_pose(&eye, &attitude).unwrap();
+        let mut frame = capture.grab().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(3);
+        while captured.last().is_some_and(|(last, _)| last.data == frame.data) {
+            assert!(Instant::now() < deadline, "position {i}: FlightGear drew nothing new in 3 s");
+            std::thread::sleep(Duration::from_millis(100));
+            frame = capture.grab().unwrap();
+        }
+        captured.push((frame, true_cam_from_rcv(&w, &mount, &receptacle)));
+    }
+    eprintln!("{FRAMES} positions from 31 m to 9 m captured in {:.1} s", t_fly.elapsed().as_secs_f64());
+    if let Ok(dir) = std::env::var("AAR_HIL_FG_FRAMES_DIR") {
+        for (k, (f, _)) in captured.iter().enumerate().step_by(30) {
+            save_ppm(f, &Path::new(&dir).join(format!("fg-corpus-{k:02}.ppm")));
+        }
+    }
+
+    // FlightGear's window is a pinhole of the window's size and field of view.
+    let model = CameraModel::from_hfov(WIDTH, HEIGHT, HFOV_DEG);
+    // Every tenth frame's measured range beside the true one, from the true
+    // first pose: what a failing row is made of.
+    let mut pipe =
+        Pipeline::new(&cfg.vision, &model, aar_hil::vision::MarkerLayout::default(), Some(captured[0].1))
+            .unwrap();
+    for (k, (f, truth)) in captured.iter().enumerate() {
+        let m = pipe.process(f).unwrap();
+        if k % 10 == 0 || k + 1 == captured.len() {
+            let r = m.cam_from_rcv.map(|p| p.translation.vector);
+            eprintln!(
+                "frame {k:2}: true t [{:.2}, {:.2}, {:.2}] m, {:?} with {} LEDs: t {:.2?}",
+                truth.translation.x, truth.translation.y, truth.translation.z, m.status, m.markers, r
+            );
+        }
+    }
+    let priors: Vec<_> = (1..=3).map(|seed| rough_prior(&captured[0].1, seed)).collect();
+    let filmed = |a: &Appearance| -> Approach {
+        captured.iter().map(|(f, truth)| (a.film(f, 2.0, f.seq ^ 0x5eed).unwrap(), *truth)).collect()
+    };
+    let bayer_blur_noise = Appearance { bayer: true, defocus_sigma_px: 0.8, ..Appearance::default() };
+    let monitor = Appearance { crosstalk: 0.3, bayer: true, defocus_sigma_px: 0.8, ..Appearance::default() };
+    let conditions: [(&str, Approach); 3] = [
+        ("FlightGear window", captured.clone()),
+        ("FlightGear + bayer + blur 0.8 + noise 2 DN", filmed(&bayer_blur_noise)),
+        ("FlightGear + monitor crosstalk + bayer + blur", filmed(&monitor)),
+    ];
+    let mut table = vec![TABLE_HEADER.to_string()];
+    let mut misses = Vec::new();
+    for (name, frames) in &conditions {
+        for (mode, label) in [(DetectorMode::Chroma, "chroma"), (DetectorMode::Hsi, "hsi")] {
+            let mut vcfg = cfg.vision.clone();
+            vcfg.detector = mode;
+            let s = score_frames(&vcfg, &model, &priors, frames).unwrap();
+            table.push(s.row(name, label));
+            if mode != DetectorMode::Chroma {
+                continue;
+            }
+            if s.tracking_rate() < 0.95 || s.first_lock.is_none_or(|f| f >= 10) {
+                misses.push(format!("{name}, whole approach: {s:?}"));
+            }
+            // The same frames in thirds of the approach, each from its own
+            // rough guesses: how the error grows with range. FlightGear
+            // draws the LEDs without antialiasing, so far away (1-2 px) their
+            // centroids move in steps of a pixel; the corpus bounds are
+            // asserted on the near third, where the docking happens.
+            let thirds: Vec<_> = frames.chunks(FRAMES / 3).collect();
+            for (k, third) in thirds.iter().enumerate() {
+                let priors: Vec<_> = (1..=3).map(|seed| rough_prior(&third[0].1, seed)).collect();
+                let s = score_frames(&vcfg, &model, &priors, third).unwrap();
+                let range = |f: &(Frame, Isometry3<f64>)| f.1.translation.vector.norm();
+                let part =
+                    format!("{name}, {:.0} to {:.0} m", range(&third[0]), range(&third[third.len() - 1]));
+                table.push(s.row(&part, label));
+                if k + 1 == thirds.len() && !s.meets_bounds() {
+                    misses.push(format!("{part}: {s:?}"));
+                }
+            }
+        }
+    }
+    eprintln!("{}", table.join("\n"));
+    assert!(misses.is_empty(), "the default detector missed its bounds on: {misses:#?}");
 }

@@ -24,9 +24,9 @@ use opencv::imgcodecs;
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::CameraError;
 use super::bayer::mosaic_rggb_from_bgr;
 use super::noise_bank::NoiseBank;
+use super::{CameraError, Frame, PixelFormat};
 
 /// Where the sensor's noise comes from.
 #[derive(Clone, Copy)]
@@ -230,6 +230,33 @@ impl Appearance {
         Ok(out)
     }
 
+    /// A BGR frame someone else drew (FlightGear's window, a recording) as
+    /// this camera would film it: optics, then the sensor with noise of σ
+    /// `noise_sigma_dn` seeded by `seed`. The LED profile, background, paint
+    /// and boom belong to the scene and are not applied. The frame keeps its
+    /// sequence number and times.
+    pub fn film(&self, frame: &Frame, noise_sigma_dn: f64, seed: u64) -> Result<Frame, CameraError> {
+        if frame.format != PixelFormat::Bgr8 {
+            return Err(CameraError::BadFrame {
+                seq: frame.seq,
+                width: frame.width,
+                height: frame.height,
+                format: frame.format,
+                len: frame.data.len(),
+            });
+        }
+        let (w, h) = (frame.width as i32, frame.height as i32);
+        let img = Mat::new_rows_cols_with_data(h, w * 3, &frame.data[..]).map_err(cv)?;
+        let img = img.reshape(3, h).map_err(cv)?.try_clone().map_err(cv)?;
+        let img = if self.has_optics() { self.optics(&img)? } else { img };
+        let out = self.sensor(&img, noise_sigma_dn, seed)?;
+        let data: Vec<u8> = out.data_bytes().map_err(cv)?.to_vec();
+        let mut filmed =
+            Frame::new(frame.seq, frame.width, frame.height, PixelFormat::Bgr8, data, frame.stamp_ns)?;
+        filmed.received_at = frame.received_at;
+        Ok(filmed)
+    }
+
     /// The background image for a `width`×`height` frame, 8-bit BGR;
     /// `seed` fixes the texture of terrain and clouds.
     pub fn background_image(&self, width: i32, height: i32, seed: u64) -> Result<Mat, CameraError> {
@@ -386,6 +413,21 @@ mod tests {
         let img = flat(32, 24, [30.0, 12.0, 255.0]);
         let out = Appearance::default().sensor(&img, 0.0, 1).unwrap();
         assert_eq!(out.data_bytes().unwrap(), img.data_bytes().unwrap());
+    }
+
+    #[test]
+    fn a_frame_drawn_elsewhere_is_filmed_with_its_identity_kept() {
+        let mut data = vec![0u8; 8 * 6 * 3];
+        for px in data.chunks_exact_mut(3) {
+            px.copy_from_slice(&[40, 80, 200]);
+        }
+        let frame = Frame::new(7, 8, 6, PixelFormat::Bgr8, data, 1234).unwrap();
+        let a = Appearance { white_balance: [1.2, 1.0, 0.5], ..Appearance::default() };
+        let filmed = a.film(&frame, 0.0, 1).unwrap();
+        assert_eq!((filmed.seq, filmed.stamp_ns, filmed.received_at), (7, 1234, frame.received_at));
+        assert_eq!(&filmed.data[..3], &[20, 80, 240]);
+        let mono = Frame::new(7, 8, 6, PixelFormat::Mono8, vec![0u8; 48], 0).unwrap();
+        assert!(a.film(&mono, 0.0, 1).is_err());
     }
 
     #[test]

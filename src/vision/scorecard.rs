@@ -281,14 +281,17 @@ pub fn score(
 }
 
 /// Scores frames that come with their truth (e.g. FlightGear's window, with
-/// the pose the simulation sent), from `prior`.
+/// the pose the simulation sent): the approach through a fresh pipeline from
+/// each prior of `priors`, summed as [`score`] sums its seeds.
 pub fn score_frames(
     cfg: &VisionConfig,
     model: &CameraModel,
-    prior: Isometry3<f64>,
-    frames: impl Iterator<Item = (Frame, Isometry3<f64>)>,
+    priors: &[Isometry3<f64>],
+    frames: &[(Frame, Isometry3<f64>)],
 ) -> Result<Score, ScorecardError> {
     let mut tally = Tally::default();
-    tally.run(cfg, model, prior, frames.map(Ok))?;
+    for prior in priors {
+        tally.run(cfg, model, *prior, frames.iter().cloned().map(Ok))?;
+    }
     Ok(tally.score())
 }
