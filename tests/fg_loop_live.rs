@@ -22,6 +22,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use aar_hil::config::Config;
 use aar_hil::geometry::Geodetic;
 use aar_hil::telemetry::Table;
 use common::fgfs::{Fgfs, Telnet, repo};
@@ -31,9 +32,19 @@ use common::fgfs::{Fgfs, Telnet, repo};
 /// picture when the test fails.
 struct Shown {
     wall_s: f64,
-    /// Distance from the viewpoint to the receiver model's origin as
-    /// FlightGear places it (after its MP lag handling), m.
+    /// Distance from the own aircraft (`/position`, where the daemon puts
+    /// the camera) to the receiver model's origin as FlightGear places it
+    /// (after its MP lag handling), m.
     range_m: Option<f64>,
+    /// The same from the eye FlightGear renders from
+    /// (`/sim/current-view/viewer-{x,y,z}-m`, ECEF), m: differs from
+    /// `range_m` only if the view is not at the own aircraft.
+    eye_range_m: Option<f64>,
+    /// Distance between the tanker and the receiver MP models' origins, m:
+    /// where FlightGear put the formation, whatever the eye.
+    formation_m: Option<f64>,
+    /// How many MP entries FlightGear lists (2: the tanker and the receiver).
+    mp_entries: usize,
     fov_deg: String,
     frame_rate: String,
 }
@@ -44,21 +55,31 @@ fn geodetic(fg: &mut Telnet, root: &str) -> Option<Geodetic> {
 }
 
 /// Samples what FlightGear shows every 250 ms until `stop`.
-fn watch(mut fg: Telnet, callsign: &str, t0: Instant, stop: &AtomicBool) -> Vec<Shown> {
+fn watch(mut fg: Telnet, callsigns: [String; 2], t0: Instant, stop: &AtomicBool) -> Vec<Shown> {
     let mut shown = Vec::new();
-    let mut mp_root = None;
     while !stop.load(Ordering::Relaxed) {
-        if mp_root.is_none() {
-            mp_root = (0..4)
-                .map(|i| format!("/ai/models/multiplayer[{i}]"))
-                .find(|r| fg.get(&format!("{r}/callsign")) == callsign);
-        }
-        let eye = geodetic(&mut fg, "");
-        let receiver = mp_root.as_deref().and_then(|r| geodetic(&mut fg, r));
-        let range_m = eye.zip(receiver).map(|(a, b)| (a.to_ecef() - b.to_ecef()).norm());
+        // Listed afresh each time: FlightGear renumbers entries that come and go.
+        let entries: Vec<(String, String)> = (0..6)
+            .map(|i| format!("/ai/models/multiplayer[{i}]"))
+            .map(|r| (fg.get(&format!("{r}/callsign")), r))
+            .filter(|(c, _)| !c.is_empty())
+            .collect();
+        let root = |c: &str| entries.iter().find(|(n, _)| n == c).map(|(_, r)| r.clone());
+        let (tanker, receiver) = (root(&callsigns[0]), root(&callsigns[1]));
+        let own = geodetic(&mut fg, "");
+        let tanker = tanker.and_then(|r| geodetic(&mut fg, &r));
+        let receiver = receiver.and_then(|r| geodetic(&mut fg, &r));
+        let mut v = |p: &str| fg.get(&format!("/sim/current-view/viewer-{p}-m")).parse::<f64>().ok();
+        let eye = (|| Some(nalgebra::Vector3::new(v("x")?, v("y")?, v("z")?)))();
+        let dist = |a: Option<Geodetic>, b: Option<Geodetic>| {
+            a.zip(b).map(|(a, b)| (a.to_ecef() - b.to_ecef()).norm())
+        };
         shown.push(Shown {
             wall_s: t0.elapsed().as_secs_f64(),
-            range_m,
+            range_m: dist(own, receiver),
+            eye_range_m: eye.zip(receiver).map(|(e, r)| (e - r.to_ecef()).norm()),
+            formation_m: dist(tanker, receiver),
+            mp_entries: entries.len(),
             fov_deg: fg.get("/sim/current-view/field-of-view"),
             frame_rate: fg.get("/sim/frame-rate"),
         });
@@ -109,8 +130,10 @@ fn the_loop_closes_through_flightgears_window() {
         .unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let watcher = {
+        let fg_cfg = Config::load(&repo().join("config/fg-loop.toml")).unwrap().flightgear;
+        let callsigns = [fg_cfg.tanker.callsign, fg_cfg.receiver.callsign];
         let (telnet, stop) = (fg.telnet(), Arc::clone(&stop));
-        std::thread::spawn(move || watch(telnet, "AARRCV", t0, &stop))
+        std::thread::spawn(move || watch(telnet, callsigns, t0, &stop))
     };
     let run = child.wait_with_output().unwrap();
     let wall_s = t0.elapsed().as_secs_f64();
@@ -176,7 +199,7 @@ fn the_loop_closes_through_flightgears_window() {
     // FlightGear showed then (nextest prints it when the test fails).
     eprintln!(
         "t s | status | LEDs | measured m | sent m | FlightGear about then (wall s since launch): \
-         eye to receiver model origin m, fov deg, frames/s"
+         own aircraft and eye to receiver model origin m, tanker to receiver m, MP entries, fov deg, frames/s"
     );
     for second in 0..sim_s as usize {
         let Some(i) = t_s.iter().position(|t| t.is_some_and(|t| t >= second as f64)) else { break };
@@ -191,8 +214,11 @@ fn the_loop_closes_through_flightgears_window() {
             range(norm(tx[i], ty[i], tz[i])),
             range(norm(gx[i], gy[i], gz[i])),
             fg_line.map_or("-".to_string(), |f| format!(
-                "{}, {}, {}",
+                "{}, {}, {}, {}, {}, {}",
                 range(f.range_m),
+                range(f.eye_range_m),
+                range(f.formation_m),
+                f.mp_entries,
                 f.fov_deg,
                 f.frame_rate
             )),
