@@ -222,12 +222,15 @@ pub async fn run(
     let (world_tx, world_rx) = watch::channel(first);
     let (truth_tx, truth_rx) = watch::channel(CameraTruth { t_s: world.t_s(), cam_from_rcv: truth_pose });
     let view_world_rx = world_rx.clone();
-    let sender = tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, world_rx, stop.clone()));
+    // One anchor for the MP packets and the view: the formation display frame
+    // pins the tanker there, and the two must agree to the millimetre.
+    let anchor = first.tanker.position;
+    let sender = tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, anchor, world_rx, stop.clone()));
 
     // Source thread (and, for FlightGear's window, the view that follows the tanker camera).
     let view_thread = match opts.view {
         Some(driver) => Some(
-            view::follow(driver, cfg.flightgear.clone(), *world.mount(), view_world_rx, stop.clone())
+            view::follow(driver, cfg.flightgear.clone(), *world.mount(), anchor, view_world_rx, stop.clone())
                 .map_err(|source| DaemonError::Io { path: "view thread".into(), source })?,
         ),
         None => None,

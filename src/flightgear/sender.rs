@@ -20,6 +20,7 @@ use tracing::{debug, info, warn};
 use super::aircraft;
 use super::config::{FlightGearConfig, parse_host_port};
 use super::mp::{self, MpError};
+use crate::geometry::Geodetic;
 use crate::world::WorldState;
 
 /// How often a failing host is reported.
@@ -66,7 +67,7 @@ pub enum SenderError {
 /// per-sender offset, so any epoch works as long as time advances at
 /// real-time rate and never steps back; anchoring on the wall clock keeps a
 /// restarted daemon ahead of its previous run's packets, which a receiver
-/// would otherwise drop as out of order (reference §4.3).
+/// would otherwise drop as out of order (docs/flightgear-mp.md, "Time and lag").
 #[derive(Debug, Clone, Copy)]
 pub struct MpClock {
     anchor_s: f64,
@@ -145,9 +146,16 @@ async fn open_target(host: &str) -> Result<Target, SenderError> {
 
 /// Sends the latest world state to `hosts` at `cfg.rate_hz` until `shutdown`
 /// fires or the world channel closes.
+///
+/// `anchor` is where the formation display frame pins the tanker: the
+/// tanker's position in the run's first world, the same value the view
+/// ([`super::view::follow`]) is given. Each reading it from the world
+/// channel when it starts would pin them apart by however far the tanker
+/// flew between the two starts (one 20 ms world step at 240 m/s is 4.8 m).
 pub async fn run(
     cfg: FlightGearConfig,
     hosts: Vec<String>,
+    anchor: Geodetic,
     mut world: watch::Receiver<WorldState>,
     shutdown: CancellationToken,
 ) -> Result<SenderStats, SenderError> {
@@ -158,8 +166,6 @@ pub async fn run(
     info!(hosts = ?hosts, rate_hz = cfg.rate_hz, protocol = ?cfg.protocol, "FlightGear sender started");
 
     let clock = MpClock::start();
-    // The formation display frame pins the tanker where it started.
-    let anchor = world.borrow().tanker.position;
     let mut stats = SenderStats::default();
     let mut buf = Vec::with_capacity(mp::MAX_PACKET_LEN);
     let mut last_time_s = f64::NEG_INFINITY;
@@ -259,6 +265,78 @@ mod tests {
         assert_eq!(w.ready(t0 + Duration::from_secs(1)), None);
         assert_eq!(w.ready(t0 + Duration::from_secs(59)), None);
         assert_eq!(w.ready(t0 + Duration::from_secs(61)), Some(2));
+    }
+
+    /// The formation frame pins the tanker at the anchor it is given, even
+    /// when the world has moved on before the sender starts: the view,
+    /// started at another moment, is given the same anchor.
+    #[tokio::test]
+    async fn the_tanker_is_pinned_at_the_given_anchor_not_where_the_world_is_now() {
+        use crate::flightgear::config::{AircraftConfig, DisplayFrame, WindowConfig};
+        use crate::geometry::Attitude;
+        use crate::world::{AircraftState, BoomState};
+        use nalgebra::Vector3;
+
+        let anchor = Geodetic::from_degrees(63.5, -22.0, 4000.0);
+        let flying = |at: Geodetic| AircraftState {
+            position: at,
+            attitude: Attitude::from_degrees(90.0, 0.0, 0.0),
+            vel_body_mps: Vector3::new(240.0, 0.0, 0.0),
+            rates_body_rps: Vector3::zeros(),
+        };
+        let world_at = |east_m: f64| {
+            let tanker = anchor.offset_ned(&Vector3::new(0.0, east_m, 0.0));
+            WorldState {
+                t_s: east_m / 240.0,
+                tanker: flying(tanker),
+                receiver: flying(tanker.offset_ned(&Vector3::new(0.0, -30.0, 9.0))),
+                boom: BoomState::default(),
+            }
+        };
+        // FlightGear's MP ports are below 32768 (the sender checks), so not
+        // an ephemeral one: the first free port from a per-process start.
+        let start = 20_000 + (std::process::id() % 10_000) as u16;
+        let listener =
+            (start..32_767).find_map(|port| std::net::UdpSocket::bind(("127.0.0.1", port)).ok()).unwrap();
+        listener.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let cfg = FlightGearConfig {
+            hosts: vec![],
+            rate_hz: 50.0,
+            protocol: Default::default(),
+            display_frame: DisplayFrame::Formation,
+            tanker: AircraftConfig { callsign: "TNK".into(), model: "Aircraft/t.xml".into() },
+            receiver: AircraftConfig { callsign: "RCV".into(), model: "Aircraft/r.xml".into() },
+            window: WindowConfig::default(),
+        };
+        // The world one 20 ms step later: the tanker 4.8 m further east.
+        let (_tx, rx) = watch::channel(world_at(4.8));
+        let stop = CancellationToken::new();
+        let host = listener.local_addr().unwrap().to_string();
+        let sender = tokio::spawn(run(cfg, vec![host], anchor, rx, stop.clone()));
+        let mut buf = [0u8; mp::MAX_PACKET_LEN];
+        let got = tokio::task::spawn_blocking(move || {
+            // Bounded: the first tanker packet, or the read timeout.
+            for _ in 0..10 {
+                let n = listener.recv(&mut buf).ok()?;
+                if let Ok(mp::Message::Position(p)) = mp::decode(&buf[..n])
+                    && p.header.callsign == "TNK"
+                {
+                    return Some(p.position.position_ecef_m);
+                }
+            }
+            None
+        })
+        .await
+        .unwrap();
+        stop.cancel();
+        let stats = sender.await.unwrap();
+        let got = got.unwrap_or_else(|| panic!("no tanker packet; the sender: {stats:?}"));
+        let sent = Vector3::from(got);
+        assert!(
+            (sent - anchor.to_ecef()).norm() < 1e-3,
+            "tanker {:.3} m from the anchor",
+            (sent - anchor.to_ecef()).norm()
+        );
     }
 
     #[test]

@@ -145,8 +145,9 @@ fn connect_within(addr: &str, timeout: Duration) -> std::io::Result<TcpStream> {
 /// thread of its own (the property server is a blocking socket).
 ///
 /// The pose is sent with the MP packets' rate (`cfg.rate_hz`), computed by
-/// the same display rule as the packets ([`displayed_camera_pose`], with
-/// the same anchor: the tanker's position in the first world). In the
+/// the same display rule as the packets ([`displayed_camera_pose`]) with
+/// the same `anchor` the sender is given (the tanker's position in the
+/// run's first world; see [`super::sender::run`]). In the
 /// formation display frame the tanker is pinned, so the pose changes only
 /// with the tanker's attitude; sending it (and the field of view, see
 /// [`ViewDriver::set_pose`]) at every tick anyway puts the view back if
@@ -157,12 +158,12 @@ pub fn follow(
     driver: ViewDriver,
     cfg: FlightGearConfig,
     mount: CameraMount,
+    anchor: Geodetic,
     world: watch::Receiver<WorldState>,
     stop: CancellationToken,
 ) -> std::io::Result<std::thread::JoinHandle<()>> {
     std::thread::Builder::new().name("view".into()).spawn(move || {
         let period = Duration::from_secs_f64(1.0 / cfg.rate_hz);
-        let anchor = world.borrow().tanker.position;
         let (addr, hfov_deg) = (driver.addr.clone(), driver.hfov_deg);
         let mut driver = Some(driver);
         let mut retry_at = Instant::now();
