@@ -35,7 +35,7 @@ use aar_hil::flightgear::sender::MpClock;
 use aar_hil::flightgear::tanker_scene::TankerScene;
 use aar_hil::flightgear::view::ViewDriver;
 use aar_hil::flightgear::{FlightGearConfig, aircraft};
-use aar_hil::geometry::Geodetic;
+use aar_hil::geometry::{Attitude, Geodetic};
 use aar_hil::vision::{self, Pipeline, TrackStatus};
 use aar_hil::world::WorldState;
 use common::fgfs::{Fgfs, repo};
@@ -206,11 +206,11 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-#[test]
-fn flightgear_draws_what_the_vision_measures() {
-    let cfg = load_config();
+/// FlightGear with the repository's aircraft, its window the nominal
+/// camera's size, 30 frames/s.
+fn start_flightgear() -> Fgfs {
     let aircraft_dir = repo().join("flightgear/Aircraft");
-    let fg = Fgfs::start(&[
+    Fgfs::start(&[
         "--models",
         "--geometry",
         &format!("{WIDTH}x{HEIGHT}"),
@@ -219,15 +219,55 @@ fn flightgear_draws_what_the_vision_measures() {
         "--",
         &format!("--fg-aircraft={}", aircraft_dir.display()),
         "--prop:/sim/menubar/visibility=false",
-    ]);
+    ])
+}
 
-    // The formation at the scenario's start, held still.
-    let episode =
-        Episode::new(&cfg, &RunSetup { turbulence_seed: 1, initial_offset_m: Vector3::zeros() }, 1).unwrap();
-    let world = episode.world.snapshot(true);
-    let anchor = world.tanker.position;
-    let mount = CameraMount::new(&cfg.control.camera);
-    let receptacle = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
+/// The formation at the scenario's start, held still, and what places the
+/// camera and the receptacle in it.
+struct Formation {
+    world: WorldState,
+    anchor: Geodetic,
+    mount: CameraMount,
+    receptacle: Vector3<f64>,
+}
+
+impl Formation {
+    fn at_start(cfg: &Config) -> Formation {
+        let setup = RunSetup { turbulence_seed: 1, initial_offset_m: Vector3::zeros() };
+        let world = Episode::new(cfg, &setup, 1).unwrap().world.snapshot(true);
+        Formation {
+            world,
+            anchor: world.tanker.position,
+            mount: CameraMount::new(&cfg.control.camera),
+            receptacle: Vector3::from(cfg.control.scenario.receptacle_in_receiver_m),
+        }
+    }
+}
+
+/// Grabs until at least `min_px` LED pixels show (MP models load in the
+/// background), putting the view back at the camera meanwhile; bounded.
+fn wait_for_leds(
+    capture: &mut X11Capture,
+    view: &mut ViewDriver,
+    eye: (&Geodetic, &Attitude),
+    min_px: usize,
+    fg: &Fgfs,
+) {
+    let t0 = Instant::now();
+    while red_centroid(&capture.grab().unwrap(), None).1 < min_px {
+        assert!(t0.elapsed() < Duration::from_secs(45), "no LEDs drawn after 45 s; log {:?}", fg.log);
+        view.set_pose(eye.0, eye.1).unwrap();
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    eprintln!("LEDs drawn {:.1} s after the first packet", t0.elapsed().as_secs_f64());
+}
+
+#[test]
+fn flightgear_draws_what_the_vision_measures() {
+    let cfg = load_config();
+    let fg = start_flightgear();
+
+    let Formation { world, anchor, mount, receptacle } = Formation::at_start(&cfg);
     let feed = MpFeed::start(&cfg.flightgear, world, anchor, fg.mp_in);
 
     let mut view = ViewDriver::connect(&format!("127.0.0.1:{}", fg.telnet), HFOV_DEG).unwrap();
@@ -235,18 +275,7 @@ fn flightgear_draws_what_the_vision_measures() {
     view.set_pose(&at, &attitude).unwrap();
 
     let mut capture = X11Capture::open(Some(&fg.display), &WindowSelect::Root, None, 200.0).unwrap();
-    // MP models load in the background: wait (bounded) until LEDs show.
-    let t0 = Instant::now();
-    loop {
-        let frame = capture.grab().unwrap();
-        if red_centroid(&frame, None).1 >= 50 {
-            break;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(45), "no LEDs drawn after 45 s; log {:?}", fg.log);
-        view.set_pose(&at, &attitude).unwrap();
-        std::thread::sleep(Duration::from_millis(200));
-    }
-    eprintln!("LEDs drawn {:.1} s after the first packet", t0.elapsed().as_secs_f64());
+    wait_for_leds(&mut capture, &mut view, (&at, &attitude), 50, &fg);
     std::thread::sleep(Duration::from_millis(500));
     let frames_dir = std::env::var("AAR_HIL_FG_FRAMES_DIR").ok();
     if let Some(dir) = &frames_dir {
@@ -425,23 +454,8 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
     use aar_hil::vision::scorecard::{TABLE_HEADER, rough_prior, score_frames};
 
     let cfg = load_config();
-    let aircraft_dir = repo().join("flightgear/Aircraft");
-    let fg = Fgfs::start(&[
-        "--models",
-        "--geometry",
-        &format!("{WIDTH}x{HEIGHT}"),
-        "--fps",
-        "30",
-        "--",
-        &format!("--fg-aircraft={}", aircraft_dir.display()),
-        "--prop:/sim/menubar/visibility=false",
-    ]);
-    let episode =
-        Episode::new(&cfg, &RunSetup { turbulence_seed: 1, initial_offset_m: Vector3::zeros() }, 1).unwrap();
-    let start = episode.world.snapshot(true);
-    let anchor = start.tanker.position;
-    let mount = CameraMount::new(&cfg.control.camera);
-    let receptacle = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
+    let fg = start_flightgear();
+    let Formation { world: start, anchor, mount, receptacle } = Formation::at_start(&cfg);
 
     // The approach's line: from the docking point through the start, in the
     // tanker's body axes; `along` 0 is the docking point, 1 the start, and
@@ -476,15 +490,8 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
     let (eye, attitude) = displayed_camera_pose(&cfg.flightgear, &start, &anchor, &mount);
     view.set_pose(&eye, &attitude).unwrap();
     let mut capture = X11Capture::open(Some(&fg.display), &WindowSelect::Root, None, 200.0).unwrap();
-    let t0 = Instant::now();
-    loop {
-        if red_centroid(&capture.grab().unwrap(), None).1 >= 10 {
-            break;
-        }
-        assert!(t0.elapsed() < Duration::from_secs(45), "no LEDs drawn after 45 s; log {:?}", fg.log);
-        view.set_pose(&eye, &attitude).unwrap();
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    // At 31 m the seven LEDs are a few pixels each.
+    wait_for_leds(&mut capture, &mut view, (&eye, &attitude), 10, &fg);
     std::thread::sleep(Duration::from_millis(500));
 
     // One frame per position: set, wait until it went out and FlightGear

@@ -546,7 +546,7 @@ fn decode_property(word: u32, offset: usize, r: &mut Reader<'_>) -> Result<Optio
             PropType::Bool => Value::Bool(low != 0),
             PropType::Float if def.wire.is_short() => Value::Float(f32::from(low as i16) / def.wire.scale()),
             // A packed float whose TransmitAs is ASIS has no decode path in
-            // FlightGear; it ends up as 0 (reference §3.1).
+            // FlightGear; it ends up as 0 (docs/flightgear-mp.md, "Properties").
             PropType::Float => Value::Float(0.0),
         }
     } else {
