@@ -244,22 +244,35 @@ impl Formation {
     }
 }
 
-/// Grabs until at least `min_px` LED pixels show (MP models load in the
-/// background), putting the view back at the camera meanwhile; bounded.
-fn wait_for_leds(
-    capture: &mut X11Capture,
-    view: &mut ViewDriver,
-    eye: (&Geodetic, &Attitude),
-    min_px: usize,
-    fg: &Fgfs,
-) {
-    let t0 = Instant::now();
-    while red_centroid(&capture.grab().unwrap(), None).1 < min_px {
-        assert!(t0.elapsed() < Duration::from_secs(45), "no LEDs drawn after 45 s; log {:?}", fg.log);
-        view.set_pose(eye.0, eye.1).unwrap();
-        std::thread::sleep(Duration::from_millis(200));
+/// FlightGear's view at the tanker camera, and its window captured.
+struct TankerCamera {
+    view: ViewDriver,
+    capture: X11Capture,
+    eye: Geodetic,
+    attitude: Attitude,
+}
+
+impl TankerCamera {
+    /// Puts FlightGear's view at the camera of `formation` and captures the
+    /// window once at least `min_px` LED pixels show (MP models load in the
+    /// background: the view is put back meanwhile, bounded), then lets the
+    /// picture settle for half a second.
+    fn attach(fg: &Fgfs, cfg: &Config, formation: &Formation, min_px: usize) -> TankerCamera {
+        let Formation { world, anchor, mount, .. } = formation;
+        let mut view = ViewDriver::connect(&format!("127.0.0.1:{}", fg.telnet), HFOV_DEG).unwrap();
+        let (eye, attitude) = displayed_camera_pose(&cfg.flightgear, world, anchor, mount);
+        view.set_pose(&eye, &attitude).unwrap();
+        let mut capture = X11Capture::open(Some(&fg.display), &WindowSelect::Root, None, 200.0).unwrap();
+        let t0 = Instant::now();
+        while red_centroid(&capture.grab().unwrap(), None).1 < min_px {
+            assert!(t0.elapsed() < Duration::from_secs(45), "no LEDs drawn after 45 s; log {:?}", fg.log);
+            view.set_pose(&eye, &attitude).unwrap();
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        eprintln!("LEDs drawn {:.1} s after the first packet", t0.elapsed().as_secs_f64());
+        std::thread::sleep(Duration::from_millis(500));
+        TankerCamera { view, capture, eye, attitude }
     }
-    eprintln!("LEDs drawn {:.1} s after the first packet", t0.elapsed().as_secs_f64());
 }
 
 #[test]
@@ -267,16 +280,10 @@ fn flightgear_draws_what_the_vision_measures() {
     let cfg = load_config();
     let fg = start_flightgear();
 
-    let Formation { world, anchor, mount, receptacle } = Formation::at_start(&cfg);
-    let feed = MpFeed::start(&cfg.flightgear, world, anchor, fg.mp_in);
-
-    let mut view = ViewDriver::connect(&format!("127.0.0.1:{}", fg.telnet), HFOV_DEG).unwrap();
-    let (at, attitude) = displayed_camera_pose(&cfg.flightgear, &world, &anchor, &mount);
-    view.set_pose(&at, &attitude).unwrap();
-
-    let mut capture = X11Capture::open(Some(&fg.display), &WindowSelect::Root, None, 200.0).unwrap();
-    wait_for_leds(&mut capture, &mut view, (&at, &attitude), 50, &fg);
-    std::thread::sleep(Duration::from_millis(500));
+    let formation = Formation::at_start(&cfg);
+    let feed = MpFeed::start(&cfg.flightgear, formation.world, formation.anchor, fg.mp_in);
+    let TankerCamera { mut capture, .. } = TankerCamera::attach(&fg, &cfg, &formation, 50);
+    let Formation { world, mount, receptacle, .. } = formation;
     let frames_dir = std::env::var("AAR_HIL_FG_FRAMES_DIR").ok();
     if let Some(dir) = &frames_dir {
         save_ppm(&capture.grab().unwrap(), &Path::new(dir).join("fg-scene-first.ppm"));
@@ -455,7 +462,8 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
 
     let cfg = load_config();
     let fg = start_flightgear();
-    let Formation { world: start, anchor, mount, receptacle } = Formation::at_start(&cfg);
+    let formation = Formation::at_start(&cfg);
+    let Formation { world: start, anchor, mount, receptacle } = formation;
 
     // The approach's line: from the docking point through the start, in the
     // tanker's body axes; `along` 0 is the docking point, 1 the start, and
@@ -486,13 +494,9 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
     };
 
     let feed = MpFeed::start(&cfg.flightgear, at(along_of(31.0)), anchor, fg.mp_in);
-    let mut view = ViewDriver::connect(&format!("127.0.0.1:{}", fg.telnet), HFOV_DEG).unwrap();
-    let (eye, attitude) = displayed_camera_pose(&cfg.flightgear, &start, &anchor, &mount);
-    view.set_pose(&eye, &attitude).unwrap();
-    let mut capture = X11Capture::open(Some(&fg.display), &WindowSelect::Root, None, 200.0).unwrap();
     // At 31 m the seven LEDs are a few pixels each.
-    wait_for_leds(&mut capture, &mut view, (&eye, &attitude), 10, &fg);
-    std::thread::sleep(Duration::from_millis(500));
+    let TankerCamera { mut view, mut capture, eye, attitude } =
+        TankerCamera::attach(&fg, &cfg, &formation, 10);
 
     // One frame per position: set, wait until it went out and FlightGear
     // has had time to draw it (its packet-to-frame latency is well under
