@@ -220,7 +220,11 @@ mod tests {
             s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
             let mut text = String::new();
             let mut buf = [0u8; 4096];
-            while !text.contains("roll-deg") || !text.trim_end().ends_with("field-of-view 41") {
+            // The pose, then the view's field of view set again with it.
+            while !text
+                .split_once("roll-deg")
+                .is_some_and(|(_, after)| after.contains("field-of-view 41\r\n"))
+            {
                 let n = s.read(&mut buf).unwrap();
                 assert!(n > 0, "closed early: {text}");
                 text.push_str(&String::from_utf8_lossy(&buf[..n]));
@@ -233,7 +237,8 @@ mod tests {
         assert!(text.starts_with("data\r\n"), "{text}");
         assert!(text.contains("set /sim/current-view/field-of-view 41\r\n"));
         assert!(text.contains("set /position/longitude-deg 2.0"));
-        // The field of view goes again with the pose, after it.
+        // Once at connect, once more with the pose, after it.
+        assert_eq!(text.matches("set /sim/current-view/field-of-view 41\r\n").count(), 2, "{text}");
         let after_pose = &text[text.find("roll-deg").unwrap()..];
         assert!(after_pose.contains("set /sim/current-view/field-of-view 41\r\n"), "{text}");
     }
