@@ -516,9 +516,19 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
         std::thread::sleep(Duration::from_millis(300));
         view.set_pose(&eye, &attitude).unwrap();
         let mut frame = capture.grab().unwrap();
-        let deadline = Instant::now() + Duration::from_secs(3);
+        // A stall of a few seconds happens when the machine is busy (CI ran
+        // other tests beside this one and FlightGear drew nothing new for
+        // 3 s): say so with FlightGear's own frame rate, and wait up to 15 s.
+        let t_wait = Instant::now();
+        let mut said = false;
         while captured.last().is_some_and(|(last, _)| last.data == frame.data) {
-            assert!(Instant::now() < deadline, "position {i}: FlightGear drew nothing new in 3 s");
+            let waited = t_wait.elapsed();
+            if waited > Duration::from_secs(2) && !said {
+                let fps = fg.telnet().get("/sim/frame-rate");
+                eprintln!("position {i}: no new picture for 2 s; FlightGear's frame rate {fps}");
+                said = true;
+            }
+            assert!(waited < Duration::from_secs(15), "position {i}: FlightGear drew nothing new in 15 s");
             std::thread::sleep(Duration::from_millis(100));
             frame = capture.grab().unwrap();
         }
