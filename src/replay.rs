@@ -5,11 +5,13 @@
 //! `frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz` — status `tracking`,
 //! `held` or `lost`, markers the number of matched LEDs, t (m) and r (a
 //! Rodrigues vector, rad) of `cam_from_rcv` (empty when lost). Then
-//! `rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,error`: the
-//! reprojection error, the LED candidates found, whether the whole frame was
-//! searched, before the first lock the most LEDs acquisition matched and the
-//! smallest residual it reached (why it did not lock; empty while tracking),
-//! and the per-frame error (a frame of the wrong size, an unreadable image),
+//! `rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,confirming,error`:
+//! the reprojection error, the LED candidates found, whether the whole frame
+//! was searched, before the first lock the most LEDs acquisition matched and
+//! the smallest residual it reached (why it did not lock; empty while
+//! tracking), while a first lock is being confirmed the frames it has been
+//! found in (`[vision] lock_confirm_frames`; empty otherwise), and the
+//! per-frame error (a frame of the wrong size, an unreadable image),
 //! if any.
 //!
 //! Frames are read as fast as the pipeline takes them (or at the recorded
@@ -115,7 +117,7 @@ impl ReplayError {
 }
 
 /// The header of the telemetry CSV.
-pub const HEADER: &str = "frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz,rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,error";
+pub const HEADER: &str = "frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz,rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,confirming,error";
 
 /// The marker layout: `--markers`, else the config's CSV, else its inline
 /// list, else the shipped default.
@@ -248,7 +250,7 @@ fn write_rows(
                 }
                 summary.errors += 1;
                 summary.lost += 1;
-                format!("{},,lost,0,,,,,,,,,,,,{}", summary.frames, csv_escape(&e))
+                format!("{},,lost,0,,,,,,,,,,,,,{}", summary.frames, csv_escape(&e))
             }
             VisionEvent::Measured(m) => {
                 consecutive_errors = 0;
@@ -271,7 +273,7 @@ fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
     if let Some(e) = &m.error {
         summary.errors += 1;
         summary.lost += 1;
-        return format!("{},{},lost,0,,,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(e));
+        return format!("{},{},lost,0,,,,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(e));
     }
     match m.status {
         TrackStatus::Tracking => summary.tracking += 1,
@@ -290,8 +292,9 @@ fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
     } else {
         format!("{},{}", m.acquire_matched, m.acquire_rms_px.map_or_else(String::new, |r| format!("{r:.4}")))
     };
+    let confirming = if m.confirming > 0 { m.confirming.to_string() } else { String::new() };
     format!(
-        "{},{},{},{},{pose},{:.4},{},{},{acquire},",
+        "{},{},{},{},{pose},{:.4},{},{},{acquire},{confirming},",
         m.seq,
         m.stamp_ns,
         m.status.as_str(),
@@ -335,6 +338,7 @@ mod tests {
             full_frame: true,
             acquire_matched: 3,
             acquire_rms_px: Some(4.5),
+            confirming: 0,
             error: None,
         })
     }
@@ -363,9 +367,9 @@ mod tests {
         let text = std::fs::read_to_string(&job.telemetry).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], HEADER);
-        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,\"e0\"");
-        assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,3,4.5000,");
-        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,\"f0\"");
+        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,,\"e0\"");
+        assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,3,4.5000,,");
+        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,,\"f0\"");
         // The 100th in a row stops the replay, naming the source and the last error.
         let events = (0..150).map(|i| VisionEvent::SourceFault(format!("g{i}"))).collect();
         match rows(&job, events) {

@@ -58,8 +58,12 @@ fn render(truth: &Isometry3<f64>, seq: u64) -> Frame {
     cam.render(seq, truth).unwrap()
 }
 
+/// One detector's config. These tests measure each detector on single
+/// frames, so the LEDs' first lock is reported at once, as the marking's
+/// trackers report theirs (its confirmation over frames is tested in
+/// `tests/vision_accuracy.rs`).
 fn config(detector: MarkerDetector) -> VisionConfig {
-    VisionConfig { marker_detector: detector, ..VisionConfig::default() }
+    VisionConfig { marker_detector: detector, lock_confirm_frames: 1, ..VisionConfig::default() }
 }
 
 /// Eq. 43: the mean distance between detected and true marker pixels.

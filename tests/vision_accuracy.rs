@@ -26,6 +26,30 @@ struct Run {
     errors: Vec<(f64, Vector3<f64>)>,
     locked_at: Option<usize>,
     statuses: Vec<TrackStatus>,
+    /// Each frame's `confirming` (frames a first lock has been found in).
+    confirming: Vec<u32>,
+}
+
+/// The frames a first lock must be found in before it is reported.
+fn confirm_frames() -> usize {
+    VisionConfig::default().lock_confirm_frames as usize
+}
+
+/// The first lock is reported on frame `confirm_frames() - 1`, each frame
+/// before it a `lost` one that says how far the confirmation has come.
+fn assert_confirmed_lock_from_the_first_frame(name: &str, r: &Run) {
+    let n = confirm_frames();
+    assert_eq!(
+        r.locked_at,
+        Some(n - 1),
+        "{name}: first lock not reported on frame {} ({:?})",
+        n - 1,
+        r.statuses
+    );
+    let before: Vec<(TrackStatus, u32)> =
+        r.statuses[..n - 1].iter().copied().zip(r.confirming.clone()).collect();
+    let want: Vec<(TrackStatus, u32)> = (1..n as u32).map(|k| (TrackStatus::Lost, k)).collect();
+    assert_eq!(before, want, "{name}: the frames before the lock confirm it, one by one");
 }
 
 fn run(scene: Scene, poses: Vec<Isometry3<f64>>, seed: u64, initial: Option<Isometry3<f64>>) -> Run {
@@ -34,7 +58,7 @@ fn run(scene: Scene, poses: Vec<Isometry3<f64>>, seed: u64, initial: Option<Isom
     let mut pipe = Pipeline::new(&VisionConfig::default(), &model, MarkerLayout::default(), initial).unwrap();
     // AAR_DUMP_DIR=dir writes the debug PNGs of every frame, to look at.
     let dump = std::env::var_os("AAR_DUMP_DIR");
-    let mut out = Run { errors: Vec::new(), locked_at: None, statuses: Vec::new() };
+    let mut out = Run { errors: Vec::new(), locked_at: None, statuses: Vec::new(), confirming: Vec::new() };
     while let Some(frame) = cam.next_frame().unwrap() {
         let truth = cam.truth(frame.seq).unwrap();
         pipe.set_keep_debug(dump.is_some());
@@ -43,6 +67,7 @@ fn run(scene: Scene, poses: Vec<Isometry3<f64>>, seed: u64, initial: Option<Isom
             aar_hil::vision::debug::write_debug(std::path::Path::new(d), &frame, pipe.debug_view()).unwrap();
         }
         out.statuses.push(m.status);
+        out.confirming.push(m.confirming);
         if m.status == TrackStatus::Tracking && out.locked_at.is_none() {
             out.locked_at = Some(frame.seq as usize);
         }
@@ -69,7 +94,7 @@ fn check(name: &str, r: &Run, frames: usize) {
         "{name}: locked at frame {:?}, {tracking}/{frames} tracking, lateral RMS {:.4} m, range RMS {:.4} m, worst {:.4} m",
         r.locked_at, lat, rng, worst
     );
-    assert_eq!(r.locked_at, Some(0), "{name}: first lock must come on the first frame");
+    assert_confirmed_lock_from_the_first_frame(name, r);
     assert!(lat <= 0.01, "{name}: lateral RMS {lat} m > 1 cm");
     assert!(rng <= 0.03, "{name}: range RMS {rng} m > 3 cm");
     assert!(worst <= 0.15, "{name}: a frame after lock is off by {worst} m");
@@ -102,9 +127,14 @@ fn first_lock_from_a_guess_20_degrees_and_25_percent_off() {
         let rot = UnitQuaternion::from_scaled_axis(axis * 20f64.to_radians()) * truth.rotation;
         let t = truth.translation.vector * scale;
         let guess = from_rodrigues(t.into(), rot.scaled_axis().into());
-        let r = run(Scene::with_distractors(), poses[..4].to_vec(), 20 + k as u64, Some(guess));
-        assert_eq!(r.locked_at, Some(0), "guess {k}: no lock on the first frame ({:?})", r.statuses);
-        assert!(r.statuses.iter().all(|s| *s == TrackStatus::Tracking), "guess {k}: {:?}", r.statuses);
+        let n = confirm_frames();
+        let r = run(Scene::with_distractors(), poses[..n + 3].to_vec(), 20 + k as u64, Some(guess));
+        assert_confirmed_lock_from_the_first_frame(&format!("guess {k}"), &r);
+        assert!(
+            r.statuses[n - 1..].iter().all(|s| *s == TrackStatus::Tracking),
+            "guess {k}: {:?}",
+            r.statuses
+        );
         let e0 = r.errors[0].1.norm();
         assert!(e0 < 0.15, "guess {k}: first lock off by {e0} m");
     }

@@ -48,15 +48,19 @@ fn held_then_lost_then_reacquired() {
     let dark = Scene { leds_m: Vec::new(), ..Scene::default() };
     let none = SyntheticCamera::new(&model(), dark, poses.clone(), Duration::from_millis(33), 9).unwrap();
     let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).unwrap();
-    let hold = cfg.hold_max_frames as u64;
+    let hold = u64::from(cfg.hold_max_frames);
+    // A lock is reported once found in `confirm` frames in a row.
+    let confirm = u64::from(cfg.lock_confirm_frames);
+    // Good frames, then `hold + 3` with the LEDs off (the receiver's lights
+    // fail; one black and one saturated frame among them), then good again.
+    let lead = confirm + 2;
+    let (gap, back) = (lead..lead + hold + 3, lead + hold + 3);
     let mut statuses = Vec::new();
-    for seq in 0..(3 + hold + 3 + 3) {
-        // Frames 3 .. 3 + hold + 3: the LEDs are off (the receiver's lights
-        // fail); then also one black and one saturated frame inside the gap.
-        let frame = if (3..3 + hold + 3).contains(&seq) {
-            match seq {
-                5 => Frame::new(seq, 700, 540, PixelFormat::Bgr8, vec![0u8; 700 * 540 * 3], 0).unwrap(),
-                6 => Frame::new(seq, 700, 540, PixelFormat::Bgr8, vec![255u8; 700 * 540 * 3], 0).unwrap(),
+    for seq in 0..back + confirm + 2 {
+        let frame = if gap.contains(&seq) {
+            match seq - lead {
+                2 => Frame::new(seq, 700, 540, PixelFormat::Bgr8, vec![0u8; 700 * 540 * 3], 0).unwrap(),
+                3 => Frame::new(seq, 700, 540, PixelFormat::Bgr8, vec![255u8; 700 * 540 * 3], 0).unwrap(),
                 _ => none.render(seq, &poses[seq as usize]).unwrap(),
             }
         } else {
@@ -71,14 +75,62 @@ fn held_then_lost_then_reacquired() {
             assert!(e < 0.15, "frame {seq}: error {e} m");
         }
     }
-    let t = TrackStatus::Tracking;
-    assert_eq!(&statuses[..3], &[t, t, t]);
+    let (t, lost) = (TrackStatus::Tracking, TrackStatus::Lost);
+    let (lead, hold, back, c) = (lead as usize, hold as usize, back as usize, confirm as usize);
+    // Locked once confirmed, then tracking.
+    assert!(statuses[..c - 1].iter().all(|s| *s == lost), "{statuses:?}");
+    assert!(statuses[c - 1..lead].iter().all(|s| *s == t), "{statuses:?}");
     // Held for hold_max_frames frames, then lost.
-    assert!(statuses[3..3 + hold as usize].iter().all(|s| *s == TrackStatus::Held), "{statuses:?}");
-    assert_eq!(statuses[3 + hold as usize], TrackStatus::Lost, "{statuses:?}");
-    // Re-acquired on the first frame with LEDs again.
-    let back = (3 + hold + 3) as usize;
-    assert!(statuses[back..].iter().all(|s| *s == t), "{statuses:?}");
+    assert!(statuses[lead..lead + hold].iter().all(|s| *s == TrackStatus::Held), "{statuses:?}");
+    assert_eq!(statuses[lead + hold], lost, "{statuses:?}");
+    // Re-acquired, and confirmed, on the first frames with LEDs again.
+    assert!(statuses[back..back + c - 1].iter().all(|s| *s == lost), "{statuses:?}");
+    assert!(statuses[back + c - 1..].iter().all(|s| *s == t), "{statuses:?}");
+}
+
+/// A first lock is reported only once it has been found in
+/// `lock_confirm_frames` frames in a row: LEDs seen in one or two frames
+/// between frames without them (what a chance fit on noise or distractors
+/// looks like to the tracker) give no pose, and each frame says how far the
+/// confirmation came or that the candidate was not found again.
+#[test]
+fn a_first_lock_not_found_again_is_never_reported() {
+    let cfg = VisionConfig::default();
+    assert_eq!(cfg.lock_confirm_frames, 3, "the sequence below is written for three frames");
+    let poses = approach_poses(40, 25.0, 20.0);
+    let good = SyntheticCamera::new(&model(), Scene::default(), poses.clone(), Duration::from_millis(33), 4)
+        .unwrap();
+    let dark = Scene { leds_m: Vec::new(), ..Scene::default() };
+    let none = SyntheticCamera::new(&model(), dark, poses.clone(), Duration::from_millis(33), 4).unwrap();
+    let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).unwrap();
+    // LEDs in frames marked true.
+    let lit = [true, false, true, true, false, true, true, true, true];
+    let mut seen = Vec::new();
+    for (seq, on) in lit.iter().enumerate() {
+        let cam = if *on { &good } else { &none };
+        let m = p.process(&cam.render(seq as u64, &poses[seq]).unwrap()).unwrap();
+        check_finite(&m);
+        seen.push((m.status, m.confirming, m.cam_from_rcv.is_some()));
+        if !on && seq > 0 {
+            let why = m.hold_reason.clone().unwrap_or_default();
+            assert!(why.contains("not found again"), "frame {seq}: {why:?}");
+        }
+    }
+    let (l, t) = (TrackStatus::Lost, TrackStatus::Tracking);
+    assert_eq!(
+        seen,
+        [
+            (l, 1, false),
+            (l, 0, false),
+            (l, 1, false),
+            (l, 2, false),
+            (l, 0, false),
+            (l, 1, false),
+            (l, 2, false),
+            (t, 0, true),
+            (t, 0, true)
+        ]
+    );
 }
 
 /// Frames with nothing to find, for both colour tests: one colour (red,

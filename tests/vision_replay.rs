@@ -64,7 +64,11 @@ fn replay_writes_one_row_per_frame_with_the_fixed_columns() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 10);
     let status: Vec<&str> = rows.iter().map(|r| r[2]).collect();
-    assert_eq!(status[0], "tracking", "{status:?}");
+    // The first lock is reported once found in three frames in a row (the
+    // default `lock_confirm_frames`); the two before say so in `confirming`.
+    assert_eq!(&status[..3], ["lost", "lost", "tracking"], "{status:?}");
+    let confirming: Vec<&str> = rows.iter().map(|r| r[15]).collect();
+    assert_eq!(&confirming[..3], ["1", "2", ""], "{confirming:?}");
     assert_eq!(status[3], "held", "the black frame holds the last pose: {status:?}");
     assert_eq!(status[9], "lost", "the odd-sized frame is a per-frame error: {status:?}");
     assert!(rows[9].last().unwrap().contains("320"), "{:?}", rows[9]);
@@ -76,7 +80,7 @@ fn replay_writes_one_row_per_frame_with_the_fixed_columns() {
             assert!((tz - truth).abs() < 0.1, "row {i}: tz {tz} vs {truth}");
         }
     }
-    assert_eq!(status.iter().filter(|s| **s == "tracking").count(), 8, "{status:?}");
+    assert_eq!(status.iter().filter(|s| **s == "tracking").count(), 6, "{status:?}");
     for name in ["000000_saliency.png", "000000_mask.png", "000000_overlay.png", "000001_overlay.png"] {
         assert!(debug.join(name).is_file(), "{name} missing");
     }

@@ -139,6 +139,9 @@ pub struct VisionOut {
     /// the smallest residual reached, px (why it did not lock).
     pub acquire_matched: usize,
     pub acquire_rms_px: Option<f64>,
+    /// A first lock being confirmed: the frames it has been found in so far
+    /// (the measurement's `confirming`), 0 otherwise.
+    pub confirming: u32,
     /// Why the frame was not measured (wrong size, undecodable), if so.
     pub error: Option<String>,
 }
@@ -321,6 +324,7 @@ pub fn spawn_vision(
                     full_frame: m.full_frame,
                     acquire_matched: m.acquire_matched,
                     acquire_rms_px: m.acquire_rms_px,
+                    confirming: m.confirming,
                     error: None,
                 },
                 Err(e) => VisionOut {
@@ -337,6 +341,7 @@ pub fn spawn_vision(
                     full_frame: false,
                     acquire_matched: 0,
                     acquire_rms_px: None,
+                    confirming: 0,
                     error: Some(e),
                 },
             };

@@ -117,6 +117,9 @@ pub fn measure(
         for start in starts {
             let mut cfg = vision.clone();
             cfg.marker_detector = detector;
+            // One frame from each start: the LEDs' lock is reported at once,
+            // as the marking's trackers report theirs.
+            cfg.lock_confirm_frames = 1;
             if let Some(s) = start.snake_scale {
                 cfg.shape.snake_init_scale = s;
             }

@@ -98,6 +98,12 @@ pub struct VisionConfig {
     pub min_leds: usize,
     /// Fewest matched LEDs to declare the first lock.
     pub acquire_min_leds: usize,
+    /// Consecutive frames a first lock must be found in (the acquired pose
+    /// tracked again, from `acquire_min_leds` LEDs, its range within 10 %)
+    /// before it is reported: a set of blobs that fits the LEDs by chance in
+    /// one frame (sensor noise, a distractor beside real LEDs) rarely does in
+    /// the next. 1 reports the first acquisition at once.
+    pub lock_confirm_frames: u32,
     /// Frames the last pose is held (status `held`) before the track counts
     /// as lost and acquisition restarts.
     pub hold_max_frames: u32,
@@ -144,6 +150,7 @@ impl Default for VisionConfig {
             max_rms_px: 1.5,
             min_leds: 4,
             acquire_min_leds: 5,
+            lock_confirm_frames: 3,
             hold_max_frames: 15,
             glsdc_max_iterations: 50,
             glsdc_tolerance: 1e-10,
@@ -191,6 +198,12 @@ impl Validate for VisionConfig {
             "acquire_min_leds",
             self.acquire_min_leds,
             "must be >= min_leds",
+        );
+        v.check(
+            (1..=30).contains(&self.lock_confirm_frames),
+            "lock_confirm_frames",
+            self.lock_confirm_frames,
+            "must be 1 to 30 (1: no confirmation)",
         );
         v.check(
             self.glsdc_max_iterations >= 1,

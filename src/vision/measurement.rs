@@ -59,6 +59,11 @@ pub struct Measurement {
     /// any seed's pose reached, px. Why a frame did not lock.
     pub acquire_matched: usize,
     pub acquire_rms_px: Option<f64>,
+    /// A first lock being confirmed (status `lost`, no pose yet): the
+    /// consecutive frames it has been found in so far, of
+    /// `[vision] lock_confirm_frames`; 0 otherwise. `acquire_matched` and
+    /// `acquire_rms_px` are then the candidate's.
+    pub confirming: u32,
     /// The marker points the pose used: each one's model point and its
     /// detected, undistorted pixel (what eq. 43's detection error compares
     /// with the true projection). Empty when held or lost.
@@ -85,6 +90,7 @@ impl Measurement {
             iterations: 0,
             acquire_matched: 0,
             acquire_rms_px: None,
+            confirming: 0,
             marker_points: Vec::new(),
             hold_reason: None,
         }

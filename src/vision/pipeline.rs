@@ -13,7 +13,15 @@
 //! constellation's image size down to the tracking gate. The seed that
 //! matches the most LEDs with the smallest residual wins if it matches at
 //! least `acquire_min_leds` within `max_rms_px`; the search stops at a lock
-//! that explains every LED or every blob. *Tracking*: the last pose
+//! that explains every LED or every blob. *Confirming*: that first lock is
+//! not reported yet (status `lost`, `confirming` counting the frames); the
+//! next frames are tracked from it as below but from `acquire_min_leds`
+//! LEDs, with the range within 10 % of the last, and the lock is reported on
+//! the `lock_confirm_frames`-th frame in a row it is found in. A frame it is
+//! not found in sends the search back to the prior it started from, in that
+//! same frame. A chance fit (five blobs of noise, or distractors beside some
+//! real LEDs, that match the constellation within the residual) rarely
+//! repeats in the next frame; the real LEDs do. *Tracking*: the last pose
 //! predicts the LEDs, the gate is `track_gate_px`, GLSDC starts from the last
 //! pose. Matched LEDs whose residual exceeds `residual_gate_px` are dropped
 //! and the pose solved again (a distractor that slipped inside the gate).
@@ -71,8 +79,32 @@ pub struct DebugView {
 
 #[derive(Debug, Clone)]
 enum Track {
-    Searching { prior: Isometry3<f64> },
-    Tracking { pose: Isometry3<f64>, held: u32 },
+    Searching {
+        prior: Isometry3<f64>,
+    },
+    /// A first lock found in `frames` consecutive frames, not yet
+    /// reported; `prior` is where acquisition restarts if it is not found
+    /// again.
+    Confirming {
+        pose: Isometry3<f64>,
+        frames: u32,
+        prior: Isometry3<f64>,
+    },
+    Tracking {
+        pose: Isometry3<f64>,
+        held: u32,
+    },
+}
+
+/// How a frame's LEDs are turned into a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum SolveMode {
+    /// From a rough prior, with the acquisition's seeds.
+    Acquire,
+    /// From the candidate first lock: tracked, from `acquire_min_leds` LEDs.
+    Confirm,
+    /// From the last pose, from `min_leds` LEDs.
+    Track,
 }
 
 /// A solved frame.
@@ -222,11 +254,12 @@ impl Pipeline {
         let view = BgrView { data: &frame.data, width: w, height: h };
         let whole = Rect::new(0, 0, w as i32, h as i32);
 
-        let prior = match &self.track {
-            Track::Searching { prior } => *prior,
-            Track::Tracking { pose, .. } => *pose,
+        let (prior, mode) = match &self.track {
+            Track::Searching { prior } => (*prior, SolveMode::Acquire),
+            Track::Confirming { pose, .. } => (*pose, SolveMode::Confirm),
+            Track::Tracking { pose, .. } => (*pose, SolveMode::Track),
         };
-        let tracking = matches!(self.track, Track::Tracking { .. });
+        let tracking = mode != SolveMode::Acquire;
         // While tracking, the window around the predicted LEDs comes first,
         // and the saliency map is computed only if that window gives no pose
         // (or for the debug images): on the rig's 1292x964 frames the map is
@@ -239,7 +272,7 @@ impl Pipeline {
         if let Some(win) = window {
             region = win;
             searched.push(win);
-            result = self.detect_and_solve(&view, region, &prior, tracking)?;
+            result = self.detect_and_solve(&view, region, &prior, mode)?;
         }
         let mut salient = None;
         if self.cfg.saliency_enabled && (result.0.is_none() || self.keep_debug) {
@@ -258,7 +291,7 @@ impl Pipeline {
             }
             searched.push(next);
             region = next;
-            result = self.detect_and_solve(&view, region, &prior, tracking)?;
+            result = self.detect_and_solve(&view, region, &prior, mode)?;
         }
         let (solved, blobs) = result;
         let report = std::mem::take(&mut self.report);
@@ -293,7 +326,41 @@ impl Pipeline {
             acquire_rms_px: report.rms_px,
             ..Measurement::lost(frame)
         };
+        let confirm_frames = self.cfg.lock_confirm_frames;
+        // The frames a lock found in this frame has been found in, this one included.
+        let found_in = match self.track {
+            Track::Confirming { frames, .. } => frames + 1,
+            _ => 1,
+        };
         Ok(match (solved, &mut self.track) {
+            // A new first lock, or one more frame of it, short of the
+            // frames it needs: not reported yet.
+            (Some(s), Track::Searching { prior: before } | Track::Confirming { prior: before, .. })
+                if found_in < confirm_frames =>
+            {
+                let frames = found_in;
+                self.track = Track::Confirming { pose: s.pose, frames, prior: *before };
+                Measurement {
+                    acquire_matched: s.used,
+                    acquire_rms_px: Some(s.rms_px),
+                    confirming: frames,
+                    hold_reason: Some(format!("first lock found in {frames} of {confirm_frames} frames")),
+                    ..base
+                }
+            }
+            // The candidate was not found again: search from where it
+            // started, in this frame.
+            (None, Track::Confirming { prior: before, frames, .. }) => {
+                let frames = *frames;
+                self.track = Track::Searching { prior: *before };
+                let mut m = self.process(frame)?;
+                if m.status == TrackStatus::Lost && m.confirming == 0 {
+                    m.hold_reason = Some(format!(
+                        "a first lock found in {frames} frame(s) was not found again in this one"
+                    ));
+                }
+                m
+            }
             (Some(s), _) => {
                 self.track = Track::Tracking { pose: s.pose, held: 0 };
                 Measurement {
@@ -347,7 +414,7 @@ impl Pipeline {
         view: &BgrView<'_>,
         region: Rect,
         prior: &Isometry3<f64>,
-        tracking: bool,
+        mode: SolveMode,
     ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
         self.leds.set_led_spacing_px(self.min_spacing_px(prior));
         let blobs = self.leds.detect(view, region)?;
@@ -360,9 +427,12 @@ impl Pipeline {
                 1.0 / (sigma * sigma)
             })
             .collect();
-        let solved = if tracking {
+        let solved = if mode == SolveMode::Track {
             self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
                 .filter(|s| self.plausible_step(prior, s))
+        } else if mode == SolveMode::Confirm {
+            self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.acquire_min_leds, false)
+                .filter(|s| within_range_step(prior, &s.pose))
         } else {
             self.rejected.set(AcquireReport::default());
             let (solved, mut report) = self.acquire(prior, &points, &weights);
@@ -384,8 +454,7 @@ impl Pipeline {
         if s.used >= self.cfg.acquire_min_leds {
             return true;
         }
-        let (r_last_m, r_m) = (last.translation.vector.norm(), s.pose.translation.vector.norm());
-        (r_m - r_last_m).abs() <= SPARSE_TRACK_MAX_RANGE_STEP * r_last_m
+        within_range_step(last, &s.pose)
     }
 
     /// Undistorted predicted pixels of every LED.
@@ -640,4 +709,10 @@ impl Pipeline {
         }
         d
     }
+}
+
+/// Whether `pose`'s range is within [`SPARSE_TRACK_MAX_RANGE_STEP`] of `last`'s.
+fn within_range_step(last: &Isometry3<f64>, pose: &Isometry3<f64>) -> bool {
+    let (r_last_m, r_m) = (last.translation.vector.norm(), pose.translation.vector.norm());
+    (r_m - r_last_m).abs() <= SPARSE_TRACK_MAX_RANGE_STEP * r_last_m
 }

@@ -301,6 +301,7 @@ impl ShapeTracker {
             iterations: r.estimate.iterations,
             acquire_matched: 0,
             acquire_rms_px: None,
+            confirming: 0,
             marker_points,
             hold_reason: None,
         };
