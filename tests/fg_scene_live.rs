@@ -380,7 +380,8 @@ fn flightgear_draws_what_the_vision_measures() {
     let mut dock_pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(dock_prior)).unwrap();
     let mut dock_err = Vec::new();
     let mut dock_leds = Vec::new();
-    for _ in 0..6 {
+    // Six frames once the first lock is confirmed.
+    for _ in 0..cfg.vision.lock_confirm_frames + 5 {
         let m = dock_pipeline.process(&capture.grab().unwrap()).unwrap();
         if let (TrackStatus::Tracking, Some(p)) = (m.status, m.cam_from_rcv) {
             dock_err.push((p.translation.vector.norm() - dock_range_m) / dock_range_m * 100.0);
@@ -452,8 +453,8 @@ fn flightgear_draws_what_the_vision_measures() {
 /// first guesses (20° and 25 % of range off), with the default detector and
 /// the paper's HSI thresholds. The default detector must track (≥ 95 %,
 /// first lock within 10 frames) over the whole approach and meet the
-/// corpus bounds on its near third. The rows are printed in the README's
-/// table format.
+/// corpus bounds on its near third, on all three conditions. The rows are
+/// printed in the README's table format.
 #[test]
 fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_near_the_tanker() {
     use aar_hil::camera::appearance::Appearance;
@@ -590,11 +591,10 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
             // rough guesses: how the error grows with range. FlightGear
             // draws the LEDs without antialiasing, so far away (1-2 px) their
             // centroids move in steps of a pixel; the corpus bounds are
-            // asserted on the near third of the window as captured, where
-            // the docking happens. Filmed, a fresh acquisition there can
-            // lock on noise blobs for a frame or two (seen with one noise
-            // draw of three: 3.8 m off for 2 frames), so those rows are
-            // printed, not asserted.
+            // asserted on the near third, where the docking happens, as
+            // captured and as filmed. (Filmed, a fresh acquisition there
+            // once locked on noise blobs, 3.8 m off for two frames, before
+            // a first lock had to be found in three frames in a row.)
             let thirds: Vec<_> = frames.chunks(FRAMES / 3).collect();
             for (k, third) in thirds.iter().enumerate() {
                 let priors: Vec<_> = (1..=3).map(|seed| rough_prior(&third[0].1, seed)).collect();
@@ -603,7 +603,7 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
                 let part =
                     format!("{name}, {:.0} to {:.0} m", range(&third[0]), range(&third[third.len() - 1]));
                 table.push(s.row(&part, label));
-                if k + 1 == thirds.len() && *name == conditions[0].0 && !s.meets_bounds() {
+                if k + 1 == thirds.len() && !s.meets_bounds() {
                     misses.push(format!("{part}: {s:?}"));
                 }
             }
