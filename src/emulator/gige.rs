@@ -6,7 +6,8 @@
 //! The callback runs on the fake camera's thread once per frame, at the
 //! frame rate the client set. It does no rendering: it copies the latest
 //! finished mosaic out of a [`FrameSlot`] into the buffer the fake is about
-//! to send.
+//! to send (waiting, bounded, for one it has not sent: the slot's doc), and
+//! stamps the buffer with the time that mosaic's screen was captured.
 
 use std::ffi::c_void;
 use std::sync::Arc;
@@ -164,5 +165,11 @@ unsafe extern "C" fn fill(
     // SAFETY: see above: `len` bytes at `data` belong to the buffer, which
     // nothing else touches while the fake fills it.
     let dst = unsafe { std::slice::from_raw_parts_mut(data, len) };
-    slot.fill(dst, [x, y, w, h], pixel_format, exposure_us, gain);
+    if let Some(exposure_ns) = slot.fill(dst, [x, y, w, h], pixel_format, exposure_us, gain) {
+        // The fake stamped the buffer when the fill began; the picture is
+        // from when its screen was captured, and the GVSP leader the fake
+        // sends next carries this timestamp.
+        // SAFETY: `buffer` is the fake's buffer for this frame (above).
+        unsafe { ffi::arv_buffer_set_timestamp(buffer, exposure_ns) };
+    }
 }

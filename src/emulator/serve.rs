@@ -80,6 +80,9 @@ pub struct ServeOptions<'a> {
 pub struct ServeSummary {
     pub rendered: u64,
     pub served: u64,
+    /// Frames that carried a picture an earlier frame had carried (the
+    /// renderer stalled for longer than the fill's wait).
+    pub repeated: u64,
     pub elapsed_s: f64,
     pub render_ms_p50: f64,
     pub render_ms_p99: f64,
@@ -200,8 +203,16 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
         height: model.height,
         frame_rate_hz: s.camera.frame_rate_hz,
     };
-    let slot =
-        Arc::new(FrameSlot::new(model.width, model.height, sensor.reference_exposure_us.round() as u32));
+    // A fill waits up to three frame periods for a picture it has not
+    // served (100 ms at 30 frames/s): the camera then sends every picture
+    // once, at the rate the renderer keeps up with (`FrameSlot`).
+    let fresh_wait = Duration::from_secs_f64(3.0 / s.camera.frame_rate_hz);
+    let slot = Arc::new(FrameSlot::new(
+        model.width,
+        model.height,
+        sensor.reference_exposure_us.round() as u32,
+        fresh_wait,
+    ));
     let gige = FakeGigE::start(&id, slot.clone()).map_err(ServeError::GigE)?;
     (opts.on_ready)(&id);
     let t0 = Instant::now();
@@ -260,7 +271,8 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
         match frame {
             Ok(f) => {
                 failures = 0;
-                slot.publish(f.data);
+                // `stamp_ns` is when the screen (or chessboard) was captured.
+                slot.publish(f.data, f.stamp_ns);
                 seq += 1;
             }
             Err(e) => {
@@ -280,6 +292,7 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
     let summary = ServeSummary {
         rendered: seq,
         served: slot.served(),
+        repeated: slot.repeated(),
         elapsed_s: t0.elapsed().as_secs_f64(),
         render_ms_p50: pct(0.5),
         render_ms_p99: pct(0.99),
