@@ -55,6 +55,9 @@ pub struct FrameRecord {
     /// The tanker's stationkeeping command in force (APF acceleration,
     /// tanker frame x fwd, y right, z down), m/s².
     pub tanker_cmd_mps2: Option<[f64; 3]>,
+    /// How old the picture was when the frame arrived, ms, where the
+    /// camera's timestamps are on the host's clock (`camera::exposure_age_ms`).
+    pub frame_age_ms: Option<f64>,
 }
 
 /// What kind of value a [`Field`] holds, which fixes its CSV cells and its
@@ -109,7 +112,7 @@ fn three(a: Option<[f64; 3]>) -> Cell<'static> {
 }
 
 /// Every field of a record, in CSV column order.
-pub const FIELDS: [Field; 19] = [
+pub const FIELDS: [Field; 20] = [
     Field {
         key: Some("frame"),
         columns: &["frame"],
@@ -242,6 +245,13 @@ pub const FIELDS: [Field; 19] = [
         kind: Kind::Numbers,
         description: "tanker stationkeeping command (APF acceleration), tanker frame x fwd, y right, z down, m/s^2",
         cell: |r| three(r.tanker_cmd_mps2),
+    },
+    Field {
+        key: Some("frame_age_ms"),
+        columns: &["frame_age_ms"],
+        kind: Kind::Number,
+        description: "age of the picture at the frame's arrival (host clock minus the camera's timestamp), ms; empty when the camera's clock is not the host's",
+        cell: |r| Cell::Number(r.frame_age_ms),
     },
 ];
 
@@ -420,6 +430,7 @@ mod tests {
             contact: Some(false),
             queue_ms: Some(0.1),
             tanker_cmd_mps2: Some([0.01, -0.02, 0.0]),
+            frame_age_ms: Some(41.5),
         };
         line.clear();
         full.write_csv_line(&mut line);

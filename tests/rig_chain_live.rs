@@ -128,6 +128,9 @@ struct RunFigures {
     /// Medians over the frames: time in the vision, and waiting for it.
     vision_ms_p50: f64,
     queue_ms_p50: f64,
+    /// The pictures' age at arrival (the emulator stamps each frame with
+    /// its screen's capture time): median and 99th percentile, ms.
+    frame_age_ms: (f64, f64),
     summary: String,
 }
 
@@ -146,7 +149,7 @@ impl RunFigures {
         format!(
             "{} frames in {:.1} s ({:.1} frames/s); first lock at {:?}; tracked {:.1} % after lock; approach {far:.2} to {near:.2} m: \
              range error mean {mean:+.2} %, worst {worst:.2} % over {} frames; latency p50 {} ms p99 {} ms; \
-             vision p50 {:.1} ms, queue p50 {:.1} ms; docked {}",
+             vision p50 {:.1} ms, queue p50 {:.1} ms; picture age at arrival p50 {:.1} ms p99 {:.1} ms; docked {}",
             self.frames,
             self.sim_s,
             self.frames / self.sim_s,
@@ -157,6 +160,8 @@ impl RunFigures {
             self.latency_p99,
             self.vision_ms_p50,
             self.queue_ms_p50,
+            self.frame_age_ms.0,
+            self.frame_age_ms.1,
             self.docked
         )
     }
@@ -210,6 +215,7 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
         latency_p99: json_number(&summary, "latency_ms_p99"),
         vision_ms_p50: median(col("vision_ms")),
         queue_ms_p50: median(col("queue_ms")),
+        frame_age_ms: (quantile(col("frame_age_ms"), 0.5), quantile(col("frame_age_ms"), 0.99)),
         summary,
     }
 }
@@ -235,9 +241,14 @@ impl Drop for KeptOnFailure {
 }
 
 fn median(v: Vec<Option<f64>>) -> f64 {
+    quantile(v, 0.5)
+}
+
+fn quantile(v: Vec<Option<f64>>, q: f64) -> f64 {
     let mut v: Vec<f64> = v.into_iter().flatten().collect();
     v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    let i = ((v.len() as f64 - 1.0) * q).round();
+    v.get(i.max(0.0) as usize).copied().unwrap_or(f64::NAN)
 }
 
 fn copy_doc(from: &Path, name: &str) {

@@ -50,6 +50,21 @@ pub struct Frame {
     pub received_at: Instant,
 }
 
+/// How old a frame's exposure was when it arrived, ms: the host's wall
+/// clock at `received_at` minus `stamp_ns`, for a camera whose timestamps
+/// are on the host's wall clock (the GigE Vision emulator stamps each frame
+/// with the moment its screen was captured; a camera synchronised to the
+/// host by PTP would too). `None` when the stamp cannot be on that clock:
+/// more than 10 s before arrival or after it (a camera's ticks since power
+/// on, a recording's or a simulation's time).
+#[must_use]
+pub fn exposure_age_ms(stamp_ns: u64, received_at: Instant) -> Option<f64> {
+    let now_ns = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).ok()?.as_nanos();
+    let arrived_ns = now_ns.checked_sub(received_at.elapsed().as_nanos())?;
+    let age_ns = arrived_ns.checked_sub(u128::from(stamp_ns))?;
+    (age_ns < 10_000_000_000).then_some(age_ns as f64 * 1e-6)
+}
+
 impl Frame {
     /// Builds a frame, checking that `data` holds exactly `width × height` pixels.
     pub fn new(

@@ -33,7 +33,7 @@ pub mod x11;
 
 use std::path::PathBuf;
 
-pub use frame::{Frame, PixelFormat};
+pub use frame::{Frame, PixelFormat, exposure_age_ms};
 
 /// A source of frames.
 pub trait FrameSource: Send {
