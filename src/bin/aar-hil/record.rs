@@ -62,12 +62,12 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
         (None, Some(c)) if c.source == SourceKind::Aravis => c.aravis.clone(),
         _ => None,
     };
-    let mut camera: Option<AravisCamera> = None;
-    let mut replay: Option<Box<dyn aar_hil::camera::FrameSource>> = None;
     let opened = match (&aravis_cfg, &camera_cfg) {
         // About a second of frames may wait, so a scheduling stall loses none.
-        (Some(a), _) => AravisCamera::open_with_depth(a, 32).map(|c| camera = Some(c)),
-        (None, Some(c)) => c.open().map(|s| replay = Some(s)),
+        (Some(a), _) => {
+            AravisCamera::open_with_depth(a, 32).map(|c| Box::new(c) as Box<dyn aar_hil::camera::FrameSource>)
+        }
+        (None, Some(c)) => c.open(),
         (None, None) => {
             eprintln!(
                 "error: {}: no [camera] section; add one or pass --camera ADDRESS",
@@ -76,14 +76,14 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if let Err(e) = opened {
-        eprintln!("error: {e}");
-        return ExitCode::from(1);
-    }
-    let source: &mut dyn aar_hil::camera::FrameSource = match (camera.as_mut(), replay.as_mut()) {
-        (Some(c), _) => c,
-        (None, Some(r)) => r.as_mut(),
-        (None, None) => return ExitCode::from(1),
+    // A camera's stream counters go in the summary (FrameSource::counters:
+    // other sources have none).
+    let mut source = match opened {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
     };
     let model = match load_model(args.calibration.as_deref()) {
         Ok(m) => m,
@@ -102,7 +102,7 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
         Err(code) => return code,
     };
     tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");
-    let stats = recorder::record(source, recorder, args.duration, &|| shutdown.is_cancelled());
+    let stats = recorder::record(source.as_mut(), recorder, args.duration, &|| shutdown.is_cancelled());
     match stats {
         Ok(s) => print_json(&serde_json::to_string(&RecordLine {
             frames_written: s.frames_written,
@@ -110,7 +110,7 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
             source_errors: s.source_errors,
             elapsed_s: rounded(s.elapsed.as_secs_f64(), 3),
             fps: rounded(s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9), 2),
-            camera: camera.as_ref().map(|c| c.counters()),
+            camera: source.counters(),
         })),
         Err(e) => {
             eprintln!("error: {e}");
