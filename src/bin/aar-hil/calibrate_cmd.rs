@@ -99,23 +99,17 @@ impl LiveSource {
     }
 
     /// Opens the camera (defaults of [camera.aravis]) or the recording.
-    fn open(&self) -> Result<Box<dyn aar_hil::camera::FrameSource>, ExitCode> {
+    fn open(&self) -> Result<Box<dyn aar_hil::camera::FrameSource>, CliError> {
         use aar_hil::camera::replay::{self, Pace, ReplayOptions};
         if let Some(address) = &self.camera {
             let cfg =
                 aar_hil::camera::config::AravisConfig { address: address.clone(), ..Default::default() };
             return aar_hil::camera::aravis::AravisCamera::open(&cfg)
                 .map(|c| Box::new(c) as Box<dyn aar_hil::camera::FrameSource>)
-                .map_err(|e| {
-                    eprintln!("error: camera {address}: {e}");
-                    ExitCode::from(1)
-                });
+                .map_err(|e| CliError::failed(format!("camera {address}: {e}")));
         }
         let path = self.recording.clone().unwrap_or_default();
-        replay::open(&path, &ReplayOptions { pace: Pace::Fast, ..Default::default() }).map_err(|e| {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
-        })
+        replay::open(&path, &ReplayOptions { pace: Pace::Fast, ..Default::default() }).map_err(CliError::bad)
     }
 
     fn dir_beside(&self, out: &std::path::Path) -> PathBuf {
@@ -173,53 +167,41 @@ pub(crate) fn image_progress() -> impl FnMut(ImageProgress<'_>) {
     }
 }
 
-pub(crate) fn run_calibrate(args: CalibrateArgs) -> ExitCode {
+pub(crate) fn run_calibrate(args: CalibrateArgs) -> Result<(), CliError> {
     let board = Board::new(args.board, args.square);
     let window = args.sub_pix_half_window.map_or(SubPixWindow::Adaptive, SubPixWindow::Fixed);
-    if let Some(dir) = &args.debug_dir
-        && let Err(e) = std::fs::create_dir_all(dir)
-    {
-        eprintln!("error: {}: {e}", dir.display());
-        return ExitCode::from(2);
+    if let Some(dir) = &args.debug_dir {
+        std::fs::create_dir_all(dir).map_err(|e| CliError::bad(format!("{}: {e}", dir.display())))?;
     }
     let images = match (&args.images, args.live.wanted()) {
         (Some(dir), _) => dir.clone(),
-        (None, _) => match pick_board_views(&args, &board) {
-            Ok(dir) => dir,
-            Err(code) => return code,
-        },
+        (None, _) => pick_board_views(&args, &board)?,
     };
-    let result = calibrate::image_files(&images).and_then(|files| {
-        calibrate::calibrate_images(&files, &board, window, args.debug_dir.as_deref(), image_progress())
-    });
-    let (cal, collected) = match result {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(if e.is_bad_input() { 2 } else { 1 });
-        }
-    };
+    let (cal, collected) = calibrate::image_files(&images)
+        .and_then(|files| {
+            calibrate::calibrate_images(&files, &board, window, args.debug_dir.as_deref(), image_progress())
+        })
+        .map_err(|e| CliError::bad_if(e.is_bad_input(), e))?;
     if !collected.not_found.is_empty() {
         eprintln!("board not found in: {}", collected.not_found.join(", "));
     }
     print!("{cal}");
-    let saved = cal.model.save_opencv(&args.out, Some(cal.rms_px)).and_then(|()| match &args.ros_out {
-        Some(p) => cal.model.save_ros(p, &args.camera_name),
-        None => Ok(()),
-    });
-    if let Err(e) = saved {
-        eprintln!("error: {e}");
-        return ExitCode::from(1);
-    }
+    cal.model
+        .save_opencv(&args.out, Some(cal.rms_px))
+        .and_then(|()| match &args.ros_out {
+            Some(p) => cal.model.save_ros(p, &args.camera_name),
+            None => Ok(()),
+        })
+        .map_err(CliError::failed)?;
     println!("wrote {}", args.out.display());
     if let Some(p) = &args.ros_out {
         println!("wrote {}", p.display());
     }
-    ExitCode::SUCCESS
+    Ok(())
 }
 
 /// Takes distinct views of the board from the camera or recording into the views folder.
-fn pick_board_views(args: &CalibrateArgs, board: &Board) -> Result<PathBuf, ExitCode> {
+fn pick_board_views(args: &CalibrateArgs, board: &Board) -> Result<PathBuf, CliError> {
     use aar_hil::calibration::live_views::{self, PickOptions};
     let mut source = args.live.open()?;
     let dir = args.live.dir_beside(&args.out);
@@ -243,10 +225,7 @@ fn pick_board_views(args: &CalibrateArgs, board: &Board) -> Result<PathBuf, Exit
             p.with_board
         );
     })
-    .map_err(|e| {
-        eprintln!("error: {e}");
-        ExitCode::from(1)
-    })?;
+    .map_err(CliError::failed)?;
     eprintln!(
         "{} views from {} frames ({} with the board, {} source errors)",
         picked.kept.len(),
@@ -257,75 +236,57 @@ fn pick_board_views(args: &CalibrateArgs, board: &Board) -> Result<PathBuf, Exit
     Ok(dir)
 }
 
-pub(crate) fn run_calibrate_screen(args: CalibrateScreenArgs) -> ExitCode {
+pub(crate) fn run_calibrate_screen(args: CalibrateScreenArgs) -> Result<(), CliError> {
     let mut args = args;
     if args.images.is_none() && args.live.wanted() {
         let Some(model) = &args.model else {
-            eprintln!("error: --model is needed to undistort the corners");
-            return ExitCode::from(2);
+            return Err(CliError::bad("--model is needed to undistort the corners"));
         };
         let out = args.out.clone().unwrap_or_else(|| screen::default_path_beside(model));
         let dir = args.live.dir_beside(&out);
-        let mut source = match args.live.open() {
-            Ok(s) => s,
-            Err(code) => return code,
-        };
+        let mut source = args.live.open()?;
         // A few frames skipped: the pattern may have just been put on screen.
-        match aar_hil::calibration::live_views::save_frames(
+        let p = aar_hil::calibration::live_views::save_frames(
             source.as_mut(),
             args.frames as usize,
             5,
             &dir,
             args.live.timeout,
-        ) {
-            Ok(p) => eprintln!(
-                "{} frames of the pattern from {} in {}",
-                p.kept.len(),
-                source.describe(),
-                dir.display()
-            ),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::from(1);
-            }
-        }
+        )
+        .map_err(CliError::failed)?;
+        eprintln!("{} frames of the pattern from {} in {}", p.kept.len(), source.describe(), dir.display());
         args.images = Some(dir);
     } else if args.images.is_none() && args.write_pattern.is_none() {
-        eprintln!("error: one of --images, --camera, --recording or --write-pattern is needed");
-        return ExitCode::from(2);
+        return Err(CliError::bad("one of --images, --camera, --recording or --write-pattern is needed"));
     }
     let (w, h) = args.screen;
     let board = match (args.square_px, args.first_corner_px) {
         (Some(s), Some(xy)) => Ok(ScreenBoard::at(w, h, args.board, s, xy)),
         _ => ScreenBoard::centred(w, h, args.board),
     };
-    let result = board.and_then(|b| b.check().map(|()| b)).and_then(|board| {
-        if let Some(p) = &args.write_pattern {
-            board.write_pattern(p)?;
-            println!("wrote {} ({w}x{h}; show it full screen)", p.display());
-        }
-        let (Some(images), Some(model_path)) = (&args.images, &args.model) else {
-            return Ok(());
-        };
-        let model = CameraModel::load(model_path)?;
-        let files = calibrate::image_files(images)?;
-        let hom = screen::calibrate_screen(&files, &board, &model, image_progress())?;
-        let out = args.out.clone().unwrap_or_else(|| screen::default_path_beside(model_path));
-        hom.save(&out)?;
-        let m = &hom.camera_from_screen;
-        println!("camera_from_screen H (screen px -> undistorted camera px), from {} views:", hom.views);
-        for r in 0..3 {
-            println!("  [{:>14.6e} {:>14.6e} {:>14.6e}]", m[(r, 0)], m[(r, 1)], m[(r, 2)]);
-        }
-        println!("RMS {:.4} px", hom.rms_px);
-        println!("wrote {}", out.display());
-        Ok(())
-    });
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
-        }
-    }
+    board
+        .and_then(|b| b.check().map(|()| b))
+        .and_then(|board| {
+            if let Some(p) = &args.write_pattern {
+                board.write_pattern(p)?;
+                println!("wrote {} ({w}x{h}; show it full screen)", p.display());
+            }
+            let (Some(images), Some(model_path)) = (&args.images, &args.model) else {
+                return Ok(());
+            };
+            let model = CameraModel::load(model_path)?;
+            let files = calibrate::image_files(images)?;
+            let hom = screen::calibrate_screen(&files, &board, &model, image_progress())?;
+            let out = args.out.clone().unwrap_or_else(|| screen::default_path_beside(model_path));
+            hom.save(&out)?;
+            let m = &hom.camera_from_screen;
+            println!("camera_from_screen H (screen px -> undistorted camera px), from {} views:", hom.views);
+            for r in 0..3 {
+                println!("  [{:>14.6e} {:>14.6e} {:>14.6e}]", m[(r, 0)], m[(r, 1)], m[(r, 2)]);
+            }
+            println!("RMS {:.4} px", hom.rms_px);
+            println!("wrote {}", out.display());
+            Ok(())
+        })
+        .map_err(|e| CliError::bad_if(e.is_bad_input(), e))
 }

@@ -25,27 +25,17 @@ pub(crate) struct CompareArgs {
     seed: u64,
 }
 
-pub(crate) fn run_compare(args: CompareArgs) -> ExitCode {
-    let cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+pub(crate) fn run_compare(args: CompareArgs) -> Result<(), CliError> {
+    let cfg = load(&args.config)?;
     let opts = aar_hil::report::compare::CompareOptions {
         detectors: args.detectors,
         out_dir: args.out,
         seed: args.seed,
     };
-    match aar_hil::report::compare::run(&cfg, &opts) {
-        Ok(c) => {
-            print!("{}", c.markdown);
-            for f in &c.files {
-                println!("{}", f.display());
-            }
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
-        }
+    let c = aar_hil::report::compare::run(&cfg, &opts).map_err(|e| CliError::bad_if(e.is_bad_input(), e))?;
+    print!("{}", c.markdown);
+    for f in &c.files {
+        println!("{}", f.display());
     }
+    Ok(())
 }

@@ -14,39 +14,21 @@ pub(crate) struct FgSceneArgs {
     out: PathBuf,
 }
 
-pub(crate) fn run_fg_scene(args: FgSceneArgs) -> ExitCode {
+pub(crate) fn run_fg_scene(args: FgSceneArgs) -> Result<(), CliError> {
     use aar_hil::flightgear::scene::{self, ReceiverScene, SceneError};
     use aar_hil::flightgear::tanker_scene::TankerScene;
-    let cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
-    let mut files = match ReceiverScene::from_config(&cfg) {
-        Ok(s) => s.files(),
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(if matches!(e, SceneError::Markers(_)) { 2 } else { 1 });
-        }
-    };
+    let cfg = load(&args.config)?;
+    let mut files = ReceiverScene::from_config(&cfg)
+        .map_err(|e| CliError::bad_if(matches!(e, SceneError::Markers(_)), e))?
+        .files();
     if cfg.flightgear.tanker.model == TankerScene::model_path() {
-        match TankerScene::from_config(&cfg) {
-            Ok(t) => files.extend(t.files()),
-            Err(e) => {
-                eprintln!("error: {}: {e}", args.config.display());
-                return ExitCode::from(2);
-            }
-        }
+        let tanker = TankerScene::from_config(&cfg)
+            .map_err(|e| CliError::bad(format!("{}: {e}", args.config.display())))?;
+        files.extend(tanker.files());
     }
-    match scene::write_files(&args.out, files) {
-        Ok(files) => {
-            for f in &files {
-                println!("{}", f.display());
-            }
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(1)
-        }
+    let files = scene::write_files(&args.out, files).map_err(CliError::failed)?;
+    for f in &files {
+        println!("{}", f.display());
     }
+    Ok(())
 }

@@ -1,6 +1,8 @@
 //! The `aar-hil` command line: parse, set up logging, load the config, and
-//! hand over to the library. Exit status 2 means bad input (arguments or a
-//! config file); 1 means a failure while running.
+//! hand over to the library. Each command returns a [`CliError`] when it
+//! cannot do its job, and `main` alone prints it and picks the exit status:
+//! 2 means bad input (arguments or a config file); 1 means a failure while
+//! running (cli_error.rs says why the two differ).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -13,12 +15,14 @@ use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::calibrate::{self, ImageProgress};
 use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
 use aar_hil::calibration::screen::{self, ScreenBoard};
-use aar_hil::config::{Config, ConfigError};
+use aar_hil::config::Config;
 use aar_hil::daemon::{self, DaemonOptions, SourceKind};
 use aar_hil::flightgear::view::ViewDriver;
+use cli_error::CliError;
 use progress::Progress;
 
 mod calibrate_cmd;
+mod cli_error;
 mod compare_cmd;
 mod fg_scene;
 mod montecarlo;
@@ -217,7 +221,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     init_logging(cli.verbose, cli.quiet);
     progress::set_quiet(cli.quiet > 0);
-    match cli.command {
+    let result = match cli.command {
         Command::Sim(args) => sim::run_sim(args),
         Command::Run(args) => rig::run_rig(args),
         Command::Replay(args) => replay_cmd::run_replay(args),
@@ -233,77 +237,66 @@ fn main() -> ExitCode {
         Command::FgScene(args) => fg_scene::run_fg_scene(args),
         Command::ScreenCamera(args) => screen_camera::run_screen_camera(args),
         Command::ShowPattern(args) => screen_camera::run_show_pattern(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
     }
 }
 
-fn load(path: &std::path::Path) -> Result<Config, ExitCode> {
-    Config::load(path).map_err(|e: ConfigError| {
-        eprintln!("error: {e}");
-        ExitCode::from(2)
-    })
+/// Loads a config file; a bad one is bad input (exit 2).
+fn load(path: &std::path::Path) -> Result<Config, CliError> {
+    Config::load(path).map_err(CliError::bad)
 }
 
 /// Loads a camera model file if one was named; a bad file is bad input (exit 2).
-fn load_model(path: Option<&std::path::Path>) -> Result<Option<CameraModel>, ExitCode> {
-    path.map(|p| {
-        CameraModel::load(p).map_err(|e| {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
-        })
-    })
-    .transpose()
+fn load_model(path: Option<&std::path::Path>) -> Result<Option<CameraModel>, CliError> {
+    path.map(|p| CameraModel::load(p).map_err(CliError::bad)).transpose()
 }
 
 /// The async runtime and the SIGINT/SIGTERM token of a command that runs
 /// until it is stopped (or ends by itself).
-fn runtime_with_shutdown() -> Result<(tokio::runtime::Runtime, tokio_util::sync::CancellationToken), ExitCode>
+fn runtime_with_shutdown() -> Result<(tokio::runtime::Runtime, tokio_util::sync::CancellationToken), CliError>
 {
     let rt = runtime()?;
-    let shutdown = rt.block_on(async { aar_hil::shutdown::on_signals() }).map_err(|e| {
-        eprintln!("error: cannot install signal handlers: {e}");
-        ExitCode::from(1)
-    })?;
+    let shutdown = rt
+        .block_on(async { aar_hil::shutdown::on_signals() })
+        .map_err(|e| CliError::failed(format!("cannot install signal handlers: {e}")))?;
     Ok((rt, shutdown))
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime, ExitCode> {
-    tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| {
-        eprintln!("error: cannot start the async runtime: {e}");
-        ExitCode::from(1)
-    })
+fn runtime() -> Result<tokio::runtime::Runtime, CliError> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| CliError::failed(format!("cannot start the async runtime: {e}")))
 }
 
 /// Runs the daemon to its end, draws the report into its output directory
 /// when asked, and prints the JSON summary as the last line.
-fn drive(cfg: Config, opts: DaemonOptions, report: bool) -> ExitCode {
-    let rt = match runtime() {
-        Ok(rt) => rt,
-        Err(code) => return code,
-    };
+fn drive(cfg: Config, opts: DaemonOptions, report: bool) -> Result<(), CliError> {
+    let rt = runtime()?;
     let out_dir = opts.out_dir.clone();
-    let result = rt.block_on(async {
-        let shutdown = aar_hil::shutdown::on_signals()?;
-        daemon::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
-    });
-    match result {
-        Ok(summary) => {
-            if report {
-                match aar_hil::report::run(&summary.telemetry, &out_dir) {
-                    Ok(files) => {
-                        tracing::info!(plots = files.len(), dir = %out_dir.display(), "report written")
-                    }
-                    Err(e) => eprintln!("warning: report not written: {e}"),
-                }
-            }
-            print_json(&summary.to_json())
-        }
-        Err(e) => {
-            eprintln!("error: {e:#}");
+    let summary = rt
+        .block_on(async {
+            let shutdown = aar_hil::shutdown::on_signals()?;
+            daemon::run(cfg, opts, shutdown).await.map_err(anyhow::Error::from)
+        })
+        .map_err(|e| {
             let bad_input =
                 e.downcast_ref::<daemon::DaemonError>().is_some_and(daemon::DaemonError::is_bad_input);
-            ExitCode::from(if bad_input { 2 } else { 1 })
+            CliError::bad_if(bad_input, format!("{e:#}"))
+        })?;
+    if report {
+        match aar_hil::report::run(&summary.telemetry, &out_dir) {
+            Ok(files) => tracing::info!(plots = files.len(), dir = %out_dir.display(), "report written"),
+            Err(e) => eprintln!("warning: report not written: {e}"),
         }
     }
+    print_json(&summary.to_json())
 }
 
 /// Where a daemon run (`sim`, `run`) writes: telemetry, report, debug
@@ -372,20 +365,18 @@ fn parse_rate(s: &str) -> Result<f64, String> {
 
 impl DaemonOutput {
     /// Where this run writes: --out, or a new directory under --runs-in.
-    fn out_dir(&self) -> Result<PathBuf, ExitCode> {
+    fn out_dir(&self) -> Result<PathBuf, CliError> {
         let Some(runs) = &self.runs_in else { return Ok(self.out.clone()) };
-        let made = std::fs::create_dir_all(runs)
-            .and_then(|()| aar_hil::run_dir::create_new(runs, std::time::SystemTime::now()));
-        match made {
-            Ok(dir) => {
-                tracing::info!(dir = %dir.display(), "this run's telemetry goes to a new directory");
-                Ok(dir)
-            }
-            Err(e) => {
-                eprintln!("error: --runs-in {}: cannot make this run's directory: {e}", runs.display());
-                Err(ExitCode::from(1))
-            }
-        }
+        let dir = std::fs::create_dir_all(runs)
+            .and_then(|()| aar_hil::run_dir::create_new(runs, std::time::SystemTime::now()))
+            .map_err(|e| {
+                CliError::failed(format!(
+                    "--runs-in {}: cannot make this run's directory: {e}",
+                    runs.display()
+                ))
+            })?;
+        tracing::info!(dir = %dir.display(), "this run's telemetry goes to a new directory");
+        Ok(dir)
     }
 
     fn debug_images(&self) -> Option<daemon::stages::DebugImages> {
@@ -399,13 +390,12 @@ impl DaemonOutput {
 
 /// Connects to FlightGear's property server to keep its view at the tanker
 /// camera, with the field of view of the camera `model`.
-fn connect_view(telnet: &str, model: &CameraModel) -> Result<ViewDriver, ExitCode> {
+fn connect_view(telnet: &str, model: &CameraModel) -> Result<ViewDriver, CliError> {
     ViewDriver::connect(telnet, model.hfov_deg()).map_err(|e| {
-        eprintln!(
-            "error: FlightGear's property server at {telnet}: {e} (start FlightGear with --telnet, \
+        CliError::failed(format!(
+            "FlightGear's property server at {telnet}: {e} (start FlightGear with --telnet, \
              e.g. flightgear/fgfs-headless.sh)"
-        );
-        ExitCode::from(1)
+        ))
     })
 }
 
@@ -415,17 +405,14 @@ fn print_line(line: &str) {
     let _ = writeln!(std::io::stdout(), "{line}");
 }
 
-/// Prints a command's JSON summary line: success, or exit 1 if it could
-/// not be serialised.
-fn print_json(line: &serde_json::Result<String>) -> ExitCode {
+/// Prints a command's JSON summary line; one that could not be serialised
+/// is a failed run (exit 1).
+fn print_json(line: &serde_json::Result<String>) -> Result<(), CliError> {
     match line {
         Ok(line) => {
             print_line(line);
-            ExitCode::SUCCESS
+            Ok(())
         }
-        Err(e) => {
-            eprintln!("error: cannot write the summary: {e}");
-            ExitCode::from(1)
-        }
+        Err(e) => Err(CliError::failed(format!("cannot write the summary: {e}"))),
     }
 }

@@ -76,22 +76,17 @@ pub(crate) struct MarginsArgs {
     config: PathBuf,
 }
 
-pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
+pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> Result<(), CliError> {
     use aar_hil::control::montecarlo::{self, Campaign, MonteCarloOptions, RunRow};
     if let Some(MonteCarloAction::Merge { files }) = &args.action {
         return run_merge(files);
     }
     let Some(turbulence) = args.turbulence else {
-        eprintln!("error: --turbulence is required");
-        return ExitCode::from(2);
+        return Err(CliError::bad("--turbulence is required"));
     };
-    let cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+    let cfg = load(&args.config)?;
     if args.runs == 0 {
-        eprintln!("error: --runs must be at least 1");
-        return ExitCode::from(2);
+        return Err(CliError::bad("--runs must be at least 1"));
     }
     let shard = args.shard.unwrap_or(Shard::WHOLE);
     let range = shard.range(args.runs);
@@ -128,17 +123,8 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
     };
     let result = montecarlo::run_range_with(&cfg, &opts, range, runner, vision, progress);
     bar.finish();
-    let (records, summary) = match result {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(1);
-        }
-    };
-    if let Err(e) = montecarlo::write_csv(&args.csv, &records) {
-        eprintln!("error: {e}");
-        return ExitCode::from(1);
-    }
+    let (records, summary) = result.map_err(CliError::failed)?;
+    montecarlo::write_csv(&args.csv, &records).map_err(CliError::failed)?;
     eprintln!("montecarlo: wrote {} rows to {}", records.len(), args.csv.display());
     // The cost of simulated time: what a campaign of this kind will take.
     let simulated_s: f64 = records.iter().map(|r| r.outcome.sim_time_s).sum();
@@ -151,53 +137,26 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> ExitCode {
     if let Some(path) = &args.jsonl {
         let rows: Vec<RunRow> = records.iter().map(RunRow::from).collect();
         let campaign = Campaign { vision: vision.to_string(), ..Campaign::of(&cfg, &opts) };
-        if let Err(e) = montecarlo::shard::write(path, &campaign, shard, &rows, summary.wall_time_s) {
-            eprintln!("error: {}: {e}", path.display());
-            return ExitCode::from(1);
-        }
+        montecarlo::shard::write(path, &campaign, shard, &rows, summary.wall_time_s)
+            .map_err(|e| CliError::failed(format!("{}: {e}", path.display())))?;
         eprintln!("montecarlo: wrote shard {shard} to {}", path.display());
     }
-    print_summary(&summary)
+    print_json(&summary.to_json())
 }
 
 /// `montecarlo merge`: the summary of a campaign's shard files.
-fn run_merge(files: &[PathBuf]) -> ExitCode {
-    match aar_hil::control::montecarlo::shard::merge(files) {
-        Ok(summary) => print_summary(&summary),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
-        }
-    }
+/// A shard file that is missing, cut short or from another campaign is bad
+/// input (exit 2): nothing is summarised.
+fn run_merge(files: &[PathBuf]) -> Result<(), CliError> {
+    let summary = aar_hil::control::montecarlo::shard::merge(files).map_err(CliError::bad)?;
+    print_json(&summary.to_json())
 }
 
-fn print_summary(summary: &aar_hil::control::montecarlo::Summary) -> ExitCode {
-    match summary.to_json() {
-        Ok(line) => {
-            print_line(&line);
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: cannot write the summary: {e}");
-            ExitCode::from(1)
-        }
-    }
-}
-
-pub(crate) fn run_margins(args: MarginsArgs) -> ExitCode {
+pub(crate) fn run_margins(args: MarginsArgs) -> Result<(), CliError> {
     use aar_hil::control::margins;
-    let cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+    let cfg = load(&args.config)?;
     let c = &cfg.control;
-    let (design, m) = match margins::boom_margins(&c.boom, c.dt_s) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(1);
-        }
-    };
+    let (design, m) = margins::boom_margins(&c.boom, c.dt_s).map_err(CliError::failed)?;
     let trim = c.boom.geometry().pose_to_reach(&c.docking_point_m());
     println!(
         "docking trim: elevation {:.2} deg, azimuth {:.2} deg, extension {:.3} m; dt {} s",
@@ -226,30 +185,24 @@ pub(crate) fn run_margins(args: MarginsArgs) -> ExitCode {
         );
     }
     for i in 0..3 {
-        match margins::step_response(&c.boom, trim, cfg.world.airspeed_mps, c.dt_s, i, steps[i], 10.0) {
-            Ok(s) => {
-                let (unit, input) = if i == 2 {
-                    ("m", format!("{:.3} m/s^2", s.peak_input))
-                } else {
-                    ("deg", format!("{:.2} deg", s.peak_input.to_degrees()))
-                };
-                let size = if i == 2 { s.step } else { s.step.to_degrees() };
-                println!(
-                    "step {:<9} {:.2} {unit}: overshoot {:.2} %, rise {:.3} s, 2% settling {:.3} s, steady-state error {:.3} %, peak input {input}, peak coupling {:.2e}",
-                    names[i],
-                    size,
-                    s.overshoot_pct,
-                    s.rise_s,
-                    s.settling_s,
-                    s.steady_state_error_pct,
-                    s.peak_cross_coupling
-                );
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::from(1);
-            }
-        }
+        let s = margins::step_response(&c.boom, trim, cfg.world.airspeed_mps, c.dt_s, i, steps[i], 10.0)
+            .map_err(CliError::failed)?;
+        let (unit, input) = if i == 2 {
+            ("m", format!("{:.3} m/s^2", s.peak_input))
+        } else {
+            ("deg", format!("{:.2} deg", s.peak_input.to_degrees()))
+        };
+        let size = if i == 2 { s.step } else { s.step.to_degrees() };
+        println!(
+            "step {:<9} {:.2} {unit}: overshoot {:.2} %, rise {:.3} s, 2% settling {:.3} s, steady-state error {:.3} %, peak input {input}, peak coupling {:.2e}",
+            names[i],
+            size,
+            s.overshoot_pct,
+            s.rise_s,
+            s.settling_s,
+            s.steady_state_error_pct,
+            s.peak_cross_coupling
+        );
     }
-    ExitCode::SUCCESS
+    Ok(())
 }

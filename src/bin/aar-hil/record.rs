@@ -24,7 +24,7 @@ pub(crate) struct RecordArgs {
     calibration: Option<PathBuf>,
 }
 
-pub(crate) fn run_cameras() -> ExitCode {
+pub(crate) fn run_cameras() -> Result<(), CliError> {
     let cameras = aar_hil::camera::aravis::discover();
     if cameras.is_empty() {
         println!("no cameras found");
@@ -40,18 +40,15 @@ pub(crate) fn run_cameras() -> ExitCode {
             protocol = c.protocol
         );
     }
-    ExitCode::SUCCESS
+    Ok(())
 }
 
-pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
+pub(crate) fn run_record(args: RecordArgs) -> Result<(), CliError> {
     use aar_hil::camera::aravis::AravisCamera;
     use aar_hil::camera::config::SourceKind;
     use aar_hil::camera::recorder::{self, McapRecorder};
 
-    let cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+    let cfg = load(&args.config)?;
     let camera_cfg = cfg.camera.clone();
     let aravis_cfg = match (&args.camera, &camera_cfg) {
         (Some(address), c) => {
@@ -69,54 +66,30 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
         }
         (None, Some(c)) => c.open(),
         (None, None) => {
-            eprintln!(
-                "error: {}: no [camera] section; add one or pass --camera ADDRESS",
+            return Err(CliError::bad(format!(
+                "{}: no [camera] section; add one or pass --camera ADDRESS",
                 args.config.display()
-            );
-            return ExitCode::from(2);
+            )));
         }
     };
     // A camera's stream counters go in the summary (FrameSource::counters:
     // other sources have none).
-    let mut source = match opened {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(1);
-        }
-    };
-    let model = match load_model(args.calibration.as_deref()) {
-        Ok(m) => m,
-        Err(code) => return code,
-    };
-    let recorder = match McapRecorder::create(&args.out, model.as_ref()) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(1);
-        }
-    };
+    let mut source = opened.map_err(CliError::failed)?;
+    let model = load_model(args.calibration.as_deref())?;
+    let recorder = McapRecorder::create(&args.out, model.as_ref()).map_err(CliError::failed)?;
     // The runtime runs the signal handlers: it lives to the end of the command.
-    let (_runtime, shutdown) = match runtime_with_shutdown() {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
+    let (_runtime, shutdown) = runtime_with_shutdown()?;
     tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");
-    let stats = recorder::record(source.as_mut(), recorder, args.duration, &|| shutdown.is_cancelled());
-    match stats {
-        Ok(s) => print_json(&serde_json::to_string(&RecordLine {
-            frames_written: s.frames_written,
-            dropped_in_recorder: s.dropped_in_recorder,
-            source_errors: s.source_errors,
-            elapsed_s: rounded(s.elapsed.as_secs_f64(), 3),
-            fps: rounded(s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9), 2),
-            camera: source.counters(),
-        })),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(1)
-        }
-    }
+    let s = recorder::record(source.as_mut(), recorder, args.duration, &|| shutdown.is_cancelled())
+        .map_err(CliError::failed)?;
+    print_json(&serde_json::to_string(&RecordLine {
+        frames_written: s.frames_written,
+        dropped_in_recorder: s.dropped_in_recorder,
+        source_errors: s.source_errors,
+        elapsed_s: rounded(s.elapsed.as_secs_f64(), 3),
+        fps: rounded(s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9), 2),
+        camera: source.counters(),
+    }))
 }
 
 /// `record`'s summary line.

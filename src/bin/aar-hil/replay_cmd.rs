@@ -64,12 +64,9 @@ pub(crate) fn parse_pose(s: &str) -> Result<[f64; 6], String> {
 /// The interval of the progress log lines without a terminal.
 const LOG_EVERY: Duration = Duration::from_secs(5);
 
-pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
+pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
     let mut vision = match &args.config {
-        Some(p) => match load(p) {
-            Ok(c) => c.vision,
-            Err(code) => return code,
-        },
+        Some(p) => load(p)?.vision,
         None => aar_hil::vision::VisionConfig::default(),
     };
     if let Some(d) = args.marker_detector {
@@ -101,10 +98,7 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
     let (mut last_at, mut last) = (std::time::Instant::now(), aar_hil::replay::ReplaySummary::default());
     // SIGINT/SIGTERM end the replay between frames with the rows so far flushed.
     // The runtime runs the signal handlers: it lives to the end of the command.
-    let (_runtime, stop) = match runtime_with_shutdown() {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
+    let (_runtime, stop) = runtime_with_shutdown()?;
     let live = args.live.options();
     let result = aar_hil::replay::run_with_live(&job, live.as_ref(), stop, |s| {
         if bar.shown() {
@@ -129,13 +123,8 @@ pub(crate) fn run_replay(args: ReplayArgs) -> ExitCode {
         );
     });
     bar.finish();
-    match result {
-        Ok((counts, foxglove)) => print_json(&serde_json::to_string(&ReplayLine { counts, foxglove })),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
-        }
-    }
+    let (counts, foxglove) = result.map_err(|e| CliError::bad_if(e.is_bad_input(), e))?;
+    print_json(&serde_json::to_string(&ReplayLine { counts, foxglove }))
 }
 
 /// `replay`'s summary line: the counts, then what the live view published.

@@ -12,27 +12,20 @@ pub(crate) struct ReportArgs {
     out: PathBuf,
 }
 
-pub(crate) fn run_report(args: ReportArgs) -> ExitCode {
-    match aar_hil::report::run(&args.telemetry, &args.out) {
-        Ok(files) => {
-            for f in &files {
-                println!("{}", f.display());
-            }
-            if files.is_empty() {
-                eprintln!("warning: {}: no column held data to plot", args.telemetry.display());
-            }
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            // A file the user named that cannot be read or parsed is bad input.
-            let bad_input = matches!(
-                e,
-                aar_hil::report::ReportError::Io { .. } | aar_hil::report::ReportError::Table { .. }
-            );
-            ExitCode::from(if bad_input { 2 } else { 1 })
-        }
+pub(crate) fn run_report(args: ReportArgs) -> Result<(), CliError> {
+    let files = aar_hil::report::run(&args.telemetry, &args.out).map_err(|e| {
+        // A file the user named that cannot be read or parsed is bad input.
+        let bad_input =
+            matches!(e, aar_hil::report::ReportError::Io { .. } | aar_hil::report::ReportError::Table { .. });
+        CliError::bad_if(bad_input, e)
+    })?;
+    for f in &files {
+        println!("{}", f.display());
     }
+    if files.is_empty() {
+        eprintln!("warning: {}: no column held data to plot", args.telemetry.display());
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -57,26 +50,20 @@ fn parse_scale(s: &str) -> Result<f64, String> {
     }
 }
 
-pub(crate) fn run_overlay(args: OverlayArgs) -> ExitCode {
+pub(crate) fn run_overlay(args: OverlayArgs) -> Result<(), CliError> {
     let opts = aar_hil::report::overlay::OverlayOptions { frame: args.frame, scale: args.scale };
-    match aar_hil::report::overlay::run(&args.recording, &args.out, &opts) {
-        Ok(d) => {
-            let line = serde_json::json!({
-                "png": d.png.display().to_string(),
-                "frame": d.frame,
-                "log_time_ns": d.log_time_ns,
-                "width": d.width,
-                "height": d.height,
-                "circles": d.circles,
-                "points": d.points,
-                "texts": d.texts,
-            });
-            print_line(&line.to_string());
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
-        }
-    }
+    let d = aar_hil::report::overlay::run(&args.recording, &args.out, &opts)
+        .map_err(|e| CliError::bad_if(e.is_bad_input(), e))?;
+    let line = serde_json::json!({
+        "png": d.png.display().to_string(),
+        "frame": d.frame,
+        "log_time_ns": d.log_time_ns,
+        "width": d.width,
+        "height": d.height,
+        "circles": d.circles,
+        "points": d.points,
+        "texts": d.texts,
+    });
+    print_line(&line.to_string());
+    Ok(())
 }

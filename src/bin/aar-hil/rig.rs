@@ -45,17 +45,13 @@ pub(crate) struct RunArgs {
     fg_telnet: Option<String>,
 }
 
-pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
-    let cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+pub(crate) fn run_rig(args: RunArgs) -> Result<(), CliError> {
+    let cfg = load(&args.config)?;
     let Some(camera) = cfg.camera.clone() else {
-        eprintln!(
-            "error: {}: no [camera] section: the rig needs a camera (or a replay)",
+        return Err(CliError::bad(format!(
+            "{}: no [camera] section: the rig needs a camera (or a replay)",
             args.config.display()
-        );
-        return ExitCode::from(2);
+        )));
     };
     let camera_key = |leaf: &str| format!("camera.{leaf}");
     let calibration = match (&args.calibration, &camera.calibration) {
@@ -65,13 +61,7 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
         (None, None) => None,
     };
     let model = match &calibration {
-        Some((path, key)) => match CameraModel::load(path) {
-            Ok(m) => m,
-            Err(e) => {
-                eprintln!("error: {key}: {e}");
-                return ExitCode::from(2);
-            }
-        },
+        Some((path, key)) => CameraModel::load(path).map_err(|e| CliError::bad(format!("{key}: {e}")))?,
         None => {
             tracing::warn!(
                 "no camera calibration ([camera] calibration or --calibration): using the nominal \
@@ -80,33 +70,17 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
             CameraModel::nominal()
         }
     };
-    let screen = if args.no_screen {
-        None
-    } else {
-        match screen_of(&args, &camera, &model) {
-            Ok(s) => s,
-            Err(code) => return code,
-        }
-    };
+    let screen = if args.no_screen { None } else { screen_of(&args, &camera, &model)? };
     // FlightGear draws the tanker camera's view with the measuring camera's
     // field of view: the screen's virtual camera on the rig.
     let measuring = screen.as_ref().map_or(&model, |s| &s.virtual_camera);
     let view = if args.fg_view {
         let telnet = args.fg_telnet.clone().unwrap_or_else(|| cfg.flightgear.window.telnet.clone());
-        match connect_view(&telnet, measuring) {
-            Ok(v) => Some(v),
-            Err(code) => return code,
-        }
+        Some(connect_view(&telnet, measuring)?)
     } else {
         None
     };
-    let source = match camera.open() {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: camera: {e}");
-            return ExitCode::from(1);
-        }
-    };
+    let source = camera.open().map_err(|e| CliError::failed(format!("camera: {e}")))?;
     // A camera filming FlightGear's screen shows the world FlightGear drew
     // from the packets of [flightgear.window] latency_s before each frame
     // arrives: measurements are timed so, and telemetry carries the pose
@@ -119,10 +93,7 @@ pub(crate) fn run_rig(args: RunArgs) -> ExitCode {
     } else {
         SourceKind::External(source)
     };
-    let out_dir = match args.output.out_dir() {
-        Ok(d) => d,
-        Err(code) => return code,
-    };
+    let out_dir = args.output.out_dir()?;
     let opts = DaemonOptions {
         source,
         duration: args.duration,
@@ -148,7 +119,7 @@ fn screen_of(
     args: &RunArgs,
     camera: &CameraConfig,
     model: &CameraModel,
-) -> Result<Option<FilmedScreen>, ExitCode> {
+) -> Result<Option<FilmedScreen>, CliError> {
     let (path, key) = match (&args.screen_homography, &camera.screen) {
         (Some(p), _) => (p.clone(), "--screen-homography".to_string()),
         (None, Some(s)) => (s.homography.clone(), "camera.screen.homography".to_string()),
@@ -156,10 +127,7 @@ fn screen_of(
     };
     let fov_deg = camera.screen.as_ref().map_or(41.0, |s| s.field_of_view_deg);
     let size = camera.screen.as_ref().and_then(|s| s.size_px).map(|[w, h]| (w, h));
-    let bad = |message: String| {
-        eprintln!("error: {key}: {message}");
-        ExitCode::from(2)
-    };
+    let bad = |message: String| CliError::bad(format!("{key}: {message}"));
     // The file's errors name the file; the fit's name it here.
     let h = ScreenHomography::load(&path).map_err(|e| bad(e.to_string()))?;
     check_fit(&h, model, size).map_err(|e| bad(format!("{}: {e}", path.display())))?;

@@ -33,22 +33,14 @@ pub(crate) enum SceneChoice {
     Chessboard,
 }
 
-pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> ExitCode {
-    let settings = match Settings::load(&args.config) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
+pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> Result<(), CliError> {
+    let settings = Settings::load(&args.config).map_err(CliError::bad)?;
     // The runtime runs the signal handlers: it lives to the end of the command.
-    let (_runtime, shutdown) = match runtime_with_shutdown() {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
+    let (_runtime, shutdown) = runtime_with_shutdown()?;
     let stop = || shutdown.is_cancelled();
     let mut on_ready = |id: &aar_hil::emulator::gige::Identity| {
-        let _ = print_json(&serde_json::to_string(&ServingLine {
+        // Serving goes on without its first line: the error is told, not returned.
+        let shown = print_json(&serde_json::to_string(&ServingLine {
             serving: &id.interface,
             serial: &id.serial,
             vendor: &id.vendor,
@@ -57,6 +49,9 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> ExitCode {
             height: id.height,
             frame_rate_hz: id.frame_rate_hz,
         }));
+        if let Err(e) = shown {
+            eprintln!("error: {e}");
+        }
     };
     let opts = ServeOptions {
         settings,
@@ -71,20 +66,15 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> ExitCode {
         stop: &stop,
         on_ready: &mut on_ready,
     };
-    match serve::serve(opts) {
-        Ok(s) => print_json(&serde_json::to_string(&ServedLine {
-            rendered: s.rendered,
-            served: s.served,
-            elapsed_s: rounded(s.elapsed_s, 3),
-            render_fps: rounded(s.rendered as f64 / s.elapsed_s.max(1e-9), 2),
-            render_ms_p50: rounded(s.render_ms_p50, 2),
-            render_ms_p99: rounded(s.render_ms_p99, 2),
-        })),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(if e.is_bad_input() { 2 } else { 1 })
-        }
-    }
+    let s = serve::serve(opts).map_err(|e| CliError::bad_if(e.is_bad_input(), e))?;
+    print_json(&serde_json::to_string(&ServedLine {
+        rendered: s.rendered,
+        served: s.served,
+        elapsed_s: rounded(s.elapsed_s, 3),
+        render_fps: rounded(s.rendered as f64 / s.elapsed_s.max(1e-9), 2),
+        render_ms_p50: rounded(s.render_ms_p50, 2),
+        render_ms_p99: rounded(s.render_ms_p99, 2),
+    }))
 }
 
 #[derive(Args)]
@@ -101,7 +91,7 @@ pub(crate) struct ShowPatternArgs {
     duration: Option<Duration>,
 }
 
-pub(crate) fn run_show_pattern(args: ShowPatternArgs) -> ExitCode {
+pub(crate) fn run_show_pattern(args: ShowPatternArgs) -> Result<(), CliError> {
     let result = PatternWindow::screen_size(args.display.as_deref()).and_then(|(w, h)| {
         let board = ScreenBoard::centred(w, h, args.board)
             .and_then(|b| b.check().map(|()| b))
@@ -109,40 +99,25 @@ pub(crate) fn run_show_pattern(args: ShowPatternArgs) -> ExitCode {
         let window = PatternWindow::show(args.display.as_deref(), &board)?;
         Ok((window, board))
     });
-    let (window, board) = match result {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(if matches!(e, aar_hil::camera::x11::X11Error::Unsupported(_)) {
-                2
-            } else {
-                1
-            });
-        }
-    };
+    let (window, board) = result
+        .map_err(|e| CliError::bad_if(matches!(e, aar_hil::camera::x11::X11Error::Unsupported(_)), e))?;
     let shown = serde_json::to_string(&ShowingLine {
         showing: format!("{}x{}", window.width, window.height),
         board: board.size.to_string(),
         square_px: board.square_px,
         first_corner_px: [board.first_corner_px.0, board.first_corner_px.1],
     });
-    if print_json(&shown) != ExitCode::SUCCESS {
-        return ExitCode::from(1);
-    }
+    print_json(&shown)?;
     // The runtime runs the signal handlers: it lives to the end of the command.
-    let (_runtime, shutdown) = match runtime_with_shutdown() {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
+    let (_runtime, shutdown) = runtime_with_shutdown()?;
     let t0 = std::time::Instant::now();
     while !shutdown.is_cancelled() && args.duration.is_none_or(|d| t0.elapsed() < d) {
         std::thread::sleep(Duration::from_millis(100));
         if !window.alive() {
-            eprintln!("error: the X display went away");
-            return ExitCode::from(1);
+            return Err(CliError::failed("the X display went away"));
         }
     }
-    ExitCode::SUCCESS
+    Ok(())
 }
 
 /// `screen-camera`'s first line: the camera it serves.

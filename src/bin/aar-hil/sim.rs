@@ -50,11 +50,8 @@ pub(crate) enum CameraChoice {
     Flightgear,
 }
 
-pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
-    let mut cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+pub(crate) fn run_sim(args: SimArgs) -> Result<(), CliError> {
+    let mut cfg = load(&args.config)?;
     if let Some(d) = args.marker_detector {
         cfg.vision.marker_detector = d;
     }
@@ -64,16 +61,11 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
             let mut window = cfg.flightgear.window.clone();
             window.display = args.fg_display.or(window.display);
             window.telnet = args.fg_telnet.unwrap_or(window.telnet);
-            match flightgear_window(&window) {
-                Ok((w, view)) => (SourceKind::FlightGearWindow(w), Some(view)),
-                Err(code) => return code,
-            }
+            let (w, view) = flightgear_window(&window)?;
+            (SourceKind::FlightGearWindow(w), Some(view))
         }
     };
-    let out_dir = match args.output.out_dir() {
-        Ok(d) => d,
-        Err(code) => return code,
-    };
+    let out_dir = args.output.out_dir()?;
     let opts = DaemonOptions {
         source,
         duration: args.duration,
@@ -96,27 +88,24 @@ pub(crate) fn run_sim(args: SimArgs) -> ExitCode {
 /// FlightGear, checking the window against the nominal camera it stands for.
 fn flightgear_window(
     w: &aar_hil::flightgear::config::WindowConfig,
-) -> Result<(daemon::FlightGearWindow, ViewDriver), ExitCode> {
+) -> Result<(daemon::FlightGearWindow, ViewDriver), CliError> {
     use aar_hil::camera::x11::{Region, WindowSelect, X11Capture, X11Error};
     let model = CameraModel::nominal();
     let select = w.window_name.clone().map_or(WindowSelect::Root, WindowSelect::NameContains);
     let region = w.region.map(|[x, y, width, height]| Region { x: x as i16, y: y as i16, width, height });
     let capture = X11Capture::open(w.display.as_deref(), &select, region, w.rate_hz).map_err(|e| {
         if matches!(e, X11Error::BadDisplay(_)) {
-            eprintln!("error: FlightGear's window: {e}");
-            return ExitCode::from(2);
+            return CliError::bad(format!("FlightGear's window: {e}"));
         }
-        eprintln!("error: FlightGear's window: {e} (start FlightGear first: flightgear/README.md)");
-        ExitCode::from(1)
+        CliError::failed(format!("FlightGear's window: {e} (start FlightGear first: flightgear/README.md)"))
     })?;
     let r = capture.region();
     if (u32::from(r.width), u32::from(r.height)) != (model.width, model.height) {
-        eprintln!(
-            "error: the part of FlightGear's window read is {}x{}; the vision's camera is {}x{}: start \
+        return Err(CliError::bad(format!(
+            "the part of FlightGear's window read is {}x{}; the vision's camera is {}x{}: start \
              FlightGear with --geometry {}x{}, or set [flightgear.window] region",
             r.width, r.height, model.width, model.height, model.width, model.height
-        );
-        return Err(ExitCode::from(2));
+        )));
     }
     let view = connect_view(&w.telnet, &model)?;
     Ok((daemon::FlightGearWindow { capture: Box::new(capture), latency_s: w.latency_s }, view))
