@@ -176,6 +176,37 @@ fn missing_config_exits_2() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/sim.toml"));
 }
 
+/// The lines on stderr that begin `error: `.
+fn error_lines(stderr: &[u8]) -> Vec<String> {
+    String::from_utf8_lossy(stderr).lines().filter(|l| l.starts_with("error: ")).map(String::from).collect()
+}
+
+#[test]
+fn an_error_is_told_once_and_its_status_says_bad_input_or_failed_run() {
+    // A config that is not there is the operator's to fix: 2, which the
+    // systemd unit does not restart.
+    let out = common::aar_hil().args(["sim", "--config", "/nonexistent/sim.toml"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let errors = error_lines(&out.stderr);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(errors[0].contains("/nonexistent/sim.toml"), "{errors:?}");
+    // A run directory that cannot be made is a failed run: 1.
+    let blocker = tempfile::NamedTempFile::new().unwrap();
+    let out = common::aar_hil()
+        .current_dir(common::fgfs::repo())
+        .args(["sim", "-q", "--no-report", "--duration", "1", "--runs-in"])
+        .arg(blocker.path().join("runs"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let errors = error_lines(&out.stderr);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(
+        errors[0].contains("--runs-in") && errors[0].contains("cannot make this run's directory"),
+        "{errors:?}"
+    );
+}
+
 #[test]
 fn help_says_what_sim_does_and_needs() {
     let out = common::aar_hil().args(["sim", "--help"]).output().unwrap();
