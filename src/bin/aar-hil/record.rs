@@ -24,7 +24,7 @@ pub(crate) struct RecordArgs {
     calibration: Option<PathBuf>,
 }
 
-pub(crate) fn run_cameras() -> ExitCode {
+pub(crate) fn run_cameras() -> Result<(), CliError> {
     let cameras = aar_hil::camera::aravis::discover();
     if cameras.is_empty() {
         println!("no cameras found");
@@ -40,18 +40,15 @@ pub(crate) fn run_cameras() -> ExitCode {
             protocol = c.protocol
         );
     }
-    ExitCode::SUCCESS
+    Ok(())
 }
 
-pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
+pub(crate) fn run_record(args: RecordArgs) -> Result<(), CliError> {
     use aar_hil::camera::aravis::AravisCamera;
     use aar_hil::camera::config::SourceKind;
     use aar_hil::camera::recorder::{self, McapRecorder};
 
-    let cfg = match load(&args.config) {
-        Ok(c) => c,
-        Err(code) => return code,
-    };
+    let cfg = load(&args.config)?;
     let camera_cfg = cfg.camera.clone();
     let aravis_cfg = match (&args.camera, &camera_cfg) {
         (Some(address), c) => {
@@ -62,61 +59,37 @@ pub(crate) fn run_record(args: RecordArgs) -> ExitCode {
         (None, Some(c)) if c.source == SourceKind::Aravis => c.aravis.clone(),
         _ => None,
     };
-    let mut camera: Option<AravisCamera> = None;
-    let mut replay: Option<Box<dyn aar_hil::camera::FrameSource>> = None;
     let opened = match (&aravis_cfg, &camera_cfg) {
         // About a second of frames may wait, so a scheduling stall loses none.
-        (Some(a), _) => AravisCamera::open_with_depth(a, 32).map(|c| camera = Some(c)),
-        (None, Some(c)) => c.open().map(|s| replay = Some(s)),
+        (Some(a), _) => {
+            AravisCamera::open_with_depth(a, 32).map(|c| Box::new(c) as Box<dyn aar_hil::camera::FrameSource>)
+        }
+        (None, Some(c)) => c.open(),
         (None, None) => {
-            eprintln!(
-                "error: {}: no [camera] section; add one or pass --camera ADDRESS",
+            return Err(CliError::bad(format!(
+                "{}: no [camera] section; add one or pass --camera ADDRESS",
                 args.config.display()
-            );
-            return ExitCode::from(2);
+            )));
         }
     };
-    if let Err(e) = opened {
-        eprintln!("error: {e}");
-        return ExitCode::from(1);
-    }
-    let source: &mut dyn aar_hil::camera::FrameSource = match (camera.as_mut(), replay.as_mut()) {
-        (Some(c), _) => c,
-        (None, Some(r)) => r.as_mut(),
-        (None, None) => return ExitCode::from(1),
-    };
-    let model = match load_model(args.calibration.as_deref()) {
-        Ok(m) => m,
-        Err(code) => return code,
-    };
-    let recorder = match McapRecorder::create(&args.out, model.as_ref()) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(1);
-        }
-    };
+    // A camera's stream counters go in the summary (FrameSource::counters:
+    // other sources have none).
+    let mut source = opened.map_err(CliError::failed)?;
+    let model = load_model(args.calibration.as_deref())?;
+    let recorder = McapRecorder::create(&args.out, model.as_ref()).map_err(CliError::failed)?;
     // The runtime runs the signal handlers: it lives to the end of the command.
-    let (_runtime, shutdown) = match runtime_with_shutdown() {
-        Ok(r) => r,
-        Err(code) => return code,
-    };
+    let (_runtime, shutdown) = runtime_with_shutdown()?;
     tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");
-    let stats = recorder::record(source, recorder, args.duration, &|| shutdown.is_cancelled());
-    match stats {
-        Ok(s) => print_json(&serde_json::to_string(&RecordLine {
-            frames_written: s.frames_written,
-            dropped_in_recorder: s.dropped_in_recorder,
-            source_errors: s.source_errors,
-            elapsed_s: rounded(s.elapsed.as_secs_f64(), 3),
-            fps: rounded(s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9), 2),
-            camera: camera.as_ref().map(|c| c.counters()),
-        })),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(1)
-        }
-    }
+    let s = recorder::record(source.as_mut(), recorder, args.duration, &|| shutdown.is_cancelled())
+        .map_err(CliError::failed)?;
+    print_json(&serde_json::to_string(&RecordLine {
+        frames_written: s.frames_written,
+        dropped_in_recorder: s.dropped_in_recorder,
+        source_errors: s.source_errors,
+        elapsed_s: rounded(s.elapsed.as_secs_f64(), 3),
+        fps: rounded(s.frames_written as f64 / s.elapsed.as_secs_f64().max(1e-9), 2),
+        camera: source.counters(),
+    }))
 }
 
 /// `record`'s summary line.
