@@ -70,6 +70,7 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> Result<(), CliError> 
     print_json(&serde_json::to_string(&ServedLine {
         rendered: s.rendered,
         served: s.served,
+        repeated: s.repeated,
         elapsed_s: rounded(s.elapsed_s, 3),
         render_fps: rounded(s.rendered as f64 / s.elapsed_s.max(1e-9), 2),
         render_ms_p50: rounded(s.render_ms_p50, 2),
@@ -137,6 +138,9 @@ struct ServingLine<'a> {
 struct ServedLine {
     rendered: u64,
     served: u64,
+    /// Frames that carried a picture already sent (the renderer stalled
+    /// for longer than a fill waits for a new one).
+    repeated: u64,
     elapsed_s: f64,
     render_fps: f64,
     render_ms_p50: f64,
