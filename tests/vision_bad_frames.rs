@@ -39,14 +39,20 @@ fn bad_frames_before_lock_are_lost_or_clear_errors() {
     assert!(matches!(p.process(&mono), Err(VisionError::Format { seq: 4, .. })));
 }
 
+/// Two cameras over the same poses and noise seed: the receiver's LEDs lit,
+/// and all of them off (the receiver's lights fail).
+fn lit_and_dark(poses: &[nalgebra::Isometry3<f64>], seed: u64) -> (SyntheticCamera, SyntheticCamera) {
+    let camera = |scene| {
+        SyntheticCamera::new(&model(), scene, poses.to_vec(), Duration::from_millis(33), seed).unwrap()
+    };
+    (camera(Scene::default()), camera(Scene { leds_m: Vec::new(), ..Scene::default() }))
+}
+
 #[test]
 fn held_then_lost_then_reacquired() {
     let cfg = VisionConfig::default();
     let poses = approach_poses(200, 25.0, 15.0);
-    let good = SyntheticCamera::new(&model(), Scene::default(), poses.clone(), Duration::from_millis(33), 9)
-        .unwrap();
-    let dark = Scene { leds_m: Vec::new(), ..Scene::default() };
-    let none = SyntheticCamera::new(&model(), dark, poses.clone(), Duration::from_millis(33), 9).unwrap();
+    let (good, none) = lit_and_dark(&poses, 9);
     let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).unwrap();
     let hold = u64::from(cfg.hold_max_frames);
     // A lock is reported once found in `confirm` frames in a row.
@@ -98,10 +104,7 @@ fn a_first_lock_not_found_again_is_never_reported() {
     let cfg = VisionConfig::default();
     assert_eq!(cfg.lock_confirm_frames, 3, "the sequence below is written for three frames");
     let poses = approach_poses(40, 25.0, 20.0);
-    let good = SyntheticCamera::new(&model(), Scene::default(), poses.clone(), Duration::from_millis(33), 4)
-        .unwrap();
-    let dark = Scene { leds_m: Vec::new(), ..Scene::default() };
-    let none = SyntheticCamera::new(&model(), dark, poses.clone(), Duration::from_millis(33), 4).unwrap();
+    let (good, none) = lit_and_dark(&poses, 4);
     let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).unwrap();
     // LEDs in frames marked true.
     let lit = [true, false, true, true, false, true, true, true, true];
