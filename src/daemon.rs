@@ -250,7 +250,7 @@ pub async fn run(
 
     // Vision thread, with a copy of each frame for the MCAP file on request.
     let (vision_tx, mut vision_rx) = watch::channel::<Option<VisionOut>>(None);
-    let mut stage = VisionStage::new(pipeline, &model);
+    let mut stage = VisionStage::new(pipeline);
     if let Some(d) = &opts.debug {
         std::fs::create_dir_all(&d.dir).map_err(|source| DaemonError::Io { path: d.dir.clone(), source })?;
         stage.debug = Some(d.clone());

@@ -181,7 +181,7 @@ pub fn run_with_live(
     let counters = Arc::new(StageCounters::default());
     let (frames, source_thread) =
         stages::spawn_source(source, Feed::File, stop.clone(), counters.clone()).map_err(spawn_err)?;
-    let mut stage = VisionStage::new(pipeline, &model);
+    let mut stage = VisionStage::new(pipeline);
     stage.debug = job.debug_dir.clone().map(|dir| DebugImages { dir, frames: job.debug_frames, every: 1 });
     // A replay has no control: the state hand-over is dropped at once.
     let live = match live {
@@ -273,7 +273,7 @@ fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
     if let Some(e) = &m.error {
         summary.errors += 1;
         summary.lost += 1;
-        return format!("{},{},lost,0,,,,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(e));
+        return format!("{},{},lost,0,,,,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(&e.to_string()));
     }
     match m.status {
         TrackStatus::Tracking => summary.tracking += 1,

@@ -27,7 +27,6 @@ use tokio::sync::watch;
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
 
-use crate::calibration::CameraModel;
 use crate::camera::aravis::counters::CounterSnapshot;
 use crate::camera::latest::{Handover, Latest};
 use crate::camera::{Frame, FrameSource, PixelFormat};
@@ -142,8 +141,21 @@ pub struct VisionOut {
     /// A first lock being confirmed: the frames it has been found in so far
     /// (the measurement's `confirming`), 0 otherwise.
     pub confirming: u32,
-    /// Why the frame was not measured (wrong size, undecodable), if so.
-    pub error: Option<String>,
+    /// Why the frame was not measured (wrong size, undecodable), if so;
+    /// shared, so the result can go to several consumers.
+    pub error: Option<Arc<FrameFault>>,
+}
+
+/// Why one frame was not measured; the vision goes on with the next.
+#[derive(Debug, thiserror::Error)]
+pub enum FrameFault {
+    /// The pipeline refused it (a size or pixel format other than the
+    /// camera model's) or failed on it.
+    #[error(transparent)]
+    Vision(#[from] VisionError),
+    /// A Bayer or mono frame could not be converted to BGR.
+    #[error(transparent)]
+    Demosaic(#[from] crate::camera::CameraError),
 }
 
 /// What a lossless consumer of the vision receives, in source order.
@@ -209,10 +221,9 @@ pub struct FrameTap {
 
 /// The vision thread's work: the pipeline and what else to do per frame.
 pub struct VisionStage {
-    pub pipeline: Pipeline,
-    /// The camera model's image size; other frames are rejected before
+    /// The pipeline; frames not of its camera's size are refused before
     /// demosaicing, so they cost nothing but their error.
-    pub model_size: (u32, u32),
+    pub pipeline: Pipeline,
     pub debug: Option<DebugImages>,
     pub tap: Option<FrameTap>,
     /// The live view's images (`--foxglove`), offered at its rate.
@@ -221,29 +232,19 @@ pub struct VisionStage {
 
 impl VisionStage {
     #[must_use]
-    pub fn new(pipeline: Pipeline, model: &CameraModel) -> Self {
-        Self { pipeline, model_size: (model.width, model.height), debug: None, tap: None, live: None }
+    pub fn new(pipeline: Pipeline) -> Self {
+        Self { pipeline, debug: None, tap: None, live: None }
     }
 
     /// Measures one frame (demosaicing Bayer and mono frames first); the BGR
     /// frame is returned when it had to be made, for the debug images.
-    fn measure(&mut self, frame: &Frame) -> Result<(Measurement, Option<Frame>), String> {
-        let (w, h) = self.model_size;
-        if (frame.width, frame.height) != (w, h) {
-            let e = VisionError::FrameSize {
-                seq: frame.seq,
-                width: frame.width,
-                height: frame.height,
-                expected_width: w,
-                expected_height: h,
-            };
-            return Err(e.to_string());
-        }
+    fn measure(&mut self, frame: &Frame) -> Result<(Measurement, Option<Frame>), FrameFault> {
+        self.pipeline.check_frame_size(frame)?;
         if frame.format == PixelFormat::Bgr8 {
-            return self.pipeline.process(frame).map(|m| (m, None)).map_err(|e| e.to_string());
+            return Ok((self.pipeline.process(frame)?, None));
         }
-        let bgr = crate::camera::bayer::to_bgr(frame).map_err(|e| e.to_string())?;
-        let m = self.pipeline.process(&bgr).map_err(|e| e.to_string())?;
+        let bgr = crate::camera::bayer::to_bgr(frame)?;
+        let m = self.pipeline.process(&bgr)?;
         Ok((m, Some(bgr)))
     }
 }
@@ -342,7 +343,7 @@ pub fn spawn_vision(
                     acquire_matched: 0,
                     acquire_rms_px: None,
                     confirming: 0,
-                    error: Some(e),
+                    error: Some(Arc::new(e)),
                 },
             };
             counters.frames.fetch_add(1, Ordering::Relaxed);
@@ -371,7 +372,7 @@ pub fn spawn_vision(
 fn live_image(
     pipeline: &Pipeline,
     frame: &Frame,
-    measured: &Result<(Measurement, Option<Frame>), String>,
+    measured: &Result<(Measurement, Option<Frame>), FrameFault>,
 ) -> crate::live::LiveImage {
     let chain = pipeline.chain();
     let k = chain.pinhole();

@@ -231,9 +231,10 @@ impl Pipeline {
         &self.layout
     }
 
-    /// Measures one frame. A frame of the wrong size or format is an error
-    /// for that frame only; the track state is left as it was.
-    pub fn process(&mut self, frame: &Frame) -> Result<Measurement, VisionError> {
+    /// Whether `frame` has the physical camera's size (any pixel format):
+    /// the check `process` starts with, for callers that convert a frame
+    /// before measuring it and would rather refuse it first.
+    pub fn check_frame_size(&self, frame: &Frame) -> Result<(), VisionError> {
         let camera = self.chain.physical();
         if frame.width != camera.width || frame.height != camera.height {
             return Err(VisionError::FrameSize {
@@ -244,6 +245,13 @@ impl Pipeline {
                 expected_height: camera.height,
             });
         }
+        Ok(())
+    }
+
+    /// Measures one frame. A frame of the wrong size or format is an error
+    /// for that frame only; the track state is left as it was.
+    pub fn process(&mut self, frame: &Frame) -> Result<Measurement, VisionError> {
+        self.check_frame_size(frame)?;
         if frame.format != PixelFormat::Bgr8 {
             return Err(VisionError::Format { seq: frame.seq, format: frame.format });
         }
