@@ -21,17 +21,17 @@
 //!
 //! The test build can carry the chain (Cargo.toml's `[profile.dev.package]`
 //! optimises the crate and its dependencies, and the vision searches the
-//! predicted window before it computes the saliency map) on a fast enough
-//! 2-core machine, but the test is not reliable enough for the test command,
-//! so it is ignored there. It runs in real time: FlightGear's software
-//! renderer, the emulator and the daemon share the two cores, and where they
-//! cannot keep up (other builds running, or a slower CPU: on one machine the
-//! emulator took 65 to 76 ms a frame where another took 20 ms) the camera
-//! films stale pictures and the loop closes on them (docs/rig-procedure.md,
-//! "What it does not cover"). Run it with `cargo test --test rig_chain_live
-//! -- --include-ignored --nocapture`. When it fails, its working folder
-//! (calibrations, both runs' telemetry, the debug images) is kept and its
-//! path printed.
+//! predicted window before it computes the saliency map) on a 2-core
+//! machine. It runs in real time: FlightGear's software renderer, the
+//! emulator and the daemon share the two cores, so under nextest it has the
+//! machine to itself and two retries, and a pass on a retry is reported as
+//! FLAKY (.config/nextest.toml). The emulated camera sends each picture once
+//! (it lowers its frame rate when rendering falls behind, rather than
+//! sending a picture again as new) and a first lock must be confirmed over
+//! three frames; what still fails a run is FlightGear's window freezing
+//! under the load (docs/rig-procedure.md, "What it does not cover"). When
+//! it fails, its working folder (calibrations, both runs' telemetry, the
+//! debug images) is kept and its path printed.
 
 mod common;
 
@@ -276,7 +276,6 @@ fn draw_corners(frame: &Path, out: &Path) {
 }
 
 #[test]
-#[ignore = "not yet reliable on a loaded 2-core machine: cargo test --test rig_chain_live -- --include-ignored"]
 fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     // The emulator's lock here; FlightGear's test lock is taken by
     // `Fgfs::start` (tests/common/fgfs.rs). No other test takes both.
