@@ -435,19 +435,21 @@ impl Pipeline {
                 1.0 / (sigma * sigma)
             })
             .collect();
-        let solved = if mode == SolveMode::Track {
-            self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
-                .filter(|s| self.plausible_step(prior, s))
-        } else if mode == SolveMode::Confirm {
-            self.refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.acquire_min_leds, false)
-                .filter(|s| within_range_step(prior, &s.pose))
-        } else {
-            self.rejected.set(AcquireReport::default());
-            let (solved, mut report) = self.acquire(prior, &points, &weights);
-            let seen = self.rejected.get();
-            report.note(seen.matched, seen.rms_px);
-            self.report.note(report.matched, report.rms_px);
-            solved
+        let solved = match mode {
+            SolveMode::Track => self
+                .refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
+                .filter(|s| self.plausible_step(prior, s)),
+            SolveMode::Confirm => self
+                .refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.acquire_min_leds, false)
+                .filter(|s| within_range_step(prior, &s.pose)),
+            SolveMode::Acquire => {
+                self.rejected.set(AcquireReport::default());
+                let (solved, mut report) = self.acquire(prior, &points, &weights);
+                let seen = self.rejected.get();
+                report.note(seen.matched, seen.rms_px);
+                self.report.note(report.matched, report.rms_px);
+                solved
+            }
         };
         Ok((solved, blobs))
     }
