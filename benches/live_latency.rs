@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use aar_hil::config::Config;
-use aar_hil::daemon::{self, DaemonOptions, RunSummary, SourceKind};
+use aar_hil::daemon::{self, DaemonOptions, FrameInput, RunSummary};
 use aar_hil::live::LiveOptions;
 use tungstenite::Message;
 use tungstenite::client::IntoClientRequest;
@@ -36,19 +36,17 @@ fn run_sim(seconds: u64, out: &Path, fg: &str, live: Option<LiveOptions>) -> Run
     let cfg = Config::load(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml").as_path())
         .expect("config/sim.toml");
     let opts = DaemonOptions {
-        source: SourceKind::SyntheticWorld,
+        input: FrameInput::SyntheticWorld { frame_rate_hz: 30.0 },
         duration: Some(Duration::from_secs(seconds)),
         fg_hosts: vec![fg.to_string()],
         hold: false,
         out_dir: out.to_path_buf(),
         model: None,
         screen: None,
-        frame_rate_hz: 30.0,
         mode: "bench",
         mcap: false,
         debug: None,
         live,
-        view: None,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
     rt.block_on(daemon::run(cfg, opts, tokio_util::sync::CancellationToken::new())).expect("sim")

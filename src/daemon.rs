@@ -25,78 +25,79 @@
 //!
 //! The parts, one file each under `src/daemon/`: [`stages`] (the source and
 //! vision threads, which `aar-hil replay` runs too, with lossless
-//! hand-overs), `control_loop` (a measurement to a command and a telemetry
-//! record), `latency` (the histogram), `telemetry_writer` (CSV, and MCAP
-//! with the frames on request) and `summary` (the JSON last line). This file
-//! wires them together and runs the fixed-rate loop.
+//! hand-overs), `running` (every stage of a run spawned with the one stop
+//! token, and stopped in order), `control_loop` (a measurement to a command
+//! and a telemetry record), `status` (READY, the watchdog and the running
+//! line), `latency` (the histogram), `telemetry_writer` (CSV, and MCAP with
+//! the frames on request) and `summary` (the JSON last line). This file is
+//! the wiring: [`run`] builds, spawns, flies the fixed-rate loop and sums up.
 
 mod control_loop;
 mod latency;
+mod running;
 pub mod stages;
+mod status;
 mod summary;
 mod telemetry_writer;
 
-use std::collections::VecDeque;
-use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::sync_channel;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Isometry3, Vector3};
-use tokio::sync::watch;
 use tokio::time::MissedTickBehavior;
 use tokio_util::sync::CancellationToken;
 use tracing::info;
 
 use crate::calibration::CameraModel;
 use crate::camera::FrameSource;
-use crate::camera::synthetic::Scene;
-use crate::camera::world_view::{CameraTruth, WorldView};
+use crate::camera::world_view::CameraTruth;
 use crate::config::Config;
 use crate::control::PoseSource;
 use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
-use crate::flightgear::sender::{self, SenderError};
-use crate::flightgear::view::{self, ViewDriver};
-use crate::notify::Notifier;
+use crate::flightgear::sender::SenderError;
+use crate::flightgear::view::ViewDriver;
 use crate::telemetry::mcap_log::McapLogError;
 use crate::vision::camera_chain::{CameraChain, FilmedScreen};
 use crate::vision::{Pipeline, VisionError};
 use crate::world::WorldState;
 use control_loop::{ControlLoop, FrameClock};
-use latency::LatencyHistogram;
-use stages::{Feed, FrameTap, StageCounters, VisionOut, VisionStage};
+use running::{Running, Stopped, Wiring};
+use status::{Progress, Status};
 pub use summary::{McapSummary, RunSummary};
-use telemetry_writer::TelemetryFiles;
 
-/// Where frames come from.
-pub enum SourceKind {
-    /// The digital simulation: the synthetic camera renders the world's truth.
-    SyntheticWorld,
+/// Where frames come from: each choice carries what it needs.
+pub enum FrameInput {
+    /// The digital simulation: the synthetic camera renders the world's truth
+    /// at this frame rate, Hz.
+    SyntheticWorld { frame_rate_hz: f64 },
     /// Any other source (the Aravis camera, a replay); measurements are
     /// timed by their arrival.
     External(Box<dyn FrameSource>),
-    /// FlightGear's own window: its view is kept at the tanker camera and
-    /// what it draws of the world is measured.
-    FlightGearWindow(FlightGearWindow),
+    /// Frames of what FlightGear draws: its own window, or the rig's camera
+    /// filming its screen. Its view is kept at the tanker camera.
+    FlightGear(FlightGearDrawn),
 }
 
-/// The hardware-in-the-loop chain on one machine with no camera: the MP
-/// packets move the scene, FlightGear draws it from the tanker camera
-/// ([`DaemonOptions::view`]), and its window is read as the camera.
-pub struct FlightGearWindow {
-    /// The window capture (`camera::x11::X11Capture`).
+/// The hardware-in-the-loop chain: the MP packets move the scene, FlightGear
+/// draws it from the tanker camera (kept there through `view`), and
+/// `capture` reads what it drew (its window, or a camera filming its screen).
+pub struct FlightGearDrawn {
+    /// The window capture (`camera::x11::X11Capture`) or the rig's camera.
     pub capture: Box<dyn FrameSource>,
     /// Packet-to-frame latency, s: a frame shows the world as it was this
     /// long before the frame arrived.
     pub latency_s: f64,
+    /// FlightGear's property server, through which its view follows the
+    /// tanker camera ([`crate::flightgear::view::follow`]).
+    pub view: ViewDriver,
 }
 
 /// Options beyond the config file.
 pub struct DaemonOptions {
-    pub source: SourceKind,
+    pub input: FrameInput,
     /// Stop after this long; `None`: when the scenario ends (or on shutdown).
     pub duration: Option<Duration>,
     /// Replaces `flightgear.hosts` when not empty.
@@ -111,8 +112,6 @@ pub struct DaemonOptions {
     /// The screen that camera films (the rig): poses are then measured in
     /// the screen's virtual camera, FlightGear's tanker camera.
     pub screen: Option<FilmedScreen>,
-    /// Camera frame rate of the synthetic camera, Hz.
-    pub frame_rate_hz: f64,
     /// Mode name for logs and systemd STATUS.
     pub mode: &'static str,
     /// Also write `telemetry.mcap`: the records and the camera frames.
@@ -121,10 +120,6 @@ pub struct DaemonOptions {
     pub debug: Option<stages::DebugImages>,
     /// Serve the live view (Foxglove WebSocket) while the loop runs.
     pub live: Option<crate::live::LiveOptions>,
-    /// Keep FlightGear's view at the tanker camera through this property
-    /// server ([`view::follow`]): for the loop through FlightGear's window,
-    /// and for the rig, whose camera films FlightGear's screen.
-    pub view: Option<ViewDriver>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -178,6 +173,70 @@ fn markers_error(cfg: &Config, e: VisionError) -> DaemonError {
     }
 }
 
+/// Runs the loop until the scenario ends, `opts.duration` passes, or
+/// `shutdown` fires: the world and the pipeline are built, the stages
+/// spawned, the world stepped at its fixed rate while measurements turn into
+/// commands, then the stages stopped in order and summed up.
+pub async fn run(
+    cfg: Config,
+    opts: DaemonOptions,
+    shutdown: CancellationToken,
+) -> Result<RunSummary, DaemonError> {
+    let (mut world, first, pipeline, model) = prepare(&cfg, &opts)?;
+    let DaemonOptions { input, duration, fg_hosts, hold, out_dir, mode, mcap, debug, live, .. } = opts;
+    let (k, layout, clock) = (*pipeline.chain().pinhole(), pipeline.layout().clone(), FrameClock::of(&input));
+    let stop = shutdown.child_token();
+    let wiring = Wiring { input, fg_hosts, out_dir: out_dir.clone(), mcap, debug, live };
+    let mut running = Running::spawn(&cfg, wiring, &world, first, pipeline, model, &stop)?;
+    let mut control = ControlLoop::new(
+        k,
+        layout,
+        cfg.control.pose_source == PoseSource::True,
+        hold,
+        clock,
+        world.mount().tanker_from_cam,
+        running.live_states.take(),
+    );
+    let mut status = Status::new(mode);
+
+    info!(mode, hold, "daemon started");
+    let started = Instant::now();
+    fly(&cfg, duration, &mut world, &mut control, &mut running, &mut status, &stop).await;
+    status.stopping();
+    stop.cancel();
+    // The live view's state tap closes with control, before its server stops.
+    control.close_live();
+    let stopped = running.stop().await?;
+    info!(elapsed_s = started.elapsed().as_secs_f64(), "daemon stopped");
+    Ok(summarise(&world, &control, stopped, &out_dir))
+}
+
+/// The world at its start and its first snapshot, the vision's pipeline (its
+/// camera chain and marker layout, primed with the first true pose) and the
+/// camera's model.
+fn prepare(
+    cfg: &Config,
+    opts: &DaemonOptions,
+) -> Result<(ControlWorld, WorldState, Pipeline, CameraModel), DaemonError> {
+    let setup = RunSetup { turbulence_seed: cfg.control.turbulence.seed, ..RunSetup::default() };
+    let world = ControlWorld::new(&cfg.control, &cfg.world, &setup)?;
+    let model = opts.model.clone().unwrap_or_else(CameraModel::nominal);
+    let layout = crate::replay::layout(None, &cfg.vision).map_err(|e| markers_error(cfg, e))?;
+    let first = world.snapshot(opts.hold);
+    let truth_pose = true_cam_from_rcv(&first, &world, &receptacle_in_receiver_m(cfg));
+    let chain = match opts.screen.clone() {
+        Some(screen) => CameraChain::through_screen(&model, screen),
+        None => CameraChain::direct(&model),
+    };
+    let pipeline = Pipeline::with_chain(&cfg.vision, chain, layout, Some(truth_pose))
+        .map_err(|e| markers_error(cfg, e))?;
+    Ok((world, first, pipeline, model))
+}
+
+fn receptacle_in_receiver_m(cfg: &Config) -> Vector3<f64> {
+    Vector3::from(cfg.control.scenario.receptacle_in_receiver_m)
+}
+
 /// The true `cam_from_rcv` of the world's snapshot (the one FlightGear is
 /// sent): the one definition the synthetic camera renders, FlightGear is
 /// shown and the telemetry scores against ([`camera_pose::true_cam_from_rcv`]).
@@ -189,251 +248,92 @@ fn true_cam_from_rcv(
     camera_pose::true_cam_from_rcv(snapshot, world.mount(), receptacle_in_receiver_m)
 }
 
-/// Runs the loop until the scenario ends, `opts.duration` passes, or
-/// `shutdown` fires.
-pub async fn run(
-    cfg: Config,
-    opts: DaemonOptions,
-    shutdown: CancellationToken,
-) -> Result<RunSummary, DaemonError> {
-    let notifier = Arc::new(Notifier::from_env());
-    let hosts = if opts.fg_hosts.is_empty() { cfg.flightgear.hosts.clone() } else { opts.fg_hosts.clone() };
-    let setup = RunSetup { turbulence_seed: cfg.control.turbulence.seed, ..RunSetup::default() };
-    let mut world = ControlWorld::new(&cfg.control, &cfg.world, &setup)?;
-    let model = opts.model.clone().unwrap_or_else(CameraModel::nominal);
-    let layout = crate::replay::layout(None, &cfg.vision).map_err(|e| markers_error(&cfg, e))?;
-    let receptacle_in_receiver_m = Vector3::from(cfg.control.scenario.receptacle_in_receiver_m);
-    let first = world.snapshot(opts.hold);
-    let truth_pose = true_cam_from_rcv(&first, &world, &receptacle_in_receiver_m);
-    let chain = match opts.screen.clone() {
-        Some(screen) => CameraChain::through_screen(&model, screen),
-        None => CameraChain::direct(&model),
-    };
-    let k = *chain.pinhole();
-    let pipeline = Pipeline::with_chain(&cfg.vision, chain, layout.clone(), Some(truth_pose))
-        .map_err(|e| markers_error(&cfg, e))?;
-
-    let files = TelemetryFiles::create(&opts.out_dir, opts.mcap.then_some(&model))?;
-
-    let stop = shutdown.child_token();
-    let counters = Arc::new(StageCounters::default());
-
-    // World snapshots for FlightGear, truth for the synthetic camera.
-    let (world_tx, world_rx) = watch::channel(first);
-    let (truth_tx, truth_rx) = watch::channel(CameraTruth { t_s: world.t_s(), cam_from_rcv: truth_pose });
-    let view_world_rx = world_rx.clone();
-    // One anchor for the MP packets and the view: the formation display frame
-    // pins the tanker there, and the two must agree to the millimetre.
-    let anchor = first.tanker.position;
-    let sender = tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, anchor, world_rx, stop.clone()));
-
-    // Source thread (and, for FlightGear's window, the view that follows the tanker camera).
-    let view_thread = match opts.view {
-        Some(driver) => Some(
-            view::follow(driver, cfg.flightgear.clone(), *world.mount(), anchor, view_world_rx, stop.clone())
-                .map_err(|source| DaemonError::Io { path: "view thread".into(), source })?,
-        ),
-        None => None,
-    };
-    let (source, clock): (Box<dyn FrameSource>, FrameClock) = match opts.source {
-        SourceKind::SyntheticWorld => {
-            let scene = Scene { leds_m: layout.leds_m.clone(), ..Scene::default() };
-            let view =
-                WorldView::new(&model, scene, truth_rx, opts.frame_rate_hz, cfg.control.turbulence.seed)?;
-            (Box::new(view), FrameClock::Simulated)
-        }
-        SourceKind::External(s) => (s, FrameClock::Arrival),
-        SourceKind::FlightGearWindow(w) => (w.capture, FrameClock::Delayed { latency_s: w.latency_s }),
-    };
-    let (frames, source_thread) = stages::spawn_source(source, Feed::Live, stop.clone(), counters.clone())
-        .map_err(|source| DaemonError::Io { path: "source thread".into(), source })?;
-
-    // Vision thread, with a copy of each frame for the MCAP file on request.
-    let (vision_tx, mut vision_rx) = watch::channel::<Option<VisionOut>>(None);
-    let mut stage = VisionStage::new(pipeline);
-    if let Some(d) = &opts.debug {
-        std::fs::create_dir_all(&d.dir).map_err(|source| DaemonError::Io { path: d.dir.clone(), source })?;
-        stage.debug = Some(d.clone());
-    }
-    let (live, live_states) = match &opts.live {
-        Some(o) => {
-            let (server, images, states) = crate::live::LiveServer::start(o, model.clone())?;
-            stage.live = Some(images);
-            (Some(server), Some(states))
-        }
-        None => (None, None),
-    };
-    let images_dropped = Arc::new(AtomicU64::new(0));
-    let mcap_frames = opts.mcap.then(|| {
-        let (tx, rx) = sync_channel(telemetry_writer::MCAP_FRAME_QUEUE);
-        stage.tap = Some(FrameTap { tx, dropped: images_dropped.clone() });
-        rx
-    });
-    let vision_thread = stages::spawn_vision(stage, frames.clone(), vision_tx, counters.clone())
-        .map_err(|source| DaemonError::Io { path: "vision thread".into(), source })?;
-
-    // Telemetry thread: bounded, never blocks control.
-    let (tele_tx, tele_rx) = sync_channel::<crate::live::LiveState>(1024);
-    let telemetry_thread = telemetry_writer::spawn(files, tele_rx, mcap_frames)
-        .map_err(|source| DaemonError::Io { path: "telemetry thread".into(), source })?;
-
-    // Control loop (this task).
-    let mut control = ControlLoop {
-        truth_history: VecDeque::new(),
-        latencies: LatencyHistogram::default(),
-        frames_tracking: 0,
-        measurements_seen: 0,
-        telemetry_dropped: 0,
-        k,
-        layout,
-        use_truth: cfg.control.pose_source == PoseSource::True,
-        ready_sent: false,
-        clock,
-        live: live_states,
-        tanker_from_cam: world.mount().tanker_from_cam,
-    };
+/// The fixed-rate loop: each measurement becomes a command the moment it
+/// arrives; at each world tick the physics takes its substeps and one
+/// snapshot goes to FlightGear and the synthetic camera. Returns when the
+/// scenario ends (unless a duration was given), the duration passes, the
+/// vision ends, or `stop` fires.
+async fn fly(
+    cfg: &Config,
+    duration: Option<Duration>,
+    world: &mut ControlWorld,
+    control: &mut ControlLoop,
+    running: &mut Running,
+    status: &mut Status,
+    stop: &CancellationToken,
+) {
+    let receptacle_m = receptacle_in_receiver_m(cfg);
     let tick_s = 1.0 / cfg.world.step_rate_hz;
     let substeps = (tick_s / cfg.control.dt_s).round().max(1.0) as usize;
     let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
     tick.set_missed_tick_behavior(MissedTickBehavior::Burst);
-    let deadline = opts.duration.map(|d| tokio::time::Instant::now() + d);
-    let started = Instant::now();
-    let mut last_summary = Instant::now();
-    let mut last_watchdog = Instant::now();
-    let mut frames_at_summary = 0u64;
-    info!(mode = opts.mode, hold = opts.hold, "daemon started");
+    let deadline = duration.map(|d| tokio::time::Instant::now() + d);
     loop {
         tokio::select! {
             _ = stop.cancelled() => break,
             _ = sleep_until_opt(deadline) => break,
-            changed = vision_rx.changed() => {
+            changed = running.measurements.changed() => {
                 if changed.is_err() {
                     break; // the source ended and vision finished
                 }
-                let out = vision_rx.borrow_and_update().clone();
+                let out = running.measurements.borrow_and_update().clone();
                 if let Some(out) = out {
-                    control.on_measurement(&mut world, &out, &tele_tx, opts.hold);
-                    if !control.ready_sent {
-                        notifier.ready();
-                        control.ready_sent = true;
-                    }
-                    // The watchdog is fed only while frames are processed, so a
-                    // stalled camera lets systemd restart the service.
-                    if let Some(every) = notifier.watchdog_interval()
-                        && last_watchdog.elapsed() >= every
-                    {
-                        notifier.watchdog();
-                        last_watchdog = Instant::now();
-                    }
+                    control.on_measurement(world, &out, &running.telemetry);
+                    status.frame_measured();
                 }
                 continue;
             }
             _ = tick.tick() => {}
         }
-        if !opts.hold {
+        if !control.hold {
             for _ in 0..substeps {
-                if control.use_truth {
-                    let m = RelativePoseMeasurement {
-                        t_s: world.t_s(),
-                        receptacle_in_cam_m: world.truth_receptacle_in_cam_m(),
-                    };
-                    world.command(Some(m));
-                } else {
-                    world.command(None);
-                }
+                let truth = control.use_truth.then(|| RelativePoseMeasurement {
+                    t_s: world.t_s(),
+                    receptacle_in_cam_m: world.truth_receptacle_in_cam_m(),
+                });
+                world.command(truth);
                 world.advance();
             }
         }
         // One snapshot per tick, for FlightGear and for the truth.
-        let snapshot = world.snapshot(opts.hold);
+        let snapshot = world.snapshot(control.hold);
         let truth = CameraTruth {
             t_s: world.t_s(),
-            cam_from_rcv: true_cam_from_rcv(&snapshot, &world, &receptacle_in_receiver_m),
+            cam_from_rcv: true_cam_from_rcv(&snapshot, world, &receptacle_m),
         };
-        let _ = world_tx.send(snapshot);
+        running.publish(snapshot, truth);
         control.remember_truth(truth);
-        let _ = truth_tx.send(truth);
 
-        if last_summary.elapsed() >= Duration::from_secs(5) {
-            let frames_now = counters.frames.load(Ordering::Relaxed);
-            let fps = (frames_now - frames_at_summary) as f64 / last_summary.elapsed().as_secs_f64();
-            frames_at_summary = frames_now;
-            last_summary = Instant::now();
-            let (p50, p99) = control.latency_percentiles();
-            let state = if counters.camera_lost.load(Ordering::Relaxed) {
-                "camera-lost"
-            } else {
-                world.scenario().phase().name()
-            };
-            info!(
-                fps = format!("{fps:.1}"),
-                frames = frames_now,
-                drops = frames.dropped(),
-                tracking = control.frames_tracking,
-                state,
-                latency_ms_p50 = format!("{p50:.2}"),
-                latency_ms_p99 = format!("{p99:.2}"),
-                "running"
-            );
-            if let Some(c) = counters.camera.lock().ok().and_then(|c| *c) {
-                info!(
-                    completed = c.completed,
-                    failed = c.failed,
-                    underruns = c.underruns,
-                    missing_packets = c.missing_packets,
-                    resent_packets = c.resent_packets,
-                    dropped_downstream = c.dropped_downstream,
-                    "camera"
-                );
-            }
-            notifier.status(&format!("mode={} fps={fps:.1} state={state}", opts.mode));
-        }
-        if deadline.is_none() && !opts.hold && world.scenario().finished {
+        let (latency_ms_p50, latency_ms_p99) = control.latency_percentiles();
+        status.tick(&Progress {
+            counters: &running.counters,
+            frames_dropped: running.frames.dropped(),
+            frames_tracking: control.frames_tracking,
+            latency_ms_p50,
+            latency_ms_p99,
+            phase: world.scenario().phase().name(),
+        });
+        if deadline.is_none() && !control.hold && world.scenario().finished {
             info!(t_s = world.t_s(), docked = world.scenario().docked, "scenario ended");
             break;
         }
     }
-    notifier.stopping();
-    stop.cancel();
-    drop(truth_tx);
-    drop(world_tx);
-    // Source and vision stop within a frame; bound the wait.
-    join_within(source_thread, "source").await?;
-    drop(vision_rx);
-    join_within(vision_thread, "vision").await??;
-    if let Some(v) = view_thread {
-        join_within(v, "view").await?;
-    }
-    drop(tele_tx);
-    control.live = None;
-    let live = match live {
-        Some(server) => match tokio::task::spawn_blocking(move || server.finish()).await {
-            Ok(c) => Some(c),
-            Err(_) => return Err(DaemonError::Hung("live")),
-        },
-        None => None,
-    };
-    let written = match tokio::task::spawn_blocking(move || telemetry_thread.join()).await {
-        Ok(Ok(r)) => r?,
-        _ => return Err(DaemonError::Hung("telemetry")),
-    };
-    let sender = match sender.await {
-        Ok(r) => r?,
-        Err(join) => std::panic::resume_unwind(join.into_panic()),
-    };
+}
+
+/// The JSON last line: the scenario's outcome and each stage's counts.
+fn summarise(world: &ControlWorld, control: &ControlLoop, stopped: Stopped, out_dir: &Path) -> RunSummary {
     let (p50, p99) = control.latency_percentiles();
     let sc = world.scenario();
-    let miss_m = world.stats.miss_at_contact_m.unwrap_or(world.truth().tip_distance_m);
-    info!(elapsed_s = started.elapsed().as_secs_f64(), "daemon stopped");
-    Ok(RunSummary {
+    let counters = &stopped.counters;
+    RunSummary {
         final_state: sc.phase().name().to_string(),
         docked: sc.docked,
-        miss_m,
+        miss_m: world.stats.miss_at_contact_m.unwrap_or(world.truth().tip_distance_m),
         sim_time_s: world.t_s(),
         separation_m: world.separation_m(),
         frames: counters.frames.load(Ordering::Relaxed),
         frames_tracking: control.frames_tracking,
-        frames_dropped_source: frames.dropped(),
+        frames_dropped_source: stopped.frames_dropped,
         // Handed over by vision but replaced before control took them.
         measurements_dropped: counters
             .measurements
@@ -442,29 +342,16 @@ pub async fn run(
         telemetry_dropped: control.telemetry_dropped,
         latency_ms_p50: p50,
         latency_ms_p99: p99,
-        sender,
-        telemetry: opts.out_dir.join("telemetry.csv"),
+        sender: stopped.sender,
+        telemetry: out_dir.join("telemetry.csv"),
         camera: counters.camera.lock().ok().and_then(|c| *c),
-        mcap: written.mcap.map(|c| McapSummary {
-            path: opts.out_dir.join("telemetry.mcap"),
+        mcap: stopped.mcap.map(|c| McapSummary {
+            path: out_dir.join("telemetry.mcap"),
             records: c.records,
             images: c.images,
-            images_dropped: images_dropped.load(Ordering::Relaxed),
+            images_dropped: stopped.images_dropped,
         }),
-        live,
-    })
-}
-
-/// Joins a stage thread, giving up (and naming it) after 2 s.
-async fn join_within<T: Send + 'static>(
-    handle: std::thread::JoinHandle<T>,
-    name: &'static str,
-) -> Result<T, DaemonError> {
-    let joined = tokio::task::spawn_blocking(move || handle.join());
-    match tokio::time::timeout(Duration::from_secs(2), joined).await {
-        Ok(Ok(Ok(r))) => Ok(r),
-        Ok(Ok(Err(panic))) => std::panic::resume_unwind(panic),
-        _ => Err(DaemonError::Hung(name)),
+        live: stopped.live,
     }
 }
 

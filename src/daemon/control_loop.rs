@@ -8,6 +8,7 @@ use std::sync::mpsc::{SyncSender, TrySendError};
 
 use nalgebra::{Isometry3, Point3};
 
+use super::FrameInput;
 use super::latency::LatencyHistogram;
 use super::stages::VisionOut;
 use crate::camera::world_view::CameraTruth;
@@ -28,21 +29,23 @@ fn pose_row(p: &Isometry3<f64>) -> [f64; 6] {
 pub(super) struct ControlLoop {
     /// Recent truths by simulation time, to score each frame against the
     /// truth it was rendered from.
-    pub(super) truth_history: VecDeque<CameraTruth>,
-    pub(super) latencies: LatencyHistogram,
+    truth_history: VecDeque<CameraTruth>,
+    latencies: LatencyHistogram,
     pub(super) frames_tracking: u64,
     /// Measurements control took from the hand-over.
     pub(super) measurements_seen: u64,
     pub(super) telemetry_dropped: u64,
-    pub(super) k: Pinhole,
-    pub(super) layout: MarkerLayout,
+    k: Pinhole,
+    layout: MarkerLayout,
+    /// Control flies on the true pose (`control.pose_source = "true"`).
     pub(super) use_truth: bool,
-    pub(super) ready_sent: bool,
-    pub(super) clock: FrameClock,
+    /// The world is held still at its start: measured, never commanded.
+    pub(super) hold: bool,
+    clock: FrameClock,
     /// The live view's state hand-over (`--foxglove`).
-    pub(super) live: Option<crate::live::StateTap>,
+    live: Option<crate::live::StateTap>,
     /// The camera's mount, for the live view's 3D panel.
-    pub(super) tanker_from_cam: Isometry3<f64>,
+    tanker_from_cam: Isometry3<f64>,
 }
 
 /// What world time a frame shows.
@@ -58,7 +61,46 @@ pub(super) enum FrameClock {
     Arrival,
 }
 
+impl FrameClock {
+    /// The clock of the frames `input` gives.
+    pub(super) fn of(input: &FrameInput) -> Self {
+        match input {
+            FrameInput::SyntheticWorld { .. } => FrameClock::Simulated,
+            FrameInput::External(_) => FrameClock::Arrival,
+            FrameInput::FlightGear(d) => FrameClock::Delayed { latency_s: d.latency_s },
+        }
+    }
+}
+
 impl ControlLoop {
+    /// `k` and `layout`: the pinhole the poses are measured in and the LEDs,
+    /// for scoring a pose against the truth in pixels; `live`: the live
+    /// view's state hand-over (`--foxglove`).
+    pub(super) fn new(
+        k: Pinhole,
+        layout: MarkerLayout,
+        use_truth: bool,
+        hold: bool,
+        clock: FrameClock,
+        tanker_from_cam: Isometry3<f64>,
+        live: Option<crate::live::StateTap>,
+    ) -> Self {
+        Self {
+            truth_history: VecDeque::new(),
+            latencies: LatencyHistogram::default(),
+            frames_tracking: 0,
+            measurements_seen: 0,
+            telemetry_dropped: 0,
+            k,
+            layout,
+            use_truth,
+            hold,
+            clock,
+            live,
+            tanker_from_cam,
+        }
+    }
+
     pub(super) fn remember_truth(&mut self, t: CameraTruth) {
         self.truth_history.push_back(t);
         while self.truth_history.len() > 512 {
@@ -94,7 +136,6 @@ impl ControlLoop {
         world: &mut ControlWorld,
         out: &VisionOut,
         tele: &SyncSender<LiveState>,
-        hold: bool,
     ) {
         self.measurements_seen += 1;
         let (shown_s, truth) = self.shown_at(out.stamp_ns, world.t_s());
@@ -107,7 +148,7 @@ impl ControlLoop {
         if out.status == TrackStatus::Tracking {
             self.frames_tracking += 1;
         }
-        if !self.use_truth && !hold {
+        if !self.use_truth && !self.hold {
             world.command(measurement);
         }
         let latency_ms = out.received_at.elapsed().as_secs_f64() * 1e3;
@@ -174,6 +215,11 @@ impl ControlLoop {
             }
         }
         if n == 0 { f64::NAN } else { sum / f64::from(n) }
+    }
+
+    /// Lets go of the live view's state hand-over, so its server can finish.
+    pub(super) fn close_live(&mut self) {
+        self.live = None;
     }
 
     pub(super) fn latency_percentiles(&self) -> (f64, f64) {

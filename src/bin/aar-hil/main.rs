@@ -16,7 +16,7 @@ use aar_hil::calibration::calibrate::{self, ImageProgress};
 use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
 use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::config::Config;
-use aar_hil::daemon::{self, DaemonOptions, SourceKind};
+use aar_hil::daemon::{self, DaemonOptions, FrameInput};
 use aar_hil::flightgear::view::ViewDriver;
 use cli_error::CliError;
 use progress::Progress;

@@ -74,6 +74,8 @@ pub(crate) fn run_rig(args: RunArgs) -> Result<(), CliError> {
     // FlightGear draws the tanker camera's view with the measuring camera's
     // field of view: the screen's virtual camera on the rig.
     let measuring = screen.as_ref().map_or(&model, |s| &s.virtual_camera);
+    // The view first: a FlightGear that is not there is told before the
+    // camera is opened.
     let view = if args.fg_view {
         let telnet = args.fg_telnet.clone().unwrap_or_else(|| cfg.flightgear.window.telnet.clone());
         Some(connect_view(&telnet, measuring)?)
@@ -85,27 +87,25 @@ pub(crate) fn run_rig(args: RunArgs) -> Result<(), CliError> {
     // from the packets of [flightgear.window] latency_s before each frame
     // arrives: measurements are timed so, and telemetry carries the pose
     // sent then as the truth. Any other camera is timed by arrival.
-    let source = if args.fg_view {
-        SourceKind::FlightGearWindow(daemon::FlightGearWindow {
+    let input = match view {
+        Some(view) => FrameInput::FlightGear(daemon::FlightGearDrawn {
             capture: source,
             latency_s: cfg.flightgear.window.latency_s,
-        })
-    } else {
-        SourceKind::External(source)
+            view,
+        }),
+        None => FrameInput::External(source),
     };
     let out_dir = args.output.out_dir()?;
     let opts = DaemonOptions {
-        source,
+        input,
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: false,
         out_dir,
         model: Some(model),
         screen,
-        frame_rate_hz: 30.0,
         mode: "run",
         debug: args.output.debug_images(),
-        view,
         mcap: args.output.mcap,
         live: args.output.live.options(),
     };

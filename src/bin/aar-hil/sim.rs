@@ -55,29 +55,26 @@ pub(crate) fn run_sim(args: SimArgs) -> Result<(), CliError> {
     if let Some(d) = args.marker_detector {
         cfg.vision.marker_detector = d;
     }
-    let (source, view) = match args.camera {
-        CameraChoice::Synthetic => (SourceKind::SyntheticWorld, None),
+    let input = match args.camera {
+        CameraChoice::Synthetic => FrameInput::SyntheticWorld { frame_rate_hz: args.frame_rate },
         CameraChoice::Flightgear => {
             let mut window = cfg.flightgear.window.clone();
             window.display = args.fg_display.or(window.display);
             window.telnet = args.fg_telnet.unwrap_or(window.telnet);
-            let (w, view) = flightgear_window(&window)?;
-            (SourceKind::FlightGearWindow(w), Some(view))
+            FrameInput::FlightGear(flightgear_window(&window)?)
         }
     };
     let out_dir = args.output.out_dir()?;
     let opts = DaemonOptions {
-        source,
+        input,
         duration: args.duration,
         fg_hosts: args.fg_addr,
         hold: args.hold,
         out_dir,
         model: None,
         screen: None,
-        frame_rate_hz: args.frame_rate,
         mode: "sim",
         debug: args.output.debug_images(),
-        view,
         mcap: args.output.mcap,
         live: args.output.live.options(),
     };
@@ -88,7 +85,7 @@ pub(crate) fn run_sim(args: SimArgs) -> Result<(), CliError> {
 /// FlightGear, checking the window against the nominal camera it stands for.
 fn flightgear_window(
     w: &aar_hil::flightgear::config::WindowConfig,
-) -> Result<(daemon::FlightGearWindow, ViewDriver), CliError> {
+) -> Result<daemon::FlightGearDrawn, CliError> {
     use aar_hil::camera::x11::{Region, WindowSelect, X11Capture, X11Error};
     let model = CameraModel::nominal();
     let select = w.window_name.clone().map_or(WindowSelect::Root, WindowSelect::NameContains);
@@ -108,5 +105,5 @@ fn flightgear_window(
         )));
     }
     let view = connect_view(&w.telnet, &model)?;
-    Ok((daemon::FlightGearWindow { capture: Box::new(capture), latency_s: w.latency_s }, view))
+    Ok(daemon::FlightGearDrawn { capture: Box::new(capture), latency_s: w.latency_s, view })
 }

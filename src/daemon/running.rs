@@ -1,0 +1,262 @@
+//! Every stage of a run, spawned with the one stop token and stopped in the
+//! order the data flows: the source first (its hand-over closes), then the
+//! vision behind it, FlightGear's view, the live view, the telemetry writer
+//! once control has let go of its channel, and the MP sender last, so the
+//! packets go on until the end.
+//!
+//! Each stage is a thread or a task that ends by itself when `stop` fires or
+//! the hand-over feeding it closes; stopping one means waiting for that,
+//! bounded, and reporting what it returned.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{SyncSender, sync_channel};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use tokio::sync::watch;
+use tokio_util::sync::CancellationToken;
+
+use super::stages::{self, Feed, FrameTap, StageCounters, VisionOut, VisionStage};
+use super::telemetry_writer::{self, TelemetryCounts, TelemetryFiles};
+use super::{DaemonError, FrameInput, true_cam_from_rcv};
+use crate::calibration::CameraModel;
+use crate::camera::FrameSource;
+use crate::camera::latest::Latest;
+use crate::camera::synthetic::Scene;
+use crate::camera::world_view::{CameraTruth, WorldView};
+use crate::config::Config;
+use crate::control::world::ControlWorld;
+use crate::flightgear::sender::{self, SenderError, SenderStats};
+use crate::flightgear::view;
+use crate::live::{LiveCounts, LiveServer, LiveState, StateTap};
+use crate::telemetry::mcap_log::McapCounts;
+use crate::vision::{Pipeline, VisionError};
+use crate::world::WorldState;
+
+/// Records the telemetry channel holds before control counts one dropped.
+const TELEMETRY_QUEUE: usize = 1024;
+
+/// How long a stage may take to stop once asked.
+const STOP_WITHIN: Duration = Duration::from_secs(2);
+
+/// What the stages are built from, beyond the config.
+pub(super) struct Wiring {
+    pub(super) input: FrameInput,
+    /// Replaces `flightgear.hosts` when not empty.
+    pub(super) fg_hosts: Vec<String>,
+    pub(super) out_dir: PathBuf,
+    pub(super) mcap: bool,
+    pub(super) debug: Option<stages::DebugImages>,
+    pub(super) live: Option<crate::live::LiveOptions>,
+}
+
+/// The stages of a running loop and control's ends of their hand-overs.
+pub(super) struct Running {
+    /// World snapshots, for the MP sender and FlightGear's view.
+    world_tx: watch::Sender<WorldState>,
+    /// The truth, for the synthetic camera.
+    truth_tx: watch::Sender<CameraTruth>,
+    /// The vision's latest measurement.
+    pub(super) measurements: watch::Receiver<Option<VisionOut>>,
+    /// Telemetry records: bounded, never blocks control.
+    pub(super) telemetry: SyncSender<LiveState>,
+    /// The source's hand-over (for its drop count).
+    pub(super) frames: Arc<Latest>,
+    pub(super) counters: Arc<StageCounters>,
+    /// The live view's state tap, for control to take.
+    pub(super) live_states: Option<StateTap>,
+    images_dropped: Arc<AtomicU64>,
+    sender: tokio::task::JoinHandle<Result<SenderStats, SenderError>>,
+    view: Option<JoinHandle<()>>,
+    source: JoinHandle<()>,
+    vision: JoinHandle<Result<(), VisionError>>,
+    live: Option<LiveServer>,
+    telemetry_writer: JoinHandle<Result<TelemetryCounts, DaemonError>>,
+}
+
+/// What the stages returned when stopped.
+pub(super) struct Stopped {
+    pub(super) counters: Arc<StageCounters>,
+    pub(super) frames_dropped: u64,
+    pub(super) sender: SenderStats,
+    pub(super) mcap: Option<McapCounts>,
+    pub(super) images_dropped: u64,
+    pub(super) live: Option<LiveCounts>,
+}
+
+/// A stage that failed to start, named.
+fn spawn_error(what: &str) -> impl FnOnce(std::io::Error) -> DaemonError + '_ {
+    move |source| DaemonError::Io { path: format!("{what} thread").into(), source }
+}
+
+impl Running {
+    /// Spawns every stage for `world` at its start (`first`, its snapshot),
+    /// each handed `stop`.
+    pub(super) fn spawn(
+        cfg: &Config,
+        w: Wiring,
+        world: &ControlWorld,
+        first: WorldState,
+        pipeline: Pipeline,
+        model: CameraModel,
+        stop: &CancellationToken,
+    ) -> Result<Self, DaemonError> {
+        let files = TelemetryFiles::create(&w.out_dir, w.mcap.then_some(&model))?;
+        let counters = Arc::new(StageCounters::default());
+        let receptacle_m = super::receptacle_in_receiver_m(cfg);
+        let (world_tx, world_rx) = watch::channel(first);
+        let (truth_tx, truth_rx) = watch::channel(CameraTruth {
+            t_s: world.t_s(),
+            cam_from_rcv: true_cam_from_rcv(&first, world, &receptacle_m),
+        });
+        // One anchor for the MP packets and the view: the formation display
+        // frame pins the tanker there, and the two must agree to the millimetre.
+        let anchor = first.tanker.position;
+        let hosts = if w.fg_hosts.is_empty() { cfg.flightgear.hosts.clone() } else { w.fg_hosts };
+        let sender =
+            tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, anchor, world_rx.clone(), stop.clone()));
+
+        let (source, view): (Box<dyn FrameSource>, _) = match w.input {
+            FrameInput::SyntheticWorld { frame_rate_hz } => {
+                let scene = Scene { leds_m: pipeline.layout().leds_m.clone(), ..Scene::default() };
+                let v = WorldView::new(&model, scene, truth_rx, frame_rate_hz, cfg.control.turbulence.seed)?;
+                (Box::new(v), None)
+            }
+            FrameInput::External(s) => (s, None),
+            FrameInput::FlightGear(drawn) => {
+                let follow = view::follow(
+                    drawn.view,
+                    cfg.flightgear.clone(),
+                    *world.mount(),
+                    anchor,
+                    world_rx,
+                    stop.clone(),
+                )
+                .map_err(spawn_error("view"))?;
+                (drawn.capture, Some(follow))
+            }
+        };
+        let (frames, source) = stages::spawn_source(source, Feed::Live, stop.clone(), counters.clone())
+            .map_err(spawn_error("source"))?;
+
+        // The vision, with a copy of each frame for the MCAP file on request.
+        let mut stage = VisionStage::new(pipeline);
+        if let Some(d) = w.debug {
+            std::fs::create_dir_all(&d.dir)
+                .map_err(|source| DaemonError::Io { path: d.dir.clone(), source })?;
+            stage.debug = Some(d);
+        }
+        let (live, live_states) = match &w.live {
+            Some(o) => {
+                let (server, images, states) = LiveServer::start(o, model.clone())?;
+                stage.live = Some(images);
+                (Some(server), Some(states))
+            }
+            None => (None, None),
+        };
+        let images_dropped = Arc::new(AtomicU64::new(0));
+        let mcap_frames = w.mcap.then(|| {
+            let (tx, rx) = sync_channel(telemetry_writer::MCAP_FRAME_QUEUE);
+            stage.tap = Some(FrameTap { tx, dropped: images_dropped.clone() });
+            rx
+        });
+        let (vision_tx, measurements) = watch::channel::<Option<VisionOut>>(None);
+        let vision = stages::spawn_vision(stage, frames.clone(), vision_tx, counters.clone())
+            .map_err(spawn_error("vision"))?;
+
+        let (telemetry, records) = sync_channel::<LiveState>(TELEMETRY_QUEUE);
+        let telemetry_writer =
+            telemetry_writer::spawn(files, records, mcap_frames).map_err(spawn_error("telemetry"))?;
+        Ok(Self {
+            world_tx,
+            truth_tx,
+            measurements,
+            telemetry,
+            frames,
+            counters,
+            live_states,
+            images_dropped,
+            sender,
+            view,
+            source,
+            vision,
+            live,
+            telemetry_writer,
+        })
+    }
+
+    /// Hands one world tick's snapshot to FlightGear and its truth to the
+    /// synthetic camera.
+    pub(super) fn publish(&self, snapshot: WorldState, truth: CameraTruth) {
+        // A receiver gone is a stage that ended; stopping reports it.
+        let _ = self.world_tx.send(snapshot);
+        let _ = self.truth_tx.send(truth);
+    }
+
+    /// Stops the stages in order (`stop` has fired) and collects what they
+    /// returned; a stage that does not stop within [`STOP_WITHIN`] is named.
+    pub(super) async fn stop(self) -> Result<Stopped, DaemonError> {
+        let Self {
+            world_tx,
+            truth_tx,
+            measurements,
+            telemetry,
+            frames,
+            counters,
+            live_states,
+            images_dropped,
+            sender,
+            view,
+            source,
+            vision,
+            live,
+            telemetry_writer,
+        } = self;
+        drop(truth_tx);
+        drop(world_tx);
+        // Source and vision stop within a frame.
+        join_within(source, "source").await?;
+        drop(measurements);
+        join_within(vision, "vision").await??;
+        if let Some(v) = view {
+            join_within(v, "view").await?;
+        }
+        drop(telemetry);
+        drop(live_states);
+        let live = match live {
+            Some(server) => match tokio::task::spawn_blocking(move || server.finish()).await {
+                Ok(c) => Some(c),
+                Err(_) => return Err(DaemonError::Hung("live")),
+            },
+            None => None,
+        };
+        let written = match tokio::task::spawn_blocking(move || telemetry_writer.join()).await {
+            Ok(Ok(r)) => r?,
+            _ => return Err(DaemonError::Hung("telemetry")),
+        };
+        let sender = match sender.await {
+            Ok(r) => r?,
+            Err(join) => std::panic::resume_unwind(join.into_panic()),
+        };
+        Ok(Stopped {
+            counters,
+            frames_dropped: frames.dropped(),
+            sender,
+            mcap: written.mcap,
+            images_dropped: images_dropped.load(Ordering::Relaxed),
+            live,
+        })
+    }
+}
+
+/// Joins a stage thread, giving up (and naming it) after [`STOP_WITHIN`].
+async fn join_within<T: Send + 'static>(handle: JoinHandle<T>, name: &'static str) -> Result<T, DaemonError> {
+    let joined = tokio::task::spawn_blocking(move || handle.join());
+    match tokio::time::timeout(STOP_WITHIN, joined).await {
+        Ok(Ok(Ok(r))) => Ok(r),
+        Ok(Ok(Err(panic))) => std::panic::resume_unwind(panic),
+        _ => Err(DaemonError::Hung(name)),
+    }
+}
