@@ -38,8 +38,8 @@ use tokio_util::sync::CancellationToken;
 
 use crate::calibration::CameraModel;
 use crate::calibration::model_file::ModelFileError;
-use crate::camera::CameraError;
 use crate::camera::replay::{self, Pace, ReplayOptions};
+use crate::camera::{CameraError, SourceFault};
 use crate::daemon::stages::{self, DebugImages, Feed, StageCounters, VisionEvent, VisionOut, VisionStage};
 use crate::vision::pose::rodrigues;
 use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
@@ -100,7 +100,7 @@ pub enum ReplayError {
         source: std::io::Error,
     },
     #[error("{path}: stopped after {count} consecutive unreadable frames (last: {last})")]
-    BrokenSource { path: PathBuf, count: u32, last: String },
+    BrokenSource { path: PathBuf, count: u32, last: SourceFault },
 }
 
 impl ReplayError {
@@ -250,7 +250,7 @@ fn write_rows(
                 }
                 summary.errors += 1;
                 summary.lost += 1;
-                format!("{},,lost,0,,,,,,,,,,,,,{}", summary.frames, csv_escape(&e))
+                format!("{},,lost,0,,,,,,,,,,,,,{}", summary.frames, csv_escape(&e.to_string()))
             }
             VisionEvent::Measured(m) => {
                 consecutive_errors = 0;
@@ -353,29 +353,35 @@ mod tests {
         write_rows(job, out, rx, |_| {})
     }
 
+    fn fault(reason: &str) -> VisionEvent {
+        VisionEvent::SourceFault(SourceFault::new(CameraError::Lost {
+            camera: "t".into(),
+            reason: reason.into(),
+        }))
+    }
+
     #[test]
     fn source_errors_are_rows_in_order_until_100_in_a_row() {
         let dir = tempfile::tempdir().unwrap();
         let job = job(dir.path());
         // 99 errors in a row, a frame, 99 more: every one a row.
-        let mut events: Vec<VisionEvent> =
-            (0..99).map(|i| VisionEvent::SourceFault(format!("e{i}"))).collect();
+        let mut events: Vec<VisionEvent> = (0..99).map(|i| fault(&format!("e{i}"))).collect();
         events.push(lost_frame(7));
-        events.extend((0..99).map(|i| VisionEvent::SourceFault(format!("f{i}"))));
+        events.extend((0..99).map(|i| fault(&format!("f{i}"))));
         let s = rows(&job, events).unwrap();
         assert_eq!((s.frames, s.errors, s.lost), (199, 198, 199));
         let text = std::fs::read_to_string(&job.telemetry).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], HEADER);
-        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,,\"e0\"");
+        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,,\"camera t: e0\"");
         assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,3,4.5000,,");
-        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,,\"f0\"");
+        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,,\"camera t: f0\"");
         // The 100th in a row stops the replay, naming the source and the last error.
-        let events = (0..150).map(|i| VisionEvent::SourceFault(format!("g{i}"))).collect();
+        let events = (0..150).map(|i| fault(&format!("g{i}"))).collect();
         match rows(&job, events) {
             Err(ReplayError::BrokenSource { path, count: 100, last }) => {
                 assert_eq!(path, job.source);
-                assert_eq!(last, "g99");
+                assert_eq!(last.to_string(), "camera t: g99");
             }
             other => panic!("{other:?}"),
         }

@@ -121,7 +121,13 @@ fn a_recording_from_the_emulator_replays_frame_for_frame() {
     let path = tmp_file("replay");
     let mut tee = Tee { inner: &mut cam, seen: Vec::new() };
     let rec = McapRecorder::create(&path, None).unwrap();
-    let stats = recorder::record(&mut tee, rec, Some(Duration::from_secs(2)), &|| false).unwrap();
+    let stats = recorder::record(
+        &mut tee,
+        rec,
+        Some(Duration::from_secs(2)),
+        &tokio_util::sync::CancellationToken::new(),
+    )
+    .unwrap();
     println!("recorded {stats:?}");
     assert_eq!(stats.dropped_in_recorder, 0);
     assert_eq!(stats.frames_written, tee.seen.len() as u64);

@@ -98,14 +98,14 @@ pub fn pick_board_views(
     board: &Board,
     opts: PickOptions,
     dir: &Path,
-    stop: &dyn Fn() -> bool,
+    stop: &tokio_util::sync::CancellationToken,
     mut progress: impl FnMut(&Picked),
 ) -> Result<Picked, LiveViewsError> {
     std::fs::create_dir_all(dir).map_err(|source| LiveViewsError::Io { path: dir.to_owned(), source })?;
     let t0 = Instant::now();
     let mut picked = Picked::default();
     let mut kept_corners: Vec<Vector<Point2f>> = Vec::new();
-    while picked.kept.len() < opts.views && t0.elapsed() < opts.timeout && !stop() {
+    while picked.kept.len() < opts.views && t0.elapsed() < opts.timeout && !stop.is_cancelled() {
         let frame = match next_counted(source, &mut picked) {
             Some(Some(f)) => f,
             Some(None) => continue,

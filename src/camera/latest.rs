@@ -18,16 +18,16 @@ use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
-use super::Frame;
+use super::{Frame, SourceFault};
 
 /// What the consumer finds when it waits.
 #[derive(Debug)]
 pub enum Handover {
     Frame(Frame),
-    /// The producer reported a loss (once per loss); the string says why.
-    Lost(String),
-    /// Nothing new within the wait; `Some(reason)` while the source is lost.
-    Timeout(Option<String>),
+    /// The producer reported a loss (once per loss), and why.
+    Lost(SourceFault),
+    /// Nothing new within the wait; `Some(why)` while the source is lost.
+    Timeout(Option<SourceFault>),
 }
 
 #[derive(Default)]
@@ -36,7 +36,10 @@ struct Slot {
     /// Incremented per loss; the consumer reports each value once.
     losses: u64,
     /// `Some` while the producer has no camera, with the reason.
-    lost: Option<String>,
+    lost: Option<SourceFault>,
+    /// The last loss reported (kept once frames flow again, for a consumer
+    /// that takes the loss after them).
+    last_fault: Option<SourceFault>,
     dropped: u64,
     closed: bool,
     /// Lossless mode: losses the consumer has taken (a loss is reported only
@@ -120,11 +123,13 @@ impl Latest {
 
     /// Producer: the source is lost (or still cannot connect), for `reason`.
     /// Lossless: first waits until the frames before it are taken.
-    pub fn report_lost(&self, reason: String) {
+    pub fn report_lost(&self, reason: crate::camera::CameraError) {
+        let reason = SourceFault::new(reason);
         let s = self.lock();
         let mut s = self.wait_for_space(s, |s| s.frames.is_empty() && s.losses_taken == s.losses);
         s.losses += 1;
-        s.lost = Some(reason);
+        s.lost = Some(reason.clone());
+        s.last_fault = Some(reason);
         self.cond.notify_all();
     }
 
@@ -151,11 +156,13 @@ impl Latest {
                 self.space.notify_all();
                 return Some(Handover::Frame(frame));
             }
-            if s.losses != *seen_losses {
+            if s.losses != *seen_losses
+                && let Some(fault) = s.last_fault.clone()
+            {
                 *seen_losses = s.losses;
                 s.losses_taken = s.losses;
                 self.space.notify_all();
-                return Some(Handover::Lost(s.lost.clone().unwrap_or_else(|| "lost".into())));
+                return Some(Handover::Lost(fault));
             }
             if s.closed {
                 return None;
@@ -178,6 +185,10 @@ mod tests {
         Frame::new(seq, 1, 1, PixelFormat::Mono8, vec![0u8], seq).unwrap()
     }
 
+    fn lost(reason: &str) -> crate::camera::CameraError {
+        crate::camera::CameraError::Lost { camera: "test".into(), reason: reason.into() }
+    }
+
     #[test]
     fn only_the_latest_frame_is_kept_and_replacements_are_counted() {
         let l = Latest::default();
@@ -189,8 +200,10 @@ mod tests {
         let Some(Handover::Frame(f)) = l.wait(&mut seen, Duration::ZERO) else { panic!() };
         assert_eq!(f.seq, 4);
         assert!(matches!(l.wait(&mut seen, Duration::from_millis(5)), Some(Handover::Timeout(None))));
-        l.report_lost("gone".into());
-        assert!(matches!(l.wait(&mut seen, Duration::ZERO), Some(Handover::Lost(r)) if r == "gone"));
+        l.report_lost(lost("gone"));
+        assert!(
+            matches!(l.wait(&mut seen, Duration::ZERO), Some(Handover::Lost(r)) if r.to_string() == "camera test: gone")
+        );
         assert!(matches!(l.wait(&mut seen, Duration::ZERO), Some(Handover::Timeout(Some(_)))));
         l.close();
         assert!(l.wait(&mut seen, Duration::ZERO).is_none());
@@ -204,8 +217,8 @@ mod tests {
             std::thread::spawn(move || {
                 for i in 0..50 {
                     if i % 10 == 5 {
-                        l.report_lost(format!("bad {i}"));
-                        l.report_lost(format!("worse {i}"));
+                        l.report_lost(lost(&format!("bad {i}")));
+                        l.report_lost(lost(&format!("worse {i}")));
                     }
                     assert!(l.publish(frame(i)));
                 }
@@ -217,7 +230,7 @@ mod tests {
         while let Some(h) = l.wait(&mut seen, Duration::from_secs(5)) {
             match h {
                 Handover::Frame(f) => got.push(format!("{}", f.seq)),
-                Handover::Lost(r) => got.push(r),
+                Handover::Lost(r) => got.push(r.to_string()),
                 Handover::Timeout(_) => panic!("the producer stalled"),
             }
             // A slow consumer: the producer must wait, not drop.
@@ -227,8 +240,8 @@ mod tests {
         let mut want = Vec::new();
         for i in 0..50 {
             if i % 10 == 5 {
-                want.push(format!("bad {i}"));
-                want.push(format!("worse {i}"));
+                want.push(format!("camera test: bad {i}"));
+                want.push(format!("camera test: worse {i}"));
             }
             want.push(format!("{i}"));
         }

@@ -27,6 +27,7 @@ pub mod noise_bank;
 pub mod recorder;
 pub mod replay;
 pub mod ros2;
+pub mod stream_counters;
 pub mod synthetic;
 pub mod world_view;
 pub mod x11;
@@ -34,6 +35,7 @@ pub mod x11;
 use std::path::PathBuf;
 
 pub use frame::{Frame, PixelFormat, exposure_age_ms};
+pub use stream_counters::StreamCounters;
 
 /// A source of frames.
 pub trait FrameSource: Send {
@@ -47,13 +49,44 @@ pub trait FrameSource: Send {
     /// The stream's health counters, for sources that have them (the GigE
     /// camera: completed, failed and underrun buffers, missing and resent
     /// packets, frames dropped downstream).
-    fn counters(&self) -> Option<aravis::counters::CounterSnapshot> {
+    fn counters(&self) -> Option<StreamCounters> {
         None
     }
 }
 
 /// What a frame source can fail with. Each variant names what is at fault:
 /// the file and, where it applies, the frame index (0-based, in source order).
+/// Why a source has no frames, as handed over to everyone downstream: one
+/// [`CameraError`] shared, since a hand-over may give it to several readers
+/// and the error itself (holding an I/O error) cannot be copied.
+#[derive(Debug, Clone)]
+pub struct SourceFault(std::sync::Arc<CameraError>);
+
+impl SourceFault {
+    #[must_use]
+    pub fn new(e: CameraError) -> Self {
+        Self(std::sync::Arc::new(e))
+    }
+
+    /// The source's error.
+    #[must_use]
+    pub fn error(&self) -> &CameraError {
+        &self.0
+    }
+}
+
+impl std::fmt::Display for SourceFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for SourceFault {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum CameraError {
     /// A frame whose buffer does not match its width, height and format.

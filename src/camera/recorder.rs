@@ -216,8 +216,8 @@ pub struct RecordStats {
 /// ride out disk stalls without dropping, bounded so memory cannot run away.
 const WRITE_QUEUE: usize = 64;
 
-/// Records from `source` for `duration` (or until its end), until `stop()`
-/// says so, e.g. on SIGINT/SIGTERM; then finishes the file properly.
+/// Records from `source` for `duration` (or until its end), until `stop`
+/// fires, e.g. on SIGINT/SIGTERM; then finishes the file properly.
 ///
 /// Pulling frames and writing them run on separate threads so that a slow
 /// write never holds up the source; a frame the writer cannot queue is
@@ -226,7 +226,7 @@ pub fn record(
     source: &mut dyn FrameSource,
     mut recorder: McapRecorder,
     duration: Option<Duration>,
-    stop: &dyn Fn() -> bool,
+    stop: &tokio_util::sync::CancellationToken,
 ) -> Result<RecordStats, RecordError> {
     let path = recorder.path.clone();
     let (tx, rx) = mpsc::sync_channel::<Frame>(WRITE_QUEUE);
@@ -245,7 +245,7 @@ pub fn record(
     let mut last_progress = start;
     let mut queued = 0u64;
     loop {
-        if stop() || duration.is_some_and(|d| start.elapsed() >= d) {
+        if stop.is_cancelled() || duration.is_some_and(|d| start.elapsed() >= d) {
             break;
         }
         match source.next_frame() {

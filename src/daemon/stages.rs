@@ -27,9 +27,8 @@ use tokio::sync::watch;
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
 
-use crate::camera::aravis::counters::CounterSnapshot;
 use crate::camera::latest::{Handover, Latest};
-use crate::camera::{Frame, FrameSource, PixelFormat};
+use crate::camera::{Frame, FrameSource, PixelFormat, SourceFault, StreamCounters};
 use crate::vision::{Measurement, Pipeline, TrackStatus, VisionError};
 
 /// Frames a file source may read ahead of the vision: decoding the next ones
@@ -68,7 +67,7 @@ pub struct StageCounters {
     pub measurements: AtomicU64,
     pub camera_lost: AtomicBool,
     /// The source's own counters (GigE stream health), refreshed per frame.
-    pub camera: Mutex<Option<CounterSnapshot>>,
+    pub camera: Mutex<Option<StreamCounters>>,
 }
 
 /// Runs `source` on a thread of its own until it ends, `stop` fires or the
@@ -103,7 +102,7 @@ pub fn spawn_source(
                 Err(e) => {
                     // A camera fault is a state, not the end: report it, retry.
                     counters.camera_lost.store(true, Ordering::Relaxed);
-                    frames.report_lost(e.to_string());
+                    frames.report_lost(e);
                     if feed == Feed::Live {
                         std::thread::sleep(backoff);
                         backoff = (backoff * 2).min(Duration::from_secs(2));
@@ -162,15 +161,15 @@ pub enum FrameFault {
 #[derive(Debug)]
 pub enum VisionEvent {
     Measured(VisionOut),
-    /// The source failed instead of giving a frame; the string says why.
-    SourceFault(String),
+    /// The source failed instead of giving a frame, for this reason.
+    SourceFault(SourceFault),
 }
 
 /// Where the vision thread's results go. Each call returns false when
 /// nobody listens any more, which ends the vision thread.
 pub trait VisionSink: Send + 'static {
     fn measured(&mut self, out: VisionOut) -> bool;
-    fn source_fault(&mut self, reason: String) -> bool;
+    fn source_fault(&mut self, fault: SourceFault) -> bool;
 }
 
 /// Control's side: the latest measurement only; a fault is a lost camera
@@ -180,8 +179,8 @@ impl VisionSink for watch::Sender<Option<VisionOut>> {
         self.send(Some(out)).is_ok()
     }
 
-    fn source_fault(&mut self, reason: String) -> bool {
-        warn!(reason, "camera-lost: no frames; FlightGear keeps the last state");
+    fn source_fault(&mut self, fault: SourceFault) -> bool {
+        warn!(reason = %fault, "camera-lost: no frames; FlightGear keeps the last state");
         true
     }
 }
@@ -192,8 +191,8 @@ impl VisionSink for SyncSender<VisionEvent> {
         self.send(VisionEvent::Measured(out)).is_ok()
     }
 
-    fn source_fault(&mut self, reason: String) -> bool {
-        self.send(VisionEvent::SourceFault(reason)).is_ok()
+    fn source_fault(&mut self, fault: SourceFault) -> bool {
+        self.send(VisionEvent::SourceFault(fault)).is_ok()
     }
 }
 

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Serialize, Serializer};
 
-use crate::camera::aravis::counters::CounterSnapshot;
+use crate::camera::StreamCounters;
 use crate::flightgear::sender::SenderStats;
 use crate::json_line::rounded;
 
@@ -27,7 +27,7 @@ pub struct RunSummary {
     pub sender: SenderStats,
     pub telemetry: PathBuf,
     /// The camera's stream counters at the end, where the source has them.
-    pub camera: Option<CounterSnapshot>,
+    pub camera: Option<StreamCounters>,
     /// What went into `telemetry.mcap`, with `--mcap`.
     pub mcap: Option<McapSummary>,
     /// What the live view published, with `--foxglove`.
@@ -72,7 +72,7 @@ struct SummaryLine<'a> {
     packets_sent: u64,
     refused: u64,
     #[serde(skip_serializing_if = "Option::is_none")]
-    camera: Option<CounterSnapshot>,
+    camera: Option<StreamCounters>,
     #[serde(skip_serializing_if = "Option::is_none")]
     mcap: Option<&'a McapSummary>,
     #[serde(rename = "foxglove", skip_serializing_if = "Option::is_none")]
@@ -113,7 +113,7 @@ mod tests {
         let s = RunSummary {
             final_state: "contact".into(),
             miss_m: 0.124_83,
-            camera: Some(CounterSnapshot { completed: 5, ..CounterSnapshot::default() }),
+            camera: Some(StreamCounters { completed: 5, ..StreamCounters::default() }),
             mcap: Some(McapSummary {
                 path: "out/telemetry.mcap".into(),
                 records: 3,

@@ -70,7 +70,7 @@ pub struct ServeOptions<'a> {
     pub duration: Option<Duration>,
     /// Write the true lens model and screen homography into this directory.
     pub truth_dir: Option<PathBuf>,
-    pub stop: &'a dyn Fn() -> bool,
+    pub stop: &'a tokio_util::sync::CancellationToken,
     /// Hears once that the camera is on the network.
     pub on_ready: &'a mut dyn FnMut(&Identity),
 }
@@ -220,7 +220,7 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
     let mut seq = 0u64;
     let mut failures = 0u32;
     let mut screen_due = Instant::now();
-    while !(opts.stop)() && opts.duration.is_none_or(|d| t0.elapsed() < d) {
+    while !opts.stop.is_cancelled() && opts.duration.is_none_or(|d| t0.elapsed() < d) {
         if !gige.is_running() {
             return Err(ServeError::GigE("the fake camera stopped".into()));
         }

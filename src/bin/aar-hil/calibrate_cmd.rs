@@ -216,15 +216,22 @@ fn pick_board_views(args: &CalibrateArgs, board: &Board) -> Result<PathBuf, CliE
         source.describe(),
         dir.display()
     );
-    let picked = live_views::pick_board_views(source.as_mut(), board, opts, &dir, &|| false, |p| {
-        eprintln!(
-            "[{:>3}/{}] view kept ({} frames, {} with the board)",
-            p.kept.len(),
-            args.views,
-            p.frames,
-            p.with_board
-        );
-    })
+    let picked = live_views::pick_board_views(
+        source.as_mut(),
+        board,
+        opts,
+        &dir,
+        &tokio_util::sync::CancellationToken::new(),
+        |p| {
+            eprintln!(
+                "[{:>3}/{}] view kept ({} frames, {} with the board)",
+                p.kept.len(),
+                args.views,
+                p.frames,
+                p.with_board
+            );
+        },
+    )
     .map_err(CliError::failed)?;
     eprintln!(
         "{} views from {} frames ({} with the board, {} source errors)",

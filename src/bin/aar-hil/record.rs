@@ -80,8 +80,8 @@ pub(crate) fn run_record(args: RecordArgs) -> Result<(), CliError> {
     // The runtime runs the signal handlers: it lives to the end of the command.
     let (_runtime, shutdown) = runtime_with_shutdown()?;
     tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");
-    let s = recorder::record(source.as_mut(), recorder, args.duration, &|| shutdown.is_cancelled())
-        .map_err(CliError::failed)?;
+    let s =
+        recorder::record(source.as_mut(), recorder, args.duration, &shutdown).map_err(CliError::failed)?;
     print_json(&serde_json::to_string(&RecordLine {
         frames_written: s.frames_written,
         dropped_in_recorder: s.dropped_in_recorder,
@@ -102,5 +102,5 @@ struct RecordLine {
     fps: f64,
     /// The camera's stream counters, when recording from a camera.
     #[serde(skip_serializing_if = "Option::is_none")]
-    camera: Option<aar_hil::camera::aravis::counters::CounterSnapshot>,
+    camera: Option<aar_hil::camera::StreamCounters>,
 }

@@ -37,7 +37,6 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> Result<(), CliError> 
     let settings = Settings::load(&args.config).map_err(CliError::bad)?;
     // The runtime runs the signal handlers: it lives to the end of the command.
     let (_runtime, shutdown) = runtime_with_shutdown()?;
-    let stop = || shutdown.is_cancelled();
     let mut on_ready = |id: &aar_hil::emulator::gige::Identity| {
         // Serving goes on without its first line: the error is told, not returned.
         let shown = print_json(&serde_json::to_string(&ServingLine {
@@ -63,7 +62,7 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> Result<(), CliError> 
         display: args.display,
         duration: args.duration,
         truth_dir: args.write_truth,
-        stop: &stop,
+        stop: &shutdown,
         on_ready: &mut on_ready,
     };
     let s = serve::serve(opts).map_err(|e| CliError::bad_if(e.is_bad_input(), e))?;

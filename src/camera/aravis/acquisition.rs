@@ -14,11 +14,13 @@ use aravis::{
     Auto, Buffer, BufferStatus, Camera, GvPacketSizeAdjustment, GvStream, GvStreamOption,
     GvStreamPacketResend, GvStreamSocketBuffer, Stream,
 };
+use tokio_util::sync::CancellationToken;
 use tracing::{debug, info, warn};
 
 use super::config::AravisConfig;
 use super::counters::{Counters, FrameIds};
 use super::{ReadBack, Shared};
+use crate::camera::CameraError;
 use crate::camera::Frame;
 
 /// How long one pop waits, so that a stop request is seen promptly.
@@ -34,7 +36,7 @@ pub(super) fn run(cfg: AravisConfig, shared: Arc<Shared>) {
     let max_backoff = Duration::from_millis(cfg.reconnect_max_ms);
     let mut ids = FrameIds::default();
     let mut last_error = String::new();
-    while !shared.stop.load(Ordering::Relaxed) {
+    while !shared.stop.is_cancelled() {
         match connect(&cfg) {
             Ok(session) => {
                 Counters::add(&shared.counters.connects, 1);
@@ -51,7 +53,10 @@ pub(super) fn run(cfg: AravisConfig, shared: Arc<Shared>) {
                 // Report each new reason once; the same one again is a debug line.
                 if e != last_error {
                     warn!(camera = %cfg.address, error = %e, retry_in = ?backoff, "cannot open camera");
-                    shared.latest.report_lost(format!("cannot open camera: {e}"));
+                    shared.latest.report_lost(CameraError::Lost {
+                        camera: cfg.address.clone(),
+                        reason: format!("cannot open camera: {e}"),
+                    });
                     last_error = e;
                 } else {
                     debug!(camera = %cfg.address, error = %e, "still cannot open camera");
@@ -64,9 +69,9 @@ pub(super) fn run(cfg: AravisConfig, shared: Arc<Shared>) {
     shared.latest.close();
 }
 
-fn sleep_unless_stopped(stop: &AtomicBool, total: Duration) {
+fn sleep_unless_stopped(stop: &CancellationToken, total: Duration) {
     let until = Instant::now() + total;
-    while !stop.load(Ordering::Relaxed) {
+    while !stop.is_cancelled() {
         let now = Instant::now();
         if now >= until {
             break;
@@ -235,7 +240,7 @@ fn stream(cfg: &AravisConfig, shared: &Shared, session: Session, ids: &mut Frame
         }
     };
     let reason = loop {
-        if shared.stop.load(Ordering::Relaxed) {
+        if shared.stop.is_cancelled() {
             break "stopped".to_string();
         }
         if control_lost.load(Ordering::Relaxed) {
@@ -284,7 +289,7 @@ fn stream(cfg: &AravisConfig, shared: &Shared, session: Session, ids: &mut Frame
         }
     };
     fold_stats(&mut seen_underruns, &mut seen_resent, &mut seen_missing);
-    if shared.stop.load(Ordering::Relaxed) {
+    if shared.stop.is_cancelled() {
         if let Err(e) = camera.stop_acquisition() {
             debug!(camera = %cfg.address, error = %e, "AcquisitionStop failed");
         }
@@ -294,7 +299,10 @@ fn stream(cfg: &AravisConfig, shared: &Shared, session: Session, ids: &mut Frame
         // that is still there is stopped by the reconnect's settings pass.
         Counters::add(&shared.counters.losses, 1);
         warn!(camera = %cfg.address, %reason, "camera lost; reconnecting");
-        shared.latest.report_lost(format!("camera lost: {reason}"));
+        shared.latest.report_lost(CameraError::Lost {
+            camera: cfg.address.clone(),
+            reason: format!("camera lost: {reason}"),
+        });
     }
     let t = Instant::now();
     drop(stream);

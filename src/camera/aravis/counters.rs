@@ -2,6 +2,8 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::camera::StreamCounters;
+
 /// Live counters (monotonic over the life of the source, across reconnects).
 #[derive(Debug, Default)]
 pub struct Counters {
@@ -18,40 +20,15 @@ pub struct Counters {
     pub connects: AtomicU64,
 }
 
-/// A copy of the counters at one instant, for logs and telemetry; the
-/// `camera` object of the `run`, `sim` and `record` summaries, all keys.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
-pub struct CounterSnapshot {
-    /// Buffers received complete.
-    pub completed: u64,
-    /// Buffers that arrived incomplete or bad (sum of the three below).
-    pub failed: u64,
-    pub failed_timeout: u64,
-    pub failed_missing_packets: u64,
-    pub failed_other: u64,
-    /// The stream had no free buffer when a frame began.
-    pub underruns: u64,
-    /// GVSP packets never received, and packets the camera resent.
-    pub missing_packets: u64,
-    pub resent_packets: u64,
-    /// Gaps in the camera's block ids: frames that never showed up at all.
-    pub missing_frame_ids: u64,
-    /// Frames replaced in the hand-over before the consumer took them.
-    pub dropped_downstream: u64,
-    /// Times the camera was lost, and successful (re)connections.
-    pub losses: u64,
-    pub connects: u64,
-}
-
 impl Counters {
     pub fn add(counter: &AtomicU64, n: u64) {
         counter.fetch_add(n, Ordering::Relaxed);
     }
 
     #[must_use]
-    pub fn snapshot(&self, dropped_downstream: u64) -> CounterSnapshot {
+    pub fn snapshot(&self, dropped_downstream: u64) -> StreamCounters {
         let g = |c: &AtomicU64| c.load(Ordering::Relaxed);
-        CounterSnapshot {
+        StreamCounters {
             completed: g(&self.completed),
             failed: g(&self.failed),
             failed_timeout: g(&self.failed_timeout),

@@ -11,16 +11,14 @@ mod acquisition;
 pub mod config;
 pub mod counters;
 
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::thread::JoinHandle;
 
 use aravis::prelude::*;
-
-pub use counters::CounterSnapshot;
+use tokio_util::sync::CancellationToken;
 
 use super::latest::{Handover, Latest};
-use super::{CameraError, Frame, FrameSource, PixelFormat};
+use super::{CameraError, Frame, FrameSource, PixelFormat, StreamCounters};
 pub use config::{AravisConfig, pixel_format_from_name};
 
 /// The settings as the camera reports them after they were applied.
@@ -47,7 +45,7 @@ struct Shared {
     latest: Latest,
     counters: counters::Counters,
     read_back: Mutex<Option<ReadBack>>,
-    stop: AtomicBool,
+    stop: CancellationToken,
 }
 
 /// A GigE Vision camera as a frame source.
@@ -75,7 +73,7 @@ impl AravisCamera {
             latest: Latest::with_depth(depth),
             counters: counters::Counters::default(),
             read_back: Mutex::new(None),
-            stop: AtomicBool::new(false),
+            stop: CancellationToken::new(),
         });
         let thread_shared = shared.clone();
         let thread_cfg = cfg.clone();
@@ -94,7 +92,7 @@ impl AravisCamera {
 
     /// The counters so far.
     #[must_use]
-    pub fn counters(&self) -> CounterSnapshot {
+    pub fn counters(&self) -> StreamCounters {
         self.shared.counters.snapshot(self.shared.latest.dropped())
     }
 
@@ -113,7 +111,12 @@ impl FrameSource for AravisCamera {
         loop {
             match self.shared.latest.wait(&mut self.seen_losses, self.wait) {
                 Some(Handover::Frame(f)) => return Ok(Some(f)),
-                Some(Handover::Lost(reason)) | Some(Handover::Timeout(Some(reason))) => {
+                Some(Handover::Lost(fault)) | Some(Handover::Timeout(Some(fault))) => {
+                    // The acquisition thread reports only losses, each its own.
+                    let reason = match fault.error() {
+                        CameraError::Lost { reason, .. } => reason.clone(),
+                        other => other.to_string(),
+                    };
                     return Err(CameraError::Lost { camera: self.address.clone(), reason });
                 }
                 Some(Handover::Timeout(None)) => {}
@@ -126,14 +129,14 @@ impl FrameSource for AravisCamera {
         format!("aravis {}", self.address)
     }
 
-    fn counters(&self) -> Option<counters::CounterSnapshot> {
+    fn counters(&self) -> Option<StreamCounters> {
         Some(AravisCamera::counters(self))
     }
 }
 
 impl Drop for AravisCamera {
     fn drop(&mut self) {
-        self.shared.stop.store(true, Ordering::Relaxed);
+        self.shared.stop.cancel();
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
