@@ -46,28 +46,43 @@ pub struct EnvelopeConfig {
     pub extension_max_m: f64,
 }
 
-/// `[control.boom.lqr]`: Bryson's-rule maxima of one channel, in the
-/// channel's units (degrees for the angles, metres for the telescope).
+/// `[control.boom.lqr.elevation]` and `.azimuth`: Bryson's-rule maxima of
+/// an angle channel, whose input is the ruddervators' deflection.
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ChannelWeightsConfig {
-    /// Largest acceptable integral of the error (deg·s or m·s).
-    pub int_error_max: f64,
-    /// Largest acceptable error (deg or m).
-    pub error_max: f64,
-    /// Largest acceptable rate (deg/s or m/s).
-    pub rate_max: f64,
-    /// Largest acceptable input (deg of ruddervator or m/s² of telescope).
-    pub input_max: f64,
+pub struct AngleWeightsConfig {
+    /// Largest acceptable integral of the error, deg·s.
+    pub int_error_max_deg_s: f64,
+    /// Largest acceptable error, deg.
+    pub error_max_deg: f64,
+    /// Largest acceptable rate, deg/s.
+    pub rate_max_deg_per_s: f64,
+    /// Largest acceptable ruddervator deflection, deg.
+    pub input_max_deg: f64,
+}
+
+/// `[control.boom.lqr.telescope]`: Bryson's-rule maxima of the telescope,
+/// whose input is its acceleration.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TelescopeWeightsConfig {
+    /// Largest acceptable integral of the error, m·s.
+    pub int_error_max_m_s: f64,
+    /// Largest acceptable error, m.
+    pub error_max_m: f64,
+    /// Largest acceptable rate, m/s.
+    pub rate_max_mps: f64,
+    /// Largest acceptable acceleration, m/s².
+    pub input_max_mps2: f64,
 }
 
 /// `[control.boom.lqr]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LqrConfig {
-    pub elevation: ChannelWeightsConfig,
-    pub azimuth: ChannelWeightsConfig,
-    pub telescope: ChannelWeightsConfig,
+    pub elevation: AngleWeightsConfig,
+    pub azimuth: AngleWeightsConfig,
+    pub telescope: TelescopeWeightsConfig,
 }
 
 /// `[control.boom]`.
@@ -158,18 +173,21 @@ impl Validate for BoomConfig {
             );
         });
         v.section("lqr", |v| {
-            for (name, c) in [
-                ("elevation", &self.lqr.elevation),
-                ("azimuth", &self.lqr.azimuth),
-                ("telescope", &self.lqr.telescope),
-            ] {
+            for (name, c) in [("elevation", &self.lqr.elevation), ("azimuth", &self.lqr.azimuth)] {
                 v.section(name, |v| {
-                    v.positive("int_error_max", c.int_error_max);
-                    v.positive("error_max", c.error_max);
-                    v.positive("rate_max", c.rate_max);
-                    v.positive("input_max", c.input_max);
+                    v.positive("int_error_max_deg_s", c.int_error_max_deg_s);
+                    v.positive("error_max_deg", c.error_max_deg);
+                    v.positive("rate_max_deg_per_s", c.rate_max_deg_per_s);
+                    v.positive("input_max_deg", c.input_max_deg);
                 });
             }
+            let t = &self.lqr.telescope;
+            v.section("telescope", |v| {
+                v.positive("int_error_max_m_s", t.int_error_max_m_s);
+                v.positive("error_max_m", t.error_max_m);
+                v.positive("rate_max_mps", t.rate_max_mps);
+                v.positive("input_max_mps2", t.input_max_mps2);
+            });
         });
     }
 }

@@ -39,21 +39,21 @@ impl BoomDesign {
             SecondOrderChannel { a0: cfg.a43_per_s2, a1: cfg.a44_per_s, b: bp },
             SecondOrderChannel { a0: 0.0, a1: 0.0, b: 1.0 },
         ];
-        let deg = |w: &super::boom::ChannelWeightsConfig| BrysonWeights {
-            int_error_max: w.int_error_max.to_radians(),
-            error_max: w.error_max.to_radians(),
-            rate_max: w.rate_max.to_radians(),
-            input_max: w.input_max.to_radians(),
+        let deg = |w: &super::boom::AngleWeightsConfig| BrysonWeights {
+            int_error_max: w.int_error_max_deg_s.to_radians(),
+            error_max: w.error_max_deg.to_radians(),
+            rate_max: w.rate_max_deg_per_s.to_radians(),
+            input_max: w.input_max_deg.to_radians(),
         };
         let t = &cfg.lqr.telescope;
         let weights = [
             deg(&cfg.lqr.elevation),
             deg(&cfg.lqr.azimuth),
             BrysonWeights {
-                int_error_max: t.int_error_max,
-                error_max: t.error_max,
-                rate_max: t.rate_max,
-                input_max: t.input_max,
+                int_error_max: t.int_error_max_m_s,
+                error_max: t.error_max_m,
+                rate_max: t.rate_max_mps,
+                input_max: t.input_max_mps2,
             },
         ];
         let mut gains = [PidGains { ki: 0.0, kp: 0.0, kd: 0.0 }; 3];
