@@ -9,6 +9,11 @@
 //! guesses) change the size; `AAR_SCORECARD_ONLY=text` keeps the conditions
 //! whose name contains the text; `AAR_SCORECARD_MODE=chroma` (or `hsi`)
 //! runs one detector only.
+//!
+//! A second table measures what FlightGear's way of drawing its LEDs costs
+//! (`scorecard::aliasing_conditions`): the same flat disc with its edge
+//! blended and without antialiasing, over the whole approach and its
+//! thirds, with the default detector.
 
 use std::time::Instant;
 
@@ -54,4 +59,26 @@ fn main() {
         met[1],
         t0.elapsed().as_secs_f64()
     );
+
+    let t1 = Instant::now();
+    println!("\nFlightGear's LEDs with and without antialiasing (chroma; thirds from fresh guesses)");
+    println!("{TABLE_HEADER}");
+    let cfg = VisionConfig::default();
+    let parts = [
+        (31.0, 9.0, ""),
+        (31.0, 24.0, ", 31 to 24 m"),
+        (24.0, 16.0, ", 24 to 16 m"),
+        (16.0, 9.0, ", 16 to 9 m"),
+    ];
+    for c in scorecard::aliasing_conditions() {
+        if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
+            continue;
+        }
+        for (i, (from_m, to_m, label)) in parts.into_iter().enumerate() {
+            let n = if i == 0 { frames } else { frames / 3 };
+            let s = scorecard::score_between(&c, &cfg, n, &seeds, (from_m, to_m)).expect("scorecard run");
+            println!("{}", s.row(&format!("{}{label}", c.name), "chroma"));
+        }
+    }
+    println!("({:.0} s)", t1.elapsed().as_secs_f64());
 }

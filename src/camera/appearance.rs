@@ -51,6 +51,13 @@ pub enum LedProfile {
     /// Blooming: a white clipped core of half the lens radius in a red halo
     /// (Gaussian, σ = 1 radius and at least 1 px, 90 % opaque at its centre).
     CoreHalo,
+    /// An opaque disc of saturated red with no halo and no bloom: its edge
+    /// blended over the pixel (`antialiased`), or its coverage sampled at
+    /// each pixel's centre, all or nothing, as a rasteriser without
+    /// multisampling draws it (FlightGear's software renderer). No camera
+    /// images an LED the second way (its optics and the pixel's area always
+    /// blend an edge): it is there to measure what that rendering costs.
+    FlatDisc { antialiased: bool },
 }
 
 /// What is behind the receiver.

@@ -424,6 +424,12 @@ impl SyntheticCamera {
                     LedProfile::Glow { rgb } => {
                         draw_blend(img, dirty, c, (0.6 * radius).max(0.8), 1.0, rgb, None)?;
                     }
+                    LedProfile::FlatDisc { antialiased: true } => {
+                        Self::draw_light(img, dirty, c, radius, LED_RGB, 0.0, 0.0)?;
+                    }
+                    LedProfile::FlatDisc { antialiased: false } => {
+                        draw_aliased(img, dirty, c, radius, LED_RGB)?
+                    }
                     LedProfile::CoreHalo => {
                         draw_blend(
                             img,
@@ -631,6 +637,33 @@ fn draw_blend(
     Ok(())
 }
 
+/// A disc of colour `rgb` (R, G, B DN) and `radius` px drawn the way a
+/// rasteriser without multisampling draws it: each pixel whose centre lies
+/// inside takes the colour, every other keeps the background.
+fn draw_aliased(
+    img: &mut Mat,
+    dirty: &mut Dirty,
+    c: Point2<f64>,
+    radius: f64,
+    rgb: [f64; 3],
+) -> Result<(), CameraError> {
+    let (w, h) = (img.cols() as i64, img.rows() as i64);
+    let reach = radius.ceil() as i64 + 1;
+    let (cx, cy) = (c.x.round() as i64, c.y.round() as i64);
+    dirty.add_box(cx - reach, cy - reach, cx + reach, cy + reach);
+    let data = img.data_bytes_mut().map_err(cv)?;
+    let emit = [rgb[2], rgb[1], rgb[0]].map(to_dn); // B, G, R
+    for y in (cy - reach).max(0)..=(cy + reach).min(h - 1) {
+        for x in (cx - reach).max(0)..=(cx + reach).min(w - 1) {
+            if (x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2) < radius * radius {
+                let i = 3 * (y * w + x) as usize;
+                data[i..i + 3].copy_from_slice(&emit);
+            }
+        }
+    }
+    Ok(())
+}
+
 impl FrameSource for SyntheticCamera {
     fn next_frame(&mut self) -> Result<Option<Frame>, CameraError> {
         let Some(pose) = self.poses.get(self.next).copied() else {
@@ -767,6 +800,40 @@ mod tests {
             batch.render_into(i as u64, p, &mut frame).unwrap();
             assert!(frame.data == reference.render(i as u64, p).unwrap().data, "frame {i}");
         }
+    }
+
+    /// Drawn without antialiasing, a disc's pixels are all LED or all
+    /// background: exactly the pixels whose centres lie inside, no blend.
+    #[test]
+    fn an_aliased_disc_takes_exactly_the_pixels_whose_centres_it_covers() {
+        let bg = [40u8, 90, 160];
+        let mut img = Mat::new_rows_cols_with_default(
+            20,
+            20,
+            opencv::core::CV_8UC3,
+            Scalar::new(40.0, 90.0, 160.0, 0.0),
+        )
+        .unwrap();
+        let mut dirty = Dirty::default();
+        let (c, radius) = (Point2::new(9.3, 10.6), 1.7);
+        draw_aliased(&mut img, &mut dirty, c, radius, LED_RGB).unwrap();
+        let led = [LED_RGB[2], LED_RGB[1], LED_RGB[0]].map(to_dn);
+        let data = img.data_bytes().unwrap();
+        let mut inside = 0;
+        for y in 0..20 {
+            for x in 0..20 {
+                let i = 3 * (y * 20 + x);
+                let px = [data[i], data[i + 1], data[i + 2]];
+                let covered = (x as f64 - c.x).powi(2) + (y as f64 - c.y).powi(2) < radius * radius;
+                assert_eq!(px, if covered { led } else { bg }, "pixel ({x}, {y})");
+                inside += usize::from(covered);
+            }
+        }
+        assert!(
+            (7..=11).contains(&inside),
+            "{inside} pixels for a disc of {} px²",
+            std::f64::consts::PI * radius * radius
+        );
     }
 
     #[test]

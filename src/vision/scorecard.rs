@@ -101,6 +101,33 @@ pub fn conditions() -> Vec<Condition> {
     ]
 }
 
+/// FlightGear's LED spheres, 0.035 m in radius (`flightgear/README.md`).
+pub const FLIGHTGEAR_LED_RADIUS_M: f64 = 0.035;
+
+/// Not conditions of the corpus but a measurement of one renderer's
+/// drawing: FlightGear's LEDs (0.035 m, flat saturated red) drawn with their
+/// edge blended and drawn as a rasteriser without multisampling draws
+/// them. The two differ only in that, so what the second costs in range is
+/// what FlightGear's aliased LEDs cost the measurement.
+#[must_use]
+pub fn aliasing_conditions() -> Vec<Condition> {
+    let flat = |name, antialiased| Condition {
+        name,
+        scene: Scene {
+            led_radius_m: FLIGHTGEAR_LED_RADIUS_M,
+            appearance: Appearance {
+                led_profile: LedProfile::FlatDisc { antialiased },
+                ..Appearance::default()
+            },
+            ..Scene::default()
+        },
+    };
+    vec![
+        flat("flat disc r 35 mm, edge blended", true),
+        flat("flat disc r 35 mm, no antialiasing (as FlightGear draws)", false),
+    ]
+}
+
 /// A rough first guess for seed `seed`: the true first pose turned 20°
 /// about one of the marker frame's axes (by seed) and its range 25 % long
 /// or short.
@@ -262,8 +289,20 @@ pub fn score(
     frames: usize,
     seeds: &[u64],
 ) -> Result<Score, ScorecardError> {
+    score_between(condition, cfg, frames, seeds, (31.0, 9.0))
+}
+
+/// [`score`] over an approach from `range_m.0` to `range_m.1`, m (a part of
+/// the whole one, from fresh guesses at its start).
+pub fn score_between(
+    condition: &Condition,
+    cfg: &VisionConfig,
+    frames: usize,
+    seeds: &[u64],
+    range_m: (f64, f64),
+) -> Result<Score, ScorecardError> {
     let model = camera_model();
-    let poses = approach_poses(frames, 31.0, 9.0);
+    let poses = approach_poses(frames, range_m.0, range_m.1);
     let mut tally = Tally::default();
     for &seed in seeds {
         let cam = SyntheticCamera::new(
