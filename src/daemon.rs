@@ -304,15 +304,17 @@ async fn fly(
         running.publish(snapshot, truth);
         control.remember_truth(truth);
 
-        let (latency_ms_p50, latency_ms_p99) = control.latency_percentiles();
-        status.tick(&Progress {
-            counters: &running.counters,
-            frames_dropped: running.frames.dropped(),
-            frames_tracking: control.frames_tracking,
-            latency_ms_p50,
-            latency_ms_p99,
-            phase: world.scenario().phase().name(),
-        });
+        if status.report_due() {
+            let (latency_ms_p50, latency_ms_p99) = control.latency_percentiles();
+            status.report(&Progress {
+                counters: &running.counters,
+                frames_dropped: running.frames.dropped(),
+                frames_tracking: control.frames_tracking,
+                latency_ms_p50,
+                latency_ms_p99,
+                phase: world.scenario().phase().name(),
+            });
+        }
         if deadline.is_none() && !control.hold && world.scenario().finished {
             info!(t_s = world.t_s(), docked = world.scenario().docked, "scenario ended");
             break;

@@ -65,13 +65,16 @@ impl Status {
         }
     }
 
-    /// Once per world tick: every [`REPORT_EVERY`] the running line (and the
-    /// GigE stream's health where the source has it) and STATUS.
-    pub(super) fn tick(&mut self, p: &Progress<'_>) {
+    /// Whether [`REPORT_EVERY`] has passed since the last report: the loop
+    /// asks at each tick and gathers the figures only then.
+    pub(super) fn report_due(&self) -> bool {
+        self.last_report.elapsed() >= REPORT_EVERY
+    }
+
+    /// The running line (and the GigE stream's health where the source has
+    /// it) and STATUS.
+    pub(super) fn report(&mut self, p: &Progress<'_>) {
         let since = self.last_report.elapsed();
-        if since < REPORT_EVERY {
-            return;
-        }
         let frames_now = p.counters.frames.load(Ordering::Relaxed);
         let fps = (frames_now - self.frames_at_report) as f64 / since.as_secs_f64();
         self.frames_at_report = frames_now;
