@@ -8,7 +8,8 @@
 //! `AAR_SCORECARD_SEEDS` (default 3: seeds 1-3, three different first
 //! guesses) change the size; `AAR_SCORECARD_ONLY=text` keeps the conditions
 //! whose name contains the text; `AAR_SCORECARD_MODE=chroma` (or `hsi`)
-//! runs one detector only.
+//! runs one detector only; `AAR_SCORECARD_THIRDS=1` adds each condition's
+//! thirds of the approach (31-24, 24-16, 16-9 m, from fresh guesses).
 //!
 //! A second table measures what FlightGear's way of drawing its LEDs costs
 //! (`scorecard::aliasing_conditions`): the same flat disc with its edge
@@ -21,6 +22,10 @@ use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::DetectorMode;
 use aar_hil::vision::scorecard::{self, TABLE_HEADER};
 
+/// The whole approach and its thirds, m.
+const PARTS: [(f64, f64, &str); 4] =
+    [(31.0, 9.0, ""), (31.0, 24.0, ", 31 to 24 m"), (24.0, 16.0, ", 24 to 16 m"), (16.0, 9.0, ", 16 to 9 m")];
+
 fn env_usize(name: &str, default: usize) -> usize {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
 }
@@ -32,6 +37,7 @@ fn main() {
     let seeds: Vec<u64> = (1..=env_usize("AAR_SCORECARD_SEEDS", 3) as u64).collect();
     let only = std::env::var("AAR_SCORECARD_ONLY").ok();
     let mode_only = std::env::var("AAR_SCORECARD_MODE").ok();
+    let thirds = std::env::var("AAR_SCORECARD_THIRDS").is_ok_and(|v| v == "1");
     let t0 = Instant::now();
     println!(
         "\nvision scorecard: {frames} frames per approach 31 m -> 9 m, seeds {seeds:?}, rough first guess"
@@ -51,6 +57,11 @@ fn main() {
             let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
             met[k] += usize::from(s.meets_bounds());
             println!("{}", s.row(c.name, mode.as_str()));
+            for (from_m, to_m, label) in PARTS.iter().skip(1).filter(|_| thirds) {
+                let s = scorecard::score_between(&c, &cfg, frames / 3, &seeds, (*from_m, *to_m))
+                    .expect("scorecard run");
+                println!("{}", s.row(&format!("{}{label}", c.name), mode.as_str()));
+            }
         }
     }
     println!(
@@ -64,17 +75,11 @@ fn main() {
     println!("\nFlightGear's LEDs with and without antialiasing (chroma; thirds from fresh guesses)");
     println!("{TABLE_HEADER}");
     let cfg = VisionConfig::default();
-    let parts = [
-        (31.0, 9.0, ""),
-        (31.0, 24.0, ", 31 to 24 m"),
-        (24.0, 16.0, ", 24 to 16 m"),
-        (16.0, 9.0, ", 16 to 9 m"),
-    ];
     for c in scorecard::aliasing_conditions() {
         if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
             continue;
         }
-        for (i, (from_m, to_m, label)) in parts.into_iter().enumerate() {
+        for (i, (from_m, to_m, label)) in PARTS.into_iter().enumerate() {
             let n = if i == 0 { frames } else { frames / 3 };
             let s = scorecard::score_between(&c, &cfg, n, &seeds, (from_m, to_m)).expect("scorecard run");
             println!("{}", s.row(&format!("{}{label}", c.name), "chroma"));
