@@ -30,7 +30,8 @@
 //! - [`run_dir`]: a new, time-named directory for each run of a service.
 //! - [`telemetry`], [`report`]: per-frame records as CSV, and PNG plots of them; the
 //!   marker detectors compared in the loop (`aar-hil compare`).
-//! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token.
+//! - [`shutdown`]: SIGINT/SIGTERM as a cancellation token; [`stage`]: the contract every
+//!   stage thread keeps (spawned named, stopped by that token, joined through its handle).
 //! - [`json_line`]: how the commands' one-line JSON summaries round their figures.
 //! - [`replay`]: `aar-hil replay`: the vision pipeline over recorded footage, to telemetry CSV.
 //! - [`batch`]: the digital simulation in simulated time, the vision pipeline in the loop
@@ -55,6 +56,7 @@ pub mod replay;
 pub mod report;
 pub mod run_dir;
 pub mod shutdown;
+pub mod stage;
 pub mod telemetry;
 pub mod validate;
 pub mod vision;

@@ -230,15 +230,13 @@ pub fn record(
 ) -> Result<RecordStats, RecordError> {
     let path = recorder.path.clone();
     let (tx, rx) = mpsc::sync_channel::<Frame>(WRITE_QUEUE);
-    let writer = std::thread::Builder::new()
-        .name("mcap writer".into())
-        .spawn(move || -> Result<McapRecorder, RecordError> {
-            for frame in rx {
-                recorder.write(&frame)?;
-            }
-            Ok(recorder)
-        })
-        .map_err(|source| RecordError::Create { path: path.clone(), source })?;
+    let writer = crate::stage::spawn("mcap writer", move || -> Result<McapRecorder, RecordError> {
+        for frame in rx {
+            recorder.write(&frame)?;
+        }
+        Ok(recorder)
+    })
+    .map_err(|source| RecordError::Create { path: path.clone(), source })?;
 
     let start = Instant::now();
     let mut stats = RecordStats::default();

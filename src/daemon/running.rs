@@ -12,7 +12,6 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{SyncSender, sync_channel};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 use tokio::sync::watch;
@@ -31,6 +30,7 @@ use crate::control::world::ControlWorld;
 use crate::flightgear::sender::{self, SenderError, SenderStats};
 use crate::flightgear::view;
 use crate::live::{LiveCounts, LiveServer, LiveState, StateTap};
+use crate::stage::Stage;
 use crate::telemetry::mcap_log::McapCounts;
 use crate::vision::{Pipeline, VisionError};
 use crate::world::WorldState;
@@ -69,11 +69,11 @@ pub(super) struct Running {
     pub(super) live_states: Option<StateTap>,
     images_dropped: Arc<AtomicU64>,
     sender: tokio::task::JoinHandle<Result<SenderStats, SenderError>>,
-    view: Option<JoinHandle<()>>,
-    source: JoinHandle<()>,
-    vision: JoinHandle<Result<(), VisionError>>,
+    view: Option<Stage<()>>,
+    source: Stage<()>,
+    vision: Stage<Result<(), VisionError>>,
     live: Option<LiveServer>,
-    telemetry_writer: JoinHandle<Result<TelemetryCounts, DaemonError>>,
+    telemetry_writer: Stage<Result<TelemetryCounts, DaemonError>>,
 }
 
 /// What the stages returned when stopped.
@@ -217,11 +217,11 @@ impl Running {
         drop(truth_tx);
         drop(world_tx);
         // Source and vision stop within a frame.
-        join_within(source, "source").await?;
+        join_within(source).await?;
         drop(measurements);
-        join_within(vision, "vision").await??;
+        join_within(vision).await??;
         if let Some(v) = view {
-            join_within(v, "view").await?;
+            join_within(v).await?;
         }
         drop(telemetry);
         drop(live_states);
@@ -251,12 +251,7 @@ impl Running {
     }
 }
 
-/// Joins a stage thread, giving up (and naming it) after [`STOP_WITHIN`].
-async fn join_within<T: Send + 'static>(handle: JoinHandle<T>, name: &'static str) -> Result<T, DaemonError> {
-    let joined = tokio::task::spawn_blocking(move || handle.join());
-    match tokio::time::timeout(STOP_WITHIN, joined).await {
-        Ok(Ok(Ok(r))) => Ok(r),
-        Ok(Ok(Err(panic))) => std::panic::resume_unwind(panic),
-        _ => Err(DaemonError::Hung(name)),
-    }
+/// Joins a stage, giving up (and naming it) after [`STOP_WITHIN`].
+async fn join_within<T: Send + 'static>(stage: Stage<T>) -> Result<T, DaemonError> {
+    stage.join_within(STOP_WITHIN).await.map_err(|hung| DaemonError::Hung(hung.name))
 }

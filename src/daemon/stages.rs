@@ -19,7 +19,6 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use nalgebra::Isometry3;
@@ -29,6 +28,7 @@ use tracing::{info, warn};
 
 use crate::camera::latest::{Handover, Latest};
 use crate::camera::{Frame, FrameSource, PixelFormat, SourceFault, StreamCounters};
+use crate::stage::Stage;
 use crate::vision::{Measurement, Pipeline, TrackStatus, VisionError};
 
 /// Frames a file source may read ahead of the vision: decoding the next ones
@@ -78,10 +78,10 @@ pub fn spawn_source(
     feed: Feed,
     stop: CancellationToken,
     counters: Arc<StageCounters>,
-) -> std::io::Result<(Arc<Latest>, JoinHandle<()>)> {
+) -> std::io::Result<(Arc<Latest>, Stage<()>)> {
     let frames = Arc::new(feed.handover());
     let handover = frames.clone();
-    let thread = std::thread::Builder::new().name("source".into()).spawn(move || {
+    let thread = crate::stage::spawn("source", move || {
         info!(source = source.describe(), "source started");
         let mut backoff = Duration::from_millis(100);
         while !stop.is_cancelled() {
@@ -257,8 +257,8 @@ pub fn spawn_vision(
     frames: Arc<Latest>,
     mut sink: impl VisionSink,
     counters: Arc<StageCounters>,
-) -> std::io::Result<JoinHandle<Result<(), VisionError>>> {
-    std::thread::Builder::new().name("vision".into()).spawn(move || {
+) -> std::io::Result<Stage<Result<(), VisionError>>> {
+    crate::stage::spawn("vision", move || {
         // OpenCV's own thread pool would split each small per-frame call
         // across the cores the source (the synthetic renderer, Aravis) and
         // control run on; one thread keeps the vision's time steady.

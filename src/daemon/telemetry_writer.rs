@@ -11,11 +11,11 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::Receiver;
-use std::thread::JoinHandle;
 
 use super::DaemonError;
 use crate::calibration::CameraModel;
 use crate::live::{LiveImage, LiveState};
+use crate::stage::Stage;
 use crate::telemetry::CsvWriter;
 use crate::telemetry::mcap_log::{McapCounts, TelemetryMcap};
 
@@ -92,8 +92,8 @@ pub(super) fn spawn(
     mut files: TelemetryFiles,
     records: Receiver<LiveState>,
     frames: Option<Receiver<LiveImage>>,
-) -> std::io::Result<JoinHandle<Result<TelemetryCounts, DaemonError>>> {
-    std::thread::Builder::new().name("telemetry".into()).spawn(move || {
+) -> std::io::Result<Stage<Result<TelemetryCounts, DaemonError>>> {
+    crate::stage::spawn("telemetry", move || {
         for r in records {
             files.write(&r, frames.as_ref())?;
         }

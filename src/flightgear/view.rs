@@ -161,8 +161,8 @@ pub fn follow(
     anchor: Geodetic,
     world: watch::Receiver<WorldState>,
     stop: CancellationToken,
-) -> std::io::Result<std::thread::JoinHandle<()>> {
-    std::thread::Builder::new().name("view".into()).spawn(move || {
+) -> std::io::Result<crate::stage::Stage<()>> {
+    crate::stage::spawn("view", move || {
         let period = Duration::from_secs_f64(1.0 / cfg.rate_hz);
         let (addr, hfov_deg) = (driver.addr.clone(), driver.hfov_deg);
         let mut driver = Some(driver);

@@ -11,7 +11,6 @@
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError, sync_channel};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 use foxglove::messages::{
@@ -30,6 +29,7 @@ use super::{
 };
 use crate::calibration::CameraModel;
 use crate::camera::recorder::wall_clock_ns_at;
+use crate::stage::Stage;
 use crate::telemetry::mcap_log::{RECORD_SCHEMA_NAME, record_schema};
 
 /// How long the end of a run waits for the server to close its clients.
@@ -60,7 +60,7 @@ pub enum LiveServerError {
 
 /// The running server; [`LiveServer::finish`] stops it.
 pub struct LiveServer {
-    thread: JoinHandle<(u64, u64)>,
+    thread: Stage<(u64, u64)>,
     dropped: Arc<AtomicU64>,
     port: u16,
 }
@@ -107,7 +107,7 @@ impl LiveServer {
         let (started_tx, started_rx) = sync_channel::<Result<u16, String>>(1);
         let opts = opts.clone();
         let (host, port) = (opts.host.clone(), opts.port);
-        let thread = std::thread::Builder::new().name("live".into()).spawn(move || {
+        let thread = crate::stage::spawn("live", move || {
             let ctx = Context::new();
             let channels = Channels::new(&ctx);
             let server = ctx
