@@ -198,54 +198,39 @@ impl Running {
     /// Stops the stages in order (`stop` has fired) and collects what they
     /// returned; a stage that does not stop within [`STOP_WITHIN`] is named.
     pub(super) async fn stop(self) -> Result<Stopped, DaemonError> {
-        let Self {
-            world_tx,
-            truth_tx,
-            measurements,
-            telemetry,
-            frames,
-            counters,
-            live_states,
-            images_dropped,
-            sender,
-            view,
-            source,
-            vision,
-            live,
-            telemetry_writer,
-        } = self;
-        drop(truth_tx);
-        drop(world_tx);
+        drop(self.truth_tx);
+        drop(self.world_tx);
         // Source and vision stop within a frame.
-        join_within(source).await?;
-        drop(measurements);
-        join_within(vision).await??;
-        if let Some(v) = view {
+        join_within(self.source).await?;
+        drop(self.measurements);
+        join_within(self.vision).await??;
+        if let Some(v) = self.view {
             join_within(v).await?;
         }
-        drop(telemetry);
-        drop(live_states);
-        let live = match live {
+        drop(self.telemetry);
+        drop(self.live_states);
+        let live = match self.live {
             Some(server) => match tokio::task::spawn_blocking(move || server.finish()).await {
                 Ok(c) => Some(c),
                 Err(_) => return Err(DaemonError::Hung("live")),
             },
             None => None,
         };
+        let telemetry_writer = self.telemetry_writer;
         let written = match tokio::task::spawn_blocking(move || telemetry_writer.join()).await {
             Ok(Ok(r)) => r?,
             _ => return Err(DaemonError::Hung("telemetry")),
         };
-        let sender = match sender.await {
+        let sender = match self.sender.await {
             Ok(r) => r?,
             Err(join) => std::panic::resume_unwind(join.into_panic()),
         };
         Ok(Stopped {
-            counters,
-            frames_dropped: frames.dropped(),
+            counters: self.counters,
+            frames_dropped: self.frames.dropped(),
             sender,
             mcap: written.mcap,
-            images_dropped: images_dropped.load(Ordering::Relaxed),
+            images_dropped: self.images_dropped.load(Ordering::Relaxed),
             live,
         })
     }
