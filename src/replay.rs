@@ -26,6 +26,8 @@
 //! are lossless: the source waits for the vision and the vision for the
 //! writer, so every frame of the recording gets its row, in order.
 
+pub mod row;
+
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -41,8 +43,8 @@ use crate::calibration::model_file::ModelFileError;
 use crate::camera::replay::{self, Pace, ReplayOptions};
 use crate::camera::{CameraError, SourceFault};
 use crate::daemon::stages::{self, DebugImages, Feed, StageCounters, VisionEvent, VisionOut, VisionStage};
-use crate::vision::pose::rodrigues;
 use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
+use row::Row;
 
 /// How often `progress` is called: often enough for a progress bar; a
 /// caller that logs picks its own, longer interval.
@@ -82,6 +84,22 @@ pub struct ReplaySummary {
     pub errors: u64,
 }
 
+impl ReplaySummary {
+    /// Counts one frame the vision handed over, by its state.
+    fn count(&mut self, m: &VisionOut) {
+        if m.error.is_some() {
+            self.errors += 1;
+            self.lost += 1;
+            return;
+        }
+        match m.status {
+            TrackStatus::Tracking => self.tracking += 1,
+            TrackStatus::Held => self.held += 1,
+            TrackStatus::Lost => self.lost += 1,
+        }
+    }
+}
+
 /// Why a replay could not run. `is_bad_input` tells the CLI's exit code.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
@@ -116,9 +134,6 @@ impl ReplayError {
     }
 }
 
-/// The header of the telemetry CSV.
-pub const HEADER: &str = "frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz,rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,confirming,error";
-
 /// The marker layout: `--markers`, else the config's CSV, else its inline
 /// list, else the shipped default.
 pub fn layout(markers: Option<&Path>, cfg: &VisionConfig) -> Result<MarkerLayout, VisionError> {
@@ -126,10 +141,6 @@ pub fn layout(markers: Option<&Path>, cfg: &VisionConfig) -> Result<MarkerLayout
         return MarkerLayout::load_csv(p);
     }
     Ok(cfg.markers_m.as_deref().map(MarkerLayout::from_rows).unwrap_or_default())
-}
-
-fn csv_escape(s: &str) -> String {
-    format!("\"{}\"", s.replace('"', "\"\"").replace('\n', " "))
 }
 
 /// The frames the job's source holds, where known before reading it
@@ -233,7 +244,7 @@ fn write_rows(
     mut progress: impl FnMut(&ReplaySummary),
 ) -> Result<ReplaySummary, ReplayError> {
     let out_err = |source| ReplayError::Output { path: job.telemetry.clone(), source };
-    writeln!(out, "{HEADER}").map_err(out_err)?;
+    writeln!(out, "{}", row::header()).map_err(out_err)?;
     let mut summary = ReplaySummary::default();
     let mut consecutive_errors = 0u32;
     let mut last_progress = Instant::now();
@@ -250,14 +261,16 @@ fn write_rows(
                 }
                 summary.errors += 1;
                 summary.lost += 1;
-                format!("{},,lost,0,,,,,,,,,,,,,{}", summary.frames, csv_escape(&e.to_string()))
+                Row::fault(summary.frames, None, e.to_string())
             }
             VisionEvent::Measured(m) => {
                 consecutive_errors = 0;
-                measured_row(&m, &mut summary)
+                let row = Row::measured(&m);
+                summary.count(&m);
+                row
             }
         };
-        writeln!(out, "{row}").map_err(out_err)?;
+        writeln!(out, "{}", row.to_csv()).map_err(out_err)?;
         summary.frames += 1;
         if last_progress.elapsed() >= PROGRESS_EVERY {
             progress(&summary);
@@ -266,43 +279,6 @@ fn write_rows(
     }
     out.flush().map_err(out_err)?;
     Ok(summary)
-}
-
-/// The row of a measured frame (or of one that could not be measured).
-fn measured_row(m: &VisionOut, summary: &mut ReplaySummary) -> String {
-    if let Some(e) = &m.error {
-        summary.errors += 1;
-        summary.lost += 1;
-        return format!("{},{},lost,0,,,,,,,,,,,,,{}", m.seq, m.stamp_ns, csv_escape(&e.to_string()));
-    }
-    match m.status {
-        TrackStatus::Tracking => summary.tracking += 1,
-        TrackStatus::Held => summary.held += 1,
-        TrackStatus::Lost => summary.lost += 1,
-    }
-    let pose = m.cam_from_rcv.map_or_else(
-        || ",,,,,".to_string(),
-        |p| {
-            let (t, r) = (p.translation.vector, rodrigues(&p));
-            format!("{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", t.x, t.y, t.z, r.x, r.y, r.z)
-        },
-    );
-    let acquire = if m.status == TrackStatus::Tracking {
-        ",".to_string()
-    } else {
-        format!("{},{}", m.acquire_matched, m.acquire_rms_px.map_or_else(String::new, |r| format!("{r:.4}")))
-    };
-    let confirming = if m.confirming > 0 { m.confirming.to_string() } else { String::new() };
-    format!(
-        "{},{},{},{},{pose},{:.4},{},{},{acquire},{confirming},",
-        m.seq,
-        m.stamp_ns,
-        m.status.as_str(),
-        m.markers,
-        m.rms_px,
-        m.blobs,
-        u8::from(m.full_frame)
-    )
 }
 
 #[cfg(test)]
@@ -372,7 +348,7 @@ mod tests {
         assert_eq!((s.frames, s.errors, s.lost), (199, 198, 199));
         let text = std::fs::read_to_string(&job.telemetry).unwrap();
         let lines: Vec<&str> = text.lines().collect();
-        assert_eq!(lines[0], HEADER);
+        assert_eq!(lines[0], row::header());
         assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,,\"camera t: e0\"");
         assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,3,4.5000,,");
         assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,,\"camera t: f0\"");
