@@ -97,8 +97,7 @@ impl PipelineEpisode {
     pub fn new(cfg: &Config, setup: &RunSetup, seed: u64, scene: &Scene) -> Result<Self, WorldError> {
         let world = ControlWorld::new(&cfg.control, &cfg.world, setup)?;
         let model = CameraModel::nominal();
-        let layout =
-            crate::replay::layout(None, &cfg.vision).map_err(|e| WorldError::Vision(e.to_string()))?;
+        let layout = cfg.vision.layout(None).map_err(|e| WorldError::Vision(e.to_string()))?;
         let scene = Scene { leds_m: layout.leds_m.clone(), ..scene.clone() };
         let frame_rate_hz = cfg.control.vision_model.frame_rate_hz;
         let period = std::time::Duration::from_secs_f64(1.0 / frame_rate_hz);

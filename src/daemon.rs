@@ -221,7 +221,7 @@ fn prepare(
     let setup = RunSetup { turbulence_seed: cfg.control.turbulence.seed, ..RunSetup::default() };
     let world = ControlWorld::new(&cfg.control, &cfg.world, &setup)?;
     let model = opts.model.clone().unwrap_or_else(CameraModel::nominal);
-    let layout = crate::replay::layout(None, &cfg.vision).map_err(|e| markers_error(cfg, e))?;
+    let layout = cfg.vision.layout(None).map_err(|e| markers_error(cfg, e))?;
     let first = world.snapshot(opts.hold);
     let truth_pose = true_cam_from_rcv(&first, &world, &receptacle_in_receiver_m(cfg));
     let chain = match opts.screen.clone() {

@@ -30,7 +30,7 @@ pub mod row;
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, sync_channel};
 use std::time::{Duration, Instant};
@@ -43,7 +43,7 @@ use crate::calibration::model_file::ModelFileError;
 use crate::camera::replay::{self, Pace, ReplayOptions};
 use crate::camera::{CameraError, SourceFault};
 use crate::daemon::stages::{self, DebugImages, Feed, StageCounters, VisionEvent, VisionOut, VisionStage};
-use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
+use crate::vision::{Pipeline, TrackStatus, VisionConfig, VisionError};
 use row::Row;
 
 /// How often `progress` is called: often enough for a progress bar; a
@@ -134,15 +134,6 @@ impl ReplayError {
     }
 }
 
-/// The marker layout: `--markers`, else the config's CSV, else its inline
-/// list, else the shipped default.
-pub fn layout(markers: Option<&Path>, cfg: &VisionConfig) -> Result<MarkerLayout, VisionError> {
-    if let Some(p) = markers.or(cfg.markers_csv.as_deref()) {
-        return MarkerLayout::load_csv(p);
-    }
-    Ok(cfg.markers_m.as_deref().map(MarkerLayout::from_rows).unwrap_or_default())
-}
-
 /// The frames the job's source holds, where known before reading it
 /// ([`replay::frame_count`]): a progress bar's total.
 #[must_use]
@@ -178,7 +169,7 @@ pub fn run_with_live(
         Some(p) => CameraModel::load(p)?,
         None => CameraModel::nominal(),
     };
-    let layout = layout(job.markers.as_deref(), &job.vision)?;
+    let layout = job.vision.layout(job.markers.as_deref())?;
     let pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;
     let opts = ReplayOptions { pace: job.pace, ..ReplayOptions::default() };
     let source = replay::open(&job.source, &opts).map_err(ReplayError::Source)?;
@@ -284,6 +275,7 @@ fn write_rows(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     fn job(dir: &Path) -> ReplayJob {
         ReplayJob {

@@ -298,7 +298,7 @@ fn flightgear_draws_what_the_vision_measures() {
         "true cam_from_rcv at the start: t = [{:.3}, {:.3}, {:.3}] m, rodrigues [{:.4}, {:.4}, {:.4}]",
         t.x, t.y, t.z, r.x, r.y, r.z
     );
-    let layout = aar_hil::replay::layout(None, &cfg.vision).unwrap();
+    let layout = cfg.vision.layout(None).unwrap();
     let mut pipeline = Pipeline::new(&cfg.vision, &model, layout.clone(), None).unwrap();
     pipeline.set_keep_debug(true);
     let frames: usize = 12;

@@ -116,8 +116,7 @@ pub fn run(cfg: &Config, opts: &CompareOptions) -> Result<Comparison, CompareErr
         .map_err(|source| ReportError::Io { path: opts.out_dir.clone(), source })?;
     // Every detector's setup first: a template that cannot be read is bad
     // input, reported before any run.
-    let layout =
-        crate::replay::layout(None, &cfg.vision).map_err(|e| CompareError::BadInput(e.to_string()))?;
+    let layout = cfg.vision.layout(None).map_err(|e| CompareError::BadInput(e.to_string()))?;
     for &d in &opts.detectors {
         let mut c = cfg.vision.clone();
         c.marker_detector = d;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
+use super::{MarkerLayout, VisionError};
 use crate::validate::{Validate, Validator};
 
 /// Which colour test finds the LED pixels (`docs/vision.md`).
@@ -122,6 +123,17 @@ pub struct VisionConfig {
     pub markers_csv: Option<PathBuf>,
     /// The marker layout inline, metres; default: the shipped seven LEDs.
     pub markers_m: Option<Vec<[f64; 3]>>,
+}
+
+impl VisionConfig {
+    /// The marker layout: `markers` (a `--markers` file), else the config's
+    /// CSV, else its inline list, else the shipped default.
+    pub fn layout(&self, markers: Option<&std::path::Path>) -> Result<MarkerLayout, VisionError> {
+        if let Some(p) = markers.or(self.markers_csv.as_deref()) {
+            return MarkerLayout::load_csv(p);
+        }
+        Ok(self.markers_m.as_deref().map(MarkerLayout::from_rows).unwrap_or_default())
+    }
 }
 
 impl Default for VisionConfig {
