@@ -19,7 +19,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use aar_hil::calibration::CameraModel;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::leds::{BgrView, LedDetector};
 use aar_hil::vision::pose::glsdc::{self, GlsdcSettings};
 use aar_hil::vision::pose::lhm::{self, LhmSettings};

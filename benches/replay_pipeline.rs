@@ -14,8 +14,8 @@ use std::time::{Duration, Instant};
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::recorder::McapRecorder;
 use aar_hil::camera::replay::{self, Pace, ReplayOptions};
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::replay::{ReplayJob, run};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::VisionConfig;
 
 const FRAMES: usize = 300;

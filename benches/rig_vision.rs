@@ -27,12 +27,12 @@ use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::screen::ScreenHomography;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::camera::{Frame, bayer};
 use aar_hil::emulator::scene::Monitor;
 use aar_hil::emulator::screen::ScreenCamera;
 use aar_hil::emulator::serve::load_lens;
 use aar_hil::emulator::settings::Settings;
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::camera_chain::{CameraChain, FilmedScreen};
 use aar_hil::vision::leds::{BgrView, LedDetector};
 use aar_hil::vision::saliency::Saliency;

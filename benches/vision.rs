@@ -24,7 +24,7 @@ use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
 use aar_hil::vision::leds::{BgrView, LedDetector};
 use aar_hil::vision::saliency::Saliency;

@@ -1,5 +1,5 @@
 //! The vision scorecard: every condition of the corpus
-//! (`aar_hil::vision::scorecard::conditions`), each a 31 m → 9 m approach
+//! (`aar_hil::report::scorecard::conditions`), each a 31 m → 9 m approach
 //! flown from a rough first guess (20° and 25 % of range off), measured by
 //! both detectors, printed as a markdown table.
 //!
@@ -18,9 +18,9 @@
 
 use std::time::Instant;
 
+use aar_hil::report::scorecard::{self, TABLE_HEADER};
 use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::DetectorMode;
-use aar_hil::vision::scorecard::{self, TABLE_HEADER};
 
 /// The whole approach and its thirds, m.
 const PARTS: [(f64, f64, &str); 4] =

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::recorder::McapRecorder;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();

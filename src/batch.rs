@@ -29,7 +29,6 @@ use std::time::{Duration, Instant};
 use nalgebra::{Isometry3, Vector3};
 
 use crate::calibration::CameraModel;
-use crate::camera::synthetic::{Scene, SyntheticCamera};
 use crate::camera::{Frame, PixelFormat};
 use crate::config::Config;
 use crate::control::episode::{RunOutcome, VisionStats};
@@ -38,6 +37,7 @@ use crate::control::montecarlo::appearance::AppearanceDraw;
 use crate::control::noise::sub_seed;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
+use crate::synthetic::camera::{Scene, SyntheticCamera};
 use crate::vision::{Measurement, Pipeline, TrackStatus};
 
 /// One exposed frame of a run, kept when [`PipelineEpisode::record_frames`]

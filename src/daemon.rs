@@ -51,7 +51,6 @@ use tracing::info;
 
 use crate::calibration::CameraModel;
 use crate::camera::FrameSource;
-use crate::camera::world_view::CameraTruth;
 use crate::config::Config;
 use crate::control::PoseSource;
 use crate::control::measurement::RelativePoseMeasurement;
@@ -59,6 +58,7 @@ use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
 use crate::flightgear::sender::SenderError;
 use crate::flightgear::view::ViewDriver;
+use crate::synthetic::world_view::CameraTruth;
 use crate::telemetry::mcap_log::McapLogError;
 use crate::vision::camera_chain::{CameraChain, FilmedScreen};
 use crate::vision::{Pipeline, VisionError};
@@ -367,7 +367,7 @@ async fn sleep_until_opt(deadline: Option<tokio::time::Instant>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::world_view::body_from_marker;
+    use crate::synthetic::world_view::body_from_marker;
 
     /// The truth through ECEF (the FlightGear display's definition) is the
     /// control world's own level-frame truth: the receptacle where

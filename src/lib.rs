@@ -16,8 +16,8 @@
 //!
 //! ## Layout
 //! - [`camera`]: `Frame`, the `FrameSource` trait every source implements, and the sources:
-//!   the Aravis GigE camera, replay of image folders and MCAP recordings, the synthetic
-//!   renderer, FlightGear's window.
+//!   the Aravis GigE camera, replay of image folders and MCAP recordings, FlightGear's window.
+//! - [`synthetic`]: the software-rendered tanker camera and its appearance model.
 //! - [`calibration`]: camera model and files, chessboard calibration, undistortion, screen homography.
 //! - [`config`]: the typed config tree, validated once at load.
 //! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.
@@ -57,6 +57,7 @@ pub mod report;
 pub mod run_dir;
 pub mod shutdown;
 pub mod stage;
+pub mod synthetic;
 pub mod telemetry;
 pub mod validate;
 pub mod vision;

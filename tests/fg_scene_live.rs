@@ -449,7 +449,7 @@ fn flightgear_draws_what_the_vision_measures() {
 /// noise, and the monitor's colour crosstalk): the receiver flown from 31 m
 /// to 9 m along the line from the scenario's start through the docking
 /// point, one captured frame per position (after FlightGear has drawn it),
-/// scored like a corpus condition (`vision::scorecard`) from three rough
+/// scored like a corpus condition (`report::scorecard`) from three rough
 /// first guesses (20° and 25 % of range off), with the default detector and
 /// the paper's HSI thresholds. The default detector must track (≥ 95 %,
 /// first lock within 10 frames) over the whole approach and meet the
@@ -457,9 +457,9 @@ fn flightgear_draws_what_the_vision_measures() {
 /// printed in the README's table format.
 #[test]
 fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_near_the_tanker() {
-    use aar_hil::camera::appearance::Appearance;
+    use aar_hil::report::scorecard::{TABLE_HEADER, rough_prior, score_frames};
+    use aar_hil::synthetic::appearance::Appearance;
     use aar_hil::vision::config::DetectorMode;
-    use aar_hil::vision::scorecard::{TABLE_HEADER, rough_prior, score_frames};
 
     let cfg = load_config();
     let fg = start_flightgear();

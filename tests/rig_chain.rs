@@ -10,8 +10,8 @@ use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::screen::ScreenHomography;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::camera::{Frame, FrameSource, PixelFormat};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::camera_chain::{CameraChain, FilmedScreen, check_fit};
 use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 use nalgebra::{Isometry3, Point2, Translation3, UnitQuaternion};

@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera};
 use aar_hil::vision::pose::{Pinhole, nominal_cam_from_rcv};
 use aar_hil::vision::shape_template::Template;
 use aar_hil::vision::{MarkerDetector, MarkerLayout, Measurement, Pipeline, TrackStatus, VisionConfig};

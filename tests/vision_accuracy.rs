@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::FrameSource;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::pose::from_rodrigues;
 use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};

@@ -6,8 +6,8 @@
 use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::camera::{Frame, PixelFormat};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::pose::is_finite;
 use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
 

@@ -1,4 +1,4 @@
-//! A representative subset of the vision corpus (`vision::scorecard`; the
+//! A representative subset of the vision corpus (`report::scorecard`; the
 //! whole table: `cargo bench --bench vision_scorecard`, quoted in the
 //! README): approaches 31 m → 9 m rendered under imaging conditions the
 //! paper's scene never had, each flown from a rough first guess 20° and 25 %
@@ -7,9 +7,9 @@
 //! RMS ≤ 3 cm, worst ≤ 15 cm, first lock within 10 frames. The paper's HSI
 //! test, on the same desaturated glows, must not lock at all.
 
+use aar_hil::report::scorecard::{self, Condition, Score};
 use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::DetectorMode;
-use aar_hil::vision::scorecard::{self, Condition, Score};
 
 /// Frames per approach: 60 samples the same 31 m → 9 m path more coarsely
 /// than the scorecard's 120, to keep the test short.

@@ -7,7 +7,7 @@ use std::process::Command;
 use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
-use aar_hil::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
+use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use opencv::core::{Mat, Vector};
 use opencv::imgcodecs;
 use opencv::prelude::*;

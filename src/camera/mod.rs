@@ -1,7 +1,8 @@
 //! The first stage: where frames come from.
 //!
 //! Everything downstream sees a [`FrameSource`]; the GigE camera, a replay of
-//! recorded footage and the synthetic renderer implement it. The trait is
+//! recorded footage, FlightGear's window and the synthetic renderer
+//! ([`crate::synthetic`]) implement it. The trait is
 //! blocking on purpose: Aravis objects are `Send` but not `Sync`, so one
 //! thread owns a camera, and the other sources are simplest as plain loops.
 //!
@@ -13,23 +14,16 @@
 //! - [`recorder`]: recordings in MCAP (ROS 2 `sensor_msgs/msg/Image` in CDR).
 //! - [`ros2`]: the CDR encoding of the ROS 2 messages recordings hold.
 //! - [`config`]: the `[camera]` config section.
-//! - [`synthetic`]: the rendered tanker camera (scene, LEDs, distractors, noise, distortion).
-//! - [`noise_bank`]: the synthetic camera's sensor noise read from deviates made once (the batch simulation's).
-//! - [`appearance`]: how a real camera images it (LED profiles, backgrounds, blur, Bayer, white balance, JPEG).
 
-pub mod appearance;
 pub mod aravis;
 pub mod bayer;
 pub mod config;
 pub mod frame;
 pub mod latest;
-pub mod noise_bank;
 pub mod recorder;
 pub mod replay;
 pub mod ros2;
 pub mod stream_counters;
-pub mod synthetic;
-pub mod world_view;
 pub mod x11;
 
 use std::path::PathBuf;

@@ -18,9 +18,9 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 
 use super::aircraft::relative_to;
 use super::config::{DisplayFrame, FlightGearConfig};
-use crate::camera::world_view::body_from_marker;
 use crate::control::measurement::CameraMount;
 use crate::geometry::{Attitude, Geodetic};
+use crate::synthetic::world_view::body_from_marker;
 use crate::world::{AircraftState, WorldState};
 
 /// The own aircraft's body axes (x fwd, y right, z down) in camera axes:

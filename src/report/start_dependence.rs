@@ -19,7 +19,7 @@ use std::time::Duration;
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 use crate::calibration::CameraModel;
-use crate::camera::synthetic::{Scene, SyntheticCamera};
+use crate::synthetic::camera::{Scene, SyntheticCamera};
 use crate::vision::pose::{Pinhole, nominal_cam_from_rcv};
 use crate::vision::{MarkerDetector, MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 

@@ -17,7 +17,6 @@
 //!   [`snake`], [`shape_tracker`]: the other marker detectors, on the white
 //!   receptacle marking: SIFT/ORB matching of a template and a greedy active
 //!   contour (`[vision] marker_detector`, `docs/shape-detectors.md`).
-//! - [`scorecard`]: the corpus of imaging conditions and the numbers the pipeline scores on it.
 //!
 //! Conventions: pixel centres are integers (OpenCV's: pixel `i` covers
 //! `[i-0.5, i+0.5]`), camera axes are OpenCV's (x right, y down, z forward),
@@ -34,7 +33,6 @@ pub mod measurement;
 pub mod pipeline;
 pub mod pose;
 pub mod saliency;
-pub mod scorecard;
 pub mod shape_config;
 pub mod shape_features;
 pub mod shape_template;

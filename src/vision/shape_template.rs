@@ -20,7 +20,7 @@ use super::marking;
 use super::pose::{Pinhole, nominal_cam_from_rcv};
 use super::{CvContext, VisionError};
 use crate::calibration::CameraModel;
-use crate::camera::synthetic::{Scene, SyntheticCamera};
+use crate::synthetic::camera::{Scene, SyntheticCamera};
 
 /// The range the template is rendered at, m: mid-approach, where the
 /// fuselage around the marking looks as it does over most of it (closer,

@@ -1,8 +1,8 @@
 //! `aar-hil montecarlo` and `margins`.
 
-use aar_hil::camera::synthetic::Scene;
 use aar_hil::control::montecarlo::shard::Shard;
 use aar_hil::control::world::RunSetup;
+use aar_hil::synthetic::camera::Scene;
 
 use super::*;
 

@@ -12,9 +12,9 @@ use std::time::{Duration, Instant};
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion};
 use tokio::sync::watch;
 
-use super::synthetic::{Scene, SyntheticCamera};
-use super::{CameraError, Frame, FrameSource};
+use super::camera::{Scene, SyntheticCamera};
 use crate::calibration::CameraModel;
+use crate::camera::{CameraError, Frame, FrameSource};
 
 /// What the camera should see now.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -43,8 +43,8 @@ use opencv::prelude::*;
 
 use super::appearance::{Appearance, LedProfile, SensorNoise};
 use super::noise_bank::NoiseBank;
-use super::{CameraError, Frame, FrameSource, PixelFormat};
 use crate::calibration::CameraModel;
+use crate::camera::{CameraError, Frame, FrameSource, PixelFormat};
 use crate::vision::markers::MarkerLayout;
 use crate::vision::marking;
 use crate::vision::pose::{Pinhole, nominal_cam_from_rcv};

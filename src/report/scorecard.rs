@@ -1,5 +1,5 @@
 //! The vision corpus and its scorecard: approaches rendered by the synthetic
-//! camera under a grid of imaging conditions ([`crate::camera::appearance`]),
+//! camera under a grid of imaging conditions ([`crate::synthetic::appearance`]),
 //! each flown 31 m → 9 m from a rough first guess, and the numbers the
 //! pipeline must meet on each (`docs/vision.md`): the tracking rate after
 //! the first lock, the lateral and range RMS, the worst position error and
@@ -12,11 +12,11 @@ use std::time::Duration;
 
 use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
 
-use super::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 use crate::calibration::CameraModel;
-use crate::camera::appearance::{Appearance, Background, LedProfile};
-use crate::camera::synthetic::{Scene, SyntheticCamera, approach_poses};
 use crate::camera::{CameraError, Frame};
+use crate::synthetic::appearance::{Appearance, Background, LedProfile};
+use crate::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
+use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
 
 /// One imaging condition of the corpus.
 #[derive(Debug, Clone)]
@@ -278,7 +278,7 @@ pub enum ScorecardError {
     #[error(transparent)]
     Camera(#[from] CameraError),
     #[error(transparent)]
-    Vision(#[from] super::VisionError),
+    Vision(#[from] VisionError),
 }
 
 /// Scores `condition` with `cfg` over one 31 m → 9 m approach of `frames`

@@ -24,9 +24,9 @@ use opencv::imgcodecs;
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::bayer::mosaic_rggb_from_bgr;
 use super::noise_bank::NoiseBank;
-use super::{CameraError, Frame, PixelFormat};
+use crate::camera::bayer::mosaic_rggb_from_bgr;
+use crate::camera::{CameraError, Frame, PixelFormat};
 
 /// Where the sensor's noise comes from.
 #[derive(Clone, Copy)]
