@@ -417,8 +417,13 @@ fn flightgear_draws_what_the_vision_measures() {
         let sent = feed.sent_at(g);
         let half = (c_to - c_from).norm() / 2.0;
         let window = Some((nalgebra::center(&c_from, &c_to), 4.0 * half + 40.0));
+        // FlightGear's software renderer can stall for seconds on a busy
+        // machine (seen in CI: no new picture for over 3 s). A trial waits up
+        // to 15 s and says when it took longer than 3 s; the median below
+        // still bounds the latency.
         let poll_start = Instant::now();
-        let deadline = poll_start + Duration::from_secs(3);
+        let deadline = poll_start + Duration::from_secs(15);
+        let mut told = false;
         let seen = loop {
             let t_grab = Instant::now();
             let frame = capture.grab().unwrap();
@@ -428,7 +433,13 @@ fn flightgear_draws_what_the_vision_measures() {
             if n > 0 && (c - c_from).norm() > half && (c - c_to).norm() < half {
                 break frame.received_at;
             }
-            assert!(Instant::now() < deadline, "trial {trial}: the move never showed (centroid {c})");
+            if !told && poll_start.elapsed() > Duration::from_secs(3) {
+                eprintln!(
+                    "trial {trial}: the move has not shown after 3 s (FlightGear stalled?); waiting up to 15 s"
+                );
+                told = true;
+            }
+            assert!(Instant::now() < deadline, "trial {trial}: the move never showed in 15 s (centroid {c})");
         };
         polling += poll_start.elapsed();
         latencies_ms.push(seen.saturating_duration_since(sent).as_secs_f64() * 1e3);
