@@ -64,7 +64,7 @@ use crate::vision::camera_chain::{CameraChain, FilmedScreen};
 use crate::vision::{Pipeline, VisionError};
 use crate::world::WorldState;
 use control_loop::{ControlLoop, FrameClock};
-use running::{Running, Stopped, Wiring};
+use running::{Running, Start, Stopped, Wiring};
 use status::{Progress, Status};
 pub use summary::{McapSummary, RunSummary};
 
@@ -182,12 +182,14 @@ pub async fn run(
     opts: DaemonOptions,
     shutdown: CancellationToken,
 ) -> Result<RunSummary, DaemonError> {
-    let (mut world, first, pipeline, model) = prepare(&cfg, &opts)?;
+    let (mut world, start, pipeline, model) = prepare(&cfg, &opts)?;
     let DaemonOptions { input, duration, fg_hosts, hold, out_dir, mode, mcap, debug, live, .. } = opts;
     let (k, layout, clock) = (*pipeline.chain().pinhole(), pipeline.layout().clone(), FrameClock::of(&input));
     let stop = shutdown.child_token();
     let wiring = Wiring { input, fg_hosts, out_dir: out_dir.clone(), mcap, debug, live };
-    let mut running = Running::spawn(&cfg, wiring, &world, first, pipeline, model, &stop)?;
+    // A stage that cannot start ends the run; the ones already started stop.
+    let mut running =
+        Running::spawn(&cfg, wiring, &world, start, pipeline, model, &stop).inspect_err(|_| stop.cancel())?;
     let mut control = ControlLoop::new(
         k,
         layout,
@@ -211,13 +213,12 @@ pub async fn run(
     Ok(summarise(&world, &control, stopped, &out_dir))
 }
 
-/// The world at its start and its first snapshot, the vision's pipeline (its
-/// camera chain and marker layout, primed with the first true pose) and the
-/// camera's model.
+/// The world and how it starts, the vision's pipeline (its camera chain and
+/// marker layout, primed with the first true pose) and the camera's model.
 fn prepare(
     cfg: &Config,
     opts: &DaemonOptions,
-) -> Result<(ControlWorld, WorldState, Pipeline, CameraModel), DaemonError> {
+) -> Result<(ControlWorld, Start, Pipeline, CameraModel), DaemonError> {
     let setup = RunSetup { turbulence_seed: cfg.control.turbulence.seed, ..RunSetup::default() };
     let world = ControlWorld::new(&cfg.control, &cfg.world, &setup)?;
     let model = opts.model.clone().unwrap_or_else(CameraModel::nominal);
@@ -230,7 +231,8 @@ fn prepare(
     };
     let pipeline = Pipeline::with_chain(&cfg.vision, chain, layout, Some(truth_pose))
         .map_err(|e| markers_error(cfg, e))?;
-    Ok((world, first, pipeline, model))
+    let start = Start { snapshot: first, truth: CameraTruth { t_s: world.t_s(), cam_from_rcv: truth_pose } };
+    Ok((world, start, pipeline, model))
 }
 
 fn receptacle_in_receiver_m(cfg: &Config) -> Vector3<f64> {

@@ -19,7 +19,7 @@ use tokio_util::sync::CancellationToken;
 
 use super::stages::{self, Feed, FrameTap, StageCounters, VisionOut, VisionStage};
 use super::telemetry_writer::{self, TelemetryCounts, TelemetryFiles};
-use super::{DaemonError, FrameInput, true_cam_from_rcv};
+use super::{DaemonError, FrameInput};
 use crate::calibration::CameraModel;
 use crate::camera::FrameSource;
 use crate::camera::latest::Latest;
@@ -76,6 +76,13 @@ pub(super) struct Running {
     telemetry_writer: Stage<Result<TelemetryCounts, DaemonError>>,
 }
 
+/// The world as the run starts: the snapshot FlightGear is sent first and
+/// the true pose it shows, which the synthetic camera renders first.
+pub(super) struct Start {
+    pub(super) snapshot: WorldState,
+    pub(super) truth: CameraTruth,
+}
+
 /// What the stages returned when stopped.
 pub(super) struct Stopped {
     pub(super) counters: Arc<StageCounters>,
@@ -92,28 +99,23 @@ fn spawn_error(what: &str) -> impl FnOnce(std::io::Error) -> DaemonError + '_ {
 }
 
 impl Running {
-    /// Spawns every stage for `world` at its start (`first`, its snapshot),
-    /// each handed `stop`.
+    /// Spawns every stage for `world` at its `start`, each handed `stop`.
     pub(super) fn spawn(
         cfg: &Config,
         w: Wiring,
         world: &ControlWorld,
-        first: WorldState,
+        start: Start,
         pipeline: Pipeline,
         model: CameraModel,
         stop: &CancellationToken,
     ) -> Result<Self, DaemonError> {
         let files = TelemetryFiles::create(&w.out_dir, w.mcap.then_some(&model))?;
         let counters = Arc::new(StageCounters::default());
-        let receptacle_m = super::receptacle_in_receiver_m(cfg);
-        let (world_tx, world_rx) = watch::channel(first);
-        let (truth_tx, truth_rx) = watch::channel(CameraTruth {
-            t_s: world.t_s(),
-            cam_from_rcv: true_cam_from_rcv(&first, world, &receptacle_m),
-        });
+        let (world_tx, world_rx) = watch::channel(start.snapshot);
+        let (truth_tx, truth_rx) = watch::channel(start.truth);
         // One anchor for the MP packets and the view: the formation display
         // frame pins the tanker there, and the two must agree to the millimetre.
-        let anchor = first.tanker.position;
+        let anchor = start.snapshot.tanker.position;
         let hosts = if w.fg_hosts.is_empty() { cfg.flightgear.hosts.clone() } else { w.fg_hosts };
         let sender =
             tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, anchor, world_rx.clone(), stop.clone()));
