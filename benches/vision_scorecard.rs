@@ -22,9 +22,18 @@ use aar_hil::report::scorecard::{self, TABLE_HEADER};
 use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::DetectorMode;
 
-/// The whole approach and its thirds, m.
-const PARTS: [(f64, f64, &str); 4] =
-    [(31.0, 9.0, ""), (31.0, 24.0, ", 31 to 24 m"), (24.0, 16.0, ", 24 to 16 m"), (16.0, 9.0, ", 16 to 9 m")];
+/// The thirds of the approach, m.
+const THIRDS: [(f64, f64, &str); 3] =
+    [(31.0, 24.0, ", 31 to 24 m"), (24.0, 16.0, ", 24 to 16 m"), (16.0, 9.0, ", 16 to 9 m")];
+
+/// Prints the rows of `c`'s thirds, each an approach of `frames / 3` frames
+/// from fresh guesses.
+fn print_thirds(c: &scorecard::Condition, cfg: &VisionConfig, mode: &str, frames: usize, seeds: &[u64]) {
+    for (from_m, to_m, label) in THIRDS {
+        let s = scorecard::score_between(c, cfg, frames / 3, seeds, (from_m, to_m)).expect("scorecard run");
+        println!("{}", s.row(&format!("{}{label}", c.name), mode));
+    }
+}
 
 fn env_usize(name: &str, default: usize) -> usize {
     std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
@@ -57,10 +66,8 @@ fn main() {
             let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
             met[k] += usize::from(s.meets_bounds());
             println!("{}", s.row(c.name, mode.as_str()));
-            for (from_m, to_m, label) in PARTS.iter().skip(1).filter(|_| thirds) {
-                let s = scorecard::score_between(&c, &cfg, frames / 3, &seeds, (*from_m, *to_m))
-                    .expect("scorecard run");
-                println!("{}", s.row(&format!("{}{label}", c.name), mode.as_str()));
+            if thirds {
+                print_thirds(&c, &cfg, mode.as_str(), frames, &seeds);
             }
         }
     }
@@ -79,11 +86,9 @@ fn main() {
         if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
             continue;
         }
-        for (i, (from_m, to_m, label)) in PARTS.into_iter().enumerate() {
-            let n = if i == 0 { frames } else { frames / 3 };
-            let s = scorecard::score_between(&c, &cfg, n, &seeds, (from_m, to_m)).expect("scorecard run");
-            println!("{}", s.row(&format!("{}{label}", c.name), "chroma"));
-        }
+        let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
+        println!("{}", s.row(c.name, "chroma"));
+        print_thirds(&c, &cfg, "chroma", frames, &seeds);
     }
     println!("({:.0} s)", t1.elapsed().as_secs_f64());
 }
