@@ -20,8 +20,8 @@ use std::time::Instant;
 
 use aar_hil::batch::{PipelineEpisode, RenderPath, scene_for_run};
 use aar_hil::config::Config;
-use aar_hil::control::montecarlo::run_setup;
 use aar_hil::control::turbulence::TurbulenceLevel;
+use aar_hil::montecarlo::run_setup;
 use aar_hil::synthetic::camera::Scene;
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -19,11 +19,12 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use aar_hil::calibration::CameraModel;
+use aar_hil::calibration::Pinhole;
 use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::leds::{BgrView, LedDetector};
+use aar_hil::vision::pose::from_rodrigues;
 use aar_hil::vision::pose::glsdc::{self, GlsdcSettings};
 use aar_hil::vision::pose::lhm::{self, LhmSettings};
-use aar_hil::vision::pose::{Pinhole, from_rodrigues};
 use aar_hil::vision::{MarkerLayout, VisionConfig};
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Point2, Point3, UnitQuaternion, Vector3};

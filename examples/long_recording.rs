@@ -61,7 +61,7 @@ fn write(
     let scene = Scene { noise_sigma_dn, ..Scene::with_distractors() };
     let period = Duration::from_nanos(33_333_333);
     let cam = SyntheticCamera::new(&model, scene, Vec::new(), period, 7)?;
-    let mut rec = McapRecorder::create(out, Some(&model))?;
+    let mut rec = McapRecorder::create(out, Some(&model.camera_info()))?;
     let t0 = Instant::now();
     for (i, p) in poses.iter().enumerate() {
         let mut f = cam.render(i as u64, p)?;

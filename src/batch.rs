@@ -31,9 +31,9 @@ use nalgebra::{Isometry3, Vector3};
 use crate::calibration::CameraModel;
 use crate::camera::{Frame, PixelFormat};
 use crate::config::Config;
+use crate::control::appearance_draw::AppearanceDraw;
 use crate::control::episode::{RunOutcome, VisionStats};
 use crate::control::measurement::RelativePoseMeasurement;
-use crate::control::montecarlo::appearance::AppearanceDraw;
 use crate::control::noise::sub_seed;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
 use crate::flightgear::camera_pose;
@@ -234,7 +234,7 @@ pub fn scene_for_run(cfg: &Config, scene: &Scene, run_seed: u64) -> (Scene, Appe
 }
 
 /// A Monte Carlo member with the pipeline in the loop (a
-/// [`crate::control::montecarlo::Runner`]).
+/// [`crate::montecarlo::Runner`]).
 pub fn pipeline_run(
     cfg: &Config,
     setup: &RunSetup,
@@ -254,7 +254,7 @@ pub fn pipeline_run(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::montecarlo::appearance::AppearanceDistribution;
+    use crate::control::appearance_draw::AppearanceDistribution;
 
     #[test]
     fn a_run_sees_the_look_it_draws() {

@@ -21,8 +21,10 @@
 //! - [`calibration`]: camera model and files, chessboard calibration, undistortion, screen homography.
 //! - [`config`]: the typed config tree, validated once at load.
 //! - [`geometry`]: WGS84/ECEF and aircraft attitude in FlightGear's convention.
+//! - [`receiver`]: what the receiver shows the camera: its LEDs, its painted marking, the nominal view.
 //! - [`world`]: the world snapshot (tanker, receiver, boom) every stage reads.
-//! - [`control`]: turbulence, boom, stationkeeping, the docking scenario and Monte Carlo.
+//! - [`control`]: turbulence, boom, stationkeeping, the docking scenario, one run to its end.
+//! - [`montecarlo`]: campaigns of runs in parallel over the whole config, in shards that merge.
 //! - [`flightgear`]: the MP wire format, the property table and the sender task.
 //! - [`daemon`]: the closed loop (source, vision, control, FlightGear) that `sim` and `run` drive.
 //! - [`emulator`]: the rig's camera emulated over GigE Vision, filming an X display (`screen-camera`, `show-pattern`).
@@ -51,7 +53,9 @@ pub mod flightgear;
 pub mod geometry;
 pub mod json_line;
 pub mod live;
+pub mod montecarlo;
 pub mod notify;
+pub mod receiver;
 pub mod replay;
 pub mod report;
 pub mod run_dir;

@@ -1,5 +1,7 @@
 //! The operator's live view: a Foxglove WebSocket server (protocol
-//! `foxglove.websocket.v1`) fed while the loop runs (`--foxglove`).
+//! `foxglove.websocket.v1`) fed while the loop runs (`--foxglove`), and the
+//! same channels recorded with the telemetry records into `telemetry.mcap`
+//! (`--mcap`, [`mcap_log`]).
 //!
 //! ```text
 //!  vision thread ──try_send LiveImage (at --foxglove-image-rate)──┐
@@ -18,9 +20,11 @@
 //!
 //! The channels and their frames are listed in `docs/foxglove.md`. The
 //! parts: [`messages`] (our measurements as the `foxglove.*` messages),
-//! [`jpeg`] (the frame as JPEG through OpenCV) and [`server`] (the thread).
+//! [`jpeg`] (the frame as JPEG through OpenCV), [`server`] (the thread) and
+//! [`mcap_log`] (the file).
 
 pub mod jpeg;
+pub mod mcap_log;
 pub mod messages;
 pub mod server;
 pub mod topics;

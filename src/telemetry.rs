@@ -8,9 +8,12 @@
 //! The first ten columns are the measurement itself, in the order the replay
 //! interface promises: `frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz`
 //! (`cam_from_rcv`: translation in metres, rotation as a Rodrigues vector).
-//! [`mcap_log`] writes the same records as JSON into MCAP, with the frames.
+//! [`record_schema`] describes the same record as JSON for MCAP readers;
+//! `crate::live::mcap_log` writes the records that way, with the frames.
 
-pub mod mcap_log;
+pub mod record_schema;
+
+pub use record_schema::{RECORD_SCHEMA_NAME, record_schema};
 
 use std::fmt::Write as _;
 use std::io::{self, Write};

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use aar_hil::config::Config;
-use aar_hil::control::montecarlo::{self, MonteCarloOptions};
 use aar_hil::control::turbulence::TurbulenceLevel;
+use aar_hil::montecarlo::{self, MonteCarloOptions};
 
 fn shipped_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml")

@@ -18,7 +18,7 @@ fn shipped() -> Config {
 }
 
 fn run(cfg: &Config, setup: &RunSetup) -> Episode {
-    let mut ep = Episode::new(cfg, setup, 1).unwrap();
+    let mut ep = Episode::new(&cfg.control, &cfg.world, setup, 1).unwrap();
     ep.run_to_end(cfg.control.scenario.timeout_s);
     ep
 }
@@ -63,7 +63,7 @@ fn without_measurement_nothing_advances_and_the_tanker_holds() {
 fn losing_the_measurement_stops_docking_and_aborts() {
     let mut cfg = shipped();
     cfg.control.turbulence.level = TurbulenceLevel::None;
-    let mut ep = Episode::new(&cfg, &RunSetup::default(), 1).unwrap();
+    let mut ep = Episode::new(&cfg.control, &cfg.world, &RunSetup::default(), 1).unwrap();
     while ep.world.scenario().phase() != Phase::BoomRelease {
         ep.step();
     }
@@ -97,8 +97,13 @@ fn apf_stationkeeping_from_offset_starts() {
     cfg.control.scenario.boom_release_distance_m = 1.0;
     for offset in [Vector3::new(-5.0, 5.0, 5.0), Vector3::new(5.0, -5.0, -5.0), Vector3::new(-4.0, 0.0, -5.0)]
     {
-        let mut ep =
-            Episode::new(&cfg, &RunSetup { turbulence_seed: 0, initial_offset_m: offset }, 1).unwrap();
+        let mut ep = Episode::new(
+            &cfg.control,
+            &cfg.world,
+            &RunSetup { turbulence_seed: 0, initial_offset_m: offset },
+            1,
+        )
+        .unwrap();
         let station = cfg.control.docking_point_m();
         let mut closest_along = f64::INFINITY;
         while ep.world.t_s() < 60.0 {

@@ -8,8 +8,8 @@ use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use aar_hil::camera::recorder::{CAMERA_INFO_TOPIC, IMAGE_TOPIC};
+use aar_hil::live::mcap_log::TELEMETRY_TOPIC;
 use aar_hil::telemetry::Table;
-use aar_hil::telemetry::mcap_log::TELEMETRY_TOPIC;
 
 /// Messages per topic of a complete MCAP file, and the first telemetry
 /// record with a true pose.

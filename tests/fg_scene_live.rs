@@ -65,9 +65,10 @@ fn committed_receiver_aircraft_matches_the_config() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let cfg = load_config();
-    let mut files = ReceiverScene::from_config(&cfg).unwrap().files();
+    let layout = cfg.vision.layout(None).unwrap();
+    let mut files = ReceiverScene::new(&layout, cfg.control.scenario.receptacle_in_receiver_m).files();
     assert_eq!(cfg.flightgear.tanker.model, TankerScene::model_path());
-    files.extend(TankerScene::from_config(&cfg).unwrap().files());
+    files.extend(TankerScene::for_boom(&cfg.control.boom).unwrap().files());
     assert_eq!(files.len(), 3);
     for (rel, _) in files {
         let fresh = std::fs::read_to_string(dir.path().join(&rel)).unwrap();
@@ -234,7 +235,7 @@ struct Formation {
 impl Formation {
     fn at_start(cfg: &Config) -> Formation {
         let setup = RunSetup { turbulence_seed: 1, initial_offset_m: Vector3::zeros() };
-        let world = Episode::new(cfg, &setup, 1).unwrap().world.snapshot(true);
+        let world = Episode::new(&cfg.control, &cfg.world, &setup, 1).unwrap().world.snapshot(true);
         Formation {
             world,
             anchor: world.tanker.position,

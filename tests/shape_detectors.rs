@@ -12,9 +12,10 @@
 use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
+use aar_hil::calibration::Pinhole;
 use aar_hil::camera::Frame;
+use aar_hil::receiver::viewing::nominal_cam_from_rcv;
 use aar_hil::synthetic::camera::{Scene, SyntheticCamera};
-use aar_hil::vision::pose::{Pinhole, nominal_cam_from_rcv};
 use aar_hil::vision::shape_template::Template;
 use aar_hil::vision::{MarkerDetector, MarkerLayout, Measurement, Pipeline, TrackStatus, VisionConfig};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -163,7 +164,7 @@ fn the_snake_converges_from_a_contour_ten_percent_too_large() {
     // The best a snake can do: the rectangle enclosing the true outline
     // (the perspective makes the outline a trapezoid, not a rectangle).
     let k = Pinhole::of(&CameraModel::nominal());
-    let outline: Vec<_> = aar_hil::vision::marking::marker_points_m()
+    let outline: Vec<_> = aar_hil::receiver::marking::marker_points_m()
         .iter()
         .map(|p| k.project(&(truth * p)).unwrap())
         .collect();

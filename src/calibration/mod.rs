@@ -2,7 +2,8 @@
 //! how images and points are undistorted.
 //!
 //! - [`model`]: the pinhole model with Brown-Conrady distortion (OpenCV's
-//!   k1, k2, p1, p2, k3), projection and point undistortion.
+//!   k1, k2, p1, p2, k3), projection and point undistortion; its ideal
+//!   pinhole part, which the pose solvers and renderers project with.
 //! - [`model_file`]: the model on disk, as OpenCV FileStorage (YAML, XML or
 //!   JSON) or ROS `camera_info` YAML.
 //! - [`chessboard`]: the calibration target and its corner detector.
@@ -19,6 +20,6 @@ pub mod model_file;
 pub mod screen;
 pub mod undistort;
 
-pub use model::CameraModel;
+pub use model::{CameraModel, Pinhole};
 pub use model_file::{ModelFileError, ModelFormat, StoredModel};
 pub use undistort::Undistorter;

@@ -8,7 +8,9 @@
 //!
 //! Camera axes are OpenCV's: x right, y down, z forward.
 
-use nalgebra::{Point2, Point3};
+use nalgebra::{Point2, Point3, Vector3};
+
+use crate::camera::ros2::CameraInfo;
 
 /// Intrinsics and distortion of one camera at one image size.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,6 +37,18 @@ impl CameraModel {
     #[must_use]
     pub fn hfov_deg(&self) -> f64 {
         2.0 * (f64::from(self.width) / (2.0 * self.fx)).atan().to_degrees()
+    }
+
+    /// The model as a ROS `CameraInfo` message carries it (K and
+    /// `plumb_bob` distortion), for recordings.
+    #[must_use]
+    pub fn camera_info(&self) -> CameraInfo {
+        CameraInfo {
+            width: self.width,
+            height: self.height,
+            k: [self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0],
+            d: self.dist,
+        }
     }
 
     /// An undistorted camera with a given horizontal field of view, centred
@@ -106,6 +120,37 @@ impl CameraModel {
     pub fn undistort_pixel(&self, px: Point2<f64>) -> Point2<f64> {
         let n = self.undistort_to_normalised(px);
         Point2::new(self.fx * n.x + self.cx, self.fy * n.y + self.cy)
+    }
+}
+
+/// The ideal pinhole part of a camera model (no distortion), pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pinhole {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+impl Pinhole {
+    /// The intrinsics of a camera model, without its distortion.
+    #[must_use]
+    pub fn of(model: &CameraModel) -> Self {
+        Self { fx: model.fx, fy: model.fy, cx: model.cx, cy: model.cy }
+    }
+
+    /// Projects camera-frame metres to pixels; `None` at or behind the camera.
+    #[must_use]
+    pub fn project(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
+        (p_cam.z > 1e-6).then(|| {
+            Point2::new(self.fx * p_cam.x / p_cam.z + self.cx, self.fy * p_cam.y / p_cam.z + self.cy)
+        })
+    }
+
+    /// The normalised image ray (x', y', 1) of a pixel.
+    #[must_use]
+    pub fn ray(&self, px: &Point2<f64>) -> Vector3<f64> {
+        Vector3::new((px.x - self.cx) / self.fx, (px.y - self.cy) / self.fy, 1.0)
     }
 }
 

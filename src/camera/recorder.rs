@@ -36,7 +36,6 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tracing::{info, warn};
 
 use super::{CameraError, Frame, FrameSource, ros2};
-use crate::calibration::model::CameraModel;
 
 /// The image topic of our recordings (and the replay default).
 pub const IMAGE_TOPIC: &str = "/camera/image";
@@ -96,14 +95,14 @@ pub fn write_options() -> mcap::WriteOptions {
 #[derive(Debug, Clone)]
 pub struct CameraChannels {
     image: u16,
-    info: Option<(u16, CameraModel)>,
+    info: Option<(u16, ros2::CameraInfo)>,
 }
 
 impl CameraChannels {
     /// Adds the schemas and channels to `writer`.
     pub fn add<W: std::io::Write + std::io::Seek>(
         writer: &mut mcap::Writer<W>,
-        model: Option<&CameraModel>,
+        info: Option<&ros2::CameraInfo>,
     ) -> Result<Self, mcap::McapError> {
         let no_metadata = BTreeMap::new();
         let schema = writer.add_schema(
@@ -112,7 +111,7 @@ impl CameraChannels {
             ros2::image_schema().as_bytes(),
         )?;
         let image = writer.add_channel(schema, IMAGE_TOPIC, ros2::MESSAGE_ENCODING, &no_metadata)?;
-        let info = match model {
+        let info = match info {
             Some(m) => {
                 let schema = writer.add_schema(
                     ros2::CAMERA_INFO_SCHEMA_NAME,
@@ -145,8 +144,8 @@ impl CameraChannels {
             publish_time: log_time,
         };
         writer.write_to_known_channel(&header, &ros2::encode_image(frame, FRAME_ID))?;
-        if let Some((ch, model)) = &self.info {
-            let info = ros2::encode_camera_info(model, frame.stamp_ns, FRAME_ID);
+        if let Some((ch, camera_info)) = &self.info {
+            let info = ros2::encode_camera_info(camera_info, frame.stamp_ns, FRAME_ID);
             writer
                 .write_to_known_channel(&mcap::records::MessageHeader { channel_id: *ch, ..header }, &info)?;
         }
@@ -163,13 +162,13 @@ pub struct McapRecorder {
 }
 
 impl McapRecorder {
-    /// Creates (or truncates) `path`. `model` adds the camera info channel.
-    pub fn create(path: &Path, model: Option<&CameraModel>) -> Result<Self, RecordError> {
+    /// Creates (or truncates) `path`. `info` adds the camera info channel.
+    pub fn create(path: &Path, info: Option<&ros2::CameraInfo>) -> Result<Self, RecordError> {
         let create = |source| RecordError::Create { path: path.to_path_buf(), source };
         let mcap_err = |e: mcap::McapError| create(std::io::Error::other(e.to_string()));
         let file = File::create(path).map_err(create)?;
         let mut writer = write_options().create(BufWriter::with_capacity(1 << 20, file)).map_err(mcap_err)?;
-        let channels = CameraChannels::add(&mut writer, model).map_err(mcap_err)?;
+        let channels = CameraChannels::add(&mut writer, info).map_err(mcap_err)?;
         Ok(Self { path: path.to_path_buf(), writer, channels, frames: 0 })
     }
 

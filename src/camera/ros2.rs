@@ -9,7 +9,6 @@
 //! length including the terminating NUL, then the bytes and the NUL;
 //! sequences a `u32` count, then the elements.
 
-use crate::calibration::model::CameraModel;
 use crate::camera::{Frame, PixelFormat};
 
 /// The MCAP schema name and encoding of an image message.
@@ -263,22 +262,34 @@ impl ImageMsg<'_> {
     }
 }
 
-/// Encodes a camera model as a CDR `sensor_msgs/msg/CameraInfo` (`plumb_bob`
-/// distortion: k1, k2, p1, p2, k3, which is OpenCV's order too).
+/// What a `sensor_msgs/msg/CameraInfo` says of a monocular camera: the
+/// image size, the intrinsic matrix K (row-major, pixels) and the
+/// `plumb_bob` distortion k1, k2, p1, p2, k3 (OpenCV's order too). The
+/// calibration module makes one from its camera model; the recorder only
+/// carries it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraInfo {
+    pub width: u32,
+    pub height: u32,
+    pub k: [f64; 9],
+    pub d: [f64; 5],
+}
+
+/// Encodes a camera's info as a CDR `sensor_msgs/msg/CameraInfo`.
 #[must_use]
-pub fn encode_camera_info(model: &CameraModel, stamp_ns: u64, frame_id: &str) -> Vec<u8> {
+pub fn encode_camera_info(info: &CameraInfo, stamp_ns: u64, frame_id: &str) -> Vec<u8> {
     let mut w = CdrWriter::with_capacity(512);
     w.header(stamp_ns, frame_id);
-    w.u32(model.height);
-    w.u32(model.width);
+    w.u32(info.height);
+    w.u32(info.width);
     w.string("plumb_bob");
-    w.u32(model.dist.len() as u32);
-    model.dist.iter().for_each(|&d| w.f64(d));
-    let k = [model.fx, 0.0, model.cx, 0.0, model.fy, model.cy, 0.0, 0.0, 1.0];
-    k.iter().for_each(|&v| w.f64(v));
+    w.u32(info.d.len() as u32);
+    info.d.iter().for_each(|&d| w.f64(d));
+    info.k.iter().for_each(|&v| w.f64(v));
     [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0].iter().for_each(|&v| w.f64(v));
     // Monocular: P is K with a zero fourth column.
-    let p = [model.fx, 0.0, model.cx, 0.0, 0.0, model.fy, model.cy, 0.0, 0.0, 0.0, 1.0, 0.0];
+    let k = &info.k;
+    let p = [k[0], k[1], k[2], 0.0, k[3], k[4], k[5], 0.0, k[6], k[7], k[8], 0.0];
     p.iter().for_each(|&v| w.f64(v));
     w.u32(0); // binning_x: 0 = none
     w.u32(0);
@@ -348,13 +359,14 @@ mod tests {
 
     #[test]
     fn camera_info_has_k_at_the_aligned_offset() {
-        let m = CameraModel::from_hfov(700, 540, 40.0);
-        let b = encode_camera_info(&m, 0, "camera");
+        let fx = 961.7;
+        let k = [fx, 0.0, 349.5, 0.0, fx, 269.5, 0.0, 0.0, 1.0];
+        let b = encode_camera_info(&CameraInfo { width: 700, height: 540, k, d: [0.0; 5] }, 0, "camera");
         // header 4+4+4+7 → 19, pad to 20: height, width; "plumb_bob\0" len at 28.
         assert_eq!(&b[4 + 28..4 + 32], &10u32.to_le_bytes());
         // d count at 42 → pad to 44, 5 doubles at 48 (8-aligned), k at 88.
         assert_eq!(&b[4 + 44..4 + 48], &5u32.to_le_bytes());
-        assert_eq!(&b[4 + 88..4 + 96], &m.fx.to_le_bytes());
+        assert_eq!(&b[4 + 88..4 + 96], &fx.to_le_bytes());
         assert!(camera_info_schema().contains("MSG: sensor_msgs/RegionOfInterest"));
     }
 }

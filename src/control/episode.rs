@@ -2,13 +2,13 @@
 //! stepped until the scenario ends. `sim` steps it in real time, Monte Carlo
 //! as fast as it can.
 
-use super::PoseSource;
 use super::measurement::RelativePoseMeasurement;
 use super::noise::sub_seed;
 use super::scenario::Phase;
 use super::vision_model::VisionModel;
 use super::world::{ControlWorld, RunSetup, WorldError};
-use crate::config::Config;
+use super::{ControlConfig, PoseSource};
+use crate::world::WorldConfig;
 
 /// Where the measurements come from.
 #[derive(Debug, Clone)]
@@ -74,7 +74,7 @@ pub struct VisionStats {
     /// position over the tracked frames, m.
     pub worst_error_m: f64,
     /// The camera's look drawn for the run.
-    pub appearance: Option<super::montecarlo::appearance::AppearanceDraw>,
+    pub appearance: Option<super::appearance_draw::AppearanceDraw>,
 }
 
 /// A world and its measurement source.
@@ -87,13 +87,17 @@ pub struct Episode {
 impl Episode {
     /// Builds a run. `seed` derives the vision noise stream; the turbulence
     /// seed is in `setup`.
-    pub fn new(cfg: &Config, setup: &RunSetup, seed: u64) -> Result<Self, WorldError> {
-        let world = ControlWorld::new(&cfg.control, &cfg.world, setup)?;
-        let source = match cfg.control.pose_source {
-            PoseSource::Measured => MeasurementSource::Model(Box::new(VisionModel::new(
-                &cfg.control.vision_model,
-                sub_seed(seed, 3),
-            ))),
+    pub fn new(
+        control: &ControlConfig,
+        world: &WorldConfig,
+        setup: &RunSetup,
+        seed: u64,
+    ) -> Result<Self, WorldError> {
+        let world = ControlWorld::new(control, world, setup)?;
+        let source = match control.pose_source {
+            PoseSource::Measured => {
+                MeasurementSource::Model(Box::new(VisionModel::new(&control.vision_model, sub_seed(seed, 3))))
+            }
             PoseSource::True => MeasurementSource::Truth,
         };
         Ok(Self { world, source })

@@ -14,10 +14,11 @@
 //! - [`scenario`]: docking geometry and the state machine.
 //! - [`world`]: the simulated world that ties them together, stepped at `dt_s`.
 //! - [`episode`]: one docking run with its measurement source, to the end.
-//! - [`montecarlo`]: many runs in parallel, with statistics.
+//! - [`appearance_draw`]: the camera's look drawn per Monte Carlo run (`[control.montecarlo.appearance]`).
 //! - [`noise`]: the seeded Gaussian streams.
 
 pub mod aircraft;
+pub mod appearance_draw;
 pub mod boom;
 pub mod boom_control;
 pub mod episode;
@@ -25,7 +26,6 @@ pub mod estimator;
 pub mod lqr;
 pub mod margins;
 pub mod measurement;
-pub mod montecarlo;
 pub mod noise;
 pub mod scenario;
 pub mod stationkeeping;
@@ -58,7 +58,7 @@ pub struct MonteCarloConfig {
     /// `[control.montecarlo.appearance]`: the camera's look drawn per run
     /// with the pipeline in the loop (none drawn when absent).
     #[serde(default)]
-    pub appearance: montecarlo::appearance::AppearanceDistribution,
+    pub appearance: appearance_draw::AppearanceDistribution,
 }
 
 /// `[control]`: everything the simulated world needs beyond `[world]`.

@@ -11,12 +11,12 @@ use nalgebra::{Isometry3, Point3};
 use super::FrameInput;
 use super::latency::LatencyHistogram;
 use super::stages::VisionOut;
+use crate::calibration::Pinhole;
 use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::world::ControlWorld;
 use crate::live::LiveState;
 use crate::synthetic::world_view::CameraTruth;
 use crate::telemetry::FrameRecord;
-use crate::vision::pose::Pinhole;
 use crate::vision::{MarkerLayout, TrackStatus};
 
 /// A pose as the telemetry's six numbers: translation (m), Rodrigues vector (rad).

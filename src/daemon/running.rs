@@ -27,11 +27,11 @@ use crate::config::Config;
 use crate::control::world::ControlWorld;
 use crate::flightgear::sender::{self, SenderError, SenderStats};
 use crate::flightgear::view;
+use crate::live::mcap_log::McapCounts;
 use crate::live::{LiveCounts, LiveServer, LiveState, StateTap};
 use crate::stage::Stage;
 use crate::synthetic::camera::Scene;
 use crate::synthetic::world_view::{CameraTruth, WorldView};
-use crate::telemetry::mcap_log::McapCounts;
 use crate::vision::{Pipeline, VisionError};
 use crate::world::WorldState;
 

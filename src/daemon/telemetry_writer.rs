@@ -14,10 +14,10 @@ use std::sync::mpsc::Receiver;
 
 use super::DaemonError;
 use crate::calibration::CameraModel;
+use crate::live::mcap_log::{McapCounts, TelemetryMcap};
 use crate::live::{LiveImage, LiveState};
 use crate::stage::Stage;
 use crate::telemetry::CsvWriter;
-use crate::telemetry::mcap_log::{McapCounts, TelemetryMcap};
 
 /// Camera frames the MCAP writer may lag behind the vision: one second at
 /// 30 frames/s (30 frames of 700x540 BGR are 34 MB, of the Manta's 1292x964

@@ -27,8 +27,7 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::Vector3;
 
-use crate::config::Config;
-use crate::vision::{MarkerLayout, VisionError};
+use crate::vision::MarkerLayout;
 
 /// The F-16 model Debian's FlightGear data ships (FG_ROOT-relative).
 pub const F16_MODEL: &str = "AI/Aircraft/f16/Models/f-16.xml";
@@ -48,8 +47,6 @@ pub const AIRCRAFT_NAME: &str = "aar-receiver";
 /// Why the receiver aircraft could not be generated.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("marker layout: {0}")]
-    Markers(#[from] VisionError),
     #[error("{path}: {source}")]
     Write {
         path: PathBuf,
@@ -105,21 +102,18 @@ fn model_to_ac(p: &Vector3<f64>) -> Vector3<f64> {
 }
 
 impl ReceiverScene {
-    /// The scene of a config: the LED layout of `[vision]` (its
-    /// `markers_csv`, else its inline list, else the shipped default, as
-    /// `replay` reads it) and `[control.scenario] receptacle_in_receiver_m`.
-    pub fn from_config(cfg: &Config) -> Result<Self, SceneError> {
-        let layout = match &cfg.vision.markers_csv {
-            Some(p) => MarkerLayout::load_csv(p)?,
-            None => cfg.vision.markers_m.as_deref().map(MarkerLayout::from_rows).unwrap_or_default(),
-        };
-        Ok(Self {
+    /// The scene of the vision's LED layout (a config's is
+    /// `VisionConfig::layout`, as `replay` reads it) with the receptacle at
+    /// `receptacle_in_receiver_m` (`[control.scenario]`), receiver body metres.
+    #[must_use]
+    pub fn new(layout: &MarkerLayout, receptacle_in_receiver_m: [f64; 3]) -> Self {
+        Self {
             leds_marker_m: layout.leds_m.iter().map(|p| p.coords).collect(),
-            receptacle_body_m: Vector3::from(cfg.control.scenario.receptacle_in_receiver_m),
+            receptacle_body_m: Vector3::from(receptacle_in_receiver_m),
             led_radius_m: LED_RADIUS_M,
             receptacle_radius_m: RECEPTACLE_RADIUS_M,
             base_model: F16_MODEL.to_string(),
-        })
+        }
     }
 
     /// The files of the aircraft directory, relative to it, with their text.

@@ -24,11 +24,11 @@
 //!
 //! The drawing can only follow the simulation if both have the same boom:
 //! the config's pivot and retracted length must be the model's (measured
-//! from `KC135.ac`, below); [`TankerScene::from_config`] refuses otherwise.
+//! from `KC135.ac`, below); [`TankerScene::for_boom`] refuses otherwise.
 
 use nalgebra::Vector3;
 
-use crate::config::Config;
+use crate::control::boom::BoomConfig;
 
 /// The KC-135 geometry Debian's FlightGear data ships (FG_ROOT-relative).
 pub const KC135_AC: &str = "Models/Geometry/KC135/KC135.ac";
@@ -69,15 +69,14 @@ pub enum TankerSceneError {
 /// The tanker wrapper model for a config.
 #[derive(Debug, Clone)]
 pub struct TankerScene {
-    // Only `from_config` makes one: the drawn boom is the model's, so there
+    // Only `for_boom` makes one: the drawn boom is the model's, so there
     // is nothing to choose once the config has been checked against it.
     _checked: (),
 }
 
 impl TankerScene {
-    /// The scene of a config whose boom is the KC-135 model's.
-    pub fn from_config(cfg: &Config) -> Result<Self, TankerSceneError> {
-        let boom = &cfg.control.boom;
+    /// The scene of a `[control.boom]` whose geometry is the KC-135 model's.
+    pub fn for_boom(boom: &BoomConfig) -> Result<Self, TankerSceneError> {
         let pivot = Vector3::from(boom.pivot_in_tanker_m);
         let model = Vector3::from(MODEL_PIVOT_BODY_M);
         if (pivot - model).norm() > GEOMETRY_TOLERANCE_M {

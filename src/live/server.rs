@@ -30,7 +30,7 @@ use super::{
 use crate::calibration::CameraModel;
 use crate::camera::recorder::wall_clock_ns_at;
 use crate::stage::Stage;
-use crate::telemetry::mcap_log::{RECORD_SCHEMA_NAME, record_schema};
+use crate::telemetry::{RECORD_SCHEMA_NAME, record_schema};
 
 /// How long the end of a run waits for the server to close its clients.
 /// A client that stopped reading never lets its connection drain, so the

@@ -19,8 +19,9 @@ use std::time::Duration;
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 use crate::calibration::CameraModel;
+use crate::calibration::Pinhole;
+use crate::receiver::viewing::nominal_cam_from_rcv;
 use crate::synthetic::camera::{Scene, SyntheticCamera};
-use crate::vision::pose::{Pinhole, nominal_cam_from_rcv};
 use crate::vision::{MarkerDetector, MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 
 /// The ranges of the frames, m: the approach's far end, middle and near end.

@@ -44,10 +44,11 @@ use opencv::prelude::*;
 use super::appearance::{Appearance, LedProfile, SensorNoise};
 use super::noise_bank::NoiseBank;
 use crate::calibration::CameraModel;
+use crate::calibration::Pinhole;
 use crate::camera::{CameraError, Frame, FrameSource, PixelFormat};
-use crate::vision::markers::MarkerLayout;
-use crate::vision::marking;
-use crate::vision::pose::{Pinhole, nominal_cam_from_rcv};
+use crate::receiver::leds::DEFAULT_LEDS_M;
+use crate::receiver::marking;
+use crate::receiver::viewing::nominal_cam_from_rcv;
 
 /// What to draw.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,7 +77,7 @@ pub struct Scene {
 impl Default for Scene {
     fn default() -> Self {
         Self {
-            leds_m: MarkerLayout::default().leds_m,
+            leds_m: DEFAULT_LEDS_M.iter().map(|&[x, y, z]| Point3::new(x, y, z)).collect(),
             led_radius_m: 0.06,
             led_glow_dn: 40.0,
             led_bloom_dn: 300.0,
@@ -401,7 +402,7 @@ impl SyntheticCamera {
             .paint_to_led
             .and_then(|i| self.scene.leds_m.get(i))
             .map_or(marking::FORE_M, |p| p.y.max(marking::FORE_M));
-        // The one model of it the shape detectors also use (`vision::marking`).
+        // The one model of it the shape detectors also use (`receiver::marking`).
         let paint: Vec<_> = marking::corners_m(front).iter().map(|p| to_cam(p.x, p.y, p.z)).collect();
         self.fill(img, dirty, &paint, Scalar::all(marking::PAINT_DN), false)?;
         let slot: Vec<_> = marking::slot_corners_m().iter().map(|p| to_cam(p.x, p.y, p.z)).collect();

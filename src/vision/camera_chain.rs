@@ -35,8 +35,8 @@
 use nalgebra::{Point2, Point3, Vector3};
 
 use crate::calibration::CameraModel;
+use crate::calibration::Pinhole;
 use crate::calibration::screen::{ScreenHomography, camera_raw_from_screen_px};
-use crate::vision::pose::Pinhole;
 
 /// The monitor a physical camera films: where its pixels appear in the
 /// camera, and the virtual camera FlightGear draws them with.

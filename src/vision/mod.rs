@@ -11,11 +11,12 @@
 //!   acquisition, tracking, hold and loss.
 //! - [`camera_chain`]: raw frame pixels to the measuring camera's ideal pixels,
 //!   through the screen a rig's camera films.
-//! - [`markers`]: the LED layout (receiver marker frame, metres).
+//! - [`markers`]: the LED layout (receiver marker frame, metres), by default
+//!   the receiver's shipped LEDs (`crate::receiver`).
 //! - [`config`]: the `[vision]` config section.
-//! - [`marking`], [`shape_config`], [`shape_template`], [`shape_features`],
+//! - [`shape_config`], [`shape_template`], [`shape_features`],
 //!   [`snake`], [`shape_tracker`]: the other marker detectors, on the white
-//!   receptacle marking: SIFT/ORB matching of a template and a greedy active
+//!   receptacle marking (`crate::receiver::marking`): SIFT/ORB matching of a template and a greedy active
 //!   contour (`[vision] marker_detector`, `docs/shape-detectors.md`).
 //!
 //! Conventions: pixel centres are integers (OpenCV's: pixel `i` covers
@@ -27,7 +28,6 @@ pub mod config;
 pub mod debug;
 pub mod leds;
 pub mod markers;
-pub mod marking;
 pub mod matching;
 pub mod measurement;
 pub mod pipeline;

@@ -44,13 +44,14 @@ use super::config::DetectorMode;
 use super::leds::{BgrView, Blob, ChromaStats, LedDetector};
 use super::matching::match_gated;
 use super::measurement::{MarkerPoint, Measurement, TrackStatus};
+use super::pose::from_rodrigues;
 use super::pose::glsdc::{self, GlsdcSettings};
 use super::pose::lhm::{self, LhmSettings};
-use super::pose::{from_rodrigues, nominal_cam_from_rcv};
 use super::saliency::{Plane, Saliency};
 use super::{CvContext, MarkerLayout, VisionConfig, VisionError};
 use crate::calibration::CameraModel;
 use crate::camera::{Frame, PixelFormat};
+use crate::receiver::viewing::nominal_cam_from_rcv;
 
 /// The largest change of range, as a fraction of the last range, that a
 /// pose tracked from fewer than `acquire_min_leds` LEDs may show. The last

@@ -16,10 +16,11 @@ use opencv::imgcodecs;
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::marking;
-use super::pose::{Pinhole, nominal_cam_from_rcv};
 use super::{CvContext, VisionError};
 use crate::calibration::CameraModel;
+use crate::calibration::Pinhole;
+use crate::receiver::marking;
+use crate::receiver::viewing::nominal_cam_from_rcv;
 use crate::synthetic::camera::{Scene, SyntheticCamera};
 
 /// The range the template is rendered at, m: mid-approach, where the

@@ -25,7 +25,6 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::camera_chain::CameraChain;
-use super::marking;
 use super::measurement::{MarkerPoint, Measurement, TrackStatus};
 use super::pose::glsdc::{self, GlsdcSettings};
 use super::shape_config::{MarkerDetector, ShapeConfig, SnakeInit};
@@ -34,6 +33,7 @@ use super::shape_template::{Template, quad_size_px, region_around};
 use super::snake::{self, EdgeMap, SnakeSettings};
 use super::{CvContext, VisionConfig, VisionError};
 use crate::camera::Frame;
+use crate::receiver::marking;
 
 /// How the marking is found in the region.
 enum Method {

@@ -15,14 +15,13 @@ pub(crate) struct FgSceneArgs {
 }
 
 pub(crate) fn run_fg_scene(args: FgSceneArgs) -> Result<(), CliError> {
-    use aar_hil::flightgear::scene::{self, ReceiverScene, SceneError};
+    use aar_hil::flightgear::scene::{self, ReceiverScene};
     use aar_hil::flightgear::tanker_scene::TankerScene;
     let cfg = load(&args.config)?;
-    let mut files = ReceiverScene::from_config(&cfg)
-        .map_err(|e| CliError::bad_if(matches!(e, SceneError::Markers(_)), e))?
-        .files();
+    let layout = cfg.vision.layout(None).map_err(|e| CliError::bad(format!("marker layout: {e}")))?;
+    let mut files = ReceiverScene::new(&layout, cfg.control.scenario.receptacle_in_receiver_m).files();
     if cfg.flightgear.tanker.model == TankerScene::model_path() {
-        let tanker = TankerScene::from_config(&cfg)
+        let tanker = TankerScene::for_boom(&cfg.control.boom)
             .map_err(|e| CliError::bad(format!("{}: {e}", args.config.display())))?;
         files.extend(tanker.files());
     }

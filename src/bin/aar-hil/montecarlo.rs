@@ -1,7 +1,7 @@
 //! `aar-hil montecarlo` and `margins`.
 
-use aar_hil::control::montecarlo::shard::Shard;
 use aar_hil::control::world::RunSetup;
+use aar_hil::montecarlo::shard::Shard;
 use aar_hil::synthetic::camera::Scene;
 
 use super::*;
@@ -77,7 +77,7 @@ pub(crate) struct MarginsArgs {
 }
 
 pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> Result<(), CliError> {
-    use aar_hil::control::montecarlo::{self, Campaign, MonteCarloOptions, RunRow};
+    use aar_hil::montecarlo::{self, Campaign, MonteCarloOptions, RunRow};
     if let Some(MonteCarloAction::Merge { files }) = &args.action {
         return run_merge(files);
     }
@@ -148,7 +148,7 @@ pub(crate) fn run_montecarlo(args: MonteCarloArgs) -> Result<(), CliError> {
 /// A shard file that is missing, cut short or from another campaign is bad
 /// input (exit 2): nothing is summarised.
 fn run_merge(files: &[PathBuf]) -> Result<(), CliError> {
-    let summary = aar_hil::control::montecarlo::shard::merge(files).map_err(CliError::bad)?;
+    let summary = aar_hil::montecarlo::shard::merge(files).map_err(CliError::bad)?;
     print_json(&summary.to_json())
 }
 

@@ -76,7 +76,8 @@ pub(crate) fn run_record(args: RecordArgs) -> Result<(), CliError> {
     // other sources have none).
     let mut source = opened.map_err(CliError::failed)?;
     let model = load_model(args.calibration.as_deref())?;
-    let recorder = McapRecorder::create(&args.out, model.as_ref()).map_err(CliError::failed)?;
+    let info = model.as_ref().map(CameraModel::camera_info);
+    let recorder = McapRecorder::create(&args.out, info.as_ref()).map_err(CliError::failed)?;
     // The runtime runs the signal handlers: it lives to the end of the command.
     let (_runtime, shutdown) = runtime_with_shutdown()?;
     tracing::info!(source = %source.describe(), out = %args.out.display(), "recording");

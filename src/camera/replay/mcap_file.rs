@@ -407,8 +407,9 @@ mod tests {
     #[test]
     fn camera_info_goes_alongside_when_the_model_is_known() {
         let path = tmp("info");
-        let model = crate::calibration::model::CameraModel::from_hfov(64, 48, 40.0);
-        let mut rec = McapRecorder::create(&path, Some(&model)).unwrap();
+        let k = [56.0, 0.0, 31.5, 0.0, 56.0, 23.5, 0.0, 0.0, 1.0];
+        let info = crate::camera::ros2::CameraInfo { width: 64, height: 48, k, d: [0.0; 5] };
+        let mut rec = McapRecorder::create(&path, Some(&info)).unwrap();
         for f in frames(4, 64, 48, PixelFormat::Bgr8) {
             rec.write(&f).unwrap();
         }

@@ -25,7 +25,8 @@
 
 use nalgebra::{Isometry3, Matrix6, Point2, Point3, Translation3, UnitQuaternion, Vector3, Vector6};
 
-use super::{Pinhole, PoseError, PoseEstimate, skew};
+use super::{PoseError, PoseEstimate, skew};
+use crate::calibration::Pinhole;
 
 /// Iteration controls.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -168,8 +169,9 @@ fn k_max(s: &GlsdcSettings) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::receiver::viewing::nominal_cam_from_rcv;
     use crate::vision::markers::MarkerLayout;
-    use crate::vision::pose::{from_rodrigues, nominal_cam_from_rcv};
+    use crate::vision::pose::from_rodrigues;
 
     fn k() -> Pinhole {
         Pinhole { fx: 936.1, fy: 936.1, cx: 349.5, cy: 269.5 }

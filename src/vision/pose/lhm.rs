@@ -20,7 +20,8 @@
 
 use nalgebra::{Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use super::{Pinhole, PoseError, PoseEstimate};
+use super::{PoseError, PoseEstimate};
+use crate::calibration::Pinhole;
 
 /// Iteration controls.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -125,8 +126,8 @@ pub fn solve(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::receiver::viewing::nominal_cam_from_rcv;
     use crate::vision::markers::MarkerLayout;
-    use crate::vision::pose::nominal_cam_from_rcv;
 
     #[test]
     fn noise_free_converges_to_the_truth() {

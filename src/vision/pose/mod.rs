@@ -13,40 +13,9 @@
 pub mod glsdc;
 pub mod lhm;
 
-use nalgebra::{Isometry3, Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 
-use crate::calibration::CameraModel;
-
-/// The ideal pinhole part of a camera model (no distortion), pixels.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Pinhole {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-}
-
-impl Pinhole {
-    /// The intrinsics of a camera model, without its distortion.
-    #[must_use]
-    pub fn of(model: &CameraModel) -> Self {
-        Self { fx: model.fx, fy: model.fy, cx: model.cx, cy: model.cy }
-    }
-
-    /// Projects camera-frame metres to pixels; `None` at or behind the camera.
-    #[must_use]
-    pub fn project(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
-        (p_cam.z > 1e-6).then(|| {
-            Point2::new(self.fx * p_cam.x / p_cam.z + self.cx, self.fy * p_cam.y / p_cam.z + self.cy)
-        })
-    }
-
-    /// The normalised image ray (x', y', 1) of a pixel.
-    #[must_use]
-    pub fn ray(&self, px: &Point2<f64>) -> Vector3<f64> {
-        Vector3::new((px.x - self.cx) / self.fx, (px.y - self.cy) / self.fy, 1.0)
-    }
-}
+use crate::calibration::Pinhole;
 
 /// A solved pose and how the solver got there.
 #[derive(Debug, Clone, PartialEq)]
@@ -111,26 +80,6 @@ pub fn rodrigues(cam_from_rcv: &Isometry3<f64>) -> Vector3<f64> {
     cam_from_rcv.rotation.scaled_axis()
 }
 
-/// The refuelling geometry seen from the tanker's camera: the receiver
-/// `range_m` straight ahead of the camera, below and behind the camera by
-/// the elevation angle `elevation_rad` (the boom's 30° in the paper), wings
-/// level and flying the tanker's heading.
-///
-/// Camera axes from the receiver's (x right wing, y forward, z up): the line
-/// of sight from the receiver to the camera is `cos(e) y + sin(e) z`; the
-/// image's "up" points aft and up, so the receiver's right wing shows on the
-/// image's left.
-#[must_use]
-pub fn nominal_cam_from_rcv(range_m: f64, elevation_rad: f64) -> Isometry3<f64> {
-    let (s, c) = elevation_rad.sin_cos();
-    let x_cam = Vector3::new(-1.0, 0.0, 0.0);
-    let y_cam = Vector3::new(0.0, s, -c);
-    let z_cam = Vector3::new(0.0, -c, -s);
-    let r = Matrix3::from_rows(&[x_cam.transpose(), y_cam.transpose(), z_cam.transpose()]);
-    let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
-    Isometry3::from_parts(Translation3::new(0.0, 0.0, range_m), rotation)
-}
-
 /// Checks that every number of a pose is finite.
 #[must_use]
 pub fn is_finite(p: &Isometry3<f64>) -> bool {
@@ -146,18 +95,13 @@ pub(crate) fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::receiver::viewing::nominal_cam_from_rcv;
 
     #[test]
-    fn nominal_pose_is_a_proper_rotation_facing_the_camera() {
+    fn rodrigues_round_trips_the_nominal_pose() {
         let p = nominal_cam_from_rcv(20.0, 30f64.to_radians());
-        let r = p.rotation.to_rotation_matrix();
-        assert!((r.matrix().determinant() - 1.0).abs() < 1e-12);
-        // The receiver's up axis points towards the camera (negative z_cam).
-        let up_cam = p.rotation * Vector3::z();
-        assert!(up_cam.z < -0.4, "{up_cam}");
-        // Its right wing shows on the image's left.
-        assert!((p.rotation * Vector3::x()).x < -0.99);
         let back = from_rodrigues(p.translation.vector.into(), rodrigues(&p).into());
         assert!((back.rotation.angle_to(&p.rotation)) < 1e-12);
+        assert!((back.translation.vector - p.translation.vector).norm() < 1e-12);
     }
 }

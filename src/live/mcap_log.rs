@@ -8,7 +8,7 @@
 //! `/receiver/pose_*` with every record. The base channels:
 //! - [`TELEMETRY_TOPIC`]: one [`FrameRecord`] per processed frame as JSON,
 //!   the same fields as the CSV's record, described by a JSON Schema in the
-//!   file ([`record_schema`]), so Foxglove plots them by name;
+//!   file (`crate::telemetry::record_schema`), so Foxglove plots them by name;
 //! - [`IMAGE_TOPIC`](crate::camera::recorder::IMAGE_TOPIC) and
 //!   [`CAMERA_INFO_TOPIC`](crate::camera::recorder::CAMERA_INFO_TOPIC): the camera frames and model in
 //!   the encoding of [`crate::camera::recorder`] (ROS 2 `sensor_msgs` in CDR),
@@ -36,19 +36,16 @@ use foxglove::messages::{
     CameraCalibration, CompressedImage, FrameTransforms, ImageAnnotations, PoseInFrame,
 };
 
-use serde::Serialize;
-use serde_json::json;
-
-use super::{FIELDS, Field, FrameRecord, Kind};
+use super::topics;
+use super::{LiveImage, LiveState, messages};
 use crate::calibration::CameraModel;
 use crate::camera::Frame;
 use crate::camera::recorder::{CameraChannels, wall_clock_ns_at, write_options};
-use crate::live::topics;
-use crate::live::{LiveImage, LiveState, messages};
+use crate::telemetry::{FrameRecord, RECORD_SCHEMA_NAME, record_schema};
 
 /// JPEG images (with their calibration and annotations) a second in the
 /// file, beside every raw frame: the live view's default rate.
-pub const VIEW_RATE_HZ: f64 = crate::live::DEFAULT_IMAGE_RATE_HZ;
+pub const VIEW_RATE_HZ: f64 = super::DEFAULT_IMAGE_RATE_HZ;
 /// JPEG quality of the file's compressed images.
 const JPEG_QUALITY: i32 = 80;
 
@@ -75,8 +72,6 @@ fn add_proto<T: Encode, W: std::io::Write + std::io::Seek>(
 
 /// The topic of the per-frame telemetry records.
 pub const TELEMETRY_TOPIC: &str = "/aar_hil/telemetry";
-/// The schema name of a telemetry record.
-pub const RECORD_SCHEMA_NAME: &str = "aar_hil/FrameRecord";
 
 /// What can go wrong while writing; every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -100,51 +95,6 @@ pub enum McapLogError {
 pub struct McapCounts {
     pub records: u64,
     pub images: u64,
-}
-
-/// The JSON Schema (draft 2020-12) of a record on [`TELEMETRY_TOPIC`]: the
-/// keyed fields of [`FIELDS`], with their units. `null` where the CSV has an
-/// empty cell.
-#[must_use]
-pub fn record_schema() -> String {
-    /// The schema object, its properties in field order.
-    #[derive(Serialize)]
-    struct Schema {
-        #[serde(rename = "$schema")]
-        dialect: &'static str,
-        title: &'static str,
-        #[serde(rename = "type")]
-        kind: &'static str,
-        #[serde(serialize_with = "properties")]
-        properties: (),
-        required: Vec<&'static str>,
-    }
-    fn properties<S: serde::Serializer>((): &(), s: S) -> Result<S::Ok, S::Error> {
-        s.collect_map(FIELDS.iter().filter_map(|f| Some((f.key?, property(f)))))
-    }
-    fn property(f: &Field) -> serde_json::Value {
-        let d = f.description;
-        match f.kind {
-            Kind::Integer => json!({"type": "integer", "description": d}),
-            Kind::Status => json!({"enum": ["tracking", "held", "lost"], "description": d}),
-            Kind::Number => json!({"type": ["number", "null"], "description": d}),
-            Kind::Text => json!({"type": ["string", "null"], "description": d}),
-            Kind::Flag => json!({"type": ["boolean", "null"], "description": d}),
-            Kind::Numbers => {
-                let n = f.columns.len();
-                json!({"type": ["array", "null"], "items": {"type": "number"}, "minItems": n, "maxItems": n, "description": d})
-            }
-        }
-    }
-    let schema = Schema {
-        dialect: "https://json-schema.org/draft/2020-12/schema",
-        title: RECORD_SCHEMA_NAME,
-        kind: "object",
-        properties: (),
-        required: FIELDS.iter().filter_map(|f| f.key).collect(),
-    };
-    // Strings, numbers and maps with string keys: serialising cannot fail.
-    serde_json::to_string(&schema).unwrap_or_default()
 }
 
 /// Writes telemetry records and camera frames into one MCAP file.
@@ -174,7 +124,7 @@ impl TelemetryMcap {
             .map_err(mcap_err)?;
         let record_channel =
             writer.add_channel(schema, TELEMETRY_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err)?;
-        let camera = CameraChannels::add(&mut writer, Some(model)).map_err(mcap_err)?;
+        let camera = CameraChannels::add(&mut writer, Some(&model.camera_info())).map_err(mcap_err)?;
         let view = ViewChannels {
             image: add_proto::<CompressedImage, _>(&mut writer, topics::IMAGE_TOPIC).map_err(mcap_err)?,
             calibration: add_proto::<CameraCalibration, _>(&mut writer, topics::CALIBRATION_TOPIC)
@@ -269,12 +219,12 @@ impl TelemetryMcap {
     pub fn write_image(&mut self, image: &LiveImage) -> Result<(), McapLogError> {
         self.write_frame(&image.frame)?;
         let at = image.frame.received_at;
-        if !crate::live::due_at(&mut self.next_view_at, Duration::from_secs_f64(1.0 / VIEW_RATE_HZ), at) {
+        if !super::due_at(&mut self.next_view_at, Duration::from_secs_f64(1.0 / VIEW_RATE_HZ), at) {
             return Ok(());
         }
         let t = wall_clock_ns_at(at);
         let seq = image.frame.seq as u32;
-        match crate::live::jpeg::encode(&image.frame, JPEG_QUALITY) {
+        match super::jpeg::encode(&image.frame, JPEG_QUALITY) {
             Ok(data) => {
                 let msg = CompressedImage {
                     timestamp: Some(messages::timestamp(t)),
@@ -314,26 +264,6 @@ impl TelemetryMcap {
 mod tests {
     use super::*;
     use crate::camera::recorder::{CAMERA_INFO_TOPIC, IMAGE_TOPIC};
-
-    #[test]
-    fn the_schema_names_every_field_a_record_serializes_to() {
-        let schema: serde_json::Value = serde_json::from_str(&record_schema()).unwrap();
-        let props: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
-        let full = FrameRecord {
-            pose: Some([0.0; 6]),
-            true_pose: Some([0.0; 6]),
-            boom: Some([0.0; 3]),
-            boom_cmd: Some([0.0; 3]),
-            tanker_cmd_mps2: Some([0.0; 3]),
-            ..FrameRecord::default()
-        };
-        let rec = serde_json::to_value(&full).unwrap();
-        let mut keys: Vec<&String> = rec.as_object().unwrap().keys().collect();
-        let mut props_sorted = props.clone();
-        keys.sort();
-        props_sorted.sort();
-        assert_eq!(keys, props_sorted);
-    }
 
     #[test]
     fn records_and_frames_read_back_per_channel() {

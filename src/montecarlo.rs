@@ -8,7 +8,6 @@
 //! have computed: the summary is a function of the per-run rows alone
 //! ([`RunRow`], the JSON-lines records), taken in run order.
 
-pub mod appearance;
 pub mod shard;
 
 use std::collections::BTreeMap;
@@ -22,11 +21,12 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::episode::{Episode, RunOutcome, VisionStats};
-use super::noise::{Gaussian, sub_seed};
-use super::turbulence::TurbulenceLevel;
-use super::world::{RunSetup, WorldError};
 use crate::config::Config;
+use crate::control::appearance_draw::AppearanceDraw;
+use crate::control::episode::{Episode, RunOutcome, VisionStats};
+use crate::control::noise::{Gaussian, sub_seed};
+use crate::control::turbulence::TurbulenceLevel;
+use crate::control::world::{RunSetup, WorldError};
 
 /// What a Monte Carlo campaign is asked to do.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -61,7 +61,7 @@ pub fn model_run(
     setup: &RunSetup,
     run_seed: u64,
 ) -> Result<(RunOutcome, Option<VisionStats>), WorldError> {
-    let mut ep = Episode::new(cfg, setup, run_seed)?;
+    let mut ep = Episode::new(&cfg.control, &cfg.world, setup, run_seed)?;
     Ok((ep.run_to_end(cfg.control.scenario.timeout_s), None))
 }
 
@@ -123,7 +123,7 @@ pub struct RunRow {
     pub worst_error_m: Option<f64>,
     /// With the vision pipeline in the loop: the camera's look this run
     /// drew from `[control.montecarlo.appearance]`.
-    pub appearance: Option<appearance::AppearanceDraw>,
+    pub appearance: Option<AppearanceDraw>,
 }
 
 impl From<&RunRecord> for RunRow {
@@ -391,7 +391,7 @@ pub fn write_csv(path: &Path, records: &[RunRecord]) -> Result<(), MonteCarloErr
 }
 
 /// The CSV columns of a run's drawn look (empty without one).
-fn appearance_csv(a: Option<appearance::AppearanceDraw>) -> String {
+fn appearance_csv(a: Option<AppearanceDraw>) -> String {
     let Some(a) = a else { return ",,,,,,,".into() };
     let glint = |k: usize| a.sun_glint_at.map_or(String::new(), |g| format!("{:.4}", g[k]));
     format!(
