@@ -7,9 +7,9 @@
 //! returned, or names it when it did not stop in time.
 //!
 //! The control loop and the MP sender are tasks of the async runtime and
-//! keep the same rules: handed the token, joined at the end. Threads a
-//! component keeps inside itself (the Aravis camera's acquisition, the GigE
-//! emulator's renderer) are its own and are joined when it is dropped.
+//! keep the same rules: handed the token, joined at the end. A component
+//! that keeps a thread inside itself (the Aravis camera's acquisition)
+//! starts it here too, and stops and joins it when it is dropped.
 
 use std::thread::JoinHandle;
 use std::time::Duration;

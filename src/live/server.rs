@@ -41,7 +41,7 @@ const SHUTDOWN_WAIT: Duration = Duration::from_secs(1);
 fn stop_within(server: foxglove::WebSocketServerHandle, wait: Duration) {
     let shutdown = server.stop();
     let (done_tx, done_rx) = sync_channel::<()>(1);
-    let waiter = std::thread::Builder::new().name("live-stop".into()).spawn(move || {
+    let waiter = crate::stage::spawn("live-stop", move || {
         shutdown.wait_blocking();
         let _ = done_tx.send(());
     });

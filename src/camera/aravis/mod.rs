@@ -12,13 +12,13 @@ pub mod config;
 pub mod counters;
 
 use std::sync::{Arc, Mutex, OnceLock};
-use std::thread::JoinHandle;
 
 use aravis::prelude::*;
 use tokio_util::sync::CancellationToken;
 
 use super::latest::{Handover, Latest};
 use super::{CameraError, Frame, FrameSource, PixelFormat, StreamCounters};
+use crate::stage::{self, Stage};
 pub use config::{AravisConfig, pixel_format_from_name};
 
 /// The settings as the camera reports them after they were applied.
@@ -52,7 +52,7 @@ struct Shared {
 pub struct AravisCamera {
     address: String,
     shared: Arc<Shared>,
-    thread: Option<JoinHandle<()>>,
+    thread: Option<Stage<()>>,
     seen_losses: u64,
     wait: std::time::Duration,
 }
@@ -77,9 +77,7 @@ impl AravisCamera {
         });
         let thread_shared = shared.clone();
         let thread_cfg = cfg.clone();
-        let thread = std::thread::Builder::new()
-            .name(format!("aravis {}", cfg.address))
-            .spawn(move || acquisition::run(thread_cfg, thread_shared))
+        let thread = stage::spawn("aravis", move || acquisition::run(thread_cfg, thread_shared))
             .map_err(|source| CameraError::Io { path: format!("aravis {} thread", cfg.address), source })?;
         Ok(Self {
             address: cfg.address.clone(),
