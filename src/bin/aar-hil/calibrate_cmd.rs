@@ -1,6 +1,18 @@
 //! `aar-hil calibrate` and `calibrate-screen`.
 
-use super::*;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::calibration::calibrate::{self, ImageProgress};
+use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
+use aar_hil::calibration::screen::{self, ScreenBoard};
+
+use crate::cli_error::CliError;
+use crate::parse_duration;
+use crate::progress::Progress;
 
 #[derive(Args)]
 pub(crate) struct CalibrateArgs {

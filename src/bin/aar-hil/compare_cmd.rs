@@ -1,8 +1,13 @@
 //! `aar-hil compare`: the marker detectors compared in the closed loop.
 
-use super::*;
+use std::path::PathBuf;
+
+use clap::Args;
 
 use aar_hil::vision::MarkerDetector;
+
+use crate::cli_error::CliError;
+use crate::load;
 
 /// A `--marker-detector` value: leds, sift, orb or snake.
 pub(crate) fn parse_detector(s: &str) -> Result<MarkerDetector, String> {

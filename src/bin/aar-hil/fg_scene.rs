@@ -1,6 +1,11 @@
 //! `aar-hil fg-scene`: the aircraft models FlightGear draws for the rig.
 
-use super::*;
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::cli_error::CliError;
+use crate::load;
 
 #[derive(Args)]
 pub(crate) struct FgSceneArgs {

@@ -12,14 +12,10 @@ use clap::{Args, Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
 
 use aar_hil::calibration::CameraModel;
-use aar_hil::calibration::calibrate::{self, ImageProgress};
-use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
-use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::config::Config;
-use aar_hil::daemon::{self, DaemonOptions, FrameInput};
+use aar_hil::daemon::{self, DaemonOptions};
 use aar_hil::flightgear::view::ViewDriver;
 use cli_error::CliError;
-use progress::Progress;
 
 mod calibrate_cmd;
 mod cli_error;

@@ -1,10 +1,17 @@
 //! `aar-hil montecarlo` and `margins`.
 
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+
+use aar_hil::config::Config;
 use aar_hil::control::world::RunSetup;
 use aar_hil::montecarlo::shard::Shard;
 use aar_hil::synthetic::camera::Scene;
 
-use super::*;
+use crate::cli_error::CliError;
+use crate::progress::Progress;
+use crate::{load, print_json};
 
 #[derive(Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]

@@ -1,7 +1,15 @@
 //! `aar-hil record` and `cameras`.
 
-use super::*;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+
+use aar_hil::calibration::CameraModel;
 use aar_hil::json_line::rounded;
+
+use crate::cli_error::CliError;
+use crate::{load, load_model, parse_duration, print_json, runtime_with_shutdown};
 
 #[derive(Args)]
 pub(crate) struct RecordArgs {

@@ -1,6 +1,13 @@
 //! `aar-hil replay`: the vision over recorded footage.
 
-use super::*;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+
+use crate::cli_error::CliError;
+use crate::progress::Progress;
+use crate::{load, print_json, runtime_with_shutdown};
 
 #[derive(Args)]
 pub(crate) struct ReplayArgs {

@@ -1,7 +1,12 @@
 //! `aar-hil report`: plots from telemetry; `aar-hil overlay`: the live
 //! view's image and annotations from a recording.
 
-use super::*;
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::cli_error::CliError;
+use crate::print_line;
 
 #[derive(Args)]
 pub(crate) struct ReportArgs {

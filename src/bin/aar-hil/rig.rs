@@ -1,10 +1,18 @@
 //! `aar-hil run`: the rig, the configured camera through the daemon.
 
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+
+use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::screen::ScreenHomography;
 use aar_hil::camera::config::CameraConfig;
+use aar_hil::daemon::{self, DaemonOptions, FrameInput};
 use aar_hil::vision::camera_chain::{FilmedScreen, check_fit};
 
-use super::*;
+use crate::cli_error::CliError;
+use crate::{DaemonOutput, connect_view, drive, load, parse_duration, parse_fg_addr};
 
 #[derive(Args)]
 pub(crate) struct RunArgs {

@@ -1,10 +1,19 @@
 //! `aar-hil screen-camera` and `show-pattern`.
 
-use super::*;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+
+use aar_hil::calibration::chessboard::BoardSize;
+use aar_hil::calibration::screen::ScreenBoard;
 use aar_hil::emulator::pattern_window::PatternWindow;
 use aar_hil::emulator::serve::{self, Scene, ServeOptions};
 use aar_hil::emulator::settings::Settings;
 use aar_hil::json_line::rounded;
+
+use crate::cli_error::CliError;
+use crate::{parse_duration, print_json, runtime_with_shutdown};
 
 #[derive(Args)]
 pub(crate) struct ScreenCameraArgs {

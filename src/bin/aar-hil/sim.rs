@@ -1,6 +1,15 @@
 //! `aar-hil sim`: the digital simulation through the daemon.
 
-use super::*;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::Args;
+
+use aar_hil::calibration::CameraModel;
+use aar_hil::daemon::{self, DaemonOptions, FrameInput};
+
+use crate::cli_error::CliError;
+use crate::{DaemonOutput, connect_view, drive, load, parse_duration, parse_fg_addr};
 
 #[derive(Args)]
 pub(crate) struct SimArgs {
