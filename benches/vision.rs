@@ -78,7 +78,15 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("pipeline/tracking/{m}"), |b| {
             let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
             let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
+            // A first lock is confirmed over the next frames
+            // (`[vision] lock_confirm_frames`): lock before timing, so every
+            // timed frame is a tracking one, however few the sample has.
             let mut i = 0;
+            while p.process(&seq[order[i % order.len()]]).expect("process").status != TrackStatus::Tracking {
+                i += 1;
+                assert!(i < order.len(), "no lock on the benchmark's frames");
+            }
+            i += 1;
             b.iter(|| {
                 let m = p.process(&seq[order[i % order.len()]]).expect("process");
                 i += 1;
