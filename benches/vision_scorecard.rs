@@ -14,10 +14,13 @@
 //! A second table measures what FlightGear's way of drawing its LEDs costs
 //! (`scorecard::aliasing_conditions`): the same flat disc with its edge
 //! blended and without antialiasing, over the whole approach and its
-//! thirds, with the default detector.
+//! thirds, with the default detector. A third gives the LED detector's
+//! centroid errors alone (`report::led_centroids`) on the corpus's glow
+//! under JPEG of falling quality, by third of the approach.
 
 use std::time::Instant;
 
+use aar_hil::report::led_centroids;
 use aar_hil::report::scorecard::{self, TABLE_HEADER};
 use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::DetectorMode;
@@ -91,4 +94,18 @@ fn main() {
         print_thirds(&c, &cfg, "chroma", frames, &seeds);
     }
     println!("({:.0} s)", t1.elapsed().as_secs_f64());
+
+    let t2 = Instant::now();
+    println!("\nThe LED centroids alone under JPEG (chroma; {frames} frames per third, seed 1)");
+    println!("{}", led_centroids::TABLE_HEADER);
+    for c in led_centroids::jpeg_conditions() {
+        if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
+            continue;
+        }
+        for (from_m, to_m, label) in THIRDS {
+            let e = led_centroids::centroid_errors(&c, &cfg, frames, (from_m, to_m)).expect("centroid run");
+            println!("{}", e.row(&format!("{}{label}", c.name)));
+        }
+    }
+    println!("({:.0} s)", t2.elapsed().as_secs_f64());
 }

@@ -5,7 +5,10 @@
 //! of range off. The default (chroma) detector must meet the corpus bounds on
 //! each: from the first lock on ≥ 95 % tracking, lateral RMS ≤ 1.5 cm, range
 //! RMS ≤ 3 cm, worst ≤ 15 cm, first lock within 10 frames. The paper's HSI
-//! test, on the same desaturated glows, must not lock at all.
+//! test, on the same desaturated glows, must not lock at all. Two cameras
+//! other than the corpus's 700x540 one (the rig's Manta at full resolution,
+//! a Full HD camera with a wide, strongly distorting lens) meet the same
+//! bounds.
 
 use aar_hil::report::scorecard::{self, Condition, Score};
 use aar_hil::vision::VisionConfig;
@@ -80,4 +83,16 @@ fn a_bayer_sensor_undersampling_the_far_leds() {
 fn a_cool_white_balance_that_makes_the_blue_sky_bluer_than_the_far_leds_are_red() {
     let name = "cool white balance";
     assert_bounds(name, &chroma(name, 7));
+}
+
+#[test]
+fn a_full_hd_camera_with_a_wide_strongly_distorting_lens() {
+    let name = "1920x1080, 60° strong barrel: glow + distractors";
+    assert_bounds(name, &chroma(name, 8));
+}
+
+#[test]
+fn the_rigs_manta_at_its_full_resolution_through_its_bayer_filter() {
+    let name = "Manta 1292x964, 41°: bayer + glow";
+    assert_bounds(name, &chroma(name, 9));
 }

@@ -18,11 +18,14 @@ use crate::synthetic::appearance::{Appearance, Background, LedProfile};
 use crate::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
 
-/// One imaging condition of the corpus.
+/// One imaging condition of the corpus: what the camera sees and the
+/// camera that sees it (the pipeline is given that camera's model, as a
+/// calibration would give it).
 #[derive(Debug, Clone)]
 pub struct Condition {
     pub name: &'static str,
     pub scene: Scene,
+    pub camera: CameraModel,
 }
 
 /// The corpus's camera: 700x540, 41° horizontal field of view, a barrel
@@ -34,6 +37,31 @@ pub fn camera_model() -> CameraModel {
     m
 }
 
+/// Other cameras a user may bring, each with a lens as its calibration
+/// would report it: the rig's Manta G-125C at its full 1292x964 (3.75 µm
+/// pixels) behind a 41° lens; a 1920x1080 camera with a 60° wide lens and
+/// strong barrel distortion; a 1280x720 camera at 50° whose principal point
+/// is off centre. All image an LED on at least as many pixels as the
+/// corpus's camera, so the same bounds apply.
+#[must_use]
+pub fn other_cameras() -> Vec<(&'static str, CameraModel)> {
+    let with = |w, h, hfov_deg, dist, offset_px: (f64, f64)| {
+        let mut m = CameraModel::from_hfov(w, h, hfov_deg);
+        m.dist = dist;
+        m.cx += offset_px.0;
+        m.cy += offset_px.1;
+        m
+    };
+    vec![
+        ("Manta 1292x964, 41°", with(1292, 964, 41.0, [-0.10, 0.06, 0.0004, -0.0002, 0.0], (0.0, 0.0))),
+        ("1920x1080, 60° strong barrel", with(1920, 1080, 60.0, [-0.28, 0.11, 0.0, 0.0, -0.02], (0.0, 0.0))),
+        (
+            "1280x720, 50°, centre off 25 px",
+            with(1280, 720, 50.0, [-0.15, 0.05, 0.0, 0.0, 0.0], (18.0, -17.0)),
+        ),
+    ]
+}
+
 /// Glow colour of footage rendered elsewhere: R 255 with G and B kept
 /// (saturation ≈ 0.6).
 pub const GLOW_RGB: [f64; 3] = [255.0, 100.0, 110.0];
@@ -42,12 +70,22 @@ pub const GLOW_RGB: [f64; 3] = [255.0, 100.0, 110.0];
 #[must_use]
 pub fn conditions() -> Vec<Condition> {
     let base = Scene::default();
-    let with = |name, appearance: Appearance| Condition { name, scene: Scene { appearance, ..base.clone() } };
+    let with = |name, appearance: Appearance| Condition {
+        name,
+        scene: Scene { appearance, ..base.clone() },
+        camera: camera_model(),
+    };
     let distract = |c: Condition| Condition {
         scene: Scene { red_beacon: true, sun_glint_px: Some(Point2::new(560.0, 95.0)), ..c.scene },
         ..c
     };
     let glow = Appearance { led_profile: LedProfile::Glow { rgb: GLOW_RGB }, ..Appearance::default() };
+    let cameras = other_cameras();
+    let on = |k: usize, name, appearance: Appearance| Condition {
+        name,
+        scene: Scene { appearance, ..base.clone() },
+        camera: cameras[k].1.clone(),
+    };
     vec![
         with("disc (as drawn)", Appearance::default()),
         distract(with("disc + beacon + glint", Appearance::default())),
@@ -71,6 +109,7 @@ pub fn conditions() -> Vec<Condition> {
         with("defocus 1.5 px", Appearance { defocus_sigma_px: 1.5, ..glow.clone() }),
         with("motion blur 6 px", Appearance { motion_blur_px: 6.0, motion_blur_deg: 20.0, ..glow.clone() }),
         with("bayer + demosaic", Appearance { bayer: true, ..glow.clone() }),
+        with("jpeg 85", Appearance { jpeg_quality: Some(85), ..glow.clone() }),
         with("jpeg 50", Appearance { jpeg_quality: Some(50), ..glow.clone() }),
         with("overcast sky", Appearance { background: Background::Overcast, ..glow.clone() }),
         distract(with(
@@ -98,6 +137,13 @@ pub fn conditions() -> Vec<Condition> {
                 ..Appearance::default()
             },
         )),
+        on(0, "Manta 1292x964, 41°: bayer + glow", Appearance { bayer: true, ..glow.clone() }),
+        distract(on(1, "1920x1080, 60° strong barrel: glow + distractors", glow.clone())),
+        on(
+            2,
+            "1280x720, 50°, centre off: defocus 1.2 px",
+            Appearance { defocus_sigma_px: 1.2, ..glow.clone() },
+        ),
     ]
 }
 
@@ -113,6 +159,7 @@ pub const FLIGHTGEAR_LED_RADIUS_M: f64 = 0.035;
 pub fn aliasing_conditions() -> Vec<Condition> {
     let flat = |name, antialiased| Condition {
         name,
+        camera: camera_model(),
         scene: Scene {
             led_radius_m: FLIGHTGEAR_LED_RADIUS_M,
             appearance: Appearance {
@@ -301,12 +348,12 @@ pub fn score_between(
     seeds: &[u64],
     range_m: (f64, f64),
 ) -> Result<Score, ScorecardError> {
-    let model = camera_model();
+    let model = &condition.camera;
     let poses = approach_poses(frames, range_m.0, range_m.1);
     let mut tally = Tally::default();
     for &seed in seeds {
         let cam = SyntheticCamera::new(
-            &model,
+            model,
             condition.scene.clone(),
             poses.clone(),
             Duration::from_millis(33),
@@ -314,7 +361,7 @@ pub fn score_between(
         )?;
         let prior = rough_prior(&poses[0], seed);
         let frames = poses.iter().enumerate().map(|(i, p)| Ok((cam.render(i as u64, p)?, *p)));
-        tally.run(cfg, &model, prior, frames)?;
+        tally.run(cfg, model, prior, frames)?;
     }
     Ok(tally.score())
 }
