@@ -9,7 +9,9 @@
 //! guesses) change the size; `AAR_SCORECARD_ONLY=text` keeps the conditions
 //! whose name contains the text; `AAR_SCORECARD_MODE=chroma` (or `hsi`)
 //! runs one detector only; `AAR_SCORECARD_THIRDS=1` adds each condition's
-//! thirds of the approach (31-24, 24-16, 16-9 m, from fresh guesses).
+//! thirds of the approach (31-24, 24-16, 16-9 m, from fresh guesses);
+//! `AAR_SCORECARD_LUMINANCE=averaged` scores with `[vision]
+//! luminance_centroid = "averaged"` (the setting for JPEG footage).
 //!
 //! A second table measures what FlightGear's way of drawing its LEDs costs
 //! (`scorecard::aliasing_conditions`): the same flat disc with its edge
@@ -23,7 +25,7 @@ use std::time::Instant;
 use aar_hil::report::led_centroids;
 use aar_hil::report::scorecard::{self, TABLE_HEADER};
 use aar_hil::vision::VisionConfig;
-use aar_hil::vision::config::DetectorMode;
+use aar_hil::vision::config::{DetectorMode, LuminanceCentroid};
 
 /// The thirds of the approach, m.
 const THIRDS: [(f64, f64, &str); 3] =
@@ -50,6 +52,10 @@ fn main() {
     let only = std::env::var("AAR_SCORECARD_ONLY").ok();
     let mode_only = std::env::var("AAR_SCORECARD_MODE").ok();
     let thirds = std::env::var("AAR_SCORECARD_THIRDS").is_ok_and(|v| v == "1");
+    let luminance_centroid = match std::env::var("AAR_SCORECARD_LUMINANCE").as_deref() {
+        Ok("averaged") => LuminanceCentroid::Averaged,
+        _ => LuminanceCentroid::WhereParted,
+    };
     let t0 = Instant::now();
     println!(
         "\nvision scorecard: {frames} frames per approach 31 m -> 9 m, seeds {seeds:?}, rough first guess"
@@ -65,7 +71,7 @@ fn main() {
             if mode_only.as_ref().is_some_and(|m| m != mode.as_str()) {
                 continue;
             }
-            let cfg = VisionConfig { detector: mode, ..VisionConfig::default() };
+            let cfg = VisionConfig { detector: mode, luminance_centroid, ..VisionConfig::default() };
             let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
             met[k] += usize::from(s.meets_bounds());
             println!("{}", s.row(c.name, mode.as_str()));
@@ -84,7 +90,7 @@ fn main() {
     let t1 = Instant::now();
     println!("\nFlightGear's LEDs with and without antialiasing (chroma; thirds from fresh guesses)");
     println!("{TABLE_HEADER}");
-    let cfg = VisionConfig::default();
+    let cfg = VisionConfig { luminance_centroid, ..VisionConfig::default() };
     for c in scorecard::aliasing_conditions() {
         if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
             continue;

@@ -137,4 +137,25 @@ mod tests {
         let jpeg = centroid_errors(&ladder[4], &cfg, 8, (20.0, 18.0)).unwrap();
         assert!(jpeg.rms_px > 2.0 * plain.rms_px, "JPEG moves the centroids: {jpeg:?} against {plain:?}");
     }
+
+    #[test]
+    fn averaging_with_the_luminance_helps_jpeg_and_keeps_clean_glows() {
+        use crate::vision::config::LuminanceCentroid;
+        let ladder = jpeg_conditions();
+        let parted = VisionConfig::default();
+        let averaged = VisionConfig { luminance_centroid: LuminanceCentroid::Averaged, ..parted.clone() };
+        let range = (20.0, 18.0);
+        let jpeg_parted = centroid_errors(&ladder[2], &parted, 8, range).unwrap();
+        let jpeg_averaged = centroid_errors(&ladder[2], &averaged, 8, range).unwrap();
+        assert!(
+            jpeg_averaged.rms_px < 0.7 * jpeg_parted.rms_px,
+            "JPEG 85: {jpeg_averaged:?} against {jpeg_parted:?}"
+        );
+        let clean_parted = centroid_errors(&ladder[0], &parted, 8, range).unwrap();
+        let clean_averaged = centroid_errors(&ladder[0], &averaged, 8, range).unwrap();
+        assert!(
+            clean_averaged.rms_px < 1.2 * clean_parted.rms_px,
+            "no codec: {clean_averaged:?} against {clean_parted:?}"
+        );
+    }
 }

@@ -35,6 +35,23 @@ impl DetectorMode {
     }
 }
 
+/// How the chroma detector uses an LED's luminance centroid
+/// (`docs/vision.md`, "Averaging chroma and luminance").
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LuminanceCentroid {
+    /// In place of the chroma centroid, only where the chroma profile
+    /// visibly parts (the default: best on uncompressed and demosaiced
+    /// pictures, FlightGear's filmed window included).
+    #[default]
+    WhereParted,
+    /// Averaged with the chroma centroid for every blob by their inverse
+    /// variances: for JPEG or MJPEG footage, whose colour is coded at a
+    /// quarter of the resolution (JPEG 85 range RMS 152.6 → 32.1 mm in the
+    /// corpus), not for demosaiced frames.
+    Averaged,
+}
+
 /// The `[vision]` config section.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -47,6 +64,9 @@ pub struct VisionConfig {
     pub shape: super::shape_config::ShapeConfig,
     /// The LED colour test: `"chroma"` (default) or `"hsi"` (the paper's).
     pub detector: DetectorMode,
+    /// Chroma detector: `"where_parted"` (default) or `"averaged"` (for
+    /// JPEG/MJPEG footage), see [`LuminanceCentroid`].
+    pub luminance_centroid: LuminanceCentroid,
     /// Chroma detector: the smallest red dominance R − max(G, B) a pixel
     /// needs, DN, whatever the frame's statistics say (the floor of the
     /// adaptive threshold).
@@ -142,6 +162,7 @@ impl Default for VisionConfig {
             marker_detector: super::shape_config::MarkerDetector::Leds,
             shape: super::shape_config::ShapeConfig::default(),
             detector: DetectorMode::Chroma,
+            luminance_centroid: LuminanceCentroid::WhereParted,
             min_red_dominance_dn: 30.0,
             dominance_sigmas: 5.0,
             min_contrast_dn: 40.0,

@@ -54,7 +54,7 @@ use opencv::core::{self, Mat, Rect, Scalar};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::config::DetectorMode;
+use super::config::{DetectorMode, LuminanceCentroid};
 use super::{CvContext, VisionConfig, VisionError};
 
 /// HSI of one pixel by the paper's formulas (eq. 1-4): hue in degrees
@@ -195,6 +195,7 @@ pub struct ChromaStats {
 /// The segmentation stage with its buffers, allocated once.
 pub struct LedDetector {
     mode: DetectorMode,
+    luminance: LuminanceCentroid,
     test: RedTest,
     min_dominance: f64,
     dominance_sigmas: f64,
@@ -250,6 +251,7 @@ impl LedDetector {
         .stage("leds: kernel")?;
         Ok(Self {
             mode: cfg.detector,
+            luminance: cfg.luminance_centroid,
             test: RedTest::new(cfg.hue_tolerance, cfg.min_saturation, cfg.core_min_intensity),
             min_dominance: cfg.min_red_dominance_dn,
             dominance_sigmas: cfg.dominance_sigmas,
@@ -523,6 +525,7 @@ impl LedDetector {
                         label,
                         contrast_dn: self.last.contrast_dn,
                         centres: &centres,
+                        luminance: self.luminance,
                     };
                     dominance_centroid(&mut self.border, &ctx, bbox, binary, area)
                 }
@@ -764,6 +767,7 @@ struct ChromaWindow<'a> {
     /// The binary centroids of every candidate blob, full-frame pixels: an
     /// unlabelled pixel belongs to the nearest.
     centres: &'a [Point2<f64>],
+    luminance: LuminanceCentroid,
 }
 
 impl ChromaWindow<'_> {
@@ -896,7 +900,8 @@ fn dominance_centroid(
         }
     }
     let parted_px = if sw_hi > 0.0 { (Point2::new(sx_hi / sw_hi, sy_hi / sw_hi) - c).norm() } else { 0.0 };
-    if parted_px <= CHROMA_PARTED_PX {
+    let averaged = ctx.luminance == LuminanceCentroid::Averaged;
+    if parted_px <= CHROMA_PARTED_PX && !averaged {
         return Some(chroma);
     }
     // An over-exposed core is brighter and its red halo may be darker than
@@ -904,10 +909,25 @@ fn dominance_centroid(
     let clipped = (y0..y1).any(|y| (x0..x1).any(|x| ctx.core_at(x, y)));
     let luma = if clipped { None } else { luma_centroid(border, ctx.img, ctx.roi, bbox, c, &owned) };
     Some(match luma {
+        Some(l) if averaged => {
+            // Inverse-variance average; a disagreement the luminance's own
+            // error does not explain is taken as the chroma's.
+            let sigma_l = l.sigma_px.max(LUMA_SIGMA_FLOOR_PX);
+            let excess = ((c - l.centroid_px).norm() - 2.0 * sigma_l).max(0.0);
+            let (w_c, w_l) = (sigma_px.hypot(excess).powi(-2), sigma_l.powi(-2));
+            let centroid = Point2::from((c.coords * w_c + l.centroid_px.coords * w_l) / (w_c + w_l));
+            Blob { centroid_px: centroid, sigma_px: (w_c + w_l).sqrt().recip(), ..chroma }
+        }
         Some(l) => Blob { centroid_px: l.centroid_px, sigma_px: l.sigma_px, ..chroma },
         None => Blob { sigma_px: sigma_px.max(parted_px), ..chroma },
     })
 }
+
+/// The least σ a luminance centroid is given when it is averaged with the
+/// chroma one, px: on the corpus glow with no codec the luminance centroid
+/// alone is off by 0.050 px RMS against the chroma's 0.026 px
+/// (`report::led_centroids`, `docs/vision.md`), more than its noise says.
+const LUMA_SIGMA_FLOOR_PX: f64 = 0.05;
 
 /// The second cut of the chroma profile, as a fraction of the blob's height.
 const CHROMA_HIGH_CUT_FRACTION: f64 = 0.5;
