@@ -14,6 +14,9 @@
 //!   30 frames of an approach at ~20 m played forwards and backwards (a
 //!   continuous motion).
 //! - `pipeline/acquisition/{chroma,hsi}`: the first lock from the default rough guess.
+//! - `block_grid`: the JPEG block-grid statistic of one frame, which the
+//!   default `[vision] luminance_centroid = "auto"` takes on a stream's
+//!   first frame and every 32nd after.
 //!
 //! After the timings it prints the measurement model the control loop's
 //! Monte Carlo needs: per-axis noise of the position vs range, and the
@@ -61,6 +64,10 @@ fn bench(c: &mut Criterion) {
     c.bench_function("baseline/cvt_color_bgr2hsv", |b| {
         let mut hsv = Mat::default();
         b.iter(|| imgproc::cvt_color(black_box(&bgr), &mut hsv, imgproc::COLOR_BGR2HSV, 0).expect("cvt"));
+    });
+    c.bench_function("block_grid", |b| {
+        let view = BgrView { data: &frame.data, width: 700, height: 540 };
+        b.iter(|| black_box(aar_hil::vision::block_grid::measure(black_box(&view))));
     });
     c.bench_function("saliency", |b| {
         let mut s = Saliency::new(cfg.roi_threshold, cfg.roi_margin_px);

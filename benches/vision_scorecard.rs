@@ -10,8 +10,9 @@
 //! whose name contains the text; `AAR_SCORECARD_MODE=chroma` (or `hsi`)
 //! runs one detector only; `AAR_SCORECARD_THIRDS=1` adds each condition's
 //! thirds of the approach (31-24, 24-16, 16-9 m, from fresh guesses);
-//! `AAR_SCORECARD_LUMINANCE=averaged` scores with `[vision]
-//! luminance_centroid = "averaged"` (the setting for JPEG footage).
+//! `AAR_SCORECARD_LUMINANCE=where_parted` (or `averaged`) scores with that
+//! `[vision] luminance_centroid` instead of the default `auto`, which
+//! averages on the JPEG-coded conditions only.
 //!
 //! A second table measures what FlightGear's way of drawing its LEDs costs
 //! (`scorecard::aliasing_conditions`): the same flat disc with its edge
@@ -54,7 +55,9 @@ fn main() {
     let thirds = std::env::var("AAR_SCORECARD_THIRDS").is_ok_and(|v| v == "1");
     let luminance_centroid = match std::env::var("AAR_SCORECARD_LUMINANCE").as_deref() {
         Ok("averaged") => LuminanceCentroid::Averaged,
-        _ => LuminanceCentroid::WhereParted,
+        Ok("where_parted") => LuminanceCentroid::WhereParted,
+        Ok("auto") | Err(_) => LuminanceCentroid::Auto,
+        Ok(other) => panic!("AAR_SCORECARD_LUMINANCE={other}: expected auto, where_parted or averaged"),
     };
     let t0 = Instant::now();
     println!(

@@ -471,7 +471,9 @@ fn flightgear_draws_what_the_vision_measures() {
 fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_near_the_tanker() {
     use aar_hil::report::scorecard::{TABLE_HEADER, rough_prior, score_frames};
     use aar_hil::synthetic::appearance::Appearance;
+    use aar_hil::vision::block_grid;
     use aar_hil::vision::config::DetectorMode;
+    use aar_hil::vision::leds::BgrView;
 
     let cfg = load_config();
     let fg = start_flightgear();
@@ -585,6 +587,43 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
         ("FlightGear + bayer + blur 0.8 + noise 2 DN", filmed(&bayer_blur_noise)),
         ("FlightGear + monitor crosstalk + bayer + blur", filmed(&monitor)),
     ];
+    // None of them is JPEG-coded, and none may look it: the default
+    // `luminance_centroid = "auto"` would average their centroids.
+    for (name, frames) in &conditions {
+        let grids: Vec<_> = frames
+            .iter()
+            .filter_map(|(f, _)| {
+                let view = BgrView { data: &f.data, width: f.width as usize, height: f.height as usize };
+                block_grid::measure(&view)
+            })
+            .collect();
+        let largest = grids.iter().map(|g| g.ratio_x.max(g.ratio_y)).fold(0.0f64, f64::max);
+        let coded = grids.iter().filter(|g| g.is_block_coded()).count();
+        let agree = grids.iter().filter(|g| g.quadrants_agree).count();
+        eprintln!(
+            "{name}: largest block-grid ratio {largest:.2}, quadrants agree in {agree}/{}, \
+             taken for JPEG {coded}",
+            grids.len()
+        );
+        assert_eq!(grids.len(), frames.len());
+        assert_eq!(coded, 0, "{name}: {coded} frames look JPEG-coded");
+    }
+    // Through JPEG with no noise added, how many look it (measured, not
+    // asserted: a noise-free render hides the grid of a light coding in
+    // its own texture; a source that decodes JPEG says so instead).
+    for q in [85, 50] {
+        let jpeg = Appearance { jpeg_quality: Some(q), ..Appearance::default() };
+        let coded = captured
+            .iter()
+            .filter(|(f, _)| {
+                let j = jpeg.film(f, 0.0, 1).unwrap();
+                assert_eq!(j.coding, aar_hil::camera::FrameCoding::Jpeg);
+                let view = BgrView { data: &j.data, width: j.width as usize, height: j.height as usize };
+                block_grid::measure(&view).is_some_and(|g| g.is_block_coded())
+            })
+            .count();
+        eprintln!("FlightGear window through JPEG {q}, no noise: taken for JPEG {coded}/{}", captured.len());
+    }
     let mut table = vec![TABLE_HEADER.to_string()];
     let mut misses = Vec::new();
     for (name, frames) in &conditions {

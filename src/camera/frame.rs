@@ -29,6 +29,25 @@ impl PixelFormat {
     }
 }
 
+/// What coding a frame's pixels went through before they reached us.
+///
+/// A DCT block codec (JPEG, MJPEG) codes colour at a quarter of the
+/// resolution of luminance (4:2:0, what OpenCV's and most cameras' encoders
+/// write) and quantises it per 8x8 block, which moves an LED's colour
+/// centroid by tenths of a pixel; the vision then leans on the luminance
+/// (`docs/vision.md`, "Averaging chroma and luminance"). A source that
+/// decodes such pictures says so; the vision also looks for the block grid
+/// itself in frames that do not say.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum FrameCoding {
+    /// As the sensor gave them (demosaiced, undistorted or rendered
+    /// pictures included), or not known.
+    #[default]
+    Uncoded,
+    /// Decoded from JPEG or MJPEG.
+    Jpeg,
+}
+
 /// One image with its identity and time.
 ///
 /// `seq` and the timestamps travel forward with everything computed from the
@@ -48,6 +67,9 @@ pub struct Frame {
     pub stamp_ns: u64,
     /// When this process received the frame (monotonic).
     pub received_at: Instant,
+    /// The coding the pixels went through ([`FrameCoding::Uncoded`] unless
+    /// the source sets it with [`Frame::coded`]).
+    pub coding: FrameCoding,
 }
 
 /// How old a frame's exposure was when it arrived, ms: the host's wall
@@ -80,7 +102,22 @@ impl Frame {
         if data.len() != expected || width == 0 || height == 0 {
             return Err(CameraError::BadFrame { seq, width, height, format, len: data.len() });
         }
-        Ok(Self { seq, width, height, format, data, stamp_ns, received_at: Instant::now() })
+        Ok(Self {
+            seq,
+            width,
+            height,
+            format,
+            data,
+            stamp_ns,
+            received_at: Instant::now(),
+            coding: FrameCoding::Uncoded,
+        })
+    }
+
+    /// The same frame, marked as decoded from `coding`.
+    #[must_use]
+    pub fn coded(self, coding: FrameCoding) -> Self {
+        Self { coding, ..self }
     }
 }
 

@@ -28,7 +28,7 @@ pub mod x11;
 
 use std::path::PathBuf;
 
-pub use frame::{Frame, PixelFormat, exposure_age_ms};
+pub use frame::{Frame, FrameCoding, PixelFormat, exposure_age_ms};
 pub use stream_counters::StreamCounters;
 
 /// A source of frames.

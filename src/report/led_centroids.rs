@@ -10,6 +10,7 @@ use std::time::Duration;
 use opencv::core::Rect;
 
 use super::scorecard::{Condition, GLOW_RGB, ScorecardError, camera_model};
+use crate::camera::FrameCoding;
 use crate::synthetic::appearance::{Appearance, LedProfile};
 use crate::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use crate::vision::VisionConfig;
@@ -95,6 +96,8 @@ pub fn centroid_errors(
     for (i, cam_from_rcv) in poses.iter().enumerate() {
         let frame = cam.render(i as u64, cam_from_rcv)?;
         let view = BgrView { data: &frame.data, width: w, height: h };
+        // As the pipeline does: a source that decoded JPEG says so.
+        detector.set_block_coded(frame.coding == FrameCoding::Jpeg);
         let blobs = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32))?;
         for led in &condition.scene.leds_m {
             let Some(truth) = model.project(&(cam_from_rcv * led)) else { continue };
@@ -142,7 +145,8 @@ mod tests {
     fn averaging_with_the_luminance_helps_jpeg_and_keeps_clean_glows() {
         use crate::vision::config::LuminanceCentroid;
         let ladder = jpeg_conditions();
-        let parted = VisionConfig::default();
+        let parted =
+            VisionConfig { luminance_centroid: LuminanceCentroid::WhereParted, ..VisionConfig::default() };
         let averaged = VisionConfig { luminance_centroid: LuminanceCentroid::Averaged, ..parted.clone() };
         let range = (20.0, 18.0);
         let jpeg_parted = centroid_errors(&ladder[2], &parted, 8, range).unwrap();
@@ -157,5 +161,11 @@ mod tests {
             clean_averaged.rms_px < 1.2 * clean_parted.rms_px,
             "no codec: {clean_averaged:?} against {clean_parted:?}"
         );
+        // The default chooses by the frame: averaged on the JPEG frames,
+        // where parted on the clean ones.
+        let auto = VisionConfig::default();
+        assert_eq!(auto.luminance_centroid, LuminanceCentroid::Auto);
+        assert_eq!(centroid_errors(&ladder[2], &auto, 8, range).unwrap(), jpeg_averaged);
+        assert_eq!(centroid_errors(&ladder[0], &auto, 8, range).unwrap(), clean_parted);
     }
 }

@@ -26,7 +26,7 @@ use opencv::prelude::*;
 
 use super::noise_bank::NoiseBank;
 use crate::camera::bayer::mosaic_rggb_from_bgr;
-use crate::camera::{CameraError, Frame, PixelFormat};
+use crate::camera::{CameraError, Frame, FrameCoding, PixelFormat};
 
 /// Where the sensor's noise comes from.
 #[derive(Clone, Copy)]
@@ -181,6 +181,13 @@ impl Appearance {
             && self.jpeg_quality.is_none()
     }
 
+    /// The coding of the frames this appearance gives: JPEG when it
+    /// compresses them, so the vision knows as it would from a JPEG file.
+    #[must_use]
+    pub fn coding(&self) -> FrameCoding {
+        if self.jpeg_quality.is_some() { FrameCoding::Jpeg } else { FrameCoding::Uncoded }
+    }
+
     /// The sensor and its processing: exposure × gain, noise (σ × gain, per
     /// photosite through the mosaic when `bayer`), demosaicing, crosstalk,
     /// white balance, JPEG. `seed` fixes the noise.
@@ -261,7 +268,7 @@ impl Appearance {
         let mut filmed =
             Frame::new(frame.seq, frame.width, frame.height, PixelFormat::Bgr8, data, frame.stamp_ns)?;
         filmed.received_at = frame.received_at;
-        Ok(filmed)
+        Ok(filmed.coded(self.coding()))
     }
 
     /// The background image for a `width`×`height` frame, 8-bit BGR;

@@ -238,6 +238,7 @@ impl SyntheticCamera {
         let out = app.sensor(&distorted, self.scene.noise_sigma_dn, noise_seed)?;
         let data = out.data_bytes().map_err(cv)?.to_vec();
         Frame::new(seq, self.model.width, self.model.height, PixelFormat::Bgr8, data, self.stamp_ns(seq))
+            .map(|f| f.coded(app.coding()))
     }
 
     fn stamp_ns(&self, seq: u64) -> u64 {
@@ -349,6 +350,7 @@ impl SyntheticCamera {
             return Err(cv(opencv::Error::new(core::StsError, "frame buffer is shared")));
         };
         let app = &self.scene.appearance;
+        frame.coding = app.coding();
         if app.has_optics() || self.distortion_maps.is_some() || !app.plain_sensor() {
             let distorted = self.optics_and_lens(canvas.try_clone().map_err(cv)?)?;
             let img = app.sensor_with(&distorted, SensorNoise::Bank { bank, seq })?;

@@ -40,16 +40,34 @@ impl DetectorMode {
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum LuminanceCentroid {
-    /// In place of the chroma centroid, only where the chroma profile
-    /// visibly parts (the default: best on uncompressed and demosaiced
-    /// pictures, FlightGear's filmed window included).
+    /// `averaged` for frames decoded from JPEG or MJPEG (the source says so,
+    /// or the frame shows the codec's 8x8 block grid), `where_parted` for
+    /// the rest: the default (`docs/vision.md`, "Choosing the averaging by
+    /// itself").
     #[default]
+    Auto,
+    /// In place of the chroma centroid, only where the chroma profile
+    /// visibly parts: best on uncompressed and demosaiced pictures,
+    /// FlightGear's filmed window included.
     WhereParted,
     /// Averaged with the chroma centroid for every blob by their inverse
     /// variances: for JPEG or MJPEG footage, whose colour is coded at a
-    /// quarter of the resolution (JPEG 85 range RMS 152.6 → 32.1 mm in the
+    /// quarter of the resolution (JPEG 85 range RMS 152.6 → 32.2 mm in the
     /// corpus), not for demosaiced frames.
     Averaged,
+}
+
+impl LuminanceCentroid {
+    /// Whether a frame is averaged: `block_coded` says the frame was
+    /// decoded from a DCT block codec.
+    #[must_use]
+    pub fn averages(self, block_coded: bool) -> bool {
+        match self {
+            LuminanceCentroid::Auto => block_coded,
+            LuminanceCentroid::WhereParted => false,
+            LuminanceCentroid::Averaged => true,
+        }
+    }
 }
 
 /// The `[vision]` config section.
@@ -64,8 +82,8 @@ pub struct VisionConfig {
     pub shape: super::shape_config::ShapeConfig,
     /// The LED colour test: `"chroma"` (default) or `"hsi"` (the paper's).
     pub detector: DetectorMode,
-    /// Chroma detector: `"where_parted"` (default) or `"averaged"` (for
-    /// JPEG/MJPEG footage), see [`LuminanceCentroid`].
+    /// Chroma detector: `"auto"` (default: averaged on JPEG/MJPEG frames),
+    /// `"where_parted"` or `"averaged"`, see [`LuminanceCentroid`].
     pub luminance_centroid: LuminanceCentroid,
     /// Chroma detector: the smallest red dominance R − max(G, B) a pixel
     /// needs, DN, whatever the frame's statistics say (the floor of the
@@ -162,7 +180,7 @@ impl Default for VisionConfig {
             marker_detector: super::shape_config::MarkerDetector::Leds,
             shape: super::shape_config::ShapeConfig::default(),
             detector: DetectorMode::Chroma,
-            luminance_centroid: LuminanceCentroid::WhereParted,
+            luminance_centroid: LuminanceCentroid::Auto,
             min_red_dominance_dn: 30.0,
             dominance_sigmas: 5.0,
             min_contrast_dn: 40.0,

@@ -196,6 +196,8 @@ pub struct ChromaStats {
 pub struct LedDetector {
     mode: DetectorMode,
     luminance: LuminanceCentroid,
+    /// Whether the frame being measured was decoded from a block codec.
+    block_coded: bool,
     test: RedTest,
     min_dominance: f64,
     dominance_sigmas: f64,
@@ -252,6 +254,7 @@ impl LedDetector {
         Ok(Self {
             mode: cfg.detector,
             luminance: cfg.luminance_centroid,
+            block_coded: false,
             test: RedTest::new(cfg.hue_tolerance, cfg.min_saturation, cfg.core_min_intensity),
             min_dominance: cfg.min_red_dominance_dn,
             dominance_sigmas: cfg.dominance_sigmas,
@@ -403,6 +406,20 @@ impl LedDetector {
         Ok(())
     }
 
+    /// Says whether the next frames were decoded from a DCT block codec
+    /// (JPEG, MJPEG): with `[vision] luminance_centroid = "auto"` their
+    /// chroma and luminance centroids are averaged.
+    pub fn set_block_coded(&mut self, block_coded: bool) {
+        self.block_coded = block_coded;
+    }
+
+    /// Whether the chroma and luminance centroids are averaged on the
+    /// current frame.
+    #[must_use]
+    pub fn averages_luminance(&self) -> bool {
+        self.mode == DetectorMode::Chroma && self.luminance.averages(self.block_coded)
+    }
+
     /// Sets the chroma top-hat's square from the expected spacing of the
     /// LEDs in the image (px): an LED is no wider than the gap to its
     /// neighbour, so a square of 0.8 of it removes the background and
@@ -525,7 +542,7 @@ impl LedDetector {
                         label,
                         contrast_dn: self.last.contrast_dn,
                         centres: &centres,
-                        luminance: self.luminance,
+                        averaged: self.luminance.averages(self.block_coded),
                     };
                     dominance_centroid(&mut self.border, &ctx, bbox, binary, area)
                 }
@@ -767,7 +784,8 @@ struct ChromaWindow<'a> {
     /// The binary centroids of every candidate blob, full-frame pixels: an
     /// unlabelled pixel belongs to the nearest.
     centres: &'a [Point2<f64>],
-    luminance: LuminanceCentroid,
+    /// Average the chroma and luminance centroids of every blob.
+    averaged: bool,
 }
 
 impl ChromaWindow<'_> {
@@ -900,7 +918,7 @@ fn dominance_centroid(
         }
     }
     let parted_px = if sw_hi > 0.0 { (Point2::new(sx_hi / sw_hi, sy_hi / sw_hi) - c).norm() } else { 0.0 };
-    let averaged = ctx.luminance == LuminanceCentroid::Averaged;
+    let averaged = ctx.averaged;
     if parted_px <= CHROMA_PARTED_PX && !averaged {
         return Some(chroma);
     }

@@ -7,6 +7,8 @@
 //!   components, blob filters and intensity-weighted sub-pixel centroids.
 //! - [`matching`]: Munkres assignment of blobs to LEDs (eq. 11-12), gated.
 //! - [`pose`]: GLSDC (eq. 19-24) and LHM (eq. 13-18).
+//! - [`block_grid`]: whether a frame shows a JPEG's 8x8 block grid, which
+//!   chooses how [`leds`] places its centroids.
 //! - [`pipeline`]: the per-frame tracker that strings them together, with
 //!   acquisition, tracking, hold and loss.
 //! - [`camera_chain`]: raw frame pixels to the measuring camera's ideal pixels,
@@ -23,6 +25,7 @@
 //! `[i-0.5, i+0.5]`), camera axes are OpenCV's (x right, y down, z forward),
 //! and the pose is `cam_from_rcv`, marker coordinates to camera coordinates.
 
+pub mod block_grid;
 pub mod camera_chain;
 pub mod config;
 pub mod debug;

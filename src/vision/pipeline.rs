@@ -39,8 +39,9 @@ use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
+use super::block_grid::BlockGridWatch;
 use super::camera_chain::CameraChain;
-use super::config::DetectorMode;
+use super::config::{DetectorMode, LuminanceCentroid};
 use super::leds::{BgrView, Blob, ChromaStats, LedDetector};
 use super::matching::match_gated;
 use super::measurement::{MarkerPoint, Measurement, TrackStatus};
@@ -50,7 +51,7 @@ use super::pose::lhm::{self, LhmSettings};
 use super::saliency::{Plane, Saliency};
 use super::{CvContext, MarkerLayout, VisionConfig, VisionError};
 use crate::calibration::CameraModel;
-use crate::camera::{Frame, PixelFormat};
+use crate::camera::{Frame, FrameCoding, PixelFormat};
 use crate::receiver::viewing::nominal_cam_from_rcv;
 
 /// The largest change of range, as a fraction of the last range, that a
@@ -139,6 +140,8 @@ pub struct Pipeline {
     /// `[vision] marker_detector` other than the LEDs: the marking tracker
     /// that measures every frame instead.
     shape: Option<super::shape_tracker::ShapeTracker>,
+    /// Whether the stream's frames show a JPEG's block grid.
+    grid: BlockGridWatch,
 }
 
 /// The best an acquisition got in one frame (see the module doc).
@@ -194,6 +197,7 @@ impl Pipeline {
         };
         Ok(Self {
             shape,
+            grid: BlockGridWatch::default(),
             cfg: cfg.clone(),
             chain,
             layout,
@@ -262,6 +266,12 @@ impl Pipeline {
         let (w, h) = (frame.width as usize, frame.height as usize);
         let view = BgrView { data: &frame.data, width: w, height: h };
         let whole = Rect::new(0, 0, w as i32, h as i32);
+        // A source that decoded JPEG says so; other frames are looked at
+        // for the codec's grid, when the choice depends on it.
+        let look = self.cfg.luminance_centroid == LuminanceCentroid::Auto
+            && self.cfg.detector == DetectorMode::Chroma;
+        let block_coded = frame.coding == FrameCoding::Jpeg || (look && self.grid.observe(&view));
+        self.leds.set_block_coded(block_coded);
 
         let (prior, mode) = match &self.track {
             Track::Searching { prior } => (*prior, SolveMode::Acquire),

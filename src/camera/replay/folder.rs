@@ -22,7 +22,7 @@ use opencv::prelude::*;
 
 use super::Clip;
 use super::image_header;
-use crate::camera::{CameraError, Frame, PixelFormat};
+use crate::camera::{CameraError, Frame, FrameCoding, PixelFormat};
 
 /// The side file with per-frame timestamps.
 pub const TIMESTAMPS_FILE: &str = "timestamps.csv";
@@ -135,7 +135,8 @@ impl Clip for ImageFolder {
             });
         }
         let stamp_ns = self.stamps_ns[self.next - 1];
-        Frame::new(index, width, height, format, img.data, stamp_ns).map(Some)
+        let coding = if image_header::is_jpeg(&bytes) { FrameCoding::Jpeg } else { FrameCoding::Uncoded };
+        Frame::new(index, width, height, format, img.data, stamp_ns).map(|f| Some(f.coded(coding)))
     }
 
     fn rewind(&mut self) -> Result<(), CameraError> {
@@ -306,6 +307,22 @@ mod tests {
             got.push((f.seq, f.stamp_ns, f.data[0]));
         }
         assert_eq!(got, vec![(0, 1000, 10), (1, 2000, 20), (2, 3000, 30)]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn jpeg_files_give_frames_marked_as_jpeg_coded() {
+        use crate::camera::FrameCoding;
+        let dir = tempdir("coding");
+        write_png(&dir.join("0.png"), 16, 8, [10, 20, 30]);
+        write_png(&dir.join("1.jpg"), 16, 8, [10, 20, 30]);
+        write_png(&dir.join("2.JPEG"), 16, 8, [10, 20, 30]);
+        let mut src = crate::camera::replay::open(&dir, &fast()).unwrap();
+        let mut got = Vec::new();
+        while let Some(f) = src.next_frame().unwrap() {
+            got.push(f.coding);
+        }
+        assert_eq!(got, vec![FrameCoding::Uncoded, FrameCoding::Jpeg, FrameCoding::Jpeg]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

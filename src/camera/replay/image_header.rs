@@ -20,11 +20,17 @@ pub const MAX_SIDE_PX: u32 = 16_384;
 /// as BGR, fifty times the rig camera's 1292x964 frame.
 pub const MAX_PIXELS: u64 = 64 * 1024 * 1024;
 
+/// Whether the bytes begin as a JPEG file does (its start-of-image marker).
+#[must_use]
+pub fn is_jpeg(bytes: &[u8]) -> bool {
+    bytes.starts_with(&[0xFF, 0xD8])
+}
+
 /// Width and height, pixels, as the file's header declares them.
 pub fn declared_size(bytes: &[u8]) -> Result<(u32, u32), String> {
     let (width, height) = if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
         png_size(bytes)?
-    } else if bytes.starts_with(&[0xFF, 0xD8]) {
+    } else if is_jpeg(bytes) {
         jpeg_size(bytes)?
     } else if bytes.is_empty() {
         return Err("empty file".into());
