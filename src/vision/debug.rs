@@ -64,19 +64,25 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
         ),
         DetectorMode::Hsi => format!("hsi (paper's thresholds); {} blobs", view.blobs.len()),
     };
-    for (colour, thickness) in [(Scalar::all(0.0), 3), (Scalar::all(255.0), 1)] {
-        imgproc::put_text(
-            &mut overlay,
-            &text,
-            Point::new(6, 16),
-            imgproc::FONT_HERSHEY_PLAIN,
-            1.0,
-            colour,
-            thickness,
-            imgproc::LINE_AA,
-            false,
-        )
-        .stage("debug: overlay")?;
+    let mut lines = vec![text];
+    if view.averaged {
+        lines.push("JPEG-coded frame: centroids average chroma and luminance".to_string());
+    }
+    for (row, line) in lines.iter().enumerate() {
+        for (colour, thickness) in [(Scalar::all(0.0), 3), (Scalar::all(255.0), 1)] {
+            imgproc::put_text(
+                &mut overlay,
+                line,
+                Point::new(6, 16 + 16 * row as i32),
+                imgproc::FONT_HERSHEY_PLAIN,
+                1.0,
+                colour,
+                thickness,
+                imgproc::LINE_AA,
+                false,
+            )
+            .stage("debug: overlay")?;
+        }
     }
     for b in &view.blobs {
         let c = Point::new(b.centroid_px.x.round() as i32, b.centroid_px.y.round() as i32);

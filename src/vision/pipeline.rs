@@ -77,6 +77,9 @@ pub struct DebugView {
     /// The colour test, and the chroma thresholds it used (why these pixels).
     pub detector: DetectorMode,
     pub chroma: ChromaStats,
+    /// Whether the chroma and luminance centroids were averaged (a
+    /// JPEG-coded frame, `[vision] luminance_centroid`).
+    pub averaged: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -332,6 +335,7 @@ impl Pipeline {
                     })
                     .unwrap_or_default(),
                 blobs: blobs.clone(),
+                averaged: self.leds.averages_luminance(),
                 detector: self.leds.mode(),
                 chroma: self.leds.chroma_stats(),
             };
