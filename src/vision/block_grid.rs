@@ -191,15 +191,7 @@ impl BlockGridWatch {
     /// Whether this stream's frames show the grid, measuring `view` when due.
     pub fn observe(&mut self, view: &BgrView<'_>) -> bool {
         if self.countdown == 0 || self.size != (view.width, view.height) {
-            let coded = measure(view).is_some_and(|g| g.is_block_coded());
-            if coded != self.coded {
-                tracing::info!(
-                    "frames {} an 8x8 block grid (JPEG or MJPEG coding): LED centroids {}",
-                    if coded { "show" } else { "no longer show" },
-                    if coded { "average chroma and luminance" } else { "from chroma" }
-                );
-            }
-            self.coded = coded;
+            self.coded = measure(view).is_some_and(|g| g.is_block_coded());
             self.size = (view.width, view.height);
             self.countdown = RECHECK_EVERY_FRAMES;
         }

@@ -145,6 +145,8 @@ pub struct Pipeline {
     shape: Option<super::shape_tracker::ShapeTracker>,
     /// Whether the stream's frames show a JPEG's block grid.
     grid: BlockGridWatch,
+    /// Whether the last frame's centroids were averaged, to log the changes.
+    averaging: bool,
 }
 
 /// The best an acquisition got in one frame (see the module doc).
@@ -201,6 +203,7 @@ impl Pipeline {
         Ok(Self {
             shape,
             grid: BlockGridWatch::default(),
+            averaging: false,
             cfg: cfg.clone(),
             chain,
             layout,
@@ -273,8 +276,18 @@ impl Pipeline {
         // for the codec's grid, when the choice depends on it.
         let look = self.cfg.luminance_centroid == LuminanceCentroid::Auto
             && self.cfg.detector == DetectorMode::Chroma;
-        let block_coded = frame.coding == FrameCoding::Jpeg || (look && self.grid.observe(&view));
+        let flagged = frame.coding == FrameCoding::Jpeg;
+        let block_coded = flagged || (look && self.grid.observe(&view));
         self.leds.set_block_coded(block_coded);
+        if self.leds.averages_luminance() != self.averaging {
+            self.averaging = !self.averaging;
+            let why = if flagged { "decoded from JPEG" } else { "showing an 8x8 block grid" };
+            if self.averaging {
+                tracing::info!(frame = frame.seq, "frames {why}: LED centroids average chroma and luminance");
+            } else {
+                tracing::info!(frame = frame.seq, "frames no longer JPEG-coded: LED centroids from chroma");
+            }
+        }
 
         let (prior, mode) = match &self.track {
             Track::Searching { prior } => (*prior, SolveMode::Acquire),
