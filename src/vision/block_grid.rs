@@ -7,15 +7,14 @@
 //! across a block boundary than inside a block (Wang, Bovik and Evans,
 //! "Blind measurement of blocking artifacts in images", ICIP 2000, measure
 //! the same periodicity). Here the mean absolute step |ΔY|, each step
-//! counted up to 12 DN, is gathered by
-//! its position modulo 8, across columns and across rows; the grid shows as
-//! one phase standing out of the other seven, the same phase in each
-//! quadrant of the frame. The phase is not assumed to be 7 → 0, so a
-//! cropped JPEG still shows. A Bayer mosaic's demosaicing
-//! leaves a 2-periodic pattern (four phases alike), a rendered or filmed
-//! picture none at 8, so neither passes; how far each condition of the
-//! corpus stands from the threshold is in `docs/vision.md` ("Choosing the
-//! averaging by itself").
+//! counted up to 12 DN, is gathered by its position modulo 8, across
+//! columns and across rows; the grid shows as one phase standing out of the
+//! other seven, the same phase in each quadrant of the frame. The phase is
+//! not assumed to be 7 → 0, so a cropped JPEG still shows. A Bayer mosaic's
+//! demosaicing leaves a 2-periodic pattern (four phases alike), a rendered
+//! or filmed picture none at 8, so neither passes; how far each condition
+//! of the corpus stands from the threshold is in `docs/vision.md`
+//! ("Choosing the averaging by itself").
 //!
 //! The statistic reads every 7th row and every 7th column, a seventh of
 //! the pixels twice; [`BlockGridWatch`] measures a stream now and then, not
