@@ -542,7 +542,7 @@ impl LedDetector {
                         label,
                         contrast_dn: self.last.contrast_dn,
                         centres: &centres,
-                        averaged: self.luminance.averages(self.block_coded),
+                        averaged: self.averages_luminance(),
                     };
                     dominance_centroid(&mut self.border, &ctx, bbox, binary, area)
                 }

@@ -145,7 +145,8 @@ pub struct Pipeline {
     shape: Option<super::shape_tracker::ShapeTracker>,
     /// Whether the stream's frames show a JPEG's block grid.
     grid: BlockGridWatch,
-    /// Whether the last frame's centroids were averaged, to log the changes.
+    /// Whether the last frame's centroids were averaged by the `auto`
+    /// choice, to log its changes.
     averaging: bool,
 }
 
@@ -274,12 +275,13 @@ impl Pipeline {
         let whole = Rect::new(0, 0, w as i32, h as i32);
         // A source that decoded JPEG says so; other frames are looked at
         // for the codec's grid, when the choice depends on it.
-        let look = self.cfg.luminance_centroid == LuminanceCentroid::Auto
+        let by_frame = self.cfg.luminance_centroid == LuminanceCentroid::Auto
             && self.cfg.detector == DetectorMode::Chroma;
         let flagged = frame.coding == FrameCoding::Jpeg;
-        let block_coded = flagged || (look && self.grid.observe(&view));
+        let block_coded = flagged || (by_frame && self.grid.observe(&view));
         self.leds.set_block_coded(block_coded);
-        if self.leds.averages_luminance() != self.averaging {
+        // Only a choice the frames made is news; a forced setting is not.
+        if by_frame && self.leds.averages_luminance() != self.averaging {
             self.averaging = !self.averaging;
             let why = if flagged { "decoded from JPEG" } else { "showing an 8x8 block grid" };
             if self.averaging {
