@@ -41,6 +41,7 @@ pub mod shape_features;
 pub mod shape_template;
 pub mod shape_tracker;
 pub mod snake;
+pub mod spot_fit;
 
 pub use config::VisionConfig;
 pub use markers::MarkerLayout;
