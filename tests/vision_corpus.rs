@@ -8,7 +8,8 @@
 //! test, on the same desaturated glows, must not lock at all. Two cameras
 //! other than the corpus's 700x540 one (the rig's Manta at full resolution,
 //! a Full HD camera with a wide, strongly distorting lens) meet the same
-//! bounds.
+//! bounds, and so do frames through JPEG at quality 85 (seven seeds tried,
+//! range RMS 19.9-28.6 mm; lower qualities do not yet: README).
 
 use aar_hil::report::scorecard::{self, Condition, Score};
 use aar_hil::vision::VisionConfig;
@@ -95,4 +96,10 @@ fn a_full_hd_camera_with_a_wide_strongly_distorting_lens() {
 fn the_rigs_manta_at_its_full_resolution_through_its_bayer_filter() {
     let name = "Manta 1292x964, 41°: bayer + glow";
     assert_bounds(name, &chroma(name, 9));
+}
+
+#[test]
+fn jpeg_compressed_frames_at_quality_85() {
+    let name = "jpeg 85";
+    assert_bounds(name, &chroma(name, 10));
 }

@@ -55,6 +55,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::config::{DetectorMode, LuminanceCentroid};
+use super::spot_fit::fit_gaussian_spot;
 use super::{CvContext, VisionConfig, VisionError};
 
 /// HSI of one pixel by the paper's formulas (eq. 1-4): hue in degrees
@@ -925,7 +926,8 @@ fn dominance_centroid(
     // An over-exposed core is brighter and its red halo may be darker than
     // the surroundings: no single-signed luminance profile.
     let clipped = (y0..y1).any(|y| (x0..x1).any(|x| ctx.core_at(x, y)));
-    let luma = if clipped { None } else { luma_centroid(border, ctx.img, ctx.roi, bbox, c, &owned) };
+    let luma =
+        if clipped { None } else { luma_centroid(border, ctx.img, ctx.roi, bbox, c, &owned, averaged) };
     Some(match luma {
         Some(l) if averaged => {
             // Inverse-variance average; a disagreement the luminance's own
@@ -937,9 +939,20 @@ fn dominance_centroid(
             Blob { centroid_px: centroid, sigma_px: (w_c + w_l).sqrt().recip(), ..chroma }
         }
         Some(l) => Blob { centroid_px: l.centroid_px, sigma_px: l.sigma_px, ..chroma },
+        None if averaged => Blob { sigma_px: sigma_px.max(parted_px).max(BLOCK_CHROMA_SIGMA_PX), ..chroma },
         None => Blob { sigma_px: sigma_px.max(parted_px), ..chroma },
     })
 }
+
+/// The least σ of a chroma centroid on a block-coded frame where the
+/// luminance could not be measured, px. JPEG keeps the chroma on a grid of
+/// 2 px (4:2:0) and quantises it, so where the red dominance of a 2-4 px LED
+/// peaks within its chroma sample is lost: uniform over 2 px, i.e.
+/// 2/√12 ≈ 0.58 px. Measured on the corpus's glow at JPEG 85 beyond 24 m
+/// such centroids were off by 0.70 px RMS against 0.08 px for the luminance
+/// ones (`docs/vision.md`, "Fitting the luminance spot"); weighted as the
+/// latter they pulled the pose.
+const BLOCK_CHROMA_SIGMA_PX: f64 = 0.58;
 
 /// The least σ a luminance centroid is given when it is averaged with the
 /// chroma one, px: on the corpus glow with no codec the luminance centroid
@@ -963,6 +976,11 @@ fn luma(r: u8, g: u8, b: u8) -> f64 {
 /// The smallest rise of an LED's luminance over (or fall below) a uniform
 /// surrounding for its luminance centroid to be used, DN.
 const LUMA_MIN_CONTRAST_DN: f64 = 12.0;
+
+/// How far the luminance spot's fit may move from the luminance centroid,
+/// px: the two differ by noise of a few hundredths of a pixel; a fit that
+/// wanders farther has found something else (a neighbour, an edge).
+const LUMA_FIT_MAX_SHIFT_PX: f64 = 0.5;
 
 /// What [`luma_centroid`] measured.
 struct LumaCentroid {
@@ -988,7 +1006,11 @@ struct LumaCentroid {
 /// contrast at least `LUMA_MIN_CONTRAST_DN` and 8 σ of the ring, the
 /// weights |ΔY| above a cut at a tenth of the contrast (at least 3 σ), over
 /// pixels `owned` by this blob; the disc then follows the centroid twice.
-/// `None`: keep the chroma centroid.
+/// With `fit_spot` (frames whose colour was block-coded) the disc's pixels
+/// are then fitted as a Gaussian spot (`spot_fit`), which scatters less
+/// under JPEG; not on a demosaiced frame, whose interpolated luminance the
+/// fit followed worse than the centroid (`docs/vision.md`, "Fitting the
+/// luminance spot"). `None`: keep the chroma centroid.
 fn luma_centroid(
     border: &mut Vec<i32>,
     img: &BgrView<'_>,
@@ -996,6 +1018,7 @@ fn luma_centroid(
     bbox: Rect,
     chroma_c: Point2<f64>,
     owned: &dyn Fn(i32, i32) -> bool,
+    fit_spot: bool,
 ) -> Option<LumaCentroid> {
     let r = 0.5 * f64::from(bbox.width.max(bbox.height)) + 1.0;
     let ring = r + 2.0;
@@ -1088,6 +1111,23 @@ fn luma_centroid(
         if moved < 0.01 {
             break;
         }
+    }
+    if !fit_spot {
+        return ((c - chroma_c).norm() <= r).then_some(LumaCentroid { centroid_px: c, sigma_px });
+    }
+    // The centroid's pixels, refitted as a spot (`spot_fit`): its centre
+    // where the fit settles near the centroid, with the fit's own σ.
+    let mut samples = Vec::new();
+    for y in y0..y1 {
+        for x in x0..x1 {
+            if dist(x, y, c) <= r && owned(x, y) {
+                samples.push((f64::from(x), f64::from(y), sign * (lum(x, y) - bg)));
+            }
+        }
+    }
+    if let Some(fit) = fit_gaussian_spot(&samples, c, contrast, sigma_bg, LUMA_FIT_MAX_SHIFT_PX) {
+        c = fit.centre_px;
+        sigma_px = fit.centre_sigma_px.hypot(SIGMA_FLOOR_PX);
     }
     ((c - chroma_c).norm() <= r).then_some(LumaCentroid { centroid_px: c, sigma_px })
 }
