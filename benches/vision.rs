@@ -14,6 +14,9 @@
 //!   30 frames of an approach at ~20 m played forwards and backwards (a
 //!   continuous motion).
 //! - `pipeline/acquisition/{chroma,hsi}`: the first lock from the default rough guess.
+//! - `pipeline/tracking/chroma_jpeg85`: tracking on the same frames through
+//!   JPEG at quality 85, where the default averages each LED's chroma and
+//!   luminance centroids and fits its luminance spot.
 //! - `block_grid`: the JPEG block-grid statistic of one frame, which the
 //!   default `[vision] luminance_centroid = "auto"` takes on a stream's
 //!   first frame and every 32nd after.
@@ -27,6 +30,7 @@ use std::time::Duration;
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
+use aar_hil::synthetic::appearance::Appearance;
 use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
 use aar_hil::vision::leds::{BgrView, LedDetector};
@@ -82,26 +86,7 @@ fn bench(c: &mut Criterion) {
             let view = BgrView { data: &frame.data, width: 700, height: 540 };
             b.iter(|| black_box(d.detect(&view, Rect::new(0, 0, 700, 540)).expect("detect")));
         });
-        c.bench_function(&format!("pipeline/tracking/{m}"), |b| {
-            let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
-            let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
-            // A first lock is confirmed over the next frames
-            // (`[vision] lock_confirm_frames`): lock before timing, so every
-            // timed frame is a tracking one, however few the sample has.
-            let mut i = 0;
-            while p.process(&seq[order[i % order.len()]]).expect("process").status != TrackStatus::Tracking {
-                i += 1;
-                assert!(i < order.len(), "no lock on the benchmark's frames");
-            }
-            i += 1;
-            b.iter(|| {
-                let m = p.process(&seq[order[i % order.len()]]).expect("process");
-                i += 1;
-                black_box(m)
-            });
-            let m = p.process(&seq[order[i % order.len()]]).expect("process");
-            assert_eq!(m.status, TrackStatus::Tracking, "the benchmark must measure tracking");
-        });
+        bench_tracking(c, &format!("pipeline/tracking/{m}"), &cfg, &seq);
         c.bench_function(&format!("pipeline/acquisition/{m}"), |b| {
             b.iter_with_setup(
                 || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
@@ -109,7 +94,39 @@ fn bench(c: &mut Criterion) {
             );
         });
     }
+    // The same frames through JPEG at quality 85: the luminance centroids,
+    // their spot fits and the averaging that JPEG frames take.
+    let jpeg = Scene {
+        appearance: Appearance { jpeg_quality: Some(85), ..Appearance::default() },
+        ..Scene::with_distractors()
+    };
+    let (_, seq_jpeg) = frames(jpeg, 30, 20.7, 19.25, 3);
+    bench_tracking(c, "pipeline/tracking/chroma_jpeg85", &cfg, &seq_jpeg);
     measurement_model();
+}
+
+/// `Pipeline::process` while tracking on `seq` played forwards and backwards.
+fn bench_tracking(c: &mut Criterion, name: &str, cfg: &VisionConfig, seq: &[Frame]) {
+    c.bench_function(name, |b| {
+        let mut p = Pipeline::new(cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+        let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
+        // A first lock is confirmed over the next frames
+        // (`[vision] lock_confirm_frames`): lock before timing, so every
+        // timed frame is a tracking one, however few the sample has.
+        let mut i = 0;
+        while p.process(&seq[order[i % order.len()]]).expect("process").status != TrackStatus::Tracking {
+            i += 1;
+            assert!(i < order.len(), "no lock on the benchmark's frames");
+        }
+        i += 1;
+        b.iter(|| {
+            let m = p.process(&seq[order[i % order.len()]]).expect("process");
+            i += 1;
+            black_box(m)
+        });
+        let m = p.process(&seq[order[i % order.len()]]).expect("process");
+        assert_eq!(m.status, TrackStatus::Tracking, "the benchmark must measure tracking");
+    });
 }
 
 /// Per-axis std of the position error vs range, and the dropout rate, over
