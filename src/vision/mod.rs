@@ -9,6 +9,8 @@
 //! - [`pose`]: GLSDC (eq. 19-24) and LHM (eq. 13-18).
 //! - [`block_grid`]: whether a frame shows a JPEG's 8x8 block grid, which
 //!   chooses how [`leds`] places its centroids.
+//! - [`spot_fit`]: a small spot's centre by a Gaussian least-squares fit,
+//!   which [`leds`] uses for the luminance of LEDs on JPEG frames.
 //! - [`pipeline`]: the per-frame tracker that strings them together, with
 //!   acquisition, tracking, hold and loss.
 //! - [`camera_chain`]: raw frame pixels to the measuring camera's ideal pixels,
