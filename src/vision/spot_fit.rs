@@ -38,10 +38,10 @@ const MAX_ITERATIONS: usize = 20;
 const SETTLED_PX: f64 = 1e-4;
 
 /// Widths outside this range are no spot of a few pixels, px.
-const WIDTH_RANGE_PX: (f64, f64) = (0.25, 8.0);
+pub const WIDTH_RANGE_PX: (f64, f64) = (0.25, 8.0);
 
 /// A fitted height below this many noise σ is no spot.
-const MIN_HEIGHT_SIGMAS: f64 = 3.0;
+pub const MIN_HEIGHT_SIGMAS: f64 = 3.0;
 
 /// Fits the spot to `samples` (x, y, value above the background), starting
 /// at `start` (a centroid) with height `amplitude`; the starting width is
