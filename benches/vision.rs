@@ -16,7 +16,8 @@
 //! - `pipeline/acquisition/{chroma,hsi}`: the first lock from the default rough guess.
 //! - `pipeline/tracking/chroma_jpeg85`: tracking on the same frames through
 //!   JPEG at quality 85, where the default averages each LED's chroma and
-//!   luminance centroids and fits its luminance spot.
+//!   luminance centroids and fits its luminance spot; `.._at_9m` the same
+//!   near the tanker, where each LED covers about five times the pixels.
 //! - `block_grid`: the JPEG block-grid statistic of one frame, which the
 //!   default `[vision] luminance_centroid = "auto"` takes on a stream's
 //!   first frame and every 32nd after.
@@ -37,6 +38,7 @@ use aar_hil::vision::leds::{BgrView, LedDetector};
 use aar_hil::vision::saliency::Saliency;
 use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Isometry3;
 use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -86,7 +88,7 @@ fn bench(c: &mut Criterion) {
             let view = BgrView { data: &frame.data, width: 700, height: 540 };
             b.iter(|| black_box(d.detect(&view, Rect::new(0, 0, 700, 540)).expect("detect")));
         });
-        bench_tracking(c, &format!("pipeline/tracking/{m}"), &cfg, &seq);
+        bench_tracking(c, &format!("pipeline/tracking/{m}"), &cfg, &seq, None);
         c.bench_function(&format!("pipeline/acquisition/{m}"), |b| {
             b.iter_with_setup(
                 || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
@@ -100,15 +102,28 @@ fn bench(c: &mut Criterion) {
         appearance: Appearance { jpeg_quality: Some(85), ..Appearance::default() },
         ..Scene::with_distractors()
     };
-    let (_, seq_jpeg) = frames(jpeg, 30, 20.7, 19.25, 3);
-    bench_tracking(c, "pipeline/tracking/chroma_jpeg85", &cfg, &seq_jpeg);
+    let (_, seq_jpeg) = frames(jpeg.clone(), 30, 20.7, 19.25, 3);
+    bench_tracking(c, "pipeline/tracking/chroma_jpeg85", &cfg, &seq_jpeg, None);
+    // Near the tanker the LEDs cover five times the pixels the fits read.
+    // The default first guess is for the far end of the approach: start
+    // from the first frame's pose (this times tracking, not acquisition).
+    let (cam_near, seq_near) = frames(jpeg, 30, 10.0, 9.0, 3);
+    let first = cam_near.truth(0).expect("pose");
+    bench_tracking(c, "pipeline/tracking/chroma_jpeg85_at_9m", &cfg, &seq_near, Some(first));
     measurement_model();
 }
 
-/// `Pipeline::process` while tracking on `seq` played forwards and backwards.
-fn bench_tracking(c: &mut Criterion, name: &str, cfg: &VisionConfig, seq: &[Frame]) {
+/// `Pipeline::process` while tracking on `seq` played forwards and
+/// backwards, from the first guess `initial` (`None`: the default).
+fn bench_tracking(
+    c: &mut Criterion,
+    name: &str,
+    cfg: &VisionConfig,
+    seq: &[Frame],
+    initial: Option<Isometry3<f64>>,
+) {
     c.bench_function(name, |b| {
-        let mut p = Pipeline::new(cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+        let mut p = Pipeline::new(cfg, &model(), MarkerLayout::default(), initial).expect("pipeline");
         let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
         // A first lock is confirmed over the next frames
         // (`[vision] lock_confirm_frames`): lock before timing, so every
