@@ -944,8 +944,9 @@ fn dominance_centroid(
     })
 }
 
-/// The least σ of a chroma centroid on a block-coded frame where the
-/// luminance could not be measured, px. JPEG keeps the chroma on a grid of
+/// The least σ of a chroma centroid where the luminance could not be
+/// measured on a frame whose centroids are averaged (a block-coded one,
+/// under `luminance_centroid = "auto"`), px. JPEG keeps the chroma on a grid of
 /// 2 px (4:2:0) and quantises it, so where the red dominance of a 2-4 px LED
 /// peaks within its chroma sample is lost: uniform over 2 px, i.e.
 /// 2/√12 ≈ 0.58 px. Measured on the corpus's glow at JPEG 85 beyond 24 m
@@ -1006,7 +1007,8 @@ struct LumaCentroid {
 /// contrast at least `LUMA_MIN_CONTRAST_DN` and 8 σ of the ring, the
 /// weights |ΔY| above a cut at a tenth of the contrast (at least 3 σ), over
 /// pixels `owned` by this blob; the disc then follows the centroid twice.
-/// With `fit_spot` (frames whose colour was block-coded) the disc's pixels
+/// With `fit_spot` (frames whose centroids are averaged: block-coded ones,
+/// under `luminance_centroid = "auto"`) the disc's pixels
 /// are then fitted as a Gaussian spot (`spot_fit`), which scatters less
 /// under JPEG; not on a demosaiced frame, whose interpolated luminance the
 /// fit followed worse than the centroid (`docs/vision.md`, "Fitting the
