@@ -51,9 +51,11 @@ pub enum LuminanceCentroid {
     /// FlightGear's filmed window included.
     WhereParted,
     /// Averaged with the chroma centroid for every blob by their inverse
-    /// variances: for JPEG or MJPEG footage, whose colour is coded at a
-    /// quarter of the resolution (JPEG 85 range RMS 152.6 → 32.2 mm in the
-    /// corpus), not for demosaiced frames.
+    /// variances, the luminance spot fitted as a Gaussian, and a blob
+    /// without a luminance centroid given σ ≥ 0.58 px: for JPEG or MJPEG
+    /// footage, whose colour is coded at a quarter of the resolution (JPEG
+    /// 85 range RMS 152.6 → 25.6 mm in the corpus; `docs/vision.md`,
+    /// "Fitting the luminance spot"), not for demosaiced frames.
     Averaged,
 }
 
