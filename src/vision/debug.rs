@@ -1,5 +1,9 @@
 //! Debug images for people: the saliency map, the LED mask and an overlay of
-//! detected (green circles) and reprojected (red crosses) LEDs, as PNGs.
+//! detected (circles) and reprojected (red crosses) LEDs, as PNGs. A
+//! circle's colour says how its centroid was placed: green from the red
+//! dominance (or, in HSI mode, the red channel), blue from the luminance or
+//! averaged with it, orange from the red dominance but trusted less (its σ
+//! raised: a parted profile, or a JPEG frame's colour with no luminance).
 //! The overlay's first line names the colour test and, for the chroma
 //! detector, the numbers that chose the mask's pixels: the region's median
 //! red dominance and its spread, the pixel threshold and the contrast a blob
@@ -13,9 +17,22 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::config::DetectorMode;
+use super::leds::CentroidSource;
 use super::pipeline::DebugView;
 use super::{CvContext, VisionError};
 use crate::camera::Frame;
+
+/// What the overlay's circle colours mean, on the overlay itself.
+const CIRCLES_LEGEND: &str = "circles: green chroma, blue luminance/averaged, orange chroma trusted less";
+
+/// The overlay's circle colour (BGR) for how a blob's centroid was placed.
+fn source_colour(source: CentroidSource) -> Scalar {
+    match source {
+        CentroidSource::Chroma | CentroidSource::Red => Scalar::new(0.0, 255.0, 0.0, 0.0),
+        CentroidSource::Luminance | CentroidSource::Averaged => Scalar::new(255.0, 128.0, 0.0, 0.0),
+        CentroidSource::ChromaDistrusted => Scalar::new(0.0, 165.0, 255.0, 0.0),
+    }
+}
 
 fn write(path: &Path, img: &Mat) -> Result<(), VisionError> {
     let ok =
@@ -55,7 +72,7 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     let c = &view.chroma;
     let text = match view.detector {
         DetectorMode::Chroma => format!(
-            "chroma: d=R-max(G,B) median {:.0} sigma {:.1} -> pixel d>={:.0}, blob rise>={:.0} DN; {} blobs",
+            "chroma: d=R-max(G,B) median {:.0} sigma {:.1} -> pixel d>={:.0}, rise>={:.0} DN; {} blobs",
             c.median_dn,
             c.sigma_dn,
             c.threshold_dn,
@@ -67,6 +84,9 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     let mut lines = vec![text];
     if view.averaged {
         lines.push("JPEG-coded frame: centroids average chroma and luminance".to_string());
+    }
+    if view.detector == DetectorMode::Chroma {
+        lines.push(CIRCLES_LEGEND.to_string());
     }
     for (row, line) in lines.iter().enumerate() {
         for (colour, thickness) in [(Scalar::all(0.0), 3), (Scalar::all(255.0), 1)] {
@@ -86,7 +106,7 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     }
     for b in &view.blobs {
         let c = Point::new(b.centroid_px.x.round() as i32, b.centroid_px.y.round() as i32);
-        imgproc::circle(&mut overlay, c, 6, Scalar::new(0.0, 255.0, 0.0, 0.0), 1, imgproc::LINE_AA, 0)
+        imgproc::circle(&mut overlay, c, 6, source_colour(b.source), 1, imgproc::LINE_AA, 0)
             .stage("debug: overlay")?;
     }
     for p in &view.reprojected {
@@ -103,4 +123,59 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
         .stage("debug: overlay")?;
     }
     write(&dir.join(format!("{stem}_overlay.png")), &overlay)
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Point2;
+    use opencv::core::Rect;
+
+    use super::*;
+    use crate::camera::PixelFormat;
+    use crate::vision::leds::Blob;
+
+    fn blob_at(x: f64, y: f64, source: CentroidSource) -> Blob {
+        Blob {
+            centroid_px: Point2::new(x, y),
+            binary_centroid_px: Point2::new(x, y),
+            sigma_px: 0.05,
+            area_px: 9,
+            bbox: Rect::new(x as i32 - 1, y as i32 - 1, 3, 3),
+            signal: 100.0,
+            source,
+        }
+    }
+
+    /// The overlay draws each blob's circle in the colour of how its
+    /// centroid was placed, and names the colours on the frame.
+    #[test]
+    fn the_overlay_colours_each_circle_by_how_its_centroid_was_placed() {
+        let (w, h) = (200u32, 80u32);
+        let frame = Frame::new(0, w, h, PixelFormat::Bgr8, vec![40u8; (w * h * 3) as usize], 0).unwrap();
+        let sources = [CentroidSource::Chroma, CentroidSource::Averaged, CentroidSource::ChromaDistrusted];
+        let view = DebugView {
+            region: Rect::new(0, 0, w as i32, h as i32),
+            blobs: sources
+                .iter()
+                .enumerate()
+                .map(|(k, &s)| blob_at(40.0 + 60.0 * k as f64, 60.0, s))
+                .collect(),
+            detector: DetectorMode::Chroma,
+            ..DebugView::default()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        write_debug(dir.path(), &frame, &view).unwrap();
+        let path = dir.path().join(format!("{:06}_overlay.png", frame.seq));
+        let img = imgcodecs::imread(path.to_string_lossy().as_ref(), imgcodecs::IMREAD_COLOR).unwrap();
+        for (k, &s) in sources.iter().enumerate() {
+            // The circle's rightmost point, 6 px right of the centre.
+            let px = *img.at_2d::<core::Vec3b>(60, 40 + 60 * k as i32 + 6).unwrap();
+            let want = source_colour(s);
+            let got = [f64::from(px[0]), f64::from(px[1]), f64::from(px[2])];
+            assert!(
+                (0..3).all(|i| (got[i] - want[i]).abs() < 60.0),
+                "{s:?}: circle pixel {got:?}, expected about {want:?}"
+            );
+        }
+    }
 }

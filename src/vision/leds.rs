@@ -169,6 +169,26 @@ pub struct Blob {
     pub bbox: Rect,
     /// Sum of the centroid weights (red DN above background).
     pub signal: f64,
+    /// How the centroid was placed (the debug overlay shows it).
+    pub source: CentroidSource,
+}
+
+/// How a blob's centroid was placed (`docs/vision.md`, "Where the LED is:
+/// luminance" and "Fitting the luminance spot").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CentroidSource {
+    /// Chroma: red dominance weighted; its profile symmetric.
+    Chroma,
+    /// Red dominance weighted but trusted less (σ raised): its profile
+    /// parted between the two cuts, or its colour was block-coded, with no
+    /// luminance to place it instead.
+    ChromaDistrusted,
+    /// The luminance centroid in place of a parted chroma one.
+    Luminance,
+    /// Chroma and luminance (on JPEG frames a fitted spot) averaged.
+    Averaged,
+    /// HSI: the red channel weighted.
+    Red,
 }
 
 /// Added in quadrature to the centroid noise estimate: the weighted
@@ -895,8 +915,15 @@ fn dominance_centroid(
         }
     }
     let sigma_px = (sigma_bg * spread.sqrt() / sw).hypot(SIGMA_FLOOR_PX);
-    let chroma =
-        Blob { centroid_px: c, binary_centroid_px: binary, sigma_px, area_px: area, bbox, signal: sw };
+    let chroma = Blob {
+        centroid_px: c,
+        binary_centroid_px: binary,
+        sigma_px,
+        area_px: area,
+        bbox,
+        signal: sw,
+        source: CentroidSource::Chroma,
+    };
     let owned = |x: i32, y: i32| {
         let l = ctx.at(x, y).1;
         l == ctx.label || (l == 0 && ctx.nearest_is(x, y, binary))
@@ -936,11 +963,28 @@ fn dominance_centroid(
             let excess = ((c - l.centroid_px).norm() - 2.0 * sigma_l).max(0.0);
             let (w_c, w_l) = (sigma_px.hypot(excess).powi(-2), sigma_l.powi(-2));
             let centroid = Point2::from((c.coords * w_c + l.centroid_px.coords * w_l) / (w_c + w_l));
-            Blob { centroid_px: centroid, sigma_px: (w_c + w_l).sqrt().recip(), ..chroma }
+            Blob {
+                centroid_px: centroid,
+                sigma_px: (w_c + w_l).sqrt().recip(),
+                source: CentroidSource::Averaged,
+                ..chroma
+            }
         }
-        Some(l) => Blob { centroid_px: l.centroid_px, sigma_px: l.sigma_px, ..chroma },
-        None if averaged => Blob { sigma_px: sigma_px.max(parted_px).max(BLOCK_CHROMA_SIGMA_PX), ..chroma },
-        None => Blob { sigma_px: sigma_px.max(parted_px), ..chroma },
+        Some(l) => Blob {
+            centroid_px: l.centroid_px,
+            sigma_px: l.sigma_px,
+            source: CentroidSource::Luminance,
+            ..chroma
+        },
+        None => Blob {
+            sigma_px: if averaged {
+                sigma_px.max(parted_px).max(BLOCK_CHROMA_SIGMA_PX)
+            } else {
+                sigma_px.max(parted_px)
+            },
+            source: CentroidSource::ChromaDistrusted,
+            ..chroma
+        },
     })
 }
 
@@ -1194,7 +1238,15 @@ fn weighted_centroid(
         }
     }
     let sigma_px = (sigma_bg * spread.sqrt() / sw).hypot(SIGMA_FLOOR_PX);
-    Some(Blob { centroid_px: c, binary_centroid_px: binary, sigma_px, area_px: area, bbox, signal: sw })
+    Some(Blob {
+        centroid_px: c,
+        binary_centroid_px: binary,
+        sigma_px,
+        area_px: area,
+        bbox,
+        signal: sw,
+        source: CentroidSource::Red,
+    })
 }
 
 /// Clips a rectangle to the image.
@@ -1332,6 +1384,46 @@ mod tests {
             }
         }
         img
+    }
+
+    /// Each blob says how its centroid was placed: from the red dominance
+    /// on a clean frame, never from it alone unchecked on a JPEG frame
+    /// (averaged with the luminance, or trusted less), from the red channel
+    /// in HSI mode.
+    #[test]
+    fn blobs_say_how_their_centroids_were_placed() {
+        let (w, h) = (160, 60);
+        let spots = [(30.3, 30.7, 1.5), (80.6, 28.2, 2.0), (125.4, 31.1, 1.8)];
+        let img = glows_on_paint(w, h, -10.0, [255.0, 100.0, 110.0], &spots);
+        let whole = Rect::new(0, 0, w as i32, h as i32);
+        let mut chroma = LedDetector::new(&VisionConfig::default()).unwrap();
+        let clean = chroma.detect(&BgrView { data: &img, width: w, height: h }, whole).unwrap();
+        assert_eq!(clean.len(), spots.len(), "{clean:?}");
+        assert!(clean.iter().all(|b| b.source == CentroidSource::Chroma), "{clean:?}");
+
+        let mat = Mat::new_rows_cols_with_data(h as i32, 3 * w as i32, &img[..]).unwrap();
+        let mat = mat.reshape(3, h as i32).unwrap();
+        let mut jpeg = core::Vector::<u8>::new();
+        let params = core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, 85]);
+        assert!(opencv::imgcodecs::imencode(".jpg", &mat, &mut jpeg, &params).unwrap());
+        let decoded = opencv::imgcodecs::imdecode(&jpeg, opencv::imgcodecs::IMREAD_COLOR).unwrap();
+        let bytes = decoded.data_bytes().unwrap().to_vec();
+        chroma.set_block_coded(true);
+        let coded = chroma.detect(&BgrView { data: &bytes, width: w, height: h }, whole).unwrap();
+        assert_eq!(coded.len(), spots.len(), "{coded:?}");
+        assert!(coded.iter().any(|b| b.source == CentroidSource::Averaged), "{coded:?}");
+        assert!(
+            coded
+                .iter()
+                .all(|b| matches!(b.source, CentroidSource::Averaged | CentroidSource::ChromaDistrusted)),
+            "{coded:?}"
+        );
+
+        let saturated = glows_on_paint(w, h, -10.0, [255.0, 10.0, 20.0], &spots);
+        let hsi_cfg = VisionConfig { detector: DetectorMode::Hsi, ..VisionConfig::default() };
+        let mut hsi = LedDetector::new(&hsi_cfg).unwrap();
+        let red = hsi.detect(&BgrView { data: &saturated, width: w, height: h }, whole).unwrap();
+        assert!(!red.is_empty() && red.iter().all(|b| b.source == CentroidSource::Red), "{red:?}");
     }
 
     fn nearest_error(blobs: &[Blob], p: (f64, f64)) -> f64 {
