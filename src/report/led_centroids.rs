@@ -55,8 +55,8 @@ pub const TABLE_HEADER: &str = "| condition | LEDs found | centroid RMS | 90th p
 /// quality in OpenCV 4.6, which has no option for another).
 #[must_use]
 pub fn jpeg_conditions() -> Vec<Condition> {
-    let glow = |name, jpeg_quality| Condition {
-        name,
+    let glow = |name: &str, jpeg_quality| Condition {
+        name: name.to_string(),
         scene: Scene {
             appearance: Appearance {
                 led_profile: LedProfile::Glow { rgb: GLOW_RGB },

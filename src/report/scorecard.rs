@@ -23,7 +23,7 @@ use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionErr
 /// calibration would give it).
 #[derive(Debug, Clone)]
 pub struct Condition {
-    pub name: &'static str,
+    pub name: String,
     pub scene: Scene,
     pub camera: CameraModel,
 }
@@ -70,8 +70,8 @@ pub const GLOW_RGB: [f64; 3] = [255.0, 100.0, 110.0];
 #[must_use]
 pub fn conditions() -> Vec<Condition> {
     let base = Scene::default();
-    let with = |name, appearance: Appearance| Condition {
-        name,
+    let with = |name: &str, appearance: Appearance| Condition {
+        name: name.to_string(),
         scene: Scene { appearance, ..base.clone() },
         camera: camera_model(),
     };
@@ -81,8 +81,8 @@ pub fn conditions() -> Vec<Condition> {
     };
     let glow = Appearance { led_profile: LedProfile::Glow { rgb: GLOW_RGB }, ..Appearance::default() };
     let cameras = other_cameras();
-    let on = |k: usize, name, appearance: Appearance| Condition {
-        name,
+    let on = |k: usize, name: &str, appearance: Appearance| Condition {
+        name: name.to_string(),
         scene: Scene { appearance, ..base.clone() },
         camera: cameras[k].1.clone(),
     };
@@ -157,8 +157,8 @@ pub const FLIGHTGEAR_LED_RADIUS_M: f64 = 0.035;
 /// what FlightGear's aliased LEDs cost the measurement.
 #[must_use]
 pub fn aliasing_conditions() -> Vec<Condition> {
-    let flat = |name, antialiased| Condition {
-        name,
+    let flat = |name: &str, antialiased| Condition {
+        name: name.to_string(),
         camera: camera_model(),
         scene: Scene {
             led_radius_m: FLIGHTGEAR_LED_RADIUS_M,
