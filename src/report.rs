@@ -11,14 +11,16 @@
 //! [`compare`] draws the marker detectors' comparison (`aar-hil compare`),
 //! [`overlay`] the live view's image and annotations from a recording
 //! (`aar-hil overlay`), [`scorecard`] scores the vision on the corpus of
-//! imaging conditions the synthetic camera draws, and [`led_centroids`]
-//! measures what a condition costs the LED centroids alone.
+//! imaging conditions the synthetic camera draws, [`mixtures`] draws random
+//! combinations of those conditions, and [`led_centroids`] measures what a
+//! condition costs the LED centroids alone.
 //!
 //! A plot whose columns hold no values (no truth in a replay, no boom in an
 //! open-loop run) is skipped, and the caller is told which were drawn.
 
 pub mod compare;
 pub mod led_centroids;
+pub mod mixtures;
 pub mod overlay;
 pub mod scorecard;
 pub mod start_dependence;
