@@ -19,12 +19,15 @@
 //! blended and without antialiasing, over the whole approach and its
 //! thirds, with the default detector. A third gives the LED detector's
 //! centroid errors alone (`report::led_centroids`) on the corpus's glow
-//! under JPEG of falling quality, by third of the approach.
+//! under JPEG of falling quality, by third of the approach. A fourth scores
+//! random mixtures of the conditions (`report::mixtures`;
+//! `AAR_SCORECARD_MIXTURES`, default 12, 0 for none;
+//! `AAR_SCORECARD_MIXTURE_STREAM`, default 1, draws another set).
 
 use std::time::Instant;
 
-use aar_hil::report::led_centroids;
 use aar_hil::report::scorecard::{self, TABLE_HEADER};
+use aar_hil::report::{led_centroids, mixtures};
 use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::{DetectorMode, LuminanceCentroid};
 
@@ -77,7 +80,7 @@ fn main() {
             let cfg = VisionConfig { detector: mode, luminance_centroid, ..VisionConfig::default() };
             let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
             met[k] += usize::from(s.meets_bounds());
-            println!("{}", s.row(c.name, mode.as_str()));
+            println!("{}", s.row(&c.name, mode.as_str()));
             if thirds {
                 print_thirds(&c, &cfg, mode.as_str(), frames, &seeds);
             }
@@ -99,7 +102,7 @@ fn main() {
             continue;
         }
         let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
-        println!("{}", s.row(c.name, "chroma"));
+        println!("{}", s.row(&c.name, "chroma"));
         print_thirds(&c, &cfg, "chroma", frames, &seeds);
     }
     println!("({:.0} s)", t1.elapsed().as_secs_f64());
@@ -117,4 +120,26 @@ fn main() {
         }
     }
     println!("({:.0} s)", t2.elapsed().as_secs_f64());
+
+    let count = env_usize("AAR_SCORECARD_MIXTURES", 12) as u64;
+    if count == 0 {
+        return;
+    }
+    let stream = env_usize("AAR_SCORECARD_MIXTURE_STREAM", 1) as u64;
+    let t3 = Instant::now();
+    println!("\nRandom mixtures of the conditions (chroma; mixture stream {stream}, seeds {seeds:?})");
+    println!("{TABLE_HEADER}");
+    let mut met = 0;
+    for c in mixtures::mixtures(stream, count) {
+        if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
+            continue;
+        }
+        let s = scorecard::score(&c, &cfg, frames, &seeds).expect("scorecard run");
+        met += usize::from(s.meets_bounds());
+        println!("{}", s.row(&c.name, "chroma"));
+        if thirds {
+            print_thirds(&c, &cfg, "chroma", frames, &seeds);
+        }
+    }
+    println!("mixtures meeting every bound: {met}/{count} ({:.0} s)", t3.elapsed().as_secs_f64());
 }
