@@ -10,7 +10,13 @@
 //! a Full HD camera with a wide, strongly distorting lens) meet the same
 //! bounds, and so do frames through JPEG at quality 85 (seven seeds tried,
 //! range RMS 19.9-28.6 mm; lower qualities do not yet: README).
+//!
+//! Random mixtures of the conditions (`report::mixtures`) mostly do not meet
+//! the bounds yet (7 of 24 in the scorecard): the mixtures that do are held
+//! to them, and every mixture of a stream the scorecard does not print must
+//! give a pose or `lost`, never an error or a pose that is not finite.
 
+use aar_hil::report::mixtures;
 use aar_hil::report::scorecard::{self, Condition, Score};
 use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::DetectorMode;
@@ -102,4 +108,31 @@ fn the_rigs_manta_at_its_full_resolution_through_its_bayer_filter() {
 fn jpeg_compressed_frames_at_quality_85() {
     let name = "jpeg 85";
     assert_bounds(name, &chroma(name, 10));
+}
+
+#[test]
+fn random_mixtures_that_met_the_bounds_keep_meeting_them() {
+    // Four of the seven mixtures of streams 1 and 2 that met every bound in
+    // the scorecard (three seeds, 120 frames); here one seed each at 60.
+    for (stream, index, seed) in [(1, 2, 11), (1, 9, 12), (2, 2, 13), (2, 5, 14)] {
+        let c = mixtures::mixture(stream, index);
+        let s = scorecard::score(&c, &VisionConfig::default(), FRAMES, &[seed]).unwrap();
+        eprintln!("{}", s.row(&c.name, "chroma"));
+        assert_bounds(&c.name, &s);
+    }
+}
+
+#[test]
+fn every_random_mixture_gives_a_pose_or_lost_never_an_error() {
+    for c in mixtures::mixtures(3, 12) {
+        let s = scorecard::score(&c, &VisionConfig::default(), 30, &[1])
+            .unwrap_or_else(|e| panic!("{}: {e}", c.name));
+        eprintln!("{}", s.row(&c.name, "chroma"));
+        assert_eq!(s.frames, 30, "{}", c.name);
+        assert!(
+            s.lateral_rms_m.is_finite() && s.range_rms_m.is_finite() && s.worst_m.is_finite(),
+            "{}: {s:?}",
+            c.name
+        );
+    }
 }
