@@ -14,35 +14,31 @@
 //! below the far LEDs are lost to the codec even alone (README).
 
 use nalgebra::Point2;
-use rand_chacha::ChaCha8Rng;
-use rand_chacha::rand_core::{Rng, SeedableRng};
 
 use super::scorecard::{Condition, camera_model};
+use crate::control::noise::Gaussian;
 use crate::synthetic::appearance::{Appearance, Background, LedProfile};
 use crate::synthetic::camera::Scene;
 
-/// Draws uniform numbers from one seeded stream.
-struct Draw(ChaCha8Rng);
+/// Draws from one seeded stream: the simulation's portable ChaCha8
+/// uniforms ([`Gaussian::uniform`]), so a mixture is the same on every
+/// machine and crate version.
+struct Draw(Gaussian);
 
 impl Draw {
-    /// Uniform in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
     /// Uniform in [lo, hi).
     fn between(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
+        lo + (hi - lo) * self.0.uniform()
     }
 
     /// True with probability `p`.
     fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
+        self.0.uniform() < p
     }
 
     /// One of `n` choices, each as likely.
     fn pick(&mut self, n: usize) -> usize {
-        ((self.unit() * n as f64) as usize).min(n - 1)
+        ((self.0.uniform() * n as f64) as usize).min(n - 1)
     }
 }
 
@@ -51,7 +47,7 @@ impl Draw {
 /// never changes the earlier ones.
 #[must_use]
 pub fn mixture(seed: u64, index: u64) -> Condition {
-    let mut d = Draw(ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index));
+    let mut d = Draw(Gaussian::new(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index));
     let mut parts = Vec::new();
 
     let led_profile = match d.pick(3) {
