@@ -7,11 +7,12 @@
 //! background. A mixture draws every axis of the appearance model at once
 //! from a range around what the corpus covers, deterministically for a
 //! seed, so that the scorecard and a test can fly approaches under
-//! combinations no one picked (`docs/vision.md`, "Random mixtures").
+//! combinations no one picked (`docs/vision.md`, "Random mixtures of the
+//! conditions").
 //!
-//! The ranges are those the corpus's single conditions meet the bounds on
-//! alone, except JPEG: only qualities 85-95 are drawn, because at 75 and
-//! below the far LEDs are lost to the codec even alone (README).
+//! The ranges are about those the corpus's single conditions cover, except
+//! JPEG: only qualities 85-95 are drawn, because at 75 and below the far
+//! LEDs are lost to the codec even alone (README).
 
 use nalgebra::Point2;
 
