@@ -977,11 +977,7 @@ fn dominance_centroid(
             ..chroma
         },
         None => Blob {
-            sigma_px: if averaged {
-                sigma_px.max(parted_px).max(BLOCK_CHROMA_SIGMA_PX)
-            } else {
-                sigma_px.max(parted_px)
-            },
+            sigma_px: sigma_px.max(parted_px).max(if averaged { BLOCK_CHROMA_SIGMA_PX } else { 0.0 }),
             source: CentroidSource::ChromaDistrusted,
             ..chroma
         },
@@ -1158,22 +1154,21 @@ fn luma_centroid(
             break;
         }
     }
-    if !fit_spot {
-        return ((c - chroma_c).norm() <= r).then_some(LumaCentroid { centroid_px: c, sigma_px });
-    }
-    // The centroid's pixels, refitted as a spot (`spot_fit`): its centre
-    // where the fit settles near the centroid, with the fit's own σ.
-    let mut samples = Vec::new();
-    for y in y0..y1 {
-        for x in x0..x1 {
-            if dist(x, y, c) <= r && owned(x, y) {
-                samples.push((f64::from(x), f64::from(y), sign * (lum(x, y) - bg)));
+    if fit_spot {
+        // The centroid's pixels, refitted as a spot (`spot_fit`): its centre
+        // where the fit settles near the centroid, with the fit's own σ.
+        let mut samples = Vec::new();
+        for y in y0..y1 {
+            for x in x0..x1 {
+                if dist(x, y, c) <= r && owned(x, y) {
+                    samples.push((f64::from(x), f64::from(y), sign * (lum(x, y) - bg)));
+                }
             }
         }
-    }
-    if let Some(fit) = fit_gaussian_spot(&samples, c, contrast, sigma_bg, LUMA_FIT_MAX_SHIFT_PX) {
-        c = fit.centre_px;
-        sigma_px = fit.centre_sigma_px.hypot(SIGMA_FLOOR_PX);
+        if let Some(fit) = fit_gaussian_spot(&samples, c, contrast, sigma_bg, LUMA_FIT_MAX_SHIFT_PX) {
+            c = fit.centre_px;
+            sigma_px = fit.centre_sigma_px.hypot(SIGMA_FLOOR_PX);
+        }
     }
     ((c - chroma_c).norm() <= r).then_some(LumaCentroid { centroid_px: c, sigma_px })
 }
