@@ -8,10 +8,18 @@
 //! renderer keeps four quarter-size maps (R, G on R rows, G on B rows, B),
 //! each taking a sensor site to the texel it sees, and remaps the matching
 //! colour plane through them: a quarter of the work of rendering a full
-//! colour image and then throwing two thirds of it away. Defocus is a
-//! Gaussian point spread of `defocus_sigma_px` sensor pixels applied to each
-//! site plane (half that in its own, half-resolution pixels), which is the
-//! optical blur sampled at those sites.
+//! colour image and then throwing two thirds of it away.
+//!
+//! The optics and the pixel's area act before the sampling, as they do in
+//! a camera: the texture is blurred by the defocus (a Gaussian point spread
+//! of `defocus_sigma_px` sensor pixels) and by the pixel's own aperture (a
+//! box one pixel wide, taken as the Gaussian of the same variance, 1/12
+//! px²), both carried into texels by the view's scale at the image centre,
+//! and only then sampled at the sites. Blurring after the sampling instead
+//! cannot undo what the sampling aliased: a monitor's LED of three screen
+//! pixels, filmed at 0.6 camera pixels per screen pixel, falls between two
+//! red sites (2 camera pixels apart) or on one, and its centroid jumps with
+//! it (`docs/rig-chain.md`, "The camera's pixels").
 //!
 //! The noise's unit-normal deviates come from a bank made once
 //! ([`super::noise`]): drawing 1.25 M fresh ones per frame cost more than
@@ -134,6 +142,12 @@ fn mat_f32(values: &[f32], width: u32, height: u32) -> Result<Mat, CameraError> 
 pub struct View {
     pub cam_from_plane: Isometry3<f64>,
     pub grid: PlaneGrid,
+    /// How far one sensor pixel reaches on the texture at the image centre,
+    /// texels along u and along v: the root of the diagonal of J·Jᵀ, J the
+    /// Jacobian of texel coordinates by sensor pixel. A point spread of σ
+    /// sensor pixels is one of σ times these in texels (the cross term of a
+    /// view rolled on the plane is left out).
+    pub texels_per_px: (f64, f64),
     /// (width/2)x(height/2), R sites, G sites on R rows, G sites on B rows,
     /// B sites: the texel each site sees, as OpenCV's fixed-point remap
     /// pair (CV_16SC2 whole texels, CV_16UC1 1/32 fractions).
@@ -155,6 +169,36 @@ pub struct Renderer {
 
 /// The noise bank's seed: the frames of a run are reproducible.
 const NOISE_SEED: u64 = 0x5eed_0f5e_4504;
+
+/// The variance of a box one pixel wide, px²: a pixel collects the light
+/// over its whole area [assumption: a fill factor near 1, as the on-chip
+/// microlenses of an interline CCD such as the Manta's ICX445 give].
+const PIXEL_APERTURE_VARIANCE_PX2: f64 = 1.0 / 12.0;
+
+/// Below this σ in texels a blur changes no sample by a visible amount.
+const MIN_BLUR_TEXELS: f64 = 0.05;
+
+/// [`View::texels_per_px`] from the texel each sensor pixel sees: central
+/// differences at the image centre (a pixel that misses the plane gives 0,
+/// so no blur rather than a wrong one).
+fn centre_scale(texels: &[[f32; 2]], w: usize, h: usize) -> (f64, f64) {
+    let (cx, cy) = (w / 2, h / 2);
+    if w < 3 || h < 3 {
+        return (0.0, 0.0);
+    }
+    let at = |x: usize, y: usize| {
+        let t = texels[y * w + x];
+        (f64::from(t[0]), f64::from(t[1]))
+    };
+    let (l, r, u, d) = (at(cx - 1, cy), at(cx + 1, cy), at(cx, cy - 1), at(cx, cy + 1));
+    if [l, r, u, d].iter().any(|p| p.0 < -1e5) {
+        return (0.0, 0.0);
+    }
+    // J's columns: texel change per sensor pixel along x and along y.
+    let jx = ((r.0 - l.0) / 2.0, (r.1 - l.1) / 2.0);
+    let jy = ((d.0 - u.0) / 2.0, (d.1 - u.1) / 2.0);
+    ((jx.0 * jx.0 + jy.0 * jy.0).sqrt(), (jx.1 * jx.1 + jy.1 * jy.1).sqrt())
+}
 
 impl Renderer {
     /// Precomputes the undistorted ray of every sensor pixel. The sensor
@@ -213,7 +257,8 @@ impl Renderer {
         }
         let site_maps: [(Mat, Mat); 4] =
             site_maps.try_into().map_err(|_| cv_err("site map")(opencv::Error::new(0, "count")))?;
-        Ok(View { cam_from_plane, grid, site_maps })
+        let texels_per_px = centre_scale(&texels, w, h);
+        Ok(View { cam_from_plane, grid, texels_per_px, site_maps })
     }
 
     /// The homography from the view's texels to ideal (undistorted) pixels
@@ -221,6 +266,25 @@ impl Renderer {
     #[must_use]
     pub fn camera_from_texel(&self, view: &View) -> Matrix3<f64> {
         scene::camera_from_texel(&self.model, &view.cam_from_plane, &view.grid)
+    }
+
+    /// The texture's planes as the sensor's surface receives them: blurred
+    /// by the defocus and the pixel's aperture, in texels of this view.
+    fn through_optics(&self, view: &View, texture: &Texture) -> Result<[Mat; 3], CameraError> {
+        // Variances add: the lens's Gaussian and the box of the pixel.
+        let sigma_px = (self.sensor.defocus_sigma_px.powi(2) + PIXEL_APERTURE_VARIANCE_PX2).sqrt();
+        let (su, sv) = (sigma_px * view.texels_per_px.0, sigma_px * view.texels_per_px.1);
+        let blur = |m: &Mat| -> Result<Mat, CameraError> {
+            if su.max(sv) < MIN_BLUR_TEXELS {
+                return Ok(m.clone());
+            }
+            let mut out = Mat::default();
+            imgproc::gaussian_blur(m, &mut out, Size::new(0, 0), su, sv, core::BORDER_REPLICATE)
+                .map_err(cv_err("optics"))?;
+            Ok(out)
+        };
+        let [r, g, b] = &texture.planes;
+        Ok([blur(r)?, blur(g)?, blur(b)?])
     }
 
     /// One exposure of `texture` through `view`: a BayerRG8 frame of the
@@ -243,12 +307,12 @@ impl Renderer {
         let e_per_radiance = s.white_dn / 255.0 * s.full_well_e * exposure_us / s.reference_exposure_us;
         let dn_per_e = 255.0 / s.full_well_e * gain;
         let mut mosaic = vec![0u8; w * h];
+        let planes = self.through_optics(view, texture)?;
         let mut sampled = Mat::default();
-        let mut blurred = Mat::default();
         let mut noise = self.noise.lock().map_err(|_| cv_err("noise")(opencv::Error::new(0, "poisoned")))?;
         for (site, &(plane, dy, dx)) in SITES.iter().enumerate() {
             imgproc::remap(
-                &texture.planes[plane],
+                &planes[plane],
                 &mut sampled,
                 &view.site_maps[site].0,
                 &view.site_maps[site].1,
@@ -257,22 +321,7 @@ impl Renderer {
                 Scalar::all(f64::from(texture.surround)),
             )
             .map_err(cv_err("remap"))?;
-            let sigma = s.defocus_sigma_px / 2.0;
-            let lum = if sigma > 0.05 {
-                imgproc::gaussian_blur(
-                    &sampled,
-                    &mut blurred,
-                    Size::new(0, 0),
-                    sigma,
-                    sigma,
-                    core::BORDER_REPLICATE,
-                )
-                .map_err(cv_err("defocus"))?;
-                &blurred
-            } else {
-                &sampled
-            };
-            let lum = lum.data_typed::<f32>().map_err(cv_err("data"))?;
+            let lum = sampled.data_typed::<f32>().map_err(cv_err("data"))?;
             let z = noise.draw(lum.len());
             // f32 per pixel: the noise is far above its rounding.
             let (epr, full, read2, black, dpe) = (

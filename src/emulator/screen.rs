@@ -110,3 +110,92 @@ impl ScreenCamera {
         self.renderer.render(&self.view, &texture, exposure_us, gain_db, seq, stamp_ns)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{Point2, Vector3};
+
+    use super::*;
+    use crate::camera::bayer;
+
+    /// The rig as the shipped nominal files describe it: the Manta's
+    /// 1292x964 pixels behind 8 mm (2133.3 px) square-on 1.0 m before a
+    /// 24-inch 16:9 monitor of 1920x1080, about 0.59 camera pixels per
+    /// screen pixel; shot noise made negligible (a deep well), so what is
+    /// measured is the image formation.
+    fn nominal_rig(defocus_sigma_px: f64) -> ScreenCamera {
+        let model = CameraModel::from_hfov(1292, 964, 2.0 * (646.0f64 / 2133.333).atan().to_degrees());
+        let sensor = Sensor {
+            white_dn: 230.0,
+            reference_exposure_us: 8000.0,
+            full_well_e: 1e7,
+            read_noise_e: 0.0,
+            black_level_dn: 0.0,
+            defocus_sigma_px,
+        };
+        let monitor = Monitor { width_m: 0.5313, height_m: 0.2989, width_px: 1920, height_px: 1080 };
+        let standoff = StandOff {
+            distance_m: 1.0,
+            azimuth_deg: 0.0,
+            elevation_deg: 0.0,
+            roll_deg: 0.0,
+            aim_offset_m: (0.0, 0.0),
+        };
+        let display = Display { gamma: 2.2, brightness: 1.0, surround: 0.0 };
+        ScreenCamera::new(model, sensor, monitor, standoff, display).unwrap()
+    }
+
+    /// The red-weighted centroid of the demosaiced frame in a window
+    /// around `near`, camera pixels.
+    fn red_centroid(frame: &Frame, near: Point2<f64>) -> Point2<f64> {
+        let bgr = bayer::to_bgr(frame).unwrap();
+        let w = bgr.width as usize;
+        let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        let (x0, y0) = (near.x.round() as usize, near.y.round() as usize);
+        for y in y0 - 8..=y0 + 8 {
+            for x in x0 - 8..=x0 + 8 {
+                let r = f64::from(bgr.data[3 * (y * w + x) + 2]);
+                s += r;
+                sx += r * x as f64;
+                sy += r * y as f64;
+            }
+        }
+        Point2::new(sx / s, sy / s)
+    }
+
+    /// An LED FlightGear draws without antialiasing, 3x3 screen pixels of
+    /// full red, stepped a screen pixel at a time near the monitor's centre,
+    /// filmed through the shipped emulator's defocus (σ 0.8 px): the camera
+    /// must image it where it is, not where the red sites (2 camera pixels
+    /// apart, 3.4 screen pixels) happen to fall. Measured: 0.048 px RMS,
+    /// worst 0.067; with the optics applied after the sampling, as the
+    /// renderer did before, 0.670 px RMS, worst 1.091; with a sharp lens
+    /// (σ 0, only the pixel's aperture) 0.496 px, as a real Bayer sensor
+    /// behind a perfect lens would alias too.
+    #[test]
+    fn a_small_led_on_a_fine_screen_is_imaged_where_it_is() {
+        let cam = nominal_rig(0.8);
+        let h = cam.camera_from_screen();
+        let (mut sq, mut worst) = (0.0, 0.0f64);
+        const STEPS: u32 = 12;
+        for k in 0..STEPS {
+            let (x0, y0) = (955 + k, 535 + (k * 5) % 7);
+            let mut bgr = vec![0u8; 1920 * 1080 * 3];
+            for y in y0..y0 + 3 {
+                for x in x0..x0 + 3 {
+                    bgr[3 * (y as usize * 1920 + x as usize) + 2] = 255;
+                }
+            }
+            let screen = Frame::new(0, 1920, 1080, PixelFormat::Bgr8, bgr, 0).unwrap();
+            let frame = cam.render(&screen, 8000.0, 0.0, 0, 0).unwrap();
+            let p = h * Vector3::new(f64::from(x0) + 1.0, f64::from(y0) + 1.0, 1.0);
+            let truth = Point2::new(p.x / p.z, p.y / p.z);
+            let e = (red_centroid(&frame, truth) - truth).norm();
+            sq += e * e;
+            worst = worst.max(e);
+        }
+        let rms = (sq / f64::from(STEPS)).sqrt();
+        eprintln!("LED centroid off by {rms:.3} px RMS, worst {worst:.3}");
+        assert!(rms < 0.1 && worst < 0.15, "LED imaged {rms:.3} px RMS (worst {worst:.3}) from where it is");
+    }
+}

@@ -128,7 +128,7 @@ enum Producer {
         renderer: Renderer,
         poses: Vec<nalgebra::Isometry3<f64>>,
         hold: Duration,
-        current: Option<(usize, View)>,
+        current: Option<(usize, Box<View>)>,
         texture: super::render::Texture,
         started: Instant,
         rate: Duration,
@@ -258,7 +258,7 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
                 *next_due = (*next_due + *rate).max(Instant::now());
                 let k = (started.elapsed().as_secs_f64() / hold.as_secs_f64()) as usize % poses.len();
                 if current.as_ref().is_none_or(|(i, _)| *i != k) {
-                    *current = Some((k, renderer.view(poses[k], texture.grid)?));
+                    *current = Some((k, Box::new(renderer.view(poses[k], texture.grid)?)));
                 }
                 let view =
                     &current.as_ref().map(|(_, v)| v).ok_or_else(|| ServeError::GigE("no view".into()))?;
