@@ -53,7 +53,17 @@ fn assert_confirmed_lock_from_the_first_frame(name: &str, r: &Run) {
 }
 
 fn run(scene: Scene, poses: Vec<Isometry3<f64>>, seed: u64, initial: Option<Isometry3<f64>>) -> Run {
-    let model = model();
+    run_with(&model(), scene, poses, seed, initial)
+}
+
+fn run_with(
+    model: &CameraModel,
+    scene: Scene,
+    poses: Vec<Isometry3<f64>>,
+    seed: u64,
+    initial: Option<Isometry3<f64>>,
+) -> Run {
+    let model = model.clone();
     let mut cam = SyntheticCamera::new(&model, scene, poses, Duration::from_millis(33), seed).unwrap();
     let mut pipe = Pipeline::new(&VisionConfig::default(), &model, MarkerLayout::default(), initial).unwrap();
     // AAR_DUMP_DIR=dir writes the debug PNGs of every frame, to look at.
@@ -112,6 +122,25 @@ fn clean_approach_meets_the_bounds() {
 fn approach_with_red_beacon_and_sun_glint_meets_the_bounds() {
     let r = run(Scene::with_distractors(), approach_poses(FRAMES, 31.0, 9.0), 12, None);
     check("distractors", &r, FRAMES);
+}
+
+/// The same 40-frame approach (0.56 m of range a frame) on a 1920x1080
+/// camera of the same field of view, the size of the rig's FlightGear
+/// screen: near the tanker an LED moves up to about 26 px from one frame
+/// to the next (the closing and the sideways weave), twice the 12 px
+/// tracking gate, so the track must predict
+/// where the receiver is going, not look for it where it was. Measured
+/// (seed 13): with the last pose as the prediction 25 of 40 frames were
+/// tracked, range RMS 2.6 m, worst 7.4 m; with the constant-velocity
+/// prediction 38 of 40 (every frame after the confirmed lock), worst 6 mm.
+#[test]
+fn a_fast_approach_on_a_full_hd_camera_keeps_its_track() {
+    let mut model = CameraModel::from_hfov(1920, 1080, 41.0);
+    model.dist = [-0.12, 0.08, 0.0005, -0.0003, 0.0];
+    let r = run_with(&model, Scene::with_distractors(), approach_poses(FRAMES, 31.0, 9.0), 13, None);
+    check("full HD, distractors", &r, FRAMES);
+    let tracked = r.statuses.iter().filter(|s| **s == TrackStatus::Tracking).count();
+    assert_eq!(tracked, FRAMES + 1 - confirm_frames(), "full HD: {:?}", r.statuses);
 }
 
 #[test]

@@ -21,12 +21,15 @@
 //! not found in sends the search back to the prior it started from, in that
 //! same frame. A chance fit (five blobs of noise, or distractors beside some
 //! real LEDs, that match the constellation within the residual) rarely
-//! repeats in the next frame; the real LEDs do. *Tracking*: the last pose
-//! predicts the LEDs, the gate is `track_gate_px`, GLSDC starts from the last
-//! pose. Matched LEDs whose residual exceeds `residual_gate_px` are dropped
-//! and the pose solved again (a distractor that slipped inside the gate).
-//! If the pose fails, the last pose is *held* for up to `hold_max_frames`,
-//! then the track is *lost* and acquisition restarts from the last pose.
+//! repeats in the next frame; the real LEDs do. *Tracking*: the pose the
+//! receiver reaches if it keeps the last frame-to-frame motion (the last pose
+//! itself until two frames in a row were measured) predicts the LEDs, the
+//! gate is `track_gate_px`, GLSDC starts from that prediction. Matched LEDs
+//! whose residual exceeds `residual_gate_px` are dropped and the pose solved
+//! again (a distractor that slipped inside the gate). If the pose fails, the
+//! last pose is *held* for up to `hold_max_frames` while the prediction moves
+//! on a step per frame, then the track is *lost* and acquisition restarts
+//! from the prediction.
 //!
 //! Region. While tracking, the search window is the box around the predicted
 //! LEDs (grown by the gate and 8 px). Without a track, or when that window
@@ -98,7 +101,44 @@ enum Track {
     Tracking {
         pose: Isometry3<f64>,
         held: u32,
+        /// The last frame-to-frame change, when the last two frames were
+        /// both measured (see [`Motion`]).
+        motion: Option<Motion>,
     },
+}
+
+/// How the pose changed from one measured frame to the next: the
+/// translation's step in the camera frame, and the rotation that took the
+/// earlier attitude to the later one. The next pose is predicted by one
+/// more such step per frame (constant velocity, per frame, not per second:
+/// a frame dropped on the way predicts one step short, no worse than no
+/// prediction). Translation and rotation are extrapolated apart, not as one
+/// rigid motion of the camera frame: composed, the rotation's noise would
+/// swing the translation about the camera (0.3° at 30 m is 16 cm), where
+/// apart it turns the LEDs about the receiver's own origin (under 2 mm).
+#[derive(Debug, Clone, Copy)]
+struct Motion {
+    step_m: Vector3<f64>,
+    turn: UnitQuaternion<f64>,
+}
+
+impl Motion {
+    /// The change from `from` to `to`, if its range step is one the
+    /// receiver can make in a frame (a larger one is a measurement's jump,
+    /// not a motion to extrapolate).
+    fn between(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Option<Self> {
+        within_range_step(from, to).then(|| Self {
+            step_m: to.translation.vector - from.translation.vector,
+            turn: to.rotation * from.rotation.inverse(),
+        })
+    }
+
+    /// `pose` carried `frames` steps ahead.
+    fn ahead(&self, pose: &Isometry3<f64>, frames: u32) -> Isometry3<f64> {
+        let n = f64::from(frames);
+        let turn = UnitQuaternion::from_scaled_axis(self.turn.scaled_axis() * n);
+        Isometry3::from_parts((pose.translation.vector + self.step_m * n).into(), turn * pose.rotation)
+    }
 }
 
 /// How a frame's LEDs are turned into a pose.
@@ -294,7 +334,11 @@ impl Pipeline {
         let (prior, mode) = match &self.track {
             Track::Searching { prior } => (*prior, SolveMode::Acquire),
             Track::Confirming { pose, .. } => (*pose, SolveMode::Confirm),
-            Track::Tracking { pose, .. } => (*pose, SolveMode::Track),
+            // The LEDs are looked for where the receiver will be if it moves
+            // as it did: the frame after a held one is a step further.
+            Track::Tracking { pose, held, motion } => {
+                (motion.map_or(*pose, |m| m.ahead(pose, held + 1)), SolveMode::Track)
+            }
         };
         let tracking = mode != SolveMode::Acquire;
         // While tracking, the window around the predicted LEDs comes first,
@@ -399,8 +443,14 @@ impl Pipeline {
                 }
                 m
             }
-            (Some(s), _) => {
-                self.track = Track::Tracking { pose: s.pose, held: 0 };
+            (Some(s), track) => {
+                let motion = match track {
+                    Track::Tracking { pose: last, held: 0, .. } | Track::Confirming { pose: last, .. } => {
+                        Motion::between(last, &s.pose)
+                    }
+                    _ => None,
+                };
+                self.track = Track::Tracking { pose: s.pose, held: 0, motion };
                 Measurement {
                     status: TrackStatus::Tracking,
                     markers: s.used,
@@ -412,7 +462,7 @@ impl Pipeline {
                     ..base
                 }
             }
-            (None, Track::Tracking { pose, held }) => {
+            (None, Track::Tracking { pose, held, .. }) => {
                 *held += 1;
                 let hold_reason =
                     Some(format!("fewer than {} LEDs matched, or the pose was rejected", self.cfg.min_leds));
