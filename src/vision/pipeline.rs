@@ -22,8 +22,8 @@
 //! same frame. A chance fit (five blobs of noise, or distractors beside some
 //! real LEDs, that match the constellation within the residual) rarely
 //! repeats in the next frame; the real LEDs do. *Tracking*: the pose the
-//! receiver reaches if it keeps the last frame-to-frame motion (the last pose
-//! itself until two frames in a row were measured) predicts the LEDs, the
+//! receiver reaches if it keeps the last frame-to-frame step of its position
+//! (the last pose itself until two frames in a row were measured) predicts the LEDs, the
 //! gate is `track_gate_px`, GLSDC starts from that prediction. Matched LEDs
 //! whose residual exceeds `residual_gate_px` are dropped and the pose solved
 //! again (a distractor that slipped inside the gate). If the pose fails, the
@@ -107,19 +107,17 @@ enum Track {
     },
 }
 
-/// How the pose changed from one measured frame to the next: the
-/// translation's step in the camera frame, and the rotation that took the
-/// earlier attitude to the later one. The next pose is predicted by one
-/// more such step per frame (constant velocity, per frame, not per second:
-/// a frame dropped on the way predicts one step short, no worse than no
-/// prediction). Translation and rotation are extrapolated apart, not as one
-/// rigid motion of the camera frame: composed, the rotation's noise would
-/// swing the translation about the camera (0.3° at 30 m is 16 cm), where
-/// apart it turns the LEDs about the receiver's own origin (under 2 mm).
+/// How the receiver moved from one measured frame to the next: the
+/// translation's step in the camera frame. The next pose is predicted by
+/// one more such step per frame (constant velocity, per frame, not per
+/// second: a frame dropped on the way predicts one step short, no worse
+/// than no prediction), its attitude the last one's. The attitude's step is
+/// not extrapolated: a far receiver's attitude is the noisiest part of the
+/// pose, and its step moved the prediction more than the receiver turns
+/// (on the random mixtures it cost one 41 mm of range RMS, docs/vision.md).
 #[derive(Debug, Clone, Copy)]
 struct Motion {
     step_m: Vector3<f64>,
-    turn: UnitQuaternion<f64>,
 }
 
 impl Motion {
@@ -127,17 +125,15 @@ impl Motion {
     /// receiver can make in a frame (a larger one is a measurement's jump,
     /// not a motion to extrapolate).
     fn between(from: &Isometry3<f64>, to: &Isometry3<f64>) -> Option<Self> {
-        within_range_step(from, to).then(|| Self {
-            step_m: to.translation.vector - from.translation.vector,
-            turn: to.rotation * from.rotation.inverse(),
-        })
+        within_range_step(from, to).then(|| Self { step_m: to.translation.vector - from.translation.vector })
     }
 
     /// `pose` carried `frames` steps ahead.
     fn ahead(&self, pose: &Isometry3<f64>, frames: u32) -> Isometry3<f64> {
-        let n = f64::from(frames);
-        let turn = UnitQuaternion::from_scaled_axis(self.turn.scaled_axis() * n);
-        Isometry3::from_parts((pose.translation.vector + self.step_m * n).into(), turn * pose.rotation)
+        Isometry3::from_parts(
+            (pose.translation.vector + self.step_m * f64::from(frames)).into(),
+            pose.rotation,
+        )
     }
 }
 
