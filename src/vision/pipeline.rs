@@ -27,8 +27,8 @@
 //! gate is `track_gate_px`, GLSDC starts from that prediction. Matched LEDs
 //! whose residual exceeds `residual_gate_px` are dropped and the pose solved
 //! again (a distractor that slipped inside the gate). If the pose fails, the
-//! last pose is *held* for up to `hold_max_frames` while the prediction moves
-//! on a step per frame, then the track is *lost* and acquisition restarts
+//! last pose is *held* for up to `hold_max_frames` (the prediction staying a
+//! step ahead of it), then the track is *lost* and acquisition restarts
 //! from the prediction.
 //!
 //! Region. While tracking, the search window is the box around the predicted
@@ -128,12 +128,13 @@ impl Motion {
         within_range_step(from, to).then(|| Self { step_m: to.translation.vector - from.translation.vector })
     }
 
-    /// `pose` carried `frames` steps ahead.
-    fn ahead(&self, pose: &Isometry3<f64>, frames: u32) -> Isometry3<f64> {
-        Isometry3::from_parts(
-            (pose.translation.vector + self.step_m * f64::from(frames)).into(),
-            pose.rotation,
-        )
+    /// `pose` carried one step ahead. Not more while a pose is held: the
+    /// frames that fail are often those whose measurements were already
+    /// poor, and a poor step carried over several frames runs away (on
+    /// the corpus's "all at once" 94.6 % of the frames were tracked with
+    /// a step per held frame, 99.4 % with one).
+    fn ahead(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
+        Isometry3::from_parts((pose.translation.vector + self.step_m).into(), pose.rotation)
     }
 }
 
@@ -331,9 +332,9 @@ impl Pipeline {
             Track::Searching { prior } => (*prior, SolveMode::Acquire),
             Track::Confirming { pose, .. } => (*pose, SolveMode::Confirm),
             // The LEDs are looked for where the receiver will be if it moves
-            // as it did: the frame after a held one is a step further.
-            Track::Tracking { pose, held, motion } => {
-                (motion.map_or(*pose, |m| m.ahead(pose, held + 1)), SolveMode::Track)
+            // as it did.
+            Track::Tracking { pose, motion, .. } => {
+                (motion.map_or(*pose, |m| m.ahead(pose)), SolveMode::Track)
             }
         };
         let tracking = mode != SolveMode::Acquire;
