@@ -115,7 +115,13 @@ pub struct VisionConfig {
     pub min_fill_ratio: f64,
     /// Blob filter: largest bounding-box aspect ratio (long side / short side).
     pub max_aspect_ratio: f64,
-    /// At most this many blobs (the largest) go on to matching.
+    /// At most this many blobs (the largest) go on to matching. A whole
+    /// camera frame of the rig holds more red structures larger than a far
+    /// LED (the boom's bands, the receiver's navigation lights, the edges
+    /// of the receptacle's paint): at 16, a 1292x964 frame of FlightGear's
+    /// screen at 31 m kept 5 of the seven LEDs, and none when the search
+    /// took the LEDs for twice as far apart as they were
+    /// (docs/vision.md, "How many candidates").
     pub max_blobs: usize,
     /// Run the Itti saliency and restrict segmentation to its region of interest.
     pub saliency_enabled: bool,
@@ -193,7 +199,7 @@ impl Default for VisionConfig {
             max_blob_area_px: 4000,
             min_fill_ratio: 0.3,
             max_aspect_ratio: 3.0,
-            max_blobs: 16,
+            max_blobs: 32,
             saliency_enabled: true,
             roi_threshold: 0.2,
             roi_margin_px: 24,
