@@ -36,7 +36,8 @@ use aar_hil::flightgear::tanker_scene::TankerScene;
 use aar_hil::flightgear::view::ViewDriver;
 use aar_hil::flightgear::{FlightGearConfig, aircraft};
 use aar_hil::geometry::{Attitude, Geodetic};
-use aar_hil::vision::{self, Pipeline, TrackStatus};
+use aar_hil::report::scorecard::Score;
+use aar_hil::vision::{self, Pipeline, TrackStatus, VisionConfig};
 use aar_hil::world::WorldState;
 use common::fgfs::{Fgfs, repo};
 use nalgebra::{Isometry3, Point2, Point3, Vector3};
@@ -202,6 +203,9 @@ fn save_ppm(frame: &Frame, path: &Path) {
 /// Captured frames, each with the true pose FlightGear was sent for it.
 type Approach = Vec<(Frame, Isometry3<f64>)>;
 
+/// Positions of the receiver in a captured approach from 31 m to 9 m.
+const FRAMES: usize = 120;
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -210,11 +214,16 @@ fn median(v: &mut [f64]) -> f64 {
 /// FlightGear with the repository's aircraft, its window the nominal
 /// camera's size, 30 frames/s.
 fn start_flightgear() -> Fgfs {
+    start_flightgear_sized(WIDTH, HEIGHT)
+}
+
+/// [`start_flightgear`] with a window of `width`x`height` pixels.
+fn start_flightgear_sized(width: u32, height: u32) -> Fgfs {
     let aircraft_dir = repo().join("flightgear/Aircraft");
     Fgfs::start(&[
         "--models",
         "--geometry",
-        &format!("{WIDTH}x{HEIGHT}"),
+        &format!("{width}x{height}"),
         "--fps",
         "30",
         "--",
@@ -456,28 +465,11 @@ fn flightgear_draws_what_the_vision_measures() {
     assert!(median(&mut sorted) < 1000.0);
 }
 
-/// The corpus's scorecard on pictures FlightGear drew, as captured and as a
-/// camera would film them (`Appearance::film`: Bayer mosaic, defocus and
-/// noise, and the monitor's colour crosstalk): the receiver flown from 31 m
-/// to 9 m along the line from the scenario's start through the docking
-/// point, one captured frame per position (after FlightGear has drawn it),
-/// scored like a corpus condition (`report::scorecard`) from three rough
-/// first guesses (20° and 25 % of range off), with the default detector and
-/// the paper's HSI thresholds. The default detector must track (≥ 95 %,
-/// first lock within 10 frames) over the whole approach and meet the
-/// corpus bounds on its near third, on all three conditions. The rows are
-/// printed in the README's table format.
-#[test]
-fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_near_the_tanker() {
-    use aar_hil::report::scorecard::{TABLE_HEADER, rough_prior, score_frames};
-    use aar_hil::synthetic::appearance::Appearance;
-    use aar_hil::vision::block_grid;
-    use aar_hil::vision::config::DetectorMode;
-    use aar_hil::vision::leds::BgrView;
-
-    let cfg = load_config();
-    let fg = start_flightgear();
-    let formation = Formation::at_start(&cfg);
+/// Flies the receiver from 31 m to 9 m in 120 positions along the line
+/// through the scenario's start and the docking point, one captured window
+/// frame per position, each with the true pose in FlightGear's camera.
+fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
+    let formation = Formation::at_start(cfg);
     let Formation { world: start, anchor, mount, receptacle } = formation;
 
     // The approach's line: from the docking point through the start, in the
@@ -510,8 +502,7 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
 
     let feed = MpFeed::start(&cfg.flightgear, at(along_of(31.0)), anchor, fg.mp_in);
     // At 31 m the seven LEDs are a few pixels each.
-    let TankerCamera { mut view, mut capture, eye, attitude } =
-        TankerCamera::attach(&fg, &cfg, &formation, 10);
+    let TankerCamera { mut view, mut capture, eye, attitude } = TankerCamera::attach(fg, cfg, &formation, 10);
 
     // One frame per position: set, wait until it went out and FlightGear
     // has had time to draw it (its packet-to-frame latency is well under
@@ -520,7 +511,6 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
     // not drawn the move yet (it can stall: with multisampling on the
     // software renderer it drew one picture for 20 positions in a row):
     // wait for a new one rather than pair a stale picture with new truth.
-    const FRAMES: usize = 120;
     let mut captured: Approach = Vec::with_capacity(FRAMES);
     let t_fly = Instant::now();
     for i in 0..FRAMES {
@@ -556,6 +546,31 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
         }
     }
 
+    captured
+}
+
+/// The corpus's scorecard on pictures FlightGear drew, as captured and as a
+/// camera would film them (`Appearance::film`: Bayer mosaic, defocus and
+/// noise, and the monitor's colour crosstalk): the receiver flown from 31 m
+/// to 9 m along the line from the scenario's start through the docking
+/// point, one captured frame per position (after FlightGear has drawn it),
+/// scored like a corpus condition (`report::scorecard`) from three rough
+/// first guesses (20° and 25 % of range off), with the default detector and
+/// the paper's HSI thresholds. The default detector must track (≥ 95 %,
+/// first lock within 10 frames) over the whole approach and meet the
+/// corpus bounds on its near third, on all three conditions. The rows are
+/// printed in the README's table format.
+#[test]
+fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_near_the_tanker() {
+    use aar_hil::report::scorecard::score_frames;
+    use aar_hil::synthetic::appearance::Appearance;
+    use aar_hil::vision::block_grid;
+    use aar_hil::vision::leds::BgrView;
+
+    let cfg = load_config();
+    let fg = start_flightgear();
+    let captured = fly_approach(&fg, &cfg);
+
     // FlightGear's window is a pinhole of the window's size and field of view.
     let model = CameraModel::from_hfov(WIDTH, HEIGHT, HFOV_DEG);
     // Every tenth frame's measured range beside the true one, from the true
@@ -573,7 +588,6 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
             );
         }
     }
-    let priors: Vec<_> = (1..=3).map(|seed| rough_prior(&captured[0].1, seed)).collect();
     // The noise of position k is seeded by k: the filmed frames repeat
     // from run to run as FlightGear's do.
     let filmed = |a: &Appearance| -> Approach {
@@ -624,13 +638,131 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
             .count();
         eprintln!("FlightGear window through JPEG {q}, no noise: taken for JPEG {coded}/{}", captured.len());
     }
+    let named: Vec<_> = conditions.iter().map(|(name, frames)| (*name, frames)).collect();
+    let (table, misses, _) =
+        score_rows(&cfg, &named, |vcfg, priors, frames| score_frames(vcfg, &model, priors, frames).unwrap());
+    eprintln!("{}", table.join("\n"));
+    assert!(misses.is_empty(), "the default detector missed its bounds on: {misses:#?}");
+}
+
+/// The rig as its shipped files describe it: FlightGear full screen at
+/// 1920x1080 (`config/hil.toml`'s `[camera.screen] size_px`, 41°) on a
+/// 24-inch 16:9 monitor, filmed by the emulated Manta G-125C of
+/// `aar-hil screen-camera` (its barrel lens, sensor noise and 0.8 px
+/// defocus, `config/emulator/screen-camera.toml`) square-on from 1.0 m as
+/// `calibration/rig-screen-nominal.yml` places it, and from the emulator's
+/// own oblique placement (22° right, 8° up); the physical frames are
+/// demosaiced as the daemon does and measured through the camera chain
+/// (lens model and true screen homography) in FlightGear's camera.
+#[test]
+fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_the_tanker() {
+    use aar_hil::calibration::screen::ScreenHomography;
+    use aar_hil::camera::bayer;
+    use aar_hil::emulator::scene::{Monitor, StandOff};
+    use aar_hil::emulator::screen::ScreenCamera;
+    use aar_hil::emulator::serve::load_lens;
+    use aar_hil::emulator::settings::Settings;
+    use aar_hil::report::scorecard::score_frames_through;
+    use aar_hil::vision::camera_chain::{CameraChain, FilmedScreen};
+
+    const SCREEN: (u32, u32) = (1920, 1080);
+    let cfg = load_config();
+    let settings_path = repo().join("config/emulator/screen-camera.toml");
+    let settings = Settings::load(&settings_path).unwrap();
+    let lens = load_lens(&settings, &settings_path).unwrap();
+    // 24-inch 16:9, as calibration/rig-screen-nominal.yml.
+    let monitor = Monitor { width_m: 0.5313, height_m: 0.2989, width_px: SCREEN.0, height_px: SCREEN.1 };
+    let square_on = StandOff {
+        distance_m: 1.0,
+        azimuth_deg: 0.0,
+        elevation_deg: 0.0,
+        roll_deg: 0.0,
+        aim_offset_m: (0.0, 0.0),
+    };
+    let placements = [("square-on at 1.0 m", square_on), ("22° right, 8° up", settings.standoff())];
+
+    let fg = start_flightgear_sized(SCREEN.0, SCREEN.1);
+    let captured = fly_approach(&fg, &cfg);
+    drop(fg);
+    let mut conditions = Vec::new();
+    let mut chains = Vec::new();
+    for (k, (name, standoff)) in placements.iter().enumerate() {
+        let camera =
+            ScreenCamera::new(lens.clone(), settings.sensor(), monitor, *standoff, settings.display())
+                .unwrap();
+        let h = ScreenHomography {
+            camera_from_screen: camera.camera_from_screen(),
+            screen_width: SCREEN.0,
+            screen_height: SCREEN.1,
+            camera_width: lens.width,
+            camera_height: lens.height,
+            rms_px: 0.0,
+            views: 0,
+        };
+        let t = Instant::now();
+        let filmed: Approach = captured
+            .iter()
+            .enumerate()
+            .map(|(i, (f, truth))| {
+                let raw = camera.render(f, 8000.0, 0.0, i as u64, 0).unwrap();
+                (bayer::to_bgr(&raw).unwrap(), *truth)
+            })
+            .collect();
+        eprintln!("{name}: {} frames filmed in {:.1} s", filmed.len(), t.elapsed().as_secs_f64());
+        if k == 0
+            && let Ok(dir) = std::env::var("AAR_HIL_FG_FRAMES_DIR")
+        {
+            save_ppm(&filmed[0].0, &Path::new(&dir).join("fg-rig-filmed-00.ppm"));
+        }
+        conditions.push((format!("FlightGear 1920x1080 filmed by the rig camera, {name}"), filmed));
+        chains.push(CameraChain::through_screen(&lens, FilmedScreen::new(h, HFOV_DEG)));
+    }
+    let mut table = Vec::new();
+    let mut misses = Vec::new();
+    for ((name, frames), chain) in conditions.iter().zip(&chains) {
+        let (rows, missed, whole) = score_rows(&cfg, &[(name.as_str(), frames)], |vcfg, priors, frames| {
+            score_frames_through(vcfg, chain, priors, frames).unwrap()
+        });
+        table.extend(rows.into_iter().skip(usize::from(!table.is_empty())));
+        misses.extend(missed);
+        // Unlike the 700x540 window's, this chain meets the bounds over the
+        // whole approach (measured 19.2-19.8 mm range RMS, worst 80 mm; its
+        // far third alone 30.3-30.9 mm, not asserted).
+        misses.extend(
+            whole.iter().filter(|s| !s.meets_bounds()).map(|s| format!("{name}, whole approach: {s:?}")),
+        );
+    }
+    eprintln!("{}", table.join("\n"));
+    assert!(misses.is_empty(), "the default detector missed its bounds on: {misses:#?}");
+}
+
+/// Scores each condition's frames with both detectors over the whole
+/// approach and, from fresh rough guesses at each third's start, in thirds:
+/// the table's rows, for the default detector what missed (tracking or
+/// the first lock over the whole approach, the corpus bounds on the near
+/// third), and its whole-approach scores. FlightGear draws the LEDs without antialiasing, so far away
+/// (1-2 px in a 700x540 window) their centroids move in steps of a pixel;
+/// the bounds are asserted on the near third, where the docking happens.
+/// (Filmed, a fresh acquisition there once locked on noise blobs, 3.8 m off
+/// for two frames, before a first lock had to be found in three frames in
+/// a row.)
+fn score_rows(
+    cfg: &Config,
+    conditions: &[(&str, &Approach)],
+    score: impl Fn(&VisionConfig, &[Isometry3<f64>], &[(Frame, Isometry3<f64>)]) -> Score,
+) -> (Vec<String>, Vec<String>, Vec<Score>) {
+    use aar_hil::report::scorecard::{TABLE_HEADER, rough_prior};
+    use aar_hil::vision::config::DetectorMode;
+
     let mut table = vec![TABLE_HEADER.to_string()];
     let mut misses = Vec::new();
-    for (name, frames) in &conditions {
+    let mut whole = Vec::new();
+    for (name, frames) in conditions {
         for (mode, label) in [(DetectorMode::Chroma, "chroma"), (DetectorMode::Hsi, "hsi")] {
             let mut vcfg = cfg.vision.clone();
             vcfg.detector = mode;
-            let s = score_frames(&vcfg, &model, &priors, frames).unwrap();
+            let priors: Vec<_> = (1..=3).map(|seed| rough_prior(&frames[0].1, seed)).collect();
+            let s = score(&vcfg, &priors, frames);
             table.push(s.row(name, label));
             if mode != DetectorMode::Chroma {
                 continue;
@@ -638,18 +770,11 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
             if s.tracking_rate() < 0.95 || s.first_lock.is_none_or(|f| f >= 10) {
                 misses.push(format!("{name}, whole approach: {s:?}"));
             }
-            // The same frames in thirds of the approach, each from its own
-            // rough guesses: how the error grows with range. FlightGear
-            // draws the LEDs without antialiasing, so far away (1-2 px) their
-            // centroids move in steps of a pixel; the corpus bounds are
-            // asserted on the near third, where the docking happens, as
-            // captured and as filmed. (Filmed, a fresh acquisition there
-            // once locked on noise blobs, 3.8 m off for two frames, before
-            // a first lock had to be found in three frames in a row.)
+            whole.push(s);
             let thirds: Vec<_> = frames.chunks(FRAMES / 3).collect();
             for (k, third) in thirds.iter().enumerate() {
                 let priors: Vec<_> = (1..=3).map(|seed| rough_prior(&third[0].1, seed)).collect();
-                let s = score_frames(&vcfg, &model, &priors, third).unwrap();
+                let s = score(&vcfg, &priors, third);
                 let range = |f: &(Frame, Isometry3<f64>)| f.1.translation.vector.norm();
                 let part =
                     format!("{name}, {:.0} to {:.0} m", range(&third[0]), range(&third[third.len() - 1]));
@@ -660,6 +785,5 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
             }
         }
     }
-    eprintln!("{}", table.join("\n"));
-    assert!(misses.is_empty(), "the default detector missed its bounds on: {misses:#?}");
+    (table, misses, whole)
 }

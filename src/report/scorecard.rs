@@ -16,6 +16,7 @@ use crate::calibration::CameraModel;
 use crate::camera::{CameraError, Frame};
 use crate::synthetic::appearance::{Appearance, Background, LedProfile};
 use crate::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
+use crate::vision::camera_chain::CameraChain;
 use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
 
 /// One imaging condition of the corpus: what the camera sees and the
@@ -270,11 +271,11 @@ impl Tally {
     fn run(
         &mut self,
         cfg: &VisionConfig,
-        model: &CameraModel,
+        chain: &CameraChain,
         prior: Isometry3<f64>,
         frames: impl Iterator<Item = Result<(Frame, Isometry3<f64>), CameraError>>,
     ) -> Result<(), ScorecardError> {
-        let mut pipe = Pipeline::new(cfg, model, MarkerLayout::default(), Some(prior))?;
+        let mut pipe = Pipeline::with_chain(cfg, chain.clone(), MarkerLayout::default(), Some(prior))?;
         let mut locked = None;
         for (i, item) in frames.enumerate() {
             let (frame, truth) = item?;
@@ -361,7 +362,7 @@ pub fn score_between(
         )?;
         let prior = rough_prior(&poses[0], seed);
         let frames = poses.iter().enumerate().map(|(i, p)| Ok((cam.render(i as u64, p)?, *p)));
-        tally.run(cfg, model, prior, frames)?;
+        tally.run(cfg, &CameraChain::direct(model), prior, frames)?;
     }
     Ok(tally.score())
 }
@@ -375,9 +376,20 @@ pub fn score_frames(
     priors: &[Isometry3<f64>],
     frames: &[(Frame, Isometry3<f64>)],
 ) -> Result<Score, ScorecardError> {
+    score_frames_through(cfg, &CameraChain::direct(model), priors, frames)
+}
+
+/// [`score_frames`] for frames taken through `chain` (on the rig, a camera
+/// filming FlightGear's monitor), the truth in the chain's measuring camera.
+pub fn score_frames_through(
+    cfg: &VisionConfig,
+    chain: &CameraChain,
+    priors: &[Isometry3<f64>],
+    frames: &[(Frame, Isometry3<f64>)],
+) -> Result<Score, ScorecardError> {
     let mut tally = Tally::default();
     for prior in priors {
-        tally.run(cfg, model, *prior, frames.iter().cloned().map(Ok))?;
+        tally.run(cfg, chain, *prior, frames.iter().cloned().map(Ok))?;
     }
     Ok(tally.score())
 }
