@@ -672,13 +672,7 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
     let lens = load_lens(&settings, &settings_path).unwrap();
     // 24-inch 16:9, as calibration/rig-screen-nominal.yml.
     let monitor = Monitor { width_m: 0.5313, height_m: 0.2989, width_px: SCREEN.0, height_px: SCREEN.1 };
-    let square_on = StandOff {
-        distance_m: 1.0,
-        azimuth_deg: 0.0,
-        elevation_deg: 0.0,
-        roll_deg: 0.0,
-        aim_offset_m: (0.0, 0.0),
-    };
+    let square_on = StandOff::square_on(1.0);
     let placements = [("square-on at 1.0 m", square_on), ("22° right, 8° up", settings.standoff())];
 
     let fg = start_flightgear_sized(SCREEN.0, SCREEN.1);

@@ -91,6 +91,13 @@ pub struct StandOff {
 }
 
 impl StandOff {
+    /// A camera `distance_m` straight in front of the plane's centre,
+    /// looking along its normal, not rolled.
+    #[must_use]
+    pub fn square_on(distance_m: f64) -> Self {
+        Self { distance_m, azimuth_deg: 0.0, elevation_deg: 0.0, roll_deg: 0.0, aim_offset_m: (0.0, 0.0) }
+    }
+
     /// `cam_from_plane` of a camera so placed before the plane z = 0, looking
     /// along +z of the plane.
     #[must_use]
@@ -200,13 +207,7 @@ mod tests {
 
     #[test]
     fn straight_on_camera_sees_the_aim_point_at_its_centre() {
-        let s = StandOff {
-            distance_m: 1.0,
-            azimuth_deg: 0.0,
-            elevation_deg: 0.0,
-            roll_deg: 0.0,
-            aim_offset_m: (0.0, 0.0),
-        };
+        let s = StandOff::square_on(1.0);
         let p = s.cam_from_plane();
         let c = p * Point3::origin();
         assert!((c - Point3::new(0.0, 0.0, 1.0)).norm() < 1e-12, "{c}");

@@ -134,13 +134,7 @@ mod tests {
             defocus_sigma_px,
         };
         let monitor = Monitor { width_m: 0.5313, height_m: 0.2989, width_px: 1920, height_px: 1080 };
-        let standoff = StandOff {
-            distance_m: 1.0,
-            azimuth_deg: 0.0,
-            elevation_deg: 0.0,
-            roll_deg: 0.0,
-            aim_offset_m: (0.0, 0.0),
-        };
+        let standoff = StandOff::square_on(1.0);
         let display = Display { gamma: 2.2, brightness: 1.0, surround: 0.0 };
         ScreenCamera::new(model, sensor, monitor, standoff, display).unwrap()
     }
