@@ -22,14 +22,14 @@
 //! same frame. A chance fit (five blobs of noise, or distractors beside some
 //! real LEDs, that match the constellation within the residual) rarely
 //! repeats in the next frame; the real LEDs do. *Tracking*: the pose the
-//! receiver reaches if it keeps the last frame-to-frame step of its position
-//! (the last pose itself until two frames in a row were measured) predicts the LEDs, the
-//! gate is `track_gate_px`, GLSDC starts from that prediction. Matched LEDs
-//! whose residual exceeds `residual_gate_px` are dropped and the pose solved
-//! again (a distractor that slipped inside the gate). If the pose fails, the
-//! last pose is *held* for up to `hold_max_frames` (the prediction staying a
-//! step ahead of it), then the track is *lost* and acquisition restarts
-//! from the prediction.
+//! receiver reaches if it keeps the last frame-to-frame step of its
+//! position (the last pose itself until two frames in a row were measured)
+//! predicts the LEDs, the gate is `track_gate_px`, GLSDC starts from that
+//! prediction. Matched LEDs whose residual exceeds `residual_gate_px` are
+//! dropped and the pose solved again (a distractor that slipped inside the
+//! gate). If the pose fails, the last pose is *held* for up to
+//! `hold_max_frames` (the prediction staying a step ahead of it), then the
+//! track is *lost* and acquisition restarts from the prediction.
 //!
 //! Region. While tracking, the search window is the box around the predicted
 //! LEDs (grown by the gate and 8 px). Without a track, or when that window
@@ -114,7 +114,8 @@ enum Track {
 /// than no prediction), its attitude the last one's. The attitude's step is
 /// not extrapolated: a far receiver's attitude is the noisiest part of the
 /// pose, and its step moved the prediction more than the receiver turns
-/// (on the random mixtures it cost one 41 mm of range RMS, docs/vision.md).
+/// (on one of the random mixtures it cost 41 mm of range RMS,
+/// docs/vision.md, "Predicting the next frame").
 #[derive(Debug, Clone, Copy)]
 struct Motion {
     step_m: Vector3<f64>,
