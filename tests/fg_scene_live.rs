@@ -656,7 +656,6 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
 /// (lens model and true screen homography) in FlightGear's camera.
 #[test]
 fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_the_tanker() {
-    use aar_hil::calibration::screen::ScreenHomography;
     use aar_hil::camera::bayer;
     use aar_hil::emulator::scene::{Monitor, StandOff};
     use aar_hil::emulator::screen::ScreenCamera;
@@ -684,15 +683,7 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
         let camera =
             ScreenCamera::new(lens.clone(), settings.sensor(), monitor, *standoff, settings.display())
                 .unwrap();
-        let h = ScreenHomography {
-            camera_from_screen: camera.camera_from_screen(),
-            screen_width: SCREEN.0,
-            screen_height: SCREEN.1,
-            camera_width: lens.width,
-            camera_height: lens.height,
-            rms_px: 0.0,
-            views: 0,
-        };
+        let h = camera.true_homography();
         let t = Instant::now();
         let filmed: Approach = captured
             .iter()

@@ -120,15 +120,7 @@ fn calibrations_recover_the_emulated_camera() {
     }
     let files = calibrate::image_files(&shots).unwrap();
     let measured = screen::calibrate_screen(&files, &pattern, m, |_| {}).unwrap();
-    let true_h = screen::ScreenHomography {
-        camera_from_screen: cam.camera_from_screen(),
-        screen_width: sw,
-        screen_height: sh,
-        camera_width: truth.width,
-        camera_height: truth.height,
-        rms_px: 0.0,
-        views: 1,
-    };
+    let true_h = cam.true_homography();
     // Where the camera sees each screen corner: measured H through the
     // calibrated lens, against the truth through the true lens.
     let mut worst = 0.0f64;

@@ -8,6 +8,7 @@ use nalgebra::Matrix3;
 use super::render::{Renderer, Sensor, Texture, View};
 use super::scene::{Monitor, StandOff};
 use crate::calibration::CameraModel;
+use crate::calibration::screen::ScreenHomography;
 use crate::camera::{CameraError, Frame, PixelFormat};
 
 /// How the monitor turns pixel values into light.
@@ -74,6 +75,23 @@ impl ScreenCamera {
     #[must_use]
     pub fn camera_from_screen(&self) -> Matrix3<f64> {
         self.renderer.camera_from_texel(&self.view)
+    }
+
+    /// [`Self::camera_from_screen`] as the file `calibrate-screen` writes:
+    /// the truth a measured homography is compared with, or the chain a
+    /// test measures the emulator's frames through.
+    #[must_use]
+    pub fn true_homography(&self) -> ScreenHomography {
+        let model = self.model();
+        ScreenHomography {
+            camera_from_screen: self.camera_from_screen(),
+            screen_width: self.monitor.width_px,
+            screen_height: self.monitor.height_px,
+            camera_width: model.width,
+            camera_height: model.height,
+            rms_px: 0.0,
+            views: 1,
+        }
     }
 
     /// The frame the camera delivers while the monitor shows `screen` (BGR8

@@ -14,7 +14,6 @@ use super::screen::ScreenCamera;
 use super::settings::Settings;
 use super::slot::FrameSlot;
 use crate::calibration::chessboard::Board;
-use crate::calibration::screen::ScreenHomography;
 use crate::calibration::{CameraModel, ModelFileError};
 use crate::camera::x11::{WindowSelect, X11Capture, X11Error};
 use crate::camera::{CameraError, FrameSource};
@@ -104,15 +103,7 @@ fn write_truth(dir: &Path, model: &CameraModel, screen: Option<&ScreenCamera>) -
     let lens = dir.join("lens.yml");
     model.save_opencv(&lens, None).map_err(|e| err(&lens, e.to_string()))?;
     if let Some(sc) = screen {
-        let h = ScreenHomography {
-            camera_from_screen: sc.camera_from_screen(),
-            screen_width: sc.monitor().width_px,
-            screen_height: sc.monitor().height_px,
-            camera_width: model.width,
-            camera_height: model.height,
-            rms_px: 0.0,
-            views: 1,
-        };
+        let h = sc.true_homography();
         let p = dir.join("screen.yml");
         h.save(&p).map_err(|e| err(&p, e.to_string()))?;
     }
