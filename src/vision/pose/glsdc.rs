@@ -23,7 +23,7 @@
 //! overshoot, and halving keeps the iteration descending without changing
 //! the fixed point.
 
-use nalgebra::{Isometry3, Matrix6, Point2, Point3, Translation3, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix2, Matrix6, Point2, Point3, Translation3, UnitQuaternion, Vector3, Vector6};
 
 use super::{PoseError, PoseEstimate, skew};
 use crate::calibration::Pinhole;
@@ -51,6 +51,32 @@ pub struct GlsdcResult {
     pub covariance: Matrix6<f64>,
 }
 
+/// The projection of model point `p` at `pose` and its Jacobian: the rows
+/// d(u)/dx and d(v)/dx for the 6 parameters x = (δω rad, δt m) of [`apply`];
+/// `None` at or behind the camera.
+fn project_with_jacobian(
+    k: &Pinhole,
+    pose: &Isometry3<f64>,
+    p: &Point3<f64>,
+) -> Option<(Point2<f64>, [Vector6<f64>; 2])> {
+    let rp = pose.rotation * p.coords;
+    let pc = rp + pose.translation.vector;
+    if pc.z <= 1e-6 {
+        return None;
+    }
+    let inv_z = 1.0 / pc.z;
+    let px = Point2::new(k.fx * pc.x * inv_z + k.cx, k.fy * pc.y * inv_z + k.cy);
+    // D_j: rows d(u)/dPc and d(v)/dPc.
+    let du = Vector3::new(k.fx * inv_z, 0.0, -k.fx * pc.x * inv_z * inv_z);
+    let dv = Vector3::new(0.0, k.fy * inv_z, -k.fy * pc.y * inv_z * inv_z);
+    let minus_skew = -skew(&rp);
+    let row = |d: &Vector3<f64>| {
+        let a_rot = minus_skew.transpose() * d; // (d^T (−[Rp]×))^T
+        Vector6::new(a_rot.x, a_rot.y, a_rot.z, d.x, d.y, d.z)
+    };
+    Some((px, [row(&du), row(&dv)]))
+}
+
 /// Weighted cost ΔGᵀWΔG and the normal equations at `pose`.
 fn linearise(
     k: &Pinhole,
@@ -59,33 +85,34 @@ fn linearise(
     images: &[Point2<f64>],
     weights: &[f64],
 ) -> Result<(f64, Matrix6<f64>, Vector6<f64>), PoseError> {
-    let r = pose.rotation;
     let mut normal = Matrix6::zeros();
     let mut rhs = Vector6::zeros();
     let mut cost = 0.0;
     for (j, ((p, g0), &w)) in objects.iter().zip(images).zip(weights).enumerate() {
-        let rp = r * p.coords;
-        let pc = rp + pose.translation.vector;
-        if pc.z <= 1e-6 {
-            return Err(PoseError::BehindCamera { index: j });
-        }
-        let inv_z = 1.0 / pc.z;
-        let u = k.fx * pc.x * inv_z + k.cx;
-        let v = k.fy * pc.y * inv_z + k.cy;
-        let dg = [g0.x - u, g0.y - v];
-        cost += w * (dg[0] * dg[0] + dg[1] * dg[1]);
-        // D_j: rows d(u)/dPc and d(v)/dPc.
-        let du = Vector3::new(k.fx * inv_z, 0.0, -k.fx * pc.x * inv_z * inv_z);
-        let dv = Vector3::new(0.0, k.fy * inv_z, -k.fy * pc.y * inv_z * inv_z);
-        let minus_skew = -skew(&rp);
-        for (row, d) in [du, dv].iter().enumerate() {
-            let a_rot = minus_skew.transpose() * d; // (d^T (−[Rp]×))^T
-            let a = Vector6::new(a_rot.x, a_rot.y, a_rot.z, d.x, d.y, d.z);
+        let (g, rows) = project_with_jacobian(k, pose, p).ok_or(PoseError::BehindCamera { index: j })?;
+        let dg = g0 - g;
+        cost += w * dg.norm_squared();
+        for (a, d) in rows.iter().zip([dg.x, dg.y]) {
             normal += w * a * a.transpose();
-            rhs += w * dg[row] * a;
+            rhs += w * d * a;
         }
     }
     Ok((cost, normal, rhs))
+}
+
+/// Where a solved pose puts model point `p` and the covariance of that
+/// pixel, px²: the pose's covariance carried through the projection
+/// (J P Jᵀ). `None` at or behind the camera.
+#[must_use]
+pub fn predict_pixel(
+    k: &Pinhole,
+    result: &GlsdcResult,
+    p: &Point3<f64>,
+) -> Option<(Point2<f64>, Matrix2<f64>)> {
+    let (px, [a_u, a_v]) = project_with_jacobian(k, &result.estimate.cam_from_rcv, p)?;
+    let (pa_u, pa_v) = (result.covariance * a_u, result.covariance * a_v);
+    let cov = Matrix2::new(a_u.dot(&pa_u), a_u.dot(&pa_v), a_v.dot(&pa_u), a_v.dot(&pa_v));
+    Some((px, cov))
 }
 
 fn apply(pose: &Isometry3<f64>, dx: &Vector6<f64>) -> Isometry3<f64> {
@@ -206,5 +233,43 @@ mod tests {
         assert_eq!(e.unwrap_err(), PoseError::TooFewPoints { given: 2, needed: 3 });
         let e = solve(&k(), &leds, &img, &[1.0, 1.0], &start, &GlsdcSettings::default());
         assert!(matches!(e, Err(PoseError::Mismatch { .. })));
+    }
+
+    /// The predicted pixel's covariance is the scatter that pixel has: the
+    /// pose solved from four LEDs with 0.3 px of noise, 400 times, puts the
+    /// fifth LED where the covariance says (the RMS of its scatter within
+    /// 15 % of √trace, averaged over the trials; measured 0.70 px against
+    /// 0.71 px).
+    #[test]
+    fn a_left_out_leds_predicted_pixel_scatters_as_its_covariance_says() {
+        let leds = MarkerLayout::default().leds_m;
+        let truth = nominal_cam_from_rcv(12.0, 0.15);
+        let (used, left_out) = (&leds[2..6], leds[6]);
+        let exact = k().project(&(truth * left_out)).unwrap();
+        let sigma_px = 0.3;
+        let w = vec![1.0 / (sigma_px * sigma_px); used.len()];
+        let mut g = crate::control::noise::Gaussian::new(11);
+        let (mut scatter, mut predicted) = (0.0, 0.0);
+        let trials = 400;
+        for _ in 0..trials {
+            let images: Vec<_> = used
+                .iter()
+                .map(|p| {
+                    k().project(&(truth * p)).unwrap()
+                        + nalgebra::Vector2::new(sigma_px * g.standard(), sigma_px * g.standard())
+                })
+                .collect();
+            let r = solve(&k(), used, &images, &w, &truth, &GlsdcSettings::default()).unwrap();
+            let (q, cov) = predict_pixel(&k(), &r, &left_out).unwrap();
+            scatter += (q - exact).norm_squared();
+            predicted += cov.trace();
+        }
+        let (scatter_px, predicted_px) =
+            ((scatter / trials as f64).sqrt(), (predicted / trials as f64).sqrt());
+        assert!(predicted_px > 0.3, "a pose from four LEDs predicts a fifth loosely: {predicted_px} px");
+        assert!(
+            (scatter_px / predicted_px - 1.0).abs() < 0.15,
+            "scatter {scatter_px} px, predicted {predicted_px} px"
+        );
     }
 }
