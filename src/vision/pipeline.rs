@@ -38,7 +38,7 @@
 //! is therefore computed only when the track needs finding (and for the
 //! debug images), not on every tracked frame.
 
-use nalgebra::{Isometry3, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Matrix2, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
 
@@ -65,6 +65,28 @@ use crate::receiver::viewing::nominal_cam_from_rcv;
 /// the true step is under 0.3 m, 3.3 % at the 9 m docking range; 10 % leaves
 /// room for the measurement's own noise and faster approaches.
 const SPARSE_TRACK_MAX_RANGE_STEP: f64 = 0.10;
+
+/// `v` without its element `i`.
+fn without<T: Copy>(v: &[T], i: usize) -> Vec<T> {
+    v.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).collect()
+}
+
+/// An LED whose centroid lies farther from where the other LEDs' pose puts
+/// it than χ² of this (two degrees of freedom: 1 in 10⁴ by chance) is
+/// dropped (`Pipeline::left_out_suspect`)...
+const LEFT_OUT_CHI2_GATE: f64 = 18.4;
+
+/// ... if it is also this far off, px: below it the LED is worth more than
+/// the bias it may carry.
+const LEFT_OUT_GATE_MIN_PX: f64 = 0.5;
+
+/// The least σ a centroid is taken to have in that test, px: that of a
+/// position known to within one pixel, 1/√12. The detector's σ of a clean
+/// LED (a few hundredths of a pixel) is its noise alone, not the bias a
+/// sampled image leaves: with a floor of 0.1 px the test dropped the LEDs
+/// of a renderer without antialiasing (each 0.3-0.5 px off) and its range
+/// RMS went from 70.7 to 85.4 mm.
+const LEFT_OUT_SIGMA_FLOOR_PX: f64 = 0.29;
 
 /// What the last frame looked like inside, for `--debug-dir`.
 #[derive(Debug, Clone, Default)]
@@ -148,6 +170,34 @@ enum SolveMode {
     Confirm,
     /// From the last pose, from `min_leds` LEDs.
     Track,
+}
+
+/// What [`Pipeline::refine`] may do in each mode.
+#[derive(Debug, Clone, Copy)]
+struct Rule {
+    /// Fewer LEDs matched than this give no pose.
+    min_leds: usize,
+    /// Start GLSDC from LHM's pose (acquisition: the start is rough).
+    use_lhm: bool,
+    /// Drop an LED the others disagree with (`Pipeline::left_out_suspect`).
+    /// Only while tracking: during acquisition and its confirmation a drop
+    /// lowers the count of LEDs the lock is judged by, and the first lock
+    /// of the corpus's mixtures came later with it.
+    drop_disagreeing: bool,
+}
+
+impl Rule {
+    fn acquire(min_leds: usize) -> Self {
+        Self { min_leds, use_lhm: true, drop_disagreeing: false }
+    }
+
+    fn confirm(min_leds: usize) -> Self {
+        Self { min_leds, use_lhm: false, drop_disagreeing: false }
+    }
+
+    fn track(min_leds: usize) -> Self {
+        Self { min_leds, use_lhm: false, drop_disagreeing: true }
+    }
 }
 
 /// A solved frame.
@@ -515,10 +565,16 @@ impl Pipeline {
             .collect();
         let solved = match mode {
             SolveMode::Track => self
-                .refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.min_leds, false)
+                .refine(prior, &points, &weights, self.cfg.track_gate_px, Rule::track(self.cfg.min_leds))
                 .filter(|s| self.plausible_step(prior, s)),
             SolveMode::Confirm => self
-                .refine(prior, &points, &weights, self.cfg.track_gate_px, self.cfg.acquire_min_leds, false)
+                .refine(
+                    prior,
+                    &points,
+                    &weights,
+                    self.cfg.track_gate_px,
+                    Rule::confirm(self.cfg.acquire_min_leds),
+                )
                 .filter(|s| within_range_step(prior, &s.pose)),
             SolveMode::Acquire => {
                 self.rejected.set(AcquireReport::default());
@@ -557,9 +613,9 @@ impl Pipeline {
         points: &[Point2<f64>],
         weights: &[f64],
         gate_px: f64,
-        min_leds: usize,
-        use_lhm: bool,
+        rule: Rule,
     ) -> Option<Solved> {
+        let Rule { min_leds, use_lhm, drop_disagreeing } = rule;
         let matches = match_gated(&self.predict(start), points, gate_px);
         let mut pairs: Vec<(usize, usize)> =
             matches.iter().enumerate().filter_map(|(led, m)| m.map(|b| (led, b))).collect();
@@ -590,8 +646,15 @@ impl Pipeline {
                     (i, res)
                 })
                 .max_by(|a, b| a.1.total_cmp(&b.1));
-            match worst {
-                Some((i, res)) if res > self.cfg.residual_gate_px => {
+            let outlier = match worst {
+                Some((i, res)) if res > self.cfg.residual_gate_px => Some(i),
+                _ if drop_disagreeing && pairs.len() > min_leds => {
+                    self.left_out_suspect(&obj, &img, &w, &pose)
+                }
+                _ => None,
+            };
+            match outlier {
+                Some(i) => {
                     pairs.remove(i);
                     start = pose;
                 }
@@ -620,6 +683,48 @@ impl Pipeline {
             }
         }
         None
+    }
+
+    /// The LED the others disagree with, if any (`docs/vision.md`, "An LED
+    /// the others disagree with"). Each LED in turn is left out, the pose
+    /// solved from the rest (from `pose`), and the LED's centroid compared
+    /// with where that pose puts it: χ² of the difference against the
+    /// centroid's σ (at least [`LEFT_OUT_SIGMA_FLOOR_PX`]) and the pose's
+    /// own uncertainty there (its covariance carried to the pixel). The LED of the largest χ² is dropped if χ² exceeds
+    /// [`LEFT_OUT_CHI2_GATE`] and it is more than [`LEFT_OUT_GATE_MIN_PX`]
+    /// off. With five or six LEDs the pose has few more equations than
+    /// unknowns and bends towards a centroid that is off (an LED half
+    /// hidden by the boom, whose centroid moves off its centre while its
+    /// profile still looks clean), so its residual in the pose that used it
+    /// stays well inside `residual_gate_px`; the pose of the others does not
+    /// bend towards it, and where four LEDs leave that pose loose (range
+    /// traded for tilt) its covariance says so.
+    fn left_out_suspect(
+        &self,
+        obj: &[Point3<f64>],
+        img: &[Point2<f64>],
+        w: &[f64],
+        pose: &Isometry3<f64>,
+    ) -> Option<usize> {
+        let k = self.chain.pinhole();
+        let mut worst: Option<(usize, f64)> = None;
+        for i in 0..obj.len() {
+            let (o, m, ww) = (without(obj, i), without(img, i), without(w, i));
+            let Ok(r) = glsdc::solve(k, &o, &m, &ww, pose, &self.glsdc) else { continue };
+            let Some((q, pose_cov)) = glsdc::predict_pixel(k, &r, &obj[i]) else { continue };
+            let floor = LEFT_OUT_SIGMA_FLOOR_PX * LEFT_OUT_SIGMA_FLOOR_PX;
+            let cov = pose_cov + Matrix2::identity() * (1.0 / w[i] + floor);
+            let e = img[i] - q;
+            let Some(inv) = cov.try_inverse() else { continue };
+            let chi2 = e.dot(&(inv * e));
+            if e.norm() > LEFT_OUT_GATE_MIN_PX
+                && chi2 > LEFT_OUT_CHI2_GATE
+                && worst.is_none_or(|(_, c)| chi2 > c)
+            {
+                worst = Some((i, chi2));
+            }
+        }
+        worst.map(|(i, _)| i)
     }
 
     fn gather(
@@ -744,7 +849,8 @@ impl Pipeline {
                 report.note(match_gated(&self.predict(&pose), points, gate).iter().flatten().count(), None);
                 let mut found = None;
                 for _ in 0..8 {
-                    let Some(s) = self.refine(&pose, points, weights, gate, self.cfg.min_leds, true) else {
+                    let Some(s) = self.refine(&pose, points, weights, gate, Rule::acquire(self.cfg.min_leds))
+                    else {
                         break;
                     };
                     report.note(s.used, Some(s.rms_px));
@@ -803,4 +909,74 @@ impl Pipeline {
 fn within_range_step(last: &Isometry3<f64>, pose: &Isometry3<f64>) -> bool {
     let (r_last_m, r_m) = (last.translation.vector.norm(), pose.translation.vector.norm());
     (r_m - r_last_m).abs() <= SPARSE_TRACK_MAX_RANGE_STEP * r_last_m
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector2;
+
+    use super::*;
+    use crate::calibration::Pinhole;
+    use crate::control::noise::Gaussian;
+
+    /// The corpus's camera tracking the receiver at 11 m with LEDs 0 and 1
+    /// hidden (the boom near contact): five LEDs, each centroid `offsets_px`
+    /// off its projection, with σ `sigmas_px`; what `refine` makes of them
+    /// under `rule`, and the range error of its pose, m.
+    fn refine_five(offsets_px: &[[f64; 2]; 5], sigmas_px: &[f64; 5], rule: Rule) -> (usize, f64) {
+        let model = CameraModel::from_hfov(700, 540, 41.0);
+        let pipe = Pipeline::with_chain(
+            &VisionConfig::default(),
+            CameraChain::direct(&model),
+            MarkerLayout::default(),
+            None,
+        )
+        .unwrap();
+        let truth = nominal_cam_from_rcv(11.0, 0.15);
+        let k = Pinhole::of(&model);
+        let points: Vec<Point2<f64>> = pipe.layout.leds_m[2..]
+            .iter()
+            .zip(offsets_px)
+            .map(|(p, o)| k.project(&(truth * p)).unwrap() + Vector2::new(o[0], o[1]))
+            .collect();
+        let weights: Vec<f64> = sigmas_px.iter().map(|s| 1.0 / (s * s)).collect();
+        let s = pipe.refine(&truth, &points, &weights, 12.0, rule).unwrap();
+        (s.used, (s.pose.translation.vector - truth.translation.vector).norm())
+    }
+
+    /// Measured on the corpus's mixtures: a white core half hidden by the
+    /// nozzle had its centroid 1-2 px off with σ 0.3-0.5 px while the
+    /// others were within 0.1 px. Here one LED is 2 px off with σ 0.3 px:
+    /// the track drops it; the confirmation, which keeps every LED, shows
+    /// what it would cost.
+    #[test]
+    fn an_led_the_others_disagree_with_is_dropped_while_tracking() {
+        let mut offsets = [[0.02, -0.01], [-0.03, 0.02], [0.01, 0.03], [-0.02, -0.02], [0.03, 0.0]];
+        offsets[0] = [-2.0, 0.05];
+        let sigmas = [0.3, 0.05, 0.05, 0.05, 0.05];
+        let (kept, kept_err_m) = refine_five(&offsets, &sigmas, Rule::confirm(4));
+        let (used, err_m) = refine_five(&offsets, &sigmas, Rule::track(4));
+        // Measured: 26.4 mm with it, 2.3 mm without.
+        assert_eq!(kept, 5);
+        assert!(kept_err_m > 0.02, "with the LED kept: {kept_err_m} m");
+        assert_eq!(used, 4, "the LED 2 px off is dropped");
+        assert!(err_m < 0.005, "without it: {err_m} m");
+    }
+
+    /// Centroids scattered as JPEG or a Bayer mosaic scatter them, each
+    /// within what its σ says, are all kept: the test drops an LED only
+    /// where it is far beyond its own σ and the pose's.
+    #[test]
+    fn leds_scattered_within_their_sigma_are_all_kept() {
+        let mut g = Gaussian::new(7);
+        let mut dropped = 0;
+        for trial in 0..200 {
+            let sigma = if trial % 2 == 0 { 0.5 } else { 0.1 };
+            let offsets: [[f64; 2]; 5] =
+                std::array::from_fn(|_| [sigma * g.standard(), sigma * g.standard()]);
+            let (used, _) = refine_five(&offsets, &[sigma; 5], Rule::track(4));
+            dropped += 5 - used;
+        }
+        assert_eq!(dropped, 0, "LEDs dropped in 200 frames of honest scatter");
+    }
 }
