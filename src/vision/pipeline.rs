@@ -27,9 +27,12 @@
 //! predicts the LEDs, the gate is `track_gate_px`, GLSDC starts from that
 //! prediction. Matched LEDs whose residual exceeds `residual_gate_px` are
 //! dropped and the pose solved again (a distractor that slipped inside the
-//! gate). If the pose fails, the last pose is *held* for up to
-//! `hold_max_frames` (the prediction staying a step ahead of it), then the
-//! track is *lost* and acquisition restarts from the prediction.
+//! gate), and so is an LED the pose of the other LEDs places far beyond its
+//! σ and that pose's own uncertainty (one half hidden by the boom, whose
+//! residual the pose of all of them absorbs). If the pose fails, the last
+//! pose is *held* for up to `hold_max_frames` (the prediction staying a
+//! step ahead of it), then the track is *lost* and acquisition restarts
+//! from the prediction.
 //!
 //! Region. While tracking, the search window is the box around the predicted
 //! LEDs (grown by the gate and 8 px). Without a track, or when that window
@@ -690,15 +693,16 @@ impl Pipeline {
     /// solved from the rest (from `pose`), and the LED's centroid compared
     /// with where that pose puts it: χ² of the difference against the
     /// centroid's σ (at least [`LEFT_OUT_SIGMA_FLOOR_PX`]) and the pose's
-    /// own uncertainty there (its covariance carried to the pixel). The LED of the largest χ² is dropped if χ² exceeds
-    /// [`LEFT_OUT_CHI2_GATE`] and it is more than [`LEFT_OUT_GATE_MIN_PX`]
-    /// off. With five or six LEDs the pose has few more equations than
-    /// unknowns and bends towards a centroid that is off (an LED half
-    /// hidden by the boom, whose centroid moves off its centre while its
-    /// profile still looks clean), so its residual in the pose that used it
-    /// stays well inside `residual_gate_px`; the pose of the others does not
-    /// bend towards it, and where four LEDs leave that pose loose (range
-    /// traded for tilt) its covariance says so.
+    /// own uncertainty there (its covariance carried to the pixel). The
+    /// LED of the largest χ² is dropped if χ² exceeds [`LEFT_OUT_CHI2_GATE`]
+    /// and it is more than [`LEFT_OUT_GATE_MIN_PX`] off. With five or six
+    /// LEDs the pose has few more equations than unknowns and bends towards
+    /// a centroid that is off (an LED half hidden by the boom, whose
+    /// centroid moves off its centre while its profile still looks clean),
+    /// so its residual in the pose that used it stays well inside
+    /// `residual_gate_px`; the pose of the others does not bend towards it,
+    /// and where four LEDs leave that pose loose (range traded for tilt) its
+    /// covariance says so.
     fn left_out_suspect(
         &self,
         obj: &[Point3<f64>],
