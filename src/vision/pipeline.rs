@@ -184,8 +184,9 @@ struct Rule {
     use_lhm: bool,
     /// Drop an LED the others disagree with (`Pipeline::left_out_suspect`).
     /// Only while tracking: during acquisition and its confirmation a drop
-    /// lowers the count of LEDs the lock is judged by, and the first lock
-    /// of the corpus's mixtures came later with it.
+    /// lowers the count of LEDs the lock is judged by (an earlier form of
+    /// the test, applied in every mode, made the first lock of four of the
+    /// corpus's mixtures come later; `docs/vision.md`).
     drop_disagreeing: bool,
 }
 
@@ -711,12 +712,12 @@ impl Pipeline {
         pose: &Isometry3<f64>,
     ) -> Option<usize> {
         let k = self.chain.pinhole();
+        let floor = LEFT_OUT_SIGMA_FLOOR_PX * LEFT_OUT_SIGMA_FLOOR_PX;
         let mut worst: Option<(usize, f64)> = None;
         for i in 0..obj.len() {
             let (o, m, ww) = (without(obj, i), without(img, i), without(w, i));
             let Ok(r) = glsdc::solve(k, &o, &m, &ww, pose, &self.glsdc) else { continue };
             let Some((q, pose_cov)) = glsdc::predict_pixel(k, &r, &obj[i]) else { continue };
-            let floor = LEFT_OUT_SIGMA_FLOOR_PX * LEFT_OUT_SIGMA_FLOOR_PX;
             let cov = pose_cov + Matrix2::identity() * (1.0 / w[i] + floor);
             let e = img[i] - q;
             let Some(inv) = cov.try_inverse() else { continue };
