@@ -510,8 +510,7 @@ fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
     // grab. A frame no different from the last one means FlightGear has
     // not drawn the move yet (it can stall: with multisampling on the
     // software renderer it drew one picture for 20 positions in a row):
-    // wait for a new one rather than pair a stale picture with new truth,
-    // then until the picture holds still.
+    // wait for a new one rather than pair a stale picture with new truth.
     let mut captured: Approach = Vec::with_capacity(FRAMES);
     let t_fly = Instant::now();
     for i in 0..FRAMES {
@@ -537,26 +536,6 @@ fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
             assert!(waited < Duration::from_secs(15), "position {i}: FlightGear drew nothing new in 15 s");
             std::thread::sleep(Duration::from_millis(100));
             frame = capture.grab().unwrap();
-        }
-        // A new picture is not yet surely the picture of this position: one
-        // run's whole approach came out about 0.38 m off in range and 78 mm
-        // sideways, HSI and the captured rows alike, as if FlightGear drew
-        // the receiver two positions behind (its retry passed). The scene
-        // is still between positions, so wait until two grabs 100 ms apart
-        // agree; give up after 3 s (a picture that keeps changing) and say
-        // so.
-        let t_settle = Instant::now();
-        loop {
-            std::thread::sleep(Duration::from_millis(100));
-            let again = capture.grab().unwrap();
-            if again.data == frame.data {
-                break;
-            }
-            frame = again;
-            if t_settle.elapsed() > Duration::from_secs(3) {
-                eprintln!("position {i}: FlightGear's picture still changing after 3 s; taking the last");
-                break;
-            }
         }
         captured.push((frame, true_cam_from_rcv(&w, &mount, &receptacle)));
     }
