@@ -13,7 +13,12 @@
 //! - `pipeline/tracking/{chroma,hsi}`: `Pipeline::process` while tracking, on
 //!   30 frames of an approach at ~20 m played forwards and backwards (a
 //!   continuous motion).
-//! - `pipeline/acquisition/{chroma,hsi}`: the first lock from the default rough guess.
+//! - `pipeline/acquisition/{chroma,hsi}`: the first lock from the default
+//!   rough guess on a stream's first frame, which also allocates the
+//!   pipeline's buffers and measures the block grid.
+//! - `pipeline/reacquisition/{chroma,hsi}`: the same first lock by a
+//!   pipeline that lost its track (buffers in place): the cost of each
+//!   acquisition after the first.
 //! - `pipeline/tracking/chroma_jpeg85`: tracking on the same frames through
 //!   JPEG at quality 85, where the default averages each LED's chroma and
 //!   luminance centroids and fits its luminance spot; `.._at_9m` the same
@@ -27,7 +32,7 @@
 //! dropout rate, over full 30 fps approaches (see `measurement_model`).
 
 use std::hint::black_box;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
@@ -95,6 +100,7 @@ fn bench(c: &mut Criterion) {
                 |mut p| black_box(p.process(frame).expect("process")),
             );
         });
+        bench_reacquisition(c, &format!("pipeline/reacquisition/{m}"), &cfg, frame);
     }
     // The same frames through JPEG at quality 85: the luminance centroids,
     // their spot fits and the averaging that JPEG frames take.
@@ -141,6 +147,31 @@ fn bench_tracking(
         });
         let m = p.process(&seq[order[i % order.len()]]).expect("process");
         assert_eq!(m.status, TrackStatus::Tracking, "the benchmark must measure tracking");
+    });
+}
+
+/// A first lock found again by a pipeline that lost its track: the
+/// acquisition a stream pays each time it searches, with the buffers a
+/// stream's first frame allocates already in place. Between timed frames a
+/// black frame makes the candidate lock fail its confirmation, which sends
+/// the pipeline back to searching from the default rough guess.
+fn bench_reacquisition(c: &mut Criterion, name: &str, cfg: &VisionConfig, frame: &Frame) {
+    let black = Frame { data: vec![0u8; frame.data.len()].into(), ..frame.clone() };
+    c.bench_function(name, |b| {
+        let mut p = Pipeline::new(cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+        p.process(frame).expect("process");
+        b.iter_custom(|iters| {
+            let mut timed = Duration::ZERO;
+            for _ in 0..iters {
+                let lost = p.process(&black).expect("process");
+                assert!(lost.status == TrackStatus::Lost && lost.confirming == 0, "the lock was not dropped");
+                let start = Instant::now();
+                let m = black_box(p.process(frame).expect("process"));
+                timed += start.elapsed();
+                assert_eq!(m.confirming, 1, "the benchmark must time a first lock");
+            }
+            timed
+        });
     });
 }
 

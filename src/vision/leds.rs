@@ -313,10 +313,18 @@ impl LedDetector {
         self.mode
     }
 
-    /// The chroma thresholds of the last call (zeros in HSI mode).
+    /// The chroma thresholds of the last call (zeros in HSI mode). The
+    /// median of d is found here, from the region's d kept from the call:
+    /// only the debug images show it, and a frame need not pay for it.
     #[must_use]
     pub fn chroma_stats(&self) -> ChromaStats {
-        self.last
+        if self.mode != DetectorMode::Chroma || self.dominance.is_empty() {
+            return self.last;
+        }
+        let mut d = self.dominance.clone();
+        let rank = d.len() / 2;
+        let median_dn = f64::from(*d.select_nth_unstable(rank).1);
+        ChromaStats { median_dn, ..self.last }
     }
 
     /// Step 1, HSI: the paper's colour test per pixel (eq. 1-4) plus over-exposed cores.
@@ -352,29 +360,39 @@ impl LedDetector {
         let (x0, y0) = (roi.x as usize, roi.y as usize);
         self.dominance.clear();
         self.dominance.resize(w * h, 0);
-        // Histograms of d in [−255, 255] and of |d(x+1, y) − d(x, y)|.
-        let mut hist = [0u32; 511];
-        let mut diff = [0u32; 511];
+        // The histogram of |d(x+1, y) − d(x, y)|. A row's d and its steps
+        // are found first, in loops that vectorise, and the steps counted
+        // after into four histograms they take in turn (summed below), so
+        // that a run of equal steps on a flat background does not wait on
+        // one bin; no bin can reach 2³² on a frame. With the median of d
+        // left to the debug images and the mask's empty words skipped, this
+        // made the detector of a whole frame a quarter faster (README,
+        // "Per-frame cost").
+        let mut diffs = [[0u32; 511]; 4];
+        let mut steps: Vec<u16> = Vec::with_capacity(w);
         for y in 0..h {
             let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
             let out = &mut self.dominance[y * w..(y + 1) * w];
-            let mut prev: Option<i16> = None;
-            for x in 0..w {
-                let (b, g, r) = (row[3 * x], row[3 * x + 1], row[3 * x + 2]);
-                let d = red_dominance(r, g, b);
-                out[x] = d;
-                hist[(d + 255) as usize] += 1;
-                if let Some(p) = prev {
-                    diff[(d - p).unsigned_abs().min(510) as usize] += 1;
-                }
-                prev = Some(d);
-                if b.min(g).min(r) >= CHROMA_CORE_MIN {
-                    self.red[y * w + x] = true;
+            let core = &mut self.red[y * w..(y + 1) * w];
+            for ((px, d), c) in row.chunks_exact(3).zip(out.iter_mut()).zip(core.iter_mut()) {
+                let (b, g, r) = (px[0], px[1], px[2]);
+                *d = red_dominance(r, g, b);
+                *c = b.min(g).min(r) >= CHROMA_CORE_MIN;
+            }
+            steps.clear();
+            steps.extend(out.windows(2).map(|p| (p[1] - p[0]).unsigned_abs().min(510)));
+            let mut chunks = steps.chunks_exact(4);
+            for c in &mut chunks {
+                for (k, &v) in c.iter().enumerate() {
+                    let bin = &mut diffs[k][usize::from(v)];
+                    *bin = bin.wrapping_add(1);
                 }
             }
+            for &v in chunks.remainder() {
+                diffs[0][usize::from(v)] = diffs[0][usize::from(v)].wrapping_add(1);
+            }
         }
-        let n = (w * h) as u32;
-        let median = hist_quantile(&hist, n / 2) as i32 - 255;
+        let diff: [u32; 511] = std::array::from_fn(|i| diffs.iter().map(|p| p[i]).sum());
         // The fine-scale spread: for pixel noise of σ, a neighbour difference
         // is N(0, 2σ²) and its median magnitude 0.6745·√2·σ. Broad structure
         // (fields, sky against fuselage) does not inflate it; texture and
@@ -388,7 +406,7 @@ impl LedDetector {
         // structures remain.
         let threshold = (self.dominance_sigmas * sigma).max(self.min_dominance);
         self.last = ChromaStats {
-            median_dn: f64::from(median),
+            median_dn: 0.0,
             sigma_dn: sigma,
             threshold_dn: threshold,
             contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast),
@@ -420,9 +438,7 @@ impl LedDetector {
         let th = self.tophat.data_typed::<i16>().stage("leds: top-hat")?;
         let m = self.mask.data_bytes_mut().stage("leds: mask data")?;
         for (mi, v) in m.iter_mut().zip(th) {
-            if *v >= t {
-                *mi = 255;
-            }
+            *mi = if *v >= t { 255 } else { 0 };
         }
         Ok(())
     }
@@ -626,7 +642,15 @@ fn label_components(
     labels.clear();
     labels.resize(w * h, 0);
     let mut out = Vec::new();
-    for start in 0..w * h {
+    // The mask is mostly empty: eight of its bytes are skipped at once
+    // while all are clear.
+    let clear = |chunk: &[u8]| {
+        let mut word = [0u8; 8];
+        word[..chunk.len()].copy_from_slice(chunk);
+        u64::from_ne_bytes(word) == 0
+    };
+    let starts = mask.chunks(8).enumerate().filter(|(_, chunk)| !clear(chunk));
+    for start in starts.flat_map(|(c, chunk)| 8 * c..8 * c + chunk.len()) {
         if mask[start] == 0 || labels[start] != 0 {
             continue;
         }
