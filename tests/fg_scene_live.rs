@@ -504,21 +504,32 @@ fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
     // At 31 m the seven LEDs are a few pixels each.
     let TankerCamera { mut view, mut capture, eye, attitude } = TankerCamera::attach(fg, cfg, &formation, 10);
 
-    // One frame per position: set, wait until it went out and FlightGear
-    // has had time to draw it (its packet-to-frame latency is well under
-    // 300 ms at its 30 frames/s here, measured by the test above), then
-    // grab. A frame no different from the last one means FlightGear has
-    // not drawn the move yet (it can stall: with multisampling on the
-    // software renderer it drew one picture for 20 positions in a row):
-    // wait for a new one rather than pair a stale picture with new truth.
+    // One frame per position: set, wait until FlightGear's property tree
+    // shows the receiver where it was sent (FlightGear draws a multiplayer
+    // entry `lag` behind its newest packet and adapts that lag as it goes,
+    // so a fixed wait can pair a picture with a position or two before;
+    // seen once as every row 0.38 m off in range), give it two frames to
+    // draw that, then grab. A frame no different from the last one means
+    // FlightGear has not drawn the move yet (it can stall: with
+    // multisampling on the software renderer it drew one picture for 20
+    // positions in a row): wait for a new one rather than pair a stale
+    // picture with new truth.
+    let mut shown = ShownReceiver::find(fg, &feed_receiver_packet(cfg, &at(along_of(31.0)), &anchor));
+    let fps = fg.telnet().get_f64("/sim/frame-rate");
+    let two_frames = Duration::from_secs_f64((2.0 / fps.max(5.0)).max(0.07));
     let mut captured: Approach = Vec::with_capacity(FRAMES);
+    let (mut waits_s, mut worst_off_m) = (Vec::with_capacity(FRAMES), 0.0f64);
     let t_fly = Instant::now();
     for i in 0..FRAMES {
         let range_m = 31.0 - 22.0 * i as f64 / (FRAMES - 1) as f64;
         let w = at(along_of(range_m));
         let g = feed.set(w);
-        feed.sent_at(g);
-        std::thread::sleep(Duration::from_millis(300));
+        let sent_at = feed.sent_at(g);
+        let sent = feed_receiver_packet(cfg, &w, &anchor);
+        let off_m = shown.wait_until_at(&sent, i);
+        waits_s.push(sent_at.elapsed().as_secs_f64());
+        worst_off_m = worst_off_m.max(off_m);
+        std::thread::sleep(two_frames);
         view.set_pose(&eye, &attitude).unwrap();
         let mut frame = capture.grab().unwrap();
         // A stall of a few seconds happens when the machine is busy (CI ran
@@ -539,6 +550,14 @@ fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
         }
         captured.push((frame, true_cam_from_rcv(&w, &mount, &receptacle)));
     }
+    waits_s.sort_by(f64::total_cmp);
+    eprintln!(
+        "FlightGear ({fps} frames/s) showed each position {:.0} ms (median; longest {:.0} ms) after it \
+         went out, within {:.1} mm of it",
+        1e3 * waits_s[FRAMES / 2],
+        1e3 * waits_s[FRAMES - 1],
+        1e3 * worst_off_m
+    );
     eprintln!("{FRAMES} positions from 31 m to 9 m captured in {:.1} s", t_fly.elapsed().as_secs_f64());
     if let Ok(dir) = std::env::var("AAR_HIL_FG_FRAMES_DIR") {
         for (k, (f, _)) in captured.iter().enumerate().step_by(30) {
@@ -547,6 +566,79 @@ fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
     }
 
     captured
+}
+
+/// The receiver's packet the feed sends for `world`.
+fn feed_receiver_packet(cfg: &Config, world: &WorldState, anchor: &Geodetic) -> mp::PositionPacket {
+    let [_, receiver] = aircraft::packets(&cfg.flightgear, world, anchor, 0.0);
+    receiver
+}
+
+/// Where FlightGear shows the receiver's multiplayer entry, read from its
+/// property tree: the position it draws in its next frame.
+struct ShownReceiver {
+    telnet: common::fgfs::Telnet,
+    node: String,
+}
+
+/// How close the shown receiver must be to the one sent, m: FlightGear
+/// prints doubles to 10 significant digits (a millimetre of latitude), and
+/// the corpus bounds are centimetres.
+const SHOWN_WITHIN_M: f64 = 0.005;
+
+impl ShownReceiver {
+    /// The property node of `packet`'s callsign (bounded wait: the entry
+    /// exists once its models are drawn, which the caller has waited for).
+    fn find(fg: &Fgfs, packet: &mp::PositionPacket) -> ShownReceiver {
+        let mut telnet = fg.telnet();
+        let cs = &packet.callsign;
+        let t0 = Instant::now();
+        loop {
+            let i = telnet.get(&format!("/ai/models/callsigns/{cs}"));
+            let node = format!("/ai/models/multiplayer[{i}]");
+            if !i.is_empty() && telnet.get(&format!("{node}/valid")) == "true" {
+                return ShownReceiver { telnet, node };
+            }
+            assert!(t0.elapsed() < Duration::from_secs(30), "no valid multiplayer entry for {cs}");
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    /// The distance from the shown receiver to `packet`'s position, m.
+    fn offset_m(&mut self, packet: &mp::PositionPacket) -> f64 {
+        let paths =
+            ["latitude-deg", "longitude-deg", "altitude-ft"].map(|p| format!("{}/position/{p}", self.node));
+        let v: Vec<f64> = self
+            .telnet
+            .get_all(&paths)
+            .iter()
+            .zip(&paths)
+            .map(|(v, p)| v.parse().unwrap_or_else(|_| panic!("{p} = {v:?} is not a number")))
+            .collect();
+        let shown = Geodetic::from_degrees(v[0], v[1], 0.3048 * v[2]);
+        let e = packet.position.position_ecef_m;
+        (shown.to_ecef() - Vector3::new(e[0], e[1], e[2])).norm()
+    }
+
+    /// Waits (at most 10 s) until the shown receiver is within
+    /// [`SHOWN_WITHIN_M`] of `packet`; the distance then.
+    fn wait_until_at(&mut self, packet: &mp::PositionPacket, position: usize) -> f64 {
+        let t0 = Instant::now();
+        loop {
+            let off_m = self.offset_m(packet);
+            if off_m < SHOWN_WITHIN_M {
+                return off_m;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "position {position}: FlightGear still shows the receiver {off_m:.3} m from where it was \
+                 sent, 10 s after ({}/valid = {})",
+                self.node,
+                self.telnet.get(&format!("{}/valid", self.node))
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
 }
 
 /// The corpus's scorecard on pictures FlightGear drew, as captured and as a

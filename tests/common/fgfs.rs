@@ -153,6 +153,22 @@ impl Telnet {
         line.trim_end_matches(['\r', '\n']).to_string()
     }
 
+    /// `get` of each path, sent at once: FlightGear answers the requests
+    /// waiting on its socket in one pass of its main loop, so this costs
+    /// about one frame however many paths are asked.
+    pub fn get_all(&mut self, paths: &[String]) -> Vec<String> {
+        let asked: String = paths.iter().map(|p| format!("get {p}\r\n")).collect();
+        self.writer.write_all(asked.as_bytes()).unwrap();
+        paths
+            .iter()
+            .map(|p| {
+                let mut line = String::new();
+                self.reader.read_line(&mut line).unwrap_or_else(|e| panic!("get {p}: {e}"));
+                line.trim_end_matches(['\r', '\n']).to_string()
+            })
+            .collect()
+    }
+
     pub fn get_f64(&mut self, path: &str) -> f64 {
         let v = self.get(path);
         v.parse().unwrap_or_else(|_| panic!("{path} = {v:?} is not a number"))
