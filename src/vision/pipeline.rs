@@ -630,6 +630,11 @@ impl Pipeline {
                 start = e.cam_from_rcv;
             }
         }
+        // At most two LEDs are dropped: a frame that needs a third dropped
+        // gives no pose. Letting the passes run on until `min_leds` remain
+        // tracked more frames of two random mixtures (94.7 → 100 %, 94.9 →
+        // 96.6 %) but passed worse poses on (one mixture's worst error 325 →
+        // 525 mm): a frame that far off is better held.
         for _ in 0..3 {
             if pairs.len() < min_leds {
                 return None;
