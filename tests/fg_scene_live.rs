@@ -11,7 +11,11 @@
 //! Figures are printed (`--no-capture` shows them). With
 //! `AAR_HIL_DOCS_DIR=docs` the overlay of one measured frame is written
 //! there as `fg-scene-overlay.png`; with `AAR_HIL_FG_FRAMES_DIR=DIR` the
-//! first captured frame (PPM) and the vision's debug images go to DIR.
+//! first captured frame (PPM) and the vision's debug images go to DIR, and
+//! the approach tests write every captured frame (`fg-corpus-NNN.ppm`) with
+//! its true pose in FlightGear's camera (`truths.txt`: one line per frame,
+//! translation in metres then the rotation's quaternion w, i, j, k), so a
+//! run's pictures can be scored again offline.
 
 mod common;
 
@@ -560,9 +564,14 @@ fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
     );
     eprintln!("{FRAMES} positions from 31 m to 9 m captured in {:.1} s", t_fly.elapsed().as_secs_f64());
     if let Ok(dir) = std::env::var("AAR_HIL_FG_FRAMES_DIR") {
-        for (k, (f, _)) in captured.iter().enumerate().step_by(30) {
-            save_ppm(f, &Path::new(&dir).join(format!("fg-corpus-{k:02}.ppm")));
+        let mut truths = String::new();
+        for (k, (f, t)) in captured.iter().enumerate() {
+            save_ppm(f, &Path::new(&dir).join(format!("fg-corpus-{k:03}.ppm")));
+            let q = t.rotation.quaternion();
+            let v = t.translation.vector;
+            truths += &format!("{} {} {} {} {} {} {}\n", v.x, v.y, v.z, q.w, q.i, q.j, q.k);
         }
+        std::fs::write(Path::new(&dir).join("truths.txt"), truths).unwrap();
     }
 
     captured

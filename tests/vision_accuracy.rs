@@ -168,3 +168,80 @@ fn first_lock_from_a_guess_20_degrees_and_25_percent_off() {
         assert!(e0 < 0.15, "guess {k}: first lock off by {e0} m");
     }
 }
+
+/// A first lock in the saliency region that matches fewer than all the LEDs
+/// does not end the search (seen on FlightGear's
+/// pictures: the region held the tanker's own red structure, and five of
+/// its blobs matched the LED pattern at twice the range). Here the region
+/// holds five of the seven LEDs copied 7.5 m to the side of the receiver,
+/// beside a bright patch that wins the saliency; the receiver and its seven
+/// LEDs lie outside the region. The first lock must be on all seven, where
+/// the receiver is.
+#[test]
+fn a_partial_lock_in_the_saliency_region_does_not_hide_the_receiver_elsewhere() {
+    let m = model();
+    let mut truth = approach_poses(440, 31.0, 9.0)[100];
+    truth.translation.vector.x -= 2.5;
+    let mut copy = truth;
+    copy.translation.vector.x += 7.5;
+    let cam = SyntheticCamera::new(&m, Scene::default(), vec![truth, copy], Duration::from_millis(33), 5)
+        .expect("camera");
+    let real = cam.render(0, &truth).expect("render");
+    let beside = cam.render(1, &copy).expect("render");
+    let (w, h) = (real.width as usize, real.height as usize);
+    let layout = MarkerLayout::default();
+    let at = |pose: &Isometry3<f64>, i: usize| m.project(&(pose * layout.leds_m[i])).expect("in view");
+    let mut px = real.data.to_vec();
+    // The box (x0, y0)..(x1, y1) of `from` (white for `None`), moved by (dx, dy).
+    let mut paste = |(x0, y0, x1, y1): (i64, i64, i64, i64), (dx, dy): (i64, i64), from: Option<&[u8]>| {
+        for y in y0.max(0)..y1.min(h as i64) {
+            for x in x0.max(0)..x1.min(w as i64) {
+                let (tx, ty) = (x + dx, y + dy);
+                if tx < 0 || ty < 0 || tx >= w as i64 || ty >= h as i64 {
+                    continue;
+                }
+                let (k, t) = (3 * (y as usize * w + x as usize), 3 * (ty as usize * w + tx as usize));
+                match from {
+                    Some(src) => px[t..t + 3].copy_from_slice(&src[k..k + 3]),
+                    None => px[t..t + 3].fill(255),
+                }
+            }
+        }
+    };
+    // Five of the copy's seven LEDs: a red structure that matches five
+    // LEDs as well as a receiver with two of them hidden would.
+    for i in 0..5 {
+        let q = at(&copy, i);
+        let (x, y) = (q.x.round() as i64, q.y.round() as i64);
+        paste((x - 5, y - 5, x + 6, y + 6), (0, 0), Some(&beside.data));
+    }
+    // The bright patch just above the copy.
+    let (xs, ys): (Vec<f64>, Vec<f64>) = (0..7).map(|i| (at(&copy, i).x, at(&copy, i).y)).unzip();
+    let mid = (xs.iter().sum::<f64>() / 7.0) as i64;
+    let top = ys.iter().copied().fold(f64::MAX, f64::min) as i64;
+    paste((mid - 15, top - 45, mid + 15, top - 15), (0, 0), None);
+    let frame = aar_hil::camera::Frame { data: px.into(), ..real.clone() };
+
+    let rot = UnitQuaternion::from_scaled_axis(Vector3::y() * 10f64.to_radians()) * truth.rotation;
+    let guess = from_rodrigues((truth.translation.vector * 1.15).into(), rot.scaled_axis().into());
+    let mut p = Pipeline::new(&VisionConfig::default(), &m, layout.clone(), Some(guess)).expect("pipeline");
+    let first = p.process(&frame).expect("process");
+    assert!(first.full_frame, "the whole frame was not searched: {first:?}");
+    let roi = first.roi.expect("a saliency region");
+    let inside = |i: usize| {
+        let q = at(&truth, i);
+        roi.contains(opencv::core::Point::new(q.x as i32, q.y as i32))
+    };
+    assert!((0..7).all(|i| !inside(i)), "the test needs the receiver outside the region {roi:?}");
+    assert!(
+        (0..5).all(|i| roi.contains(opencv::core::Point::new(at(&copy, i).x as i32, at(&copy, i).y as i32)))
+    );
+    let mut m_last = first;
+    for _ in 1..confirm_frames() {
+        m_last = p.process(&frame).expect("process");
+    }
+    assert_eq!(m_last.status, TrackStatus::Tracking, "{m_last:?}");
+    assert_eq!(m_last.markers, 7, "the lock matched {} LEDs", m_last.markers);
+    let e = (m_last.cam_from_rcv.expect("pose").translation.vector - truth.translation.vector).norm();
+    assert!(e < 0.15, "first lock {e:.2} m from the receiver");
+}

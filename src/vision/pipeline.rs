@@ -417,14 +417,31 @@ impl Pipeline {
         let roi = salient.as_ref().and_then(|s| s.roi);
         let saliency_map = salient.filter(|_| self.keep_debug).map(|s| s.map);
         // No track, or the window lost it: the saliency ROI, then the whole
-        // frame, each unless already searched.
+        // frame, each unless already searched. A first lock in the ROI that
+        // matches fewer than all the LEDs is not taken on its own: the most
+        // salient red thing in view need not be the receiver (on
+        // FlightGear's pictures the ROI once held the tanker's own red
+        // structure and not the receiver, and five of its seven blobs
+        // matched five LEDs at twice the range); the whole frame is searched
+        // too, and the lock that matches more LEDs, then with the smaller
+        // residual, is taken.
         for next in [roi.unwrap_or(whole), whole] {
-            if result.0.is_some() || searched.contains(&next) {
+            if searched.contains(&next) {
+                continue;
+            }
+            let partial = mode == SolveMode::Acquire
+                && result.0.as_ref().is_some_and(|s| !self.explains_all(s, self.layout.len()));
+            if result.0.is_some() && !partial {
                 continue;
             }
             searched.push(next);
             region = next;
-            result = self.detect_and_solve(&view, region, &prior, mode)?;
+            let (solved, blobs) = self.detect_and_solve(&view, region, &prior, mode)?;
+            let better = match (&solved, &result.0) {
+                (Some(s), Some(b)) => (s.used, -s.rms_px) > (b.used, -b.rms_px),
+                (found, _) => found.is_some(),
+            };
+            result = (if better { solved } else { result.0 }, blobs);
         }
         let (solved, blobs) = result;
         let report = std::mem::take(&mut self.report);
@@ -775,7 +792,7 @@ impl Pipeline {
             let Some(s) = self.acquire_from(seed, prior, points, weights, &mut report) else {
                 continue;
             };
-            let complete = self.explains_all(&s, points);
+            let complete = self.explains_all(&s, points.len());
             if best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px)) {
                 best = Some(s);
             }
@@ -788,8 +805,8 @@ impl Pipeline {
 
     /// A lock that matched every LED, or every blob, with a residual well
     /// inside the limit: no other seed can do better, so the search stops.
-    fn explains_all(&self, s: &Solved, points: &[Point2<f64>]) -> bool {
-        s.used >= self.layout.len().min(points.len()) && s.rms_px < 0.5 * self.cfg.max_rms_px
+    fn explains_all(&self, s: &Solved, blobs: usize) -> bool {
+        s.used >= self.layout.len().min(blobs) && s.rms_px < 0.5 * self.cfg.max_rms_px
     }
 
     /// The prior's translation shifted sideways so the predicted centre of
@@ -876,7 +893,7 @@ impl Pipeline {
                     && s.used >= self.cfg.acquire_min_leds
                     && best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px))
                 {
-                    let done = self.explains_all(&s, points);
+                    let done = self.explains_all(&s, points.len());
                     best = Some(s);
                     if done {
                         return best;
