@@ -37,7 +37,9 @@
 //! Region. While tracking, the search window is the box around the predicted
 //! LEDs (grown by the gate and 8 px). Without a track, or when that window
 //! gave no pose, the saliency ROI is searched (with saliency on), and the
-//! whole frame when the map is flat or the ROI gave no pose either. The map
+//! whole frame when the map is flat, the ROI gave no pose either, or a
+//! first lock in the ROI matched fewer than all the LEDs (the better lock
+//! of the two is kept). The map
 //! is therefore computed only when the track needs finding (and for the
 //! debug images), not on every tracked frame.
 
@@ -418,7 +420,8 @@ impl Pipeline {
         let saliency_map = salient.filter(|_| self.keep_debug).map(|s| s.map);
         // No track, or the window lost it: the saliency ROI, then the whole
         // frame, each unless already searched. A first lock in the ROI that
-        // matches fewer than all the LEDs is not taken on its own: the most
+        // matches fewer than all the LEDs, or all of them with a residual
+        // over half of `max_rms_px`, is not taken on its own: the most
         // salient red thing in view need not be the receiver (on
         // FlightGear's pictures the ROI once held the tanker's own red
         // structure and not the receiver, and five of its seven blobs
