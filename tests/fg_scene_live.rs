@@ -511,8 +511,8 @@ fn fly_approach(fg: &Fgfs, cfg: &Config) -> Approach {
     // One frame per position: set, wait until FlightGear's property tree
     // shows the receiver where it was sent (FlightGear draws a multiplayer
     // entry `lag` behind its newest packet and adapts that lag as it goes,
-    // so a fixed wait can pair a picture with a position or two before;
-    // seen once as every row 0.38 m off in range), give it two frames to
+    // so a fixed wait can pair a picture with a position or two before: a
+    // run with every row 0.38 m off in range looked like that), give it two frames to
     // draw that, then grab. A frame no different from the last one means
     // FlightGear has not drawn the move yet (it can stall: with
     // multisampling on the software renderer it drew one picture for 20
@@ -584,7 +584,8 @@ fn feed_receiver_packet(cfg: &Config, world: &WorldState, anchor: &Geodetic) -> 
 }
 
 /// Where FlightGear shows the receiver's multiplayer entry, read from its
-/// property tree: the position it draws in its next frame.
+/// property tree: the position its multiplayer code computed for this
+/// frame, which the frames drawn after it show.
 struct ShownReceiver {
     telnet: common::fgfs::Telnet,
     node: String,
