@@ -192,18 +192,14 @@ fn a_partial_lock_in_the_saliency_region_does_not_hide_the_receiver_elsewhere() 
     let layout = MarkerLayout::default();
     let at = |pose: &Isometry3<f64>, i: usize| m.project(&(pose * layout.leds_m[i])).expect("in view");
     let mut px = real.data.to_vec();
-    // The box (x0, y0)..(x1, y1) of `from` (white for `None`), moved by (dx, dy).
-    let mut paste = |(x0, y0, x1, y1): (i64, i64, i64, i64), (dx, dy): (i64, i64), from: Option<&[u8]>| {
+    // The box (x0, y0)..(x1, y1) of `from` (white for `None`), in place.
+    let mut paste = |(x0, y0, x1, y1): (i64, i64, i64, i64), from: Option<&[u8]>| {
         for y in y0.max(0)..y1.min(h as i64) {
             for x in x0.max(0)..x1.min(w as i64) {
-                let (tx, ty) = (x + dx, y + dy);
-                if tx < 0 || ty < 0 || tx >= w as i64 || ty >= h as i64 {
-                    continue;
-                }
-                let (k, t) = (3 * (y as usize * w + x as usize), 3 * (ty as usize * w + tx as usize));
+                let k = 3 * (y as usize * w + x as usize);
                 match from {
-                    Some(src) => px[t..t + 3].copy_from_slice(&src[k..k + 3]),
-                    None => px[t..t + 3].fill(255),
+                    Some(src) => px[k..k + 3].copy_from_slice(&src[k..k + 3]),
+                    None => px[k..k + 3].fill(255),
                 }
             }
         }
@@ -213,13 +209,13 @@ fn a_partial_lock_in_the_saliency_region_does_not_hide_the_receiver_elsewhere() 
     for i in 0..5 {
         let q = at(&copy, i);
         let (x, y) = (q.x.round() as i64, q.y.round() as i64);
-        paste((x - 5, y - 5, x + 6, y + 6), (0, 0), Some(&beside.data));
+        paste((x - 5, y - 5, x + 6, y + 6), Some(&beside.data));
     }
     // The bright patch just above the copy.
     let (xs, ys): (Vec<f64>, Vec<f64>) = (0..7).map(|i| (at(&copy, i).x, at(&copy, i).y)).unzip();
     let mid = (xs.iter().sum::<f64>() / 7.0) as i64;
     let top = ys.iter().copied().fold(f64::MAX, f64::min) as i64;
-    paste((mid - 15, top - 45, mid + 15, top - 15), (0, 0), None);
+    paste((mid - 15, top - 45, mid + 15, top - 15), None);
     let frame = aar_hil::camera::Frame { data: px.into(), ..real.clone() };
 
     let rot = UnitQuaternion::from_scaled_axis(Vector3::y() * 10f64.to_radians()) * truth.rotation;

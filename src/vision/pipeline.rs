@@ -217,6 +217,14 @@ struct Solved {
     points: Vec<MarkerPoint>,
 }
 
+impl Solved {
+    /// Whether this lock beats `other` (or there is none): more LEDs
+    /// matched, then the smaller residual.
+    fn outranks(&self, other: Option<&Solved>) -> bool {
+        other.is_none_or(|b| (self.used, -self.rms_px) > (b.used, -b.rms_px))
+    }
+}
+
 /// The vision pipeline: construct once, call [`Pipeline::process`] per frame.
 pub struct Pipeline {
     cfg: VisionConfig,
@@ -440,10 +448,7 @@ impl Pipeline {
             searched.push(next);
             region = next;
             let (solved, blobs) = self.detect_and_solve(&view, region, &prior, mode)?;
-            let better = match (&solved, &result.0) {
-                (Some(s), Some(b)) => (s.used, -s.rms_px) > (b.used, -b.rms_px),
-                (found, _) => found.is_some(),
-            };
+            let better = solved.as_ref().is_some_and(|s| s.outranks(result.0.as_ref()));
             result = (if better { solved } else { result.0 }, blobs);
         }
         let (solved, blobs) = result;
@@ -796,7 +801,7 @@ impl Pipeline {
                 continue;
             };
             let complete = self.explains_all(&s, points.len());
-            if best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px)) {
+            if s.outranks(best.as_ref()) {
                 best = Some(s);
             }
             if complete {
@@ -894,7 +899,7 @@ impl Pipeline {
                 }
                 if let Some(s) = found
                     && s.used >= self.cfg.acquire_min_leds
-                    && best.as_ref().is_none_or(|b| (s.used, -s.rms_px) > (b.used, -b.rms_px))
+                    && s.outranks(best.as_ref())
                 {
                     let done = self.explains_all(&s, points.len());
                     best = Some(s);

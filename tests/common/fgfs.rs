@@ -147,10 +147,7 @@ impl Telnet {
 
     /// `get PATH`: the raw value, empty when the property does not exist.
     pub fn get(&mut self, path: &str) -> String {
-        self.writer.write_all(format!("get {path}\r\n").as_bytes()).unwrap();
-        let mut line = String::new();
-        self.reader.read_line(&mut line).unwrap_or_else(|e| panic!("get {path}: {e}"));
-        line.trim_end_matches(['\r', '\n']).to_string()
+        self.get_all(&[path.to_string()]).remove(0)
     }
 
     /// `get` of each path, sent at once: FlightGear answers the requests
