@@ -88,6 +88,7 @@ fn emulator_benches(c: &mut Criterion) {
                 540,
                 d.gamma,
                 d.brightness,
+                d.layout,
                 cam.monitor().grid(),
                 d.surround,
             )

@@ -65,15 +65,79 @@ pub struct Texture {
     pub surround: f32,
 }
 
+/// Where a display pixel's light comes from within the pixel's square.
+///
+/// A camera that films a monitor sees its subpixels: on an LCD each pixel
+/// is three vertical stripes, each a third of its width behind one colour
+/// filter (`docs/rig-chain.md`, "The monitor's pixels"). A pure red pixel
+/// therefore lights only one third of its square, a third of a pixel off
+/// its centre, while a grey one (the patterns a screen calibration films)
+/// is centred.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PixelLayout {
+    /// Each pixel emits its colour evenly over its whole square.
+    #[default]
+    Uniform,
+    /// Red, green and blue stripes from left to right: most LCD panels.
+    RgbStripes,
+    /// Blue, green and red from left to right (some panels, and an RGB
+    /// panel turned upside down).
+    BgrStripes,
+}
+
+impl PixelLayout {
+    /// Texels per screen pixel along a row, and the colour plane (0 R,
+    /// 1 G, 2 B) of each.
+    fn columns(self) -> &'static [usize] {
+        match self {
+            PixelLayout::Uniform => &[],
+            PixelLayout::RgbStripes => &[0, 1, 2],
+            PixelLayout::BgrStripes => &[2, 1, 0],
+        }
+    }
+
+    fn texels_per_px(self) -> usize {
+        self.columns().len().max(1)
+    }
+
+    /// The grid of the texture that draws a screen of `screen` pixels in
+    /// this layout: each pixel's row cut into its stripes, the stripes'
+    /// centres a third of a pixel apart about the pixel's centre.
+    #[must_use]
+    pub fn texture_grid(self, screen: PlaneGrid) -> PlaneGrid {
+        let n = self.texels_per_px() as f64;
+        let pitch = screen.texel_m.0;
+        PlaneGrid {
+            origin_m: (screen.origin_m.0 - pitch * (n - 1.0) / (2.0 * n), screen.origin_m.1),
+            texel_m: (pitch / n, screen.texel_m.1),
+        }
+    }
+
+    /// Homogeneous screen pixels to texels of [`Self::texture_grid`]: the
+    /// centre of pixel u is texel n·u + (n − 1)/2.
+    #[must_use]
+    pub fn texel_from_screen(self) -> Matrix3<f64> {
+        let n = self.texels_per_px() as f64;
+        Matrix3::new(n, 0.0, (n - 1.0) / 2.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    }
+}
+
 impl Texture {
     /// A display showing an 8-bit BGR image: each value v emits (v/255)^γ
-    /// (the display's gamma), times `brightness`.
+    /// (the display's gamma), times `brightness`, over the part of its
+    /// pixel `layout` gives its colour (a stripe a third of a pixel wide
+    /// emits three times a whole pixel's radiance, so the pixel's light is
+    /// the same in every layout). `grid` is the screen's pixels on the
+    /// plane; the texture's own is [`PixelLayout::texture_grid`] of it.
+    #[allow(clippy::too_many_arguments)]
     pub fn from_display(
         bgr: &[u8],
         width: u32,
         height: u32,
         gamma: f64,
         brightness: f64,
+        layout: PixelLayout,
         grid: PlaneGrid,
         surround: f32,
     ) -> Result<Self, CameraError> {
@@ -89,7 +153,9 @@ impl Texture {
                 len: bgr.len(),
             });
         }
-        let (rows, cols) = (size_i32(height, "too tall")?, size_i32(width, "too wide")?);
+        let n = layout.texels_per_px();
+        let (rows, cols) =
+            (size_i32(height, "too tall")?, size_i32(width.saturating_mul(n as u32), "too wide")?);
         let zero = || {
             Mat::new_rows_cols_with_default(rows, cols, core::CV_32FC1, Scalar::all(0.0))
                 .map_err(cv_err("texture"))
@@ -101,13 +167,27 @@ impl Texture {
                 g.data_typed_mut::<f32>().map_err(cv_err("texture"))?,
                 b.data_typed_mut::<f32>().map_err(cv_err("texture"))?,
             );
-            for (((px, r), g), b) in bgr.chunks_exact(3).zip(rd).zip(gd).zip(bd) {
-                *r = lut[usize::from(px[2])];
-                *g = lut[usize::from(px[1])];
-                *b = lut[usize::from(px[0])];
+            let columns = layout.columns();
+            if columns.is_empty() {
+                for (((px, r), g), b) in bgr.chunks_exact(3).zip(rd).zip(gd).zip(bd) {
+                    *r = lut[usize::from(px[2])];
+                    *g = lut[usize::from(px[1])];
+                    *b = lut[usize::from(px[0])];
+                }
+            } else {
+                // Texel k of a pixel is its stripe k: only that stripe's
+                // colour plane is lit there, n times as bright.
+                let scale = n as f32;
+                let planes = [rd, gd, bd];
+                for (i, px) in bgr.chunks_exact(3).enumerate() {
+                    let value = [px[2], px[1], px[0]];
+                    for (k, &c) in columns.iter().enumerate() {
+                        planes[c][i * n + k] = scale * lut[usize::from(value[c])];
+                    }
+                }
             }
         }
-        Ok(Self { planes: [r, g, b], grid, surround })
+        Ok(Self { planes: [r, g, b], grid: layout.texture_grid(grid), surround })
     }
 
     /// A grey target: one radiance plane used for all three colours.

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use super::render::Sensor;
+use super::render::{PixelLayout, Sensor};
 use super::scene::StandOff;
 use super::screen::Display;
 use crate::calibration::chessboard::BoardSize;
@@ -51,6 +51,10 @@ pub struct MonitorSection {
     pub brightness: f64,
     /// Radiance of the bezel and the room around the screen.
     pub surround: f64,
+    /// The panel's subpixels: `uniform` (each pixel lit evenly, the
+    /// default), `rgb_stripes` or `bgr_stripes`.
+    #[serde(default)]
+    pub pixel_layout: PixelLayout,
 }
 
 /// `[pose]`: where the camera stands (see [`StandOff`]).
@@ -142,7 +146,12 @@ impl Settings {
     #[must_use]
     pub fn display(&self) -> Display {
         let m = &self.monitor;
-        Display { gamma: m.display_gamma, brightness: m.brightness, surround: m.surround as f32 }
+        Display {
+            gamma: m.display_gamma,
+            brightness: m.brightness,
+            surround: m.surround as f32,
+            layout: m.pixel_layout,
+        }
     }
 
     /// The board size (validated at load).
