@@ -22,12 +22,15 @@
 //! under JPEG of falling quality, by third of the approach. A fourth scores
 //! random mixtures of the conditions (`report::mixtures`;
 //! `AAR_SCORECARD_MIXTURES`, default 12, 0 for none;
-//! `AAR_SCORECARD_MIXTURE_STREAM`, default 1, draws another set).
+//! `AAR_SCORECARD_MIXTURE_STREAM`, default 1, draws another set). A fifth
+//! films FlightGear's full-screen view with the emulated rig camera on
+//! panels of each pixel layout and at several defocus values
+//! (`report::filmed_panel`), with the LEDs' mean shift on the screen.
 
 use std::time::Instant;
 
 use aar_hil::report::scorecard::{self, TABLE_HEADER};
-use aar_hil::report::{led_centroids, mixtures};
+use aar_hil::report::{filmed_panel, led_centroids, mixtures};
 use aar_hil::vision::VisionConfig;
 use aar_hil::vision::config::{DetectorMode, LuminanceCentroid};
 
@@ -121,6 +124,8 @@ fn main() {
     }
     println!("({:.0} s)", t2.elapsed().as_secs_f64());
 
+    print_filmed_panels(&cfg, frames, &seeds, only.as_deref());
+
     let count = env_usize("AAR_SCORECARD_MIXTURES", 12) as u64;
     if count == 0 {
         return;
@@ -142,4 +147,49 @@ fn main() {
         }
     }
     println!("mixtures meeting every bound: {met}/{count} ({:.0} s)", t3.elapsed().as_secs_f64());
+}
+
+/// The table of `report::filmed_panel`: each panel's score from the seeds'
+/// rough guesses, and its bias (one pass, seed 1).
+fn print_filmed_panels(cfg: &VisionConfig, frames: usize, seeds: &[u64], only: Option<&str>) {
+    let panels: Vec<_> =
+        filmed_panel::panels().into_iter().filter(|p| only.is_none_or(|o| p.name.contains(o))).collect();
+    if panels.is_empty() {
+        return;
+    }
+    let t = Instant::now();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/emulator/screen-camera.toml");
+    let settings = aar_hil::emulator::settings::Settings::load(&path).expect("emulator settings");
+    let rig = filmed_panel::RigCamera {
+        lens: aar_hil::emulator::serve::load_lens(&settings, &path).expect("emulator lens"),
+        sensor: settings.sensor(),
+        display: settings.display(),
+    };
+    let pictures = filmed_panel::screen_pictures(frames).expect("screen pictures");
+    let priors: Vec<_> = seeds.iter().map(|&s| scorecard::rough_prior(&pictures[0].1, s)).collect();
+    println!(
+        "\nFlightGear full screen (1920x1080) filmed by the rig camera square-on at 1.0 m: the panel's \
+         pixels and the lens's focus (chroma)"
+    );
+    println!("{TABLE_HEADER}");
+    let mut biases = Vec::new();
+    for p in &panels {
+        let (filmed, chain) = rig.film(&pictures, p).expect("filming");
+        let s = scorecard::score_frames_through(cfg, &chain, &priors, &filmed).expect("scorecard run");
+        println!("{}", s.row(&p.name, "chroma"));
+        biases.push((p.name.clone(), filmed_panel::bias(cfg, &chain, &filmed).expect("bias run")));
+    }
+    println!(
+        "\n| panel | LEDs seen off where drawn (mean x, y) | position error (mean x, y) |\n|---|---|---|"
+    );
+    for (name, b) in biases {
+        println!(
+            "| {name} | {:+.3}, {:+.3} px | {:+.1}, {:+.1} mm |",
+            b.image_px.0,
+            b.image_px.1,
+            b.position_m.0 * 1e3,
+            b.position_m.1 * 1e3
+        );
+    }
+    println!("({:.0} s)", t.elapsed().as_secs_f64());
 }

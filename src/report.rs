@@ -19,6 +19,7 @@
 //! open-loop run) is skipped, and the caller is told which were drawn.
 
 pub mod compare;
+pub mod filmed_panel;
 pub mod led_centroids;
 pub mod mixtures;
 pub mod overlay;

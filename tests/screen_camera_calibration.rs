@@ -7,31 +7,24 @@
 //! oblique pose through a distorting lens, must put the screen's corners
 //! within 2 px of where the camera really sees them.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::PathBuf;
 
 use aar_hil::calibration::calibrate;
 use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
 use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::calibration::{CameraModel, ModelFormat};
-use aar_hil::camera::{Frame, PixelFormat, bayer};
+use aar_hil::camera::{Frame, PixelFormat};
 use aar_hil::emulator::chessboard_target;
 use aar_hil::emulator::render::Renderer;
 use aar_hil::emulator::screen::ScreenCamera;
 use aar_hil::emulator::settings::Settings;
 use nalgebra::Point2;
-use opencv::core::Mat;
 use opencv::prelude::*;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn write_png(frame: &Frame, path: &Path) {
-    let bgr = bayer::to_bgr(frame).unwrap();
-    let flat =
-        Mat::new_rows_cols_with_data::<u8>(bgr.height as i32, (bgr.width * 3) as i32, &bgr.data).unwrap();
-    let img = flat.reshape(3, bgr.height as i32).unwrap();
-    assert!(opencv::imgcodecs::imwrite_def(path.to_str().unwrap(), &img).unwrap());
 }
 
 /// Largest distance the lens moves a pixel of the image's border, px.
@@ -78,7 +71,7 @@ fn calibrations_recover_the_emulated_camera() {
         let view = renderer.view(*pose, texture.grid).unwrap();
         let f = renderer.render(&view, &texture, 8000.0, 0.0, i as u64, 0).unwrap();
         assert_eq!((f.width, f.height, f.format), (1292, 964, PixelFormat::BayerRg8));
-        write_png(&f, &views_dir.join(format!("view-{i:03}.png")));
+        common::write_demosaiced_png(&f, &views_dir.join(format!("view-{i:03}.png")));
     }
     let files = calibrate::image_files(&views_dir).unwrap();
     let (cal, _) = calibrate::calibrate_images(&files, &board, SubPixWindow::Adaptive, None, |_| {}).unwrap();
@@ -116,7 +109,10 @@ fn calibrations_recover_the_emulated_camera() {
     let shots = dir.path().join("pattern");
     std::fs::create_dir(&shots).unwrap();
     for i in 0..3 {
-        write_png(&cam.render(&shown, 8000.0, 0.0, i, 0).unwrap(), &shots.join(format!("frame-{i:03}.png")));
+        common::write_demosaiced_png(
+            &cam.render(&shown, 8000.0, 0.0, i, 0).unwrap(),
+            &shots.join(format!("frame-{i:03}.png")),
+        );
     }
     let files = calibrate::image_files(&shots).unwrap();
     let measured = screen::calibrate_screen(&files, &pattern, m, |_| {}).unwrap();

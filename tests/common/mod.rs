@@ -79,3 +79,18 @@ pub fn lock_file(path: &std::path::Path) -> std::fs::File {
         .open(path)
         .unwrap_or_else(|e| panic!("cannot open {}: {e}", path.display()))
 }
+
+/// Writes a Bayer frame demosaiced (as the daemon does) to `path` as a
+/// PNG: a camera's shot on disk, for the calibrations that read folders.
+pub fn write_demosaiced_png(frame: &aar_hil::camera::Frame, path: &std::path::Path) {
+    use opencv::prelude::*;
+    let bgr = aar_hil::camera::bayer::to_bgr(frame).unwrap();
+    let flat = opencv::core::Mat::new_rows_cols_with_data::<u8>(
+        bgr.height as i32,
+        (bgr.width * 3) as i32,
+        &bgr.data,
+    )
+    .unwrap();
+    let img = flat.reshape(3, bgr.height as i32).unwrap();
+    assert!(opencv::imgcodecs::imwrite_def(path.to_str().unwrap(), &img).unwrap());
+}
