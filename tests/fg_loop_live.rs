@@ -49,11 +49,6 @@ struct Shown {
     frame_rate: String,
 }
 
-fn geodetic(fg: &mut Telnet, root: &str) -> Option<Geodetic> {
-    let mut v = |p: &str| fg.get(&format!("{root}/position/{p}")).parse::<f64>().ok();
-    Some(Geodetic::from_degrees(v("latitude-deg")?, v("longitude-deg")?, v("altitude-ft")? * 0.3048))
-}
-
 /// Samples what FlightGear shows every 250 ms until `stop`.
 fn watch(mut fg: Telnet, callsigns: [String; 2], t0: Instant, stop: &AtomicBool) -> Vec<Shown> {
     let mut shown = Vec::new();
@@ -66,9 +61,9 @@ fn watch(mut fg: Telnet, callsigns: [String; 2], t0: Instant, stop: &AtomicBool)
             .collect();
         let root = |c: &str| entries.iter().find(|(n, _)| n == c).map(|(_, r)| r.clone());
         let (tanker, receiver) = (root(&callsigns[0]), root(&callsigns[1]));
-        let own = geodetic(&mut fg, "");
-        let tanker = tanker.and_then(|r| geodetic(&mut fg, &r));
-        let receiver = receiver.and_then(|r| geodetic(&mut fg, &r));
+        let own = fg.geodetic("");
+        let tanker = tanker.and_then(|r| fg.geodetic(&r));
+        let receiver = receiver.and_then(|r| fg.geodetic(&r));
         let mut v = |p: &str| fg.get(&format!("/sim/current-view/viewer-{p}-m")).parse::<f64>().ok();
         let eye = (|| Some(nalgebra::Vector3::new(v("x")?, v("y")?, v("z")?)))();
         let dist = |a: Option<Geodetic>, b: Option<Geodetic>| {

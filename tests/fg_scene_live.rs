@@ -616,16 +616,8 @@ impl ShownReceiver {
 
     /// The distance from the shown receiver to `packet`'s position, m.
     fn offset_m(&mut self, packet: &mp::PositionPacket) -> f64 {
-        let paths =
-            ["latitude-deg", "longitude-deg", "altitude-ft"].map(|p| format!("{}/position/{p}", self.node));
-        let v: Vec<f64> = self
-            .telnet
-            .get_all(&paths)
-            .iter()
-            .zip(&paths)
-            .map(|(v, p)| v.parse().unwrap_or_else(|_| panic!("{p} = {v:?} is not a number")))
-            .collect();
-        let shown = Geodetic::from_degrees(v[0], v[1], 0.3048 * v[2]);
+        let node = &self.node;
+        let shown = self.telnet.geodetic(node).unwrap_or_else(|| panic!("{node}/position is not a number"));
         let e = packet.position.position_ecef_m;
         (shown.to_ecef() - Vector3::new(e[0], e[1], e[2])).norm()
     }

@@ -124,12 +124,10 @@ fn flightgear_shows_what_the_daemon_sends() {
 
         let e = p.position.position_ecef_m;
         let g = Geodetic::from_ecef(&Vector3::new(e[0], e[1], e[2]));
-        let lat = fgt.get_f64(&format!("{node}/position/latitude-deg"));
-        let lon = fgt.get_f64(&format!("{node}/position/longitude-deg"));
-        let alt_m = fgt.get_f64(&format!("{node}/position/altitude-ft")) * 0.3048;
-        let north_m = (lat.to_radians() - g.lat_rad) * (g.meridian_radius_m() + g.alt_m);
-        let east_m =
-            (lon.to_radians() - g.lon_rad) * (g.prime_vertical_radius_m() + g.alt_m) * g.lat_rad.cos();
+        let shown = fgt.geodetic(&node).unwrap_or_else(|| panic!("{node}/position is not a number"));
+        let alt_m = shown.alt_m;
+        let north_m = (shown.lat_rad - g.lat_rad) * (g.meridian_radius_m() + g.alt_m);
+        let east_m = (shown.lon_rad - g.lon_rad) * (g.prime_vertical_radius_m() + g.alt_m) * g.lat_rad.cos();
         eprintln!("{cs}: north {north_m:+.3} m, east {east_m:+.3} m, up {:+.3} m", alt_m - g.alt_m);
         assert!(north_m.abs() < 1.0, "{cs}: latitude off by {north_m} m");
         assert!(east_m.abs() < 1.0, "{cs}: longitude off by {east_m} m");

@@ -166,6 +166,17 @@ impl Telnet {
             .collect()
     }
 
+    /// Where the property tree puts the entity at `root` ("" for the user's
+    /// aircraft, `/ai/models/multiplayer[i]` for a multiplayer entry): its
+    /// latitude, longitude and altitude, read in one pass of FlightGear's
+    /// loop; `None` while one of them is not a number (an entry just gone).
+    pub fn geodetic(&mut self, root: &str) -> Option<aar_hil::geometry::Geodetic> {
+        let paths = ["latitude-deg", "longitude-deg", "altitude-ft"].map(|p| format!("{root}/position/{p}"));
+        let v = self.get_all(&paths);
+        let number = |i: usize| v[i].parse::<f64>().ok();
+        Some(aar_hil::geometry::Geodetic::from_degrees(number(0)?, number(1)?, 0.3048 * number(2)?))
+    }
+
     pub fn get_f64(&mut self, path: &str) -> f64 {
         let v = self.get(path);
         v.parse().unwrap_or_else(|_| panic!("{path} = {v:?} is not a number"))
