@@ -745,38 +745,46 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
 /// `aar-hil screen-camera` (its barrel lens, sensor noise and 0.8 px
 /// defocus, `config/emulator/screen-camera.toml`) square-on from 1.0 m as
 /// `calibration/rig-screen-nominal.yml` places it, and from the emulator's
-/// own oblique placement (22° right, 8° up); the physical frames are
-/// demosaiced as the daemon does and measured through the camera chain
-/// (lens model and true screen homography) in FlightGear's camera.
+/// own oblique placement (22° right, 8° up), and square-on again on a
+/// panel whose pixels are RGB stripes (`[monitor] pixel_layout`); the
+/// physical frames are demosaiced as the daemon does and measured through
+/// the camera chain (lens model and true screen homography) in
+/// FlightGear's camera. The LEDs' mean shift on the screen is printed for
+/// each (the stripes move them along the row, docs/rig-chain.md, "The
+/// monitor's pixels").
 #[test]
 fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_the_tanker() {
     use aar_hil::camera::bayer;
-    use aar_hil::emulator::scene::{Monitor, StandOff};
-    use aar_hil::emulator::screen::ScreenCamera;
+    use aar_hil::emulator::render::PixelLayout;
+    use aar_hil::emulator::scene::StandOff;
+    use aar_hil::emulator::screen::{Display, ScreenCamera};
     use aar_hil::emulator::serve::load_lens;
     use aar_hil::emulator::settings::Settings;
+    use aar_hil::report::filmed_panel;
     use aar_hil::report::scorecard::score_frames_through;
     use aar_hil::vision::camera_chain::{CameraChain, FilmedScreen};
 
-    const SCREEN: (u32, u32) = (1920, 1080);
+    const SCREEN: (u32, u32) = filmed_panel::SCREEN_PX;
     let cfg = load_config();
     let settings_path = repo().join("config/emulator/screen-camera.toml");
     let settings = Settings::load(&settings_path).unwrap();
     let lens = load_lens(&settings, &settings_path).unwrap();
-    // 24-inch 16:9, as calibration/rig-screen-nominal.yml.
-    let monitor = Monitor { width_m: 0.5313, height_m: 0.2989, width_px: SCREEN.0, height_px: SCREEN.1 };
+    let monitor = filmed_panel::monitor();
     let square_on = StandOff::square_on(1.0);
-    let placements = [("square-on at 1.0 m", square_on), ("22° right, 8° up", settings.standoff())];
+    let placements = [
+        ("square-on at 1.0 m", square_on, PixelLayout::Uniform),
+        ("22° right, 8° up", settings.standoff(), PixelLayout::Uniform),
+        ("square-on at 1.0 m, RGB-striped panel", square_on, PixelLayout::RgbStripes),
+    ];
 
     let fg = start_flightgear_sized(SCREEN.0, SCREEN.1);
     let captured = fly_approach(&fg, &cfg);
     drop(fg);
     let mut conditions = Vec::new();
     let mut chains = Vec::new();
-    for (k, (name, standoff)) in placements.iter().enumerate() {
-        let camera =
-            ScreenCamera::new(lens.clone(), settings.sensor(), monitor, *standoff, settings.display())
-                .unwrap();
+    for (k, (name, standoff, layout)) in placements.iter().enumerate() {
+        let display = Display { layout: *layout, ..settings.display() };
+        let camera = ScreenCamera::new(lens.clone(), settings.sensor(), monitor, *standoff, display).unwrap();
         let h = camera.true_homography();
         let t = Instant::now();
         let filmed: Approach = captured
@@ -809,6 +817,16 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
         // far third alone 30.3-30.9 mm, not asserted).
         misses.extend(
             whole.iter().filter(|s| !s.meets_bounds()).map(|s| format!("{name}, whole approach: {s:?}")),
+        );
+        let b = filmed_panel::bias(&cfg.vision, chain, frames).unwrap();
+        eprintln!(
+            "{name}: LEDs seen {:+.3}, {:+.3} screen px from where FlightGear drew them, position {:+.1}, \
+             {:+.1} mm (means over {} tracked frames)",
+            b.image_px.0,
+            b.image_px.1,
+            b.position_m.0 * 1e3,
+            b.position_m.1 * 1e3,
+            b.tracked
         );
     }
     eprintln!("{}", table.join("\n"));
