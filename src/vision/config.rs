@@ -88,8 +88,10 @@ pub struct VisionConfig {
     /// `"where_parted"` or `"averaged"`, see [`LuminanceCentroid`].
     pub luminance_centroid: LuminanceCentroid,
     /// Chroma detector: the smallest red dominance R − max(G, B) a pixel
-    /// needs, DN, whatever the frame's statistics say (the floor of the
-    /// adaptive threshold).
+    /// needs, DN, whatever the frame's noise says (the floor of the
+    /// adaptive threshold), on a region whose brightest channel reaches
+    /// 200 DN; scaled down in proportion on a dimmer one, to a quarter at
+    /// most, except on block-coded frames (`docs/vision.md`).
     pub min_red_dominance_dn: f64,
     /// Chroma detector: the adaptive pixel threshold (on the top-hat of the
     /// red dominance) is this many robust standard deviations of the
@@ -97,7 +99,8 @@ pub struct VisionConfig {
     pub dominance_sigmas: f64,
     /// Chroma detector: a blob's peak red dominance must exceed the median of
     /// its surroundings by at least this, DN (and by `dominance_sigmas`
-    /// standard deviations).
+    /// standard deviations); scaled on a dim region as
+    /// `min_red_dominance_dn` is.
     pub min_contrast_dn: f64,
     /// LED segmentation: the largest circular hue distance from pure red,
     /// as a fraction of the hue circle (H/360). The paper's "H 0.1" (VII-A):

@@ -200,12 +200,17 @@ const SIGMA_FLOOR_PX: f64 = 0.02;
 /// debug images and the docs: which pixels were taken, and why.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ChromaStats {
-    /// Median red dominance R − max(G, B) over the region, DN.
+    /// Median red dominance R − max(G, B) over the region, DN. Found only
+    /// by [`LedDetector::chroma_stats`] (the debug view); the record each
+    /// call keeps holds 0 here.
     pub median_dn: f64,
     /// Its fine-scale robust standard deviation (from the median magnitude
     /// of neighbour differences), DN.
     pub sigma_dn: f64,
-    /// The pixel threshold used: max(floor, median + k σ), DN.
+    /// The pixel threshold on d's top-hat (d less its opening, so the
+    /// region's level is already taken out): max(floor, k σ), DN; the
+    /// floor (and the contrast's) scaled down on a dim region
+    /// (`docs/vision.md`, "The threshold adapts to the frame").
     pub threshold_dn: f64,
     /// The contrast a blob's peak needed over its surroundings, DN.
     pub contrast_dn: f64,
@@ -258,6 +263,16 @@ pub fn red_dominance(r: u8, g: u8, b: u8) -> i16 {
 
 /// A chroma pixel over-exposed to white: all three channels at or above this.
 const CHROMA_CORE_MIN: u8 = 250;
+
+/// The chroma floors (`min_red_dominance_dn`, `min_contrast_dn`) hold as
+/// set on a region whose brightest channel reaches this, DN; on a dimmer
+/// region (an under-exposed camera) they shrink in proportion, down to
+/// [`MIN_FLOOR_SCALE`] of themselves. A fixed floor in DN would ask a
+/// camera at a quarter of its exposure for LEDs four times as red, relative
+/// to its range, as one well exposed.
+const FULL_LEVEL_DN: f64 = 200.0;
+/// The least fraction of themselves the floors shrink to.
+const MIN_FLOOR_SCALE: f64 = 0.25;
 
 /// The chroma centroid's cut, as a fraction of the blob's height (peak minus
 /// surroundings): weights are d above it. Low, so an LED undersampled by a
@@ -370,8 +385,10 @@ impl LedDetector {
         // "Per-frame cost").
         let mut diffs = [[0u32; 511]; 4];
         let mut steps: Vec<u16> = Vec::with_capacity(w);
+        let mut level = 0u8;
         for y in 0..h {
             let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
+            level = level.max(row.iter().copied().max().unwrap_or(0));
             let out = &mut self.dominance[y * w..(y + 1) * w];
             let core = &mut self.red[y * w..(y + 1) * w];
             for ((px, d), c) in row.chunks_exact(3).zip(out.iter_mut()).zip(core.iter_mut()) {
@@ -404,12 +421,20 @@ impl LedDetector {
         // than an LED, so broad red-dominant areas (a warm-balanced
         // fuselage, reddish fields) drop to ~0 and only small bright-red
         // structures remain.
-        let threshold = (self.dominance_sigmas * sigma).max(self.min_dominance);
+        // Not on block-coded frames: there the floors hold back the colour
+        // that JPEG's chroma blocks smear around dim LEDs (lowering them
+        // measured worse, docs/vision.md "Fitting the luminance spot").
+        let floor_scale = if self.block_coded {
+            1.0
+        } else {
+            (f64::from(level) / FULL_LEVEL_DN).clamp(MIN_FLOOR_SCALE, 1.0)
+        };
+        let threshold = (self.dominance_sigmas * sigma).max(self.min_dominance * floor_scale);
         self.last = ChromaStats {
             median_dn: 0.0,
             sigma_dn: sigma,
             threshold_dn: threshold,
-            contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast),
+            contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast * floor_scale),
             tophat_px: self.tophat_px,
         };
         let k = self.tophat_px as i32;
@@ -1486,6 +1511,36 @@ mod tests {
             let err = (b.unwrap().centroid_px - Point2::new(sx, sy)).norm();
             assert!(err < 0.08, "spot ({sx},{sy}): weighted centroid off by {err} px");
         }
+    }
+
+    /// The frame of the test above as a camera at a sixth of its exposure
+    /// takes it: every value times 0.15 (the LEDs' red 38 DN, the grey 15),
+    /// no noise. The LEDs' red dominance is under the 40 DN contrast floor
+    /// that holds on a well-exposed frame, so the floors must shrink with
+    /// the frame's range; a dim white glint still is no LED.
+    #[test]
+    fn an_under_exposed_frame_keeps_its_leds() {
+        let (w, h) = (120, 80);
+        let spots = [
+            (20.3, 20.7, 2.0, [255.0, 0.0, 30.0], 0.0),
+            (60.62, 40.18, 5.0, [255.0, 10.0, 20.0], 0.0),
+            (95.45, 60.9, 1.6, [255.0, 10.0, 10.0], 0.0),
+        ];
+        let dim =
+            |img: Vec<u8>| -> Vec<u8> { img.iter().map(|&v| (f64::from(v) * 0.15).round() as u8).collect() };
+        let img = dim(render(w, h, &spots));
+        let mut d = LedDetector::new(&VisionConfig::default()).unwrap();
+        let view = BgrView { data: &img, width: w, height: h };
+        let blobs = d.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        assert_eq!(blobs.len(), 3, "{blobs:?} ({:?})", d.chroma_stats());
+        for &(sx, sy, ..) in &spots {
+            let err =
+                blobs.iter().map(|b| (b.centroid_px - Point2::new(sx, sy)).norm()).fold(f64::MAX, f64::min);
+            assert!(err < 0.15, "spot ({sx},{sy}): centroid off by {err} px");
+        }
+        let glint = dim(render(80, 60, &[(40.0, 30.0, 6.0, [255.0, 250.0, 235.0], 400.0)]));
+        let view = BgrView { data: &glint, width: 80, height: 60 };
+        assert!(d.detect(&view, Rect::new(0, 0, 80, 60)).unwrap().is_empty());
     }
 
     #[test]
