@@ -124,8 +124,12 @@ fn a_striped_panel_moves_the_leds_along_its_stripes_and_the_bounds_still_hold() 
     for (layout, sign) in
         [(PixelLayout::Uniform, 0.0), (PixelLayout::RgbStripes, -1.0), (PixelLayout::BgrStripes, 1.0)]
     {
-        let panel =
-            Panel { name: format!("{layout:?}"), layout, defocus_sigma_px: rig.sensor.defocus_sigma_px };
+        let panel = Panel {
+            name: format!("{layout:?}"),
+            layout,
+            defocus_sigma_px: rig.sensor.defocus_sigma_px,
+            exposure_us: filmed_panel::EXPOSURE_US,
+        };
         let t = Instant::now();
         let (frames, chain) = rig.film(&pictures, &panel).unwrap();
         let filming_s = t.elapsed().as_secs_f64();

@@ -51,32 +51,47 @@ pub struct Panel {
     pub layout: PixelLayout,
     /// The camera's defocus, σ of a Gaussian point spread, camera pixels.
     pub defocus_sigma_px: f64,
+    /// The exposure the daemon sets (`[camera.aravis] exposure_us`; the
+    /// emulator's white screen reaches `white_dn` at its reference, 8 ms).
+    pub exposure_us: f64,
 }
 
+/// The shipped exposure, `config/hil.toml`'s `[camera.aravis] exposure_us`.
+pub const EXPOSURE_US: f64 = 8000.0;
+
 /// The scorecard's panels: the three layouts at the emulator's shipped
-/// defocus (0.8 px), and RGB stripes from a sharp lens to a soft one.
+/// defocus (0.8 px) and exposure; RGB stripes from a sharp lens to a soft
+/// one; and RGB stripes from a quarter of the shipped exposure (a white
+/// screen at 58 DN) to four times it (the sky and the LEDs clipped).
 #[must_use]
 pub fn panels() -> Vec<Panel> {
-    let panel = |layout, sigma: f64| Panel {
+    let panel = |layout, sigma: f64, exposure_us: f64| Panel {
         name: format!(
-            "{}, defocus {sigma:.1} px",
+            "{}, defocus {sigma:.1} px, exposure {:.0} ms",
             match layout {
                 PixelLayout::Uniform => "evenly lit pixels",
                 PixelLayout::RgbStripes => "RGB stripes",
                 PixelLayout::BgrStripes => "BGR stripes",
-            }
+            },
+            exposure_us / 1000.0
         ),
         layout,
         defocus_sigma_px: sigma,
+        exposure_us,
     };
+    let e = EXPOSURE_US;
     vec![
-        panel(PixelLayout::Uniform, 0.8),
-        panel(PixelLayout::RgbStripes, 0.8),
-        panel(PixelLayout::BgrStripes, 0.8),
-        panel(PixelLayout::Uniform, 0.0),
-        panel(PixelLayout::RgbStripes, 0.0),
-        panel(PixelLayout::RgbStripes, 0.4),
-        panel(PixelLayout::RgbStripes, 1.2),
+        panel(PixelLayout::Uniform, 0.8, e),
+        panel(PixelLayout::RgbStripes, 0.8, e),
+        panel(PixelLayout::BgrStripes, 0.8, e),
+        panel(PixelLayout::Uniform, 0.0, e),
+        panel(PixelLayout::RgbStripes, 0.0, e),
+        panel(PixelLayout::RgbStripes, 0.4, e),
+        panel(PixelLayout::RgbStripes, 1.2, e),
+        panel(PixelLayout::RgbStripes, 0.8, e / 4.0),
+        panel(PixelLayout::RgbStripes, 0.8, e / 2.0),
+        panel(PixelLayout::RgbStripes, 0.8, e * 2.0),
+        panel(PixelLayout::RgbStripes, 0.8, e * 4.0),
     ]
 }
 
@@ -121,7 +136,9 @@ impl RigCamera {
         let frames = pictures
             .iter()
             .enumerate()
-            .map(|(i, (f, truth))| Ok((bayer::to_bgr(&camera.render(f, 8000.0, 0.0, i as u64, 0)?)?, *truth)))
+            .map(|(i, (f, truth))| {
+                Ok((bayer::to_bgr(&camera.render(f, panel.exposure_us, 0.0, i as u64, 0)?)?, *truth))
+            })
             .collect::<Result<Approach, CameraError>>()?;
         let chain =
             CameraChain::through_screen(&self.lens, FilmedScreen::new(camera.true_homography(), HFOV_DEG));
