@@ -24,7 +24,7 @@
 //! `AAR_SCORECARD_MIXTURES`, default 12, 0 for none;
 //! `AAR_SCORECARD_MIXTURE_STREAM`, default 1, draws another set). A fifth
 //! films FlightGear's full-screen view with the emulated rig camera on
-//! panels of each pixel layout and at several defocus values
+//! panels of each pixel layout, at several defocus values and exposures
 //! (`report::filmed_panel`), with the LEDs' mean shift on the screen.
 
 use std::time::Instant;
@@ -169,7 +169,7 @@ fn print_filmed_panels(cfg: &VisionConfig, frames: usize, seeds: &[u64], only: O
     let priors: Vec<_> = seeds.iter().map(|&s| scorecard::rough_prior(&pictures[0].1, s)).collect();
     println!(
         "\nFlightGear full screen (1920x1080) filmed by the rig camera square-on at 1.0 m: the panel's \
-         pixels and the lens's focus (chroma)"
+         pixels, the lens's focus and the exposure (chroma)"
     );
     println!("{TABLE_HEADER}");
     let mut biases = Vec::new();

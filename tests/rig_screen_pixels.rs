@@ -161,3 +161,30 @@ fn a_striped_panel_moves_the_leds_along_its_stripes_and_the_bounds_still_hold() 
     eprintln!("{}", table.join("\n"));
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+/// `[monitor] pixel_layout` as an operator writes it: the shipped file says
+/// `uniform`; `rgb_stripes` and `bgr_stripes` are read as such, and a
+/// value it does not know is refused with the key named.
+#[test]
+fn the_pixel_layout_is_read_from_the_emulators_settings() {
+    let shipped = std::fs::read_to_string(settings_path()).unwrap();
+    assert!(shipped.contains("pixel_layout = \"uniform\""), "the shipped layout");
+    let dir = tempfile::tempdir().unwrap();
+    for (value, expected) in [
+        ("rgb_stripes", Some(PixelLayout::RgbStripes)),
+        ("bgr_stripes", Some(PixelLayout::BgrStripes)),
+        ("rgb", None),
+    ] {
+        let path = dir.path().join(format!("{value}.toml"));
+        std::fs::write(
+            &path,
+            shipped.replace("pixel_layout = \"uniform\"", &format!("pixel_layout = \"{value}\"")),
+        )
+        .unwrap();
+        match (Settings::load(&path), expected) {
+            (Ok(s), Some(layout)) => assert_eq!(s.display().layout, layout),
+            (Err(e), None) => assert!(e.to_string().contains("pixel_layout"), "{e}"),
+            (got, _) => panic!("pixel_layout = {value:?}: {:?}", got.map(|s| s.display())),
+        }
+    }
+}

@@ -1,6 +1,7 @@
 //! FlightGear's full-screen view on the rig's monitor, filmed by the
-//! emulated rig camera: how the panel's pixels and the camera's focus
-//! change the measurement (`docs/rig-chain.md`, "The monitor's pixels").
+//! emulated rig camera: how the panel's pixels, the camera's focus and its
+//! exposure change the measurement (`docs/rig-chain.md`, "The monitor's
+//! pixels").
 //!
 //! The synthetic camera draws the tanker camera's view as FlightGear draws
 //! it full screen (1920x1080, 41°; the LEDs flat red discs of 35 mm, not
