@@ -159,12 +159,7 @@ fn print_filmed_panels(cfg: &VisionConfig, frames: usize, seeds: &[u64], only: O
     }
     let t = Instant::now();
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/emulator/screen-camera.toml");
-    let settings = aar_hil::emulator::settings::Settings::load(&path).expect("emulator settings");
-    let rig = filmed_panel::RigCamera {
-        lens: aar_hil::emulator::serve::load_lens(&settings, &path).expect("emulator lens"),
-        sensor: settings.sensor(),
-        display: settings.display(),
-    };
+    let rig = filmed_panel::RigCamera::load(&path).expect("emulator settings and lens");
     let pictures = filmed_panel::screen_pictures(frames).expect("screen pictures");
     let priors: Vec<_> = seeds.iter().map(|&s| scorecard::rough_prior(&pictures[0].1, s)).collect();
     println!(

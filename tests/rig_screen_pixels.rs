@@ -33,7 +33,6 @@ use aar_hil::camera::{Frame, PixelFormat};
 use aar_hil::emulator::render::PixelLayout;
 use aar_hil::emulator::scene::StandOff;
 use aar_hil::emulator::screen::{Display, ScreenCamera};
-use aar_hil::emulator::serve::load_lens;
 use aar_hil::emulator::settings::Settings;
 use aar_hil::report::filmed_panel::{self, Panel, RigCamera};
 use aar_hil::report::scorecard::{TABLE_HEADER, rough_prior, score_frames_through};
@@ -46,13 +45,7 @@ fn settings_path() -> PathBuf {
 }
 
 fn rig_camera() -> RigCamera {
-    let path = settings_path();
-    let settings = Settings::load(&path).unwrap();
-    RigCamera {
-        lens: load_lens(&settings, &path).unwrap(),
-        sensor: settings.sensor(),
-        display: settings.display(),
-    }
+    RigCamera::load(&settings_path()).unwrap()
 }
 
 /// `calibrate-screen` on the pattern shown full screen, filmed on a panel of

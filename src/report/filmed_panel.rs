@@ -11,6 +11,7 @@
 //! as the daemon does and measured through the lens model and the true
 //! screen homography, in FlightGear's camera.
 
+use std::path::Path;
 use std::time::Duration;
 
 use nalgebra::Isometry3;
@@ -21,6 +22,8 @@ use crate::camera::{CameraError, Frame, bayer};
 use crate::emulator::render::{PixelLayout, Sensor};
 use crate::emulator::scene::{Monitor, StandOff};
 use crate::emulator::screen::{Display, ScreenCamera};
+use crate::emulator::serve::{ServeError, load_lens};
+use crate::emulator::settings::Settings;
 use crate::synthetic::appearance::{Appearance, LedProfile};
 use crate::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use crate::vision::camera_chain::{CameraChain, FilmedScreen};
@@ -123,6 +126,17 @@ pub struct RigCamera {
 }
 
 impl RigCamera {
+    /// The rig camera of the emulator's settings file (its lens relative
+    /// to the file), as `aar-hil screen-camera` loads it.
+    pub fn load(settings_path: &Path) -> Result<Self, ServeError> {
+        let settings = Settings::load(settings_path)?;
+        Ok(Self {
+            lens: load_lens(&settings, settings_path)?,
+            sensor: settings.sensor(),
+            display: settings.display(),
+        })
+    }
+
     /// The frames it takes of `pictures` shown on `panel`, demosaiced, and
     /// the chain they are measured through.
     pub fn film(
