@@ -26,10 +26,8 @@ mod common;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use aar_hil::calibration::calibrate;
 use aar_hil::calibration::chessboard::BoardSize;
-use aar_hil::calibration::screen::{self, ScreenBoard};
-use aar_hil::camera::{Frame, PixelFormat};
+use aar_hil::calibration::screen::ScreenBoard;
 use aar_hil::emulator::render::PixelLayout;
 use aar_hil::emulator::scene::StandOff;
 use aar_hil::emulator::screen::{Display, ScreenCamera};
@@ -38,7 +36,6 @@ use aar_hil::report::filmed_panel::{self, Panel, RigCamera};
 use aar_hil::report::scorecard::{TABLE_HEADER, rough_prior, score_frames_through};
 use aar_hil::vision::VisionConfig;
 use nalgebra::Vector3;
-use opencv::prelude::*;
 
 fn settings_path() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/emulator/screen-camera.toml")
@@ -60,9 +57,6 @@ fn a_screen_calibrated_on_a_striped_panel_leans_toward_its_red_stripe() {
     let settings = Settings::load(&settings_path()).unwrap();
     let (sw, sh) = filmed_panel::SCREEN_PX;
     let pattern = ScreenBoard::centred(sw, sh, BoardSize { cols: 9, rows: 6 }).unwrap();
-    let grey = pattern.render().unwrap();
-    let bgr: Vec<u8> = grey.data_bytes().unwrap().iter().flat_map(|&g| [g, g, g]).collect();
-    let shown = Frame::new(0, sw, sh, PixelFormat::Bgr8, bgr, 0).unwrap();
     let mut failures = Vec::new();
     // The range each layout's x offsets must fall in, screen px.
     for (layout, dx_range) in [
@@ -76,12 +70,7 @@ fn a_screen_calibrated_on_a_striped_panel_leans_toward_its_red_stripe() {
                 ScreenCamera::new(rig.lens.clone(), rig.sensor, filmed_panel::monitor(), standoff, display)
                     .unwrap();
             let dir = tempfile::tempdir().unwrap();
-            for i in 0..3 {
-                let f = cam.render(&shown, 8000.0, 0.0, i, 0).unwrap();
-                common::write_demosaiced_png(&f, &dir.path().join(format!("frame-{i:03}.png")));
-            }
-            let files = calibrate::image_files(dir.path()).unwrap();
-            let measured = screen::calibrate_screen(&files, &pattern, &rig.lens, |_| {}).unwrap();
+            let measured = common::calibrate_filmed_screen(&cam, &pattern, &rig.lens, dir.path());
             let true_from_measured =
                 cam.true_homography().camera_from_screen.try_inverse().unwrap() * measured.camera_from_screen;
             let offsets: Vec<(f64, f64)> = [(960.0, 540.0), (600.0, 300.0), (1300.0, 800.0)]

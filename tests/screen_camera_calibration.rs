@@ -15,13 +15,12 @@ use aar_hil::calibration::calibrate;
 use aar_hil::calibration::chessboard::{Board, BoardSize, SubPixWindow};
 use aar_hil::calibration::screen::{self, ScreenBoard};
 use aar_hil::calibration::{CameraModel, ModelFormat};
-use aar_hil::camera::{Frame, PixelFormat};
+use aar_hil::camera::PixelFormat;
 use aar_hil::emulator::chessboard_target;
 use aar_hil::emulator::render::Renderer;
 use aar_hil::emulator::screen::ScreenCamera;
 use aar_hil::emulator::settings::Settings;
 use nalgebra::Point2;
-use opencv::prelude::*;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -103,19 +102,9 @@ fn calibrations_recover_the_emulated_camera() {
     let cam =
         ScreenCamera::new(truth.clone(), settings.sensor(), monitor, standoff, settings.display()).unwrap();
     let pattern = ScreenBoard::centred(sw, sh, BoardSize { cols: 9, rows: 6 }).unwrap();
-    let grey = pattern.render().unwrap();
-    let bgr: Vec<u8> = grey.data_bytes().unwrap().iter().flat_map(|&g| [g, g, g]).collect();
-    let shown = Frame::new(0, sw, sh, PixelFormat::Bgr8, bgr, 0).unwrap();
     let shots = dir.path().join("pattern");
     std::fs::create_dir(&shots).unwrap();
-    for i in 0..3 {
-        common::write_demosaiced_png(
-            &cam.render(&shown, 8000.0, 0.0, i, 0).unwrap(),
-            &shots.join(format!("frame-{i:03}.png")),
-        );
-    }
-    let files = calibrate::image_files(&shots).unwrap();
-    let measured = screen::calibrate_screen(&files, &pattern, m, |_| {}).unwrap();
+    let measured = common::calibrate_filmed_screen(&cam, &pattern, m, &shots);
     let true_h = cam.true_homography();
     // Where the camera sees each screen corner: measured H through the
     // calibrated lens, against the truth through the true lens.

@@ -94,3 +94,28 @@ pub fn write_demosaiced_png(frame: &aar_hil::camera::Frame, path: &std::path::Pa
     let img = flat.reshape(3, bgr.height as i32).unwrap();
     assert!(opencv::imgcodecs::imwrite_def(path.to_str().unwrap(), &img).unwrap());
 }
+
+/// `calibrate-screen`'s measurement of `cam`'s monitor: `pattern` shown full
+/// screen in grey, three frames filmed and written to `dir` as PNGs, and
+/// the homography fitted to them through `model` (the camera's lens).
+pub fn calibrate_filmed_screen(
+    cam: &aar_hil::emulator::screen::ScreenCamera,
+    pattern: &aar_hil::calibration::screen::ScreenBoard,
+    model: &aar_hil::calibration::CameraModel,
+    dir: &std::path::Path,
+) -> aar_hil::calibration::screen::ScreenHomography {
+    use aar_hil::camera::{Frame, PixelFormat};
+    use opencv::prelude::*;
+    let grey = pattern.render().unwrap();
+    let bgr: Vec<u8> = grey.data_bytes().unwrap().iter().flat_map(|&g| [g, g, g]).collect();
+    let monitor = cam.monitor();
+    let shown = Frame::new(0, monitor.width_px, monitor.height_px, PixelFormat::Bgr8, bgr, 0).unwrap();
+    for i in 0..3 {
+        write_demosaiced_png(
+            &cam.render(&shown, 8000.0, 0.0, i, 0).unwrap(),
+            &dir.join(format!("frame-{i:03}.png")),
+        );
+    }
+    let files = aar_hil::calibration::calibrate::image_files(dir).unwrap();
+    aar_hil::calibration::screen::calibrate_screen(&files, pattern, model, |_| {}).unwrap()
+}
