@@ -29,6 +29,7 @@
 
 use std::time::Instant;
 
+use aar_hil::emulator::scene::StandOff;
 use aar_hil::report::scorecard::{self, TABLE_HEADER};
 use aar_hil::report::{filmed_panel, led_centroids, mixtures};
 use aar_hil::vision::VisionConfig;
@@ -169,7 +170,7 @@ fn print_filmed_panels(cfg: &VisionConfig, frames: usize, seeds: &[u64], only: O
     println!("{TABLE_HEADER}");
     let mut biases = Vec::new();
     for p in &panels {
-        let (filmed, chain) = rig.film(&pictures, p).expect("filming");
+        let (filmed, chain) = rig.film(&pictures, p, StandOff::square_on(1.0)).expect("filming");
         let s = scorecard::score_frames_through(cfg, &chain, &priors, &filmed).expect("scorecard run");
         println!("{}", s.row(&p.name, "chroma"));
         biases.push((p.name.clone(), filmed_panel::bias(cfg, &chain, &filmed).expect("bias run")));

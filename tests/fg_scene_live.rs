@@ -754,22 +754,17 @@ fn flightgear_frames_as_captured_and_as_filmed_track_and_meet_the_corpus_bounds_
 /// monitor's pixels").
 #[test]
 fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_the_tanker() {
-    use aar_hil::camera::bayer;
     use aar_hil::emulator::render::PixelLayout;
     use aar_hil::emulator::scene::StandOff;
-    use aar_hil::emulator::screen::{Display, ScreenCamera};
-    use aar_hil::emulator::serve::load_lens;
     use aar_hil::emulator::settings::Settings;
-    use aar_hil::report::filmed_panel;
+    use aar_hil::report::filmed_panel::{self, Panel, RigCamera};
     use aar_hil::report::scorecard::score_frames_through;
-    use aar_hil::vision::camera_chain::{CameraChain, FilmedScreen};
 
     const SCREEN: (u32, u32) = filmed_panel::SCREEN_PX;
     let cfg = load_config();
     let settings_path = repo().join("config/emulator/screen-camera.toml");
     let settings = Settings::load(&settings_path).unwrap();
-    let lens = load_lens(&settings, &settings_path).unwrap();
-    let monitor = filmed_panel::monitor();
+    let rig = RigCamera::load(&settings_path).unwrap();
     let square_on = StandOff::square_on(1.0);
     let placements = [
         ("square-on at 1.0 m", square_on, PixelLayout::Uniform),
@@ -783,18 +778,14 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
     let mut conditions = Vec::new();
     let mut chains = Vec::new();
     for (k, (name, standoff, layout)) in placements.iter().enumerate() {
-        let display = Display { layout: *layout, ..settings.display() };
-        let camera = ScreenCamera::new(lens.clone(), settings.sensor(), monitor, *standoff, display).unwrap();
-        let h = camera.true_homography();
+        let panel = Panel {
+            name: name.to_string(),
+            layout: *layout,
+            defocus_sigma_px: rig.sensor.defocus_sigma_px,
+            exposure_us: filmed_panel::EXPOSURE_US,
+        };
         let t = Instant::now();
-        let filmed: Approach = captured
-            .iter()
-            .enumerate()
-            .map(|(i, (f, truth))| {
-                let raw = camera.render(f, 8000.0, 0.0, i as u64, 0).unwrap();
-                (bayer::to_bgr(&raw).unwrap(), *truth)
-            })
-            .collect();
+        let (filmed, chain) = rig.film(&captured, &panel, *standoff).unwrap();
         eprintln!("{name}: {} frames filmed in {:.1} s", filmed.len(), t.elapsed().as_secs_f64());
         if k == 0
             && let Ok(dir) = std::env::var("AAR_HIL_FG_FRAMES_DIR")
@@ -802,7 +793,7 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
             save_ppm(&filmed[0].0, &Path::new(&dir).join("fg-rig-filmed-00.ppm"));
         }
         conditions.push((format!("FlightGear 1920x1080 filmed by the rig camera, {name}"), filmed));
-        chains.push(CameraChain::through_screen(&lens, FilmedScreen::new(h, HFOV_DEG)));
+        chains.push(chain);
     }
     let mut table = Vec::new();
     let mut misses = Vec::new();

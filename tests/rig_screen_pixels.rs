@@ -113,7 +113,7 @@ fn a_striped_panel_moves_the_leds_along_its_stripes_and_the_bounds_still_hold() 
             exposure_us: filmed_panel::EXPOSURE_US,
         };
         let t = Instant::now();
-        let (frames, chain) = rig.film(&pictures, &panel).unwrap();
+        let (frames, chain) = rig.film(&pictures, &panel, StandOff::square_on(1.0)).unwrap();
         let filming_s = t.elapsed().as_secs_f64();
         let s = score_frames_through(&cfg, &chain, &priors, &frames).unwrap();
         table.push(s.row(&format!("filmed square-on at 1.0 m, {layout:?}"), "chroma"));

@@ -7,7 +7,7 @@
 //! it full screen (1920x1080, 41°; the LEDs flat red discs of 35 mm, not
 //! antialiased, no noise: a screen shows what the renderer drew); the
 //! emulated Manta G-125C (`aar-hil screen-camera`'s lens and sensor) films
-//! it square-on from 1.0 m on a 24-inch panel; the frames are demosaiced
+//! it on a 24-inch panel (the scorecard: square-on from 1.0 m); the frames are demosaiced
 //! as the daemon does and measured through the lens model and the true
 //! screen homography, in FlightGear's camera.
 
@@ -137,17 +137,18 @@ impl RigCamera {
         })
     }
 
-    /// The frames it takes of `pictures` shown on `panel`, demosaiced, and
-    /// the chain they are measured through.
+    /// The frames it takes of `pictures` shown on `panel`, standing at
+    /// `standoff` before the monitor, demosaiced, and the chain they are
+    /// measured through.
     pub fn film(
         &self,
         pictures: &[(Frame, Isometry3<f64>)],
         panel: &Panel,
+        standoff: StandOff,
     ) -> Result<(Approach, CameraChain), CameraError> {
         let sensor = Sensor { defocus_sigma_px: panel.defocus_sigma_px, ..self.sensor };
         let display = Display { layout: panel.layout, ..self.display };
-        let camera =
-            ScreenCamera::new(self.lens.clone(), sensor, monitor(), StandOff::square_on(1.0), display)?;
+        let camera = ScreenCamera::new(self.lens.clone(), sensor, monitor(), standoff, display)?;
         let frames = pictures
             .iter()
             .enumerate()
