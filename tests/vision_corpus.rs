@@ -9,7 +9,8 @@
 //! other than the corpus's 700x540 one (the rig's Manta at full resolution,
 //! a Full HD camera with a wide, strongly distorting lens) meet the same
 //! bounds, and so do frames through JPEG at quality 85 (seven seeds tried,
-//! range RMS 19.9-28.6 mm; lower qualities do not yet: README).
+//! range RMS 19.9-28.6 mm) and the S 0.5 glow through JPEG 75 with the
+//! distractors (ten seeds, 20.3-29.3 mm; JPEG 50 does not yet: README).
 //!
 //! Random mixtures of the conditions (`report::mixtures`) mostly do not meet
 //! the bounds yet (7 of 24 in the scorecard): the mixtures that do are held
@@ -108,6 +109,17 @@ fn the_rigs_manta_at_its_full_resolution_through_its_bayer_filter() {
 fn jpeg_compressed_frames_at_quality_85() {
     let name = "jpeg 85";
     assert_bounds(name, &chroma(name, 10));
+}
+
+/// The S 0.5 glow through JPEG 75 with the beacon and the glint in view:
+/// at 31 m the codec leaves the far LEDs' red dominance under the first
+/// tier's floors (before the second tier the first lock waited for 24 m,
+/// frame 42 of 120), and the second tier finds them by their luminance.
+/// Ten seeds at 60 frames all met the bounds (range RMS 20.3-29.3 mm).
+#[test]
+fn faint_leds_under_jpeg_75_lock_from_the_far_end() {
+    let name = "glow S0.5 + jpeg 75 + distractors";
+    assert_bounds(name, &chroma(name, 11));
 }
 
 #[test]

@@ -3,7 +3,10 @@
 //! circle's colour says how its centroid was placed: green from the red
 //! dominance (or, in HSI mode, the red channel), blue from the luminance or
 //! averaged with it, orange from the red dominance but trusted less (its σ
-//! raised: a parted profile, or a JPEG frame's colour with no luminance).
+//! raised: a parted profile, or a JPEG frame's colour with no luminance),
+//! magenta by the luminance spot of a blob of the second tier (a JPEG
+//! frame's faint red at a bright spot, `faint_leds`), whose thresholds
+//! the overlay's lines give too.
 //! The overlay's first line names the colour test and, for the chroma
 //! detector, the numbers that chose the mask's pixels: the region's median
 //! red dominance and its spread, the pixel threshold and the contrast a blob
@@ -23,7 +26,7 @@ use super::{CvContext, VisionError};
 use crate::camera::Frame;
 
 /// What the overlay's circle colours mean, on the overlay itself.
-const CIRCLES_LEGEND: &str = "circles: green chroma, blue luminance/averaged, orange chroma trusted less";
+const CIRCLES_LEGEND: &str = "circles: green chroma, blue luminance/averaged, orange chroma trusted less, magenta faint red at a bright spot";
 
 /// The overlay's circle colour (BGR) for how a blob's centroid was placed.
 fn source_colour(source: CentroidSource) -> Scalar {
@@ -31,6 +34,7 @@ fn source_colour(source: CentroidSource) -> Scalar {
         CentroidSource::Chroma | CentroidSource::Red => Scalar::new(0.0, 255.0, 0.0, 0.0),
         CentroidSource::Luminance | CentroidSource::Averaged => Scalar::new(255.0, 128.0, 0.0, 0.0),
         CentroidSource::ChromaDistrusted => Scalar::new(0.0, 165.0, 255.0, 0.0),
+        CentroidSource::FaintLuminance => Scalar::new(255.0, 0.0, 255.0, 0.0),
     }
 }
 
@@ -84,6 +88,12 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     let mut lines = vec![text];
     if view.averaged {
         lines.push("JPEG-coded frame: centroids average chroma and luminance".to_string());
+    }
+    if let (DetectorMode::Chroma, Some(f)) = (view.detector, c.faint) {
+        lines.push(format!(
+            "second tier: d top-hat>={:.0}, rise>={:.0} DN where the luminance has a bright spot (not in the mask)",
+            f.tophat_dn, f.contrast_dn
+        ));
     }
     if view.detector == DetectorMode::Chroma {
         lines.push(CIRCLES_LEGEND.to_string());
@@ -150,9 +160,14 @@ mod tests {
     /// centroid was placed, and names the colours on the frame.
     #[test]
     fn the_overlay_colours_each_circle_by_how_its_centroid_was_placed() {
-        let (w, h) = (200u32, 80u32);
+        let (w, h) = (260u32, 80u32);
         let frame = Frame::new(0, w, h, PixelFormat::Bgr8, vec![40u8; (w * h * 3) as usize], 0).unwrap();
-        let sources = [CentroidSource::Chroma, CentroidSource::Averaged, CentroidSource::ChromaDistrusted];
+        let sources = [
+            CentroidSource::Chroma,
+            CentroidSource::Averaged,
+            CentroidSource::ChromaDistrusted,
+            CentroidSource::FaintLuminance,
+        ];
         let view = DebugView {
             region: Rect::new(0, 0, w as i32, h as i32),
             blobs: sources

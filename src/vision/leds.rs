@@ -55,6 +55,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 
 use super::config::{DetectorMode, LuminanceCentroid};
+use super::faint_leds::{self, FaintFloors, FaintPlanes, FaintScratch};
 use super::spot_fit::fit_gaussian_spot;
 use super::{CvContext, VisionConfig, VisionError};
 
@@ -149,7 +150,7 @@ pub struct BgrView<'a> {
 
 impl BgrView<'_> {
     #[inline]
-    fn px(&self, x: usize, y: usize) -> (u8, u8, u8) {
+    pub(super) fn px(&self, x: usize, y: usize) -> (u8, u8, u8) {
         let i = 3 * (y * self.width + x);
         (self.data[i + 2], self.data[i + 1], self.data[i])
     }
@@ -189,6 +190,10 @@ pub enum CentroidSource {
     Averaged,
     /// HSI: the red channel weighted.
     Red,
+    /// The second tier on a block-coded frame: a red dominance too faint
+    /// for the first, taken because the luminance has a bright spot there,
+    /// and placed by that spot ([`super::faint_leds`]).
+    FaintLuminance,
 }
 
 /// Added in quadrature to the centroid noise estimate: the weighted
@@ -216,6 +221,9 @@ pub struct ChromaStats {
     pub contrast_dn: f64,
     /// The side of the top-hat's square, px.
     pub tophat_px: u32,
+    /// Block-coded frames only: the floors of the second tier, whose
+    /// fainter blobs must also be spots of luminance ([`faint_leds`]).
+    pub faint: Option<FaintFloors>,
 }
 
 /// The segmentation stage with its buffers, allocated once.
@@ -252,6 +260,10 @@ pub struct LedDetector {
     /// Chroma: the top-hat of d (signed 16 bit) and the top-hat's square side.
     tophat: Mat,
     tophat_px: u32,
+    /// The second tier's buffers (block-coded frames).
+    faint_scratch: FaintScratch,
+    /// The region of the last call, clipped to the frame.
+    last_roi: Rect,
 }
 
 /// Red dominance R − max(G, B) of one pixel, DN (`docs/vision.md`).
@@ -273,6 +285,11 @@ const CHROMA_CORE_MIN: u8 = 250;
 const FULL_LEVEL_DN: f64 = 200.0;
 /// The least fraction of themselves the floors shrink to.
 const MIN_FLOOR_SCALE: f64 = 0.25;
+
+/// On block-coded frames, the second tier's floors as a fraction of the
+/// first's (`min_red_dominance_dn`, `min_contrast_dn`); its blobs must also
+/// be clean spots of luminance ([`faint_leds`]).
+const FAINT_FLOOR_FRACTION: f64 = 0.3;
 
 /// The chroma centroid's cut, as a fraction of the blob's height (peak minus
 /// surroundings): weights are d above it. Low, so an LED undersampled by a
@@ -313,6 +330,8 @@ impl LedDetector {
             last: ChromaStats::default(),
             tophat: Mat::default(),
             tophat_px: 21,
+            faint_scratch: FaintScratch::default(),
+            last_roi: Rect::default(),
         })
     }
 
@@ -430,12 +449,17 @@ impl LedDetector {
             (f64::from(level) / FULL_LEVEL_DN).clamp(MIN_FLOOR_SCALE, 1.0)
         };
         let threshold = (self.dominance_sigmas * sigma).max(self.min_dominance * floor_scale);
+        let faint = self.block_coded.then(|| {
+            let floor = |v: f64| (self.dominance_sigmas * sigma).max(FAINT_FLOOR_FRACTION * v);
+            FaintFloors { tophat_dn: floor(self.min_dominance), contrast_dn: floor(self.min_contrast) }
+        });
         self.last = ChromaStats {
             median_dn: 0.0,
             sigma_dn: sigma,
             threshold_dn: threshold,
             contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast * floor_scale),
             tophat_px: self.tophat_px,
+            faint,
         };
         let k = self.tophat_px as i32;
         let kernel = imgproc::get_structuring_element(
@@ -480,6 +504,51 @@ impl LedDetector {
     #[must_use]
     pub fn averages_luminance(&self) -> bool {
         self.mode == DetectorMode::Chroma && self.luminance.averages(self.block_coded)
+    }
+
+    /// The second tier of a block-coded frame ([`faint_leds`]), on the
+    /// region of the last [`LedDetector::detect`], whose blobs (the first
+    /// tier's) are `first_tier`: the faint LEDs it finds, largest signal
+    /// first. [`LedDetector::merge_tiers`] joins the two. Empty on a frame
+    /// that is not block-coded, in HSI mode, or before any call. Separate
+    /// from `detect` because it is for LEDs the first tier could not see:
+    /// the pipeline asks for it only when the first tier's blobs gave no
+    /// pose from every LED (on the benchmark's JPEG frames, searched always,
+    /// it cost a fifth of a tracked frame and a sixth of a first lock).
+    pub fn detect_faint(&mut self, img: &BgrView<'_>, first_tier: &[Blob]) -> Result<Vec<Blob>, VisionError> {
+        let Some(floors) = self.last.faint.filter(|_| self.mode == DetectorMode::Chroma) else {
+            return Ok(Vec::new());
+        };
+        let roi = self.last_roi;
+        let (w, h) = (roi.width.max(0) as usize, roi.height.max(0) as usize);
+        if img.width < (roi.x + roi.width) as usize || img.height < (roi.y + roi.height) as usize {
+            return Ok(Vec::new());
+        }
+        if self.dominance.len() != w * h || self.red.len() != w * h {
+            return Ok(Vec::new());
+        }
+        let planes = FaintPlanes {
+            img,
+            roi,
+            dominance: &self.dominance,
+            tophat: self.tophat.data_typed::<i16>().stage("leds: top-hat")?,
+            first_tier,
+            core: &self.red,
+        };
+        let fit_spot = self.averages_luminance();
+        let mut faint = faint_leds::find(&planes, floors, fit_spot, &mut self.faint_scratch);
+        faint.sort_by(|a, b| b.signal.total_cmp(&a.signal));
+        Ok(faint)
+    }
+
+    /// The blobs of both tiers as one list, largest signal first, at most
+    /// `max_blobs`: as [`LedDetector::detect`] keeps its own.
+    #[must_use]
+    pub fn merge_tiers(&self, first_tier: &[Blob], faint: Vec<Blob>) -> Vec<Blob> {
+        let mut all: Vec<Blob> = first_tier.iter().cloned().chain(faint).collect();
+        all.sort_by(|a, b| b.signal.total_cmp(&a.signal));
+        all.truncate(self.max_blobs);
+        all
     }
 
     /// Sets the chroma top-hat's square from the expected spacing of the
@@ -615,6 +684,7 @@ impl LedDetector {
             }
         }
         self.label_buf = labels;
+        self.last_roi = roi;
         blobs.sort_by(|a, b| b.signal.total_cmp(&a.signal));
         blobs.truncate(self.max_blobs);
         Ok(blobs)
@@ -1190,9 +1260,11 @@ const LUMA_MIN_CONTRAST_DN: f64 = 12.0;
 const LUMA_FIT_MAX_SHIFT_PX: f64 = 0.5;
 
 /// What [`luma_centroid`] measured.
-struct LumaCentroid {
-    centroid_px: Point2<f64>,
-    sigma_px: f64,
+pub(super) struct LumaCentroid {
+    pub(super) centroid_px: Point2<f64>,
+    pub(super) sigma_px: f64,
+    /// The spot is brighter than its surroundings (not darker).
+    pub(super) brighter: bool,
 }
 
 /// Step 5b, chroma: the LED's position from its luminance, for a blob whose
@@ -1219,7 +1291,7 @@ struct LumaCentroid {
 /// under JPEG; not on a demosaiced frame, whose interpolated luminance the
 /// fit followed worse than the centroid (`docs/vision.md`, "Fitting the
 /// luminance spot"). `None`: keep the chroma centroid.
-fn luma_centroid(
+pub(super) fn luma_centroid(
     border: &mut Vec<i32>,
     img: &BgrView<'_>,
     roi: Rect,
@@ -1336,7 +1408,7 @@ fn luma_centroid(
             sigma_px = fit.centre_sigma_px.hypot(SIGMA_FLOOR_PX);
         }
     }
-    ((c - chroma_c).norm() <= r).then_some(LumaCentroid { centroid_px: c, sigma_px })
+    ((c - chroma_c).norm() <= r).then_some(LumaCentroid { centroid_px: c, sigma_px, brighter: sign > 0.0 })
 }
 
 /// Step 5, the intensity-weighted centroid in a window of the blob's bounding

@@ -11,6 +11,8 @@
 //!   chooses how [`leds`] places its centroids.
 //! - [`spot_fit`]: a small spot's centre by a Gaussian least-squares fit,
 //!   which [`leds`] uses for the luminance of LEDs on JPEG frames.
+//! - [`faint_leds`]: the chroma detector's second tier on JPEG frames,
+//!   LEDs whose colour the codec left too faint, found by their luminance.
 //! - [`pipeline`]: the per-frame tracker that strings them together, with
 //!   acquisition, tracking, hold and loss.
 //! - [`camera_chain`]: raw frame pixels to the measuring camera's ideal pixels,
@@ -31,6 +33,7 @@ pub mod block_grid;
 pub mod camera_chain;
 pub mod config;
 pub mod debug;
+pub mod faint_leds;
 pub mod leds;
 pub mod markers;
 pub mod matching;

@@ -303,6 +303,7 @@ impl Pipeline {
         } else {
             None
         };
+        let leds = LedDetector::new(cfg)?;
         Ok(Self {
             shape,
             grid: BlockGridWatch::default(),
@@ -311,7 +312,7 @@ impl Pipeline {
             chain,
             layout,
             saliency: Saliency::new(cfg.roi_threshold, cfg.roi_margin_px),
-            leds: LedDetector::new(cfg)?,
+            leds,
             track: Track::Searching { prior },
             glsdc: GlsdcSettings { max_iterations: cfg.glsdc_max_iterations, tolerance: cfg.glsdc_tolerance },
             lhm: LhmSettings { max_iterations: cfg.lhm_max_iterations, tolerance: cfg.lhm_tolerance },
@@ -583,6 +584,27 @@ impl Pipeline {
     ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
         self.leds.set_led_spacing_px(self.min_spacing_px(prior));
         let blobs = self.leds.detect(view, region)?;
+        let solved = self.solve(&blobs, prior, mode);
+        // On a JPEG frame, LEDs the codec left too faint for the detector's
+        // first tier may still be found by their luminance
+        // (`vision::faint_leds`): looked for only when the first tier's
+        // blobs gave no pose from every LED, and taken if they give a
+        // better one.
+        if solved.as_ref().is_none_or(|s| s.used < self.layout.len()) {
+            let faint = self.leds.detect_faint(view, &blobs)?;
+            if !faint.is_empty() {
+                let all = self.leds.merge_tiers(&blobs, faint);
+                let with_faint = self.solve(&all, prior, mode);
+                if with_faint.as_ref().is_some_and(|s| s.outranks(solved.as_ref())) {
+                    return Ok((with_faint, all));
+                }
+            }
+        }
+        Ok((solved, blobs))
+    }
+
+    /// The pose from `blobs` in `mode`, from `prior`.
+    fn solve(&mut self, blobs: &[Blob], prior: &Isometry3<f64>, mode: SolveMode) -> Option<Solved> {
         let points: Vec<Point2<f64>> =
             blobs.iter().map(|b| self.chain.ideal_from_raw(b.centroid_px)).collect();
         let weights: Vec<f64> = blobs
@@ -592,7 +614,7 @@ impl Pipeline {
                 1.0 / (sigma * sigma)
             })
             .collect();
-        let solved = match mode {
+        match mode {
             SolveMode::Track => self
                 .refine(prior, &points, &weights, self.cfg.track_gate_px, Rule::track(self.cfg.min_leds))
                 .filter(|s| self.plausible_step(prior, s)),
@@ -613,8 +635,7 @@ impl Pipeline {
                 self.report.note(report.matched, report.rms_px);
                 solved
             }
-        };
-        Ok((solved, blobs))
+        }
     }
 
     /// Whether a tracked pose from fewer LEDs than a lock needs is one the
