@@ -1,9 +1,10 @@
 //! How far the LED detector's centroids lie from where the LEDs are, before
 //! any matching or pose: each LED of the synthetic camera's frames projected
 //! through the camera model, against the nearest blob the detector found in
-//! the whole frame. It separates what an imaging condition (a codec, a
-//! sensor) costs the centroids from what the pose makes of them, which the
-//! scorecard ([`super::scorecard`]) measures.
+//! the whole frame (with its second tier on JPEG frames,
+//! `vision::faint_leds`). It separates what an imaging condition (a codec,
+//! a sensor) costs the centroids from what the pose makes of them, which
+//! the scorecard ([`super::scorecard`]) measures.
 
 use std::time::Duration;
 
@@ -98,7 +99,12 @@ pub fn centroid_errors(
         let view = BgrView { data: &frame.data, width: w, height: h };
         // As the pipeline does: a source that decoded JPEG says so.
         detector.set_block_coded(frame.coding == FrameCoding::Jpeg);
-        let blobs = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32))?;
+        let first_tier = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32))?;
+        // Both tiers (the second only on JPEG frames): the pipeline asks
+        // for the second where the first leaves LEDs out, and the two
+        // never hold the same LED.
+        let faint = detector.detect_faint(&view, &first_tier)?;
+        let blobs = detector.merge_tiers(&first_tier, faint);
         for led in &condition.scene.leds_m {
             let Some(truth) = model.project(&(cam_from_rcv * led)) else { continue };
             if !(0.0..w as f64).contains(&truth.x) || !(0.0..h as f64).contains(&truth.y) {
