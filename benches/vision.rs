@@ -23,6 +23,9 @@
 //!   JPEG at quality 85, where the default averages each LED's chroma and
 //!   luminance centroids and fits its luminance spot; `.._at_9m` the same
 //!   near the tanker, where each LED covers about five times the pixels.
+//! - `pipeline/acquisition/chroma_jpeg85`: the first lock on the JPEG
+//!   stream's first frame, whose saliency region the detector's second
+//!   tier (faint LEDs found by their luminance) also searches.
 //! - `block_grid`: the JPEG block-grid statistic of one frame, which the
 //!   default `[vision] luminance_centroid = "auto"` takes on a stream's
 //!   first frame and every 32nd after.
@@ -110,6 +113,12 @@ fn bench(c: &mut Criterion) {
     };
     let (_, seq_jpeg) = frames(jpeg.clone(), 30, 20.7, 19.25, 3);
     bench_tracking(c, "pipeline/tracking/chroma_jpeg85", &cfg, &seq_jpeg, None);
+    c.bench_function("pipeline/acquisition/chroma_jpeg85", |b| {
+        b.iter_with_setup(
+            || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
+            |mut p| black_box(p.process(&seq_jpeg[0]).expect("process")),
+        );
+    });
     // Near the tanker the LEDs cover five times the pixels the fits read.
     // The default first guess is for the far end of the approach: start
     // from the first frame's pose (this times tracking, not acquisition).
