@@ -58,11 +58,11 @@ pub struct FaintFloors {
 
 /// The LEDs of the second tier in `planes.roi`: every pixel farther than
 /// [`RING_PX`] from the centroid of every blob of the first tier, with no
-/// over-exposed pixel within [`CHROMA_REACH_PX`], that is a strict local maximum of the
-/// luminance (ties to the first in raster order), rises at least
-/// [`MIN_RISE_DN`] over the median of its ring, whose top-hat of d within
-/// [`CHROMA_REACH_PX`] reaches `floors.tophat_dn` and whose d rises by
-/// `floors.contrast_dn` over its surroundings; then placed by the
+/// over-exposed pixel within [`CHROMA_REACH_PX`], that is a strict local
+/// maximum of the luminance (ties to the first in raster order), rises at
+/// least [`MIN_RISE_DN`] over the median of its ring, whose top-hat of d
+/// within [`CHROMA_REACH_PX`] reaches `floors.tophat_dn` and whose d rises
+/// by `floors.contrast_dn` over its surroundings; then placed by the
 /// luminance spot ([`luma_centroid`], a 2.5 px disc against the ring to
 /// 4.5 px, fitted as a Gaussian spot when `fit_spot`), kept only if that
 /// spot is brighter than its ring.
@@ -225,13 +225,15 @@ pub struct FaintScratch {
     border: Vec<i32>,
 }
 
-/// d's peak within [`CHROMA_REACH_PX`] of `(x, y)` and the median of d on
-/// the border of the window [`CHROMA_REACH_PX`] + 2 around it, DN.
+/// A candidate's red dominance: its peak and its surroundings, DN.
 struct Rise {
     peak: i16,
     bg: i16,
 }
 
+/// d's peak within [`CHROMA_REACH_PX`] of region pixel `(x, y)` and the
+/// median of d on the border of the window [`CHROMA_REACH_PX`] + 2 around
+/// it; `None` where that window leaves the region.
 fn dominance_rise(d: &[i16], (w, h): (i32, i32), (x, y): (i32, i32), border: &mut Vec<i32>) -> Option<Rise> {
     let at = |x: i32, y: i32| (y * w + x) as usize;
     let near = CHROMA_REACH_PX;
@@ -259,29 +261,14 @@ mod tests {
     use opencv::prelude::*;
 
     use crate::vision::VisionConfig;
+    use crate::vision::leds::tests::coloured_glows_on_paint;
     use crate::vision::leds::{BgrView, CentroidSource, LedDetector};
 
     /// A grey sky (110 DN) with Gaussian spots (x, y, σ px, centre colour
     /// RGB) blended over it, through a JPEG of `quality` (OpenCV's encoder,
     /// 4:2:0), as BGR bytes.
     fn jpeg_of_spots(w: usize, h: usize, spots: &[(f64, f64, f64, [f64; 3])], quality: i32) -> Vec<u8> {
-        let mut img = vec![0u8; w * h * 3];
-        for y in 0..h {
-            for x in 0..w {
-                let mut c = [110.0; 3];
-                for &(sx, sy, sigma, rgb) in spots {
-                    let r2 = (x as f64 - sx).powi(2) + (y as f64 - sy).powi(2);
-                    let a = (-r2 / (2.0 * sigma * sigma)).exp();
-                    for k in 0..3 {
-                        c[k] = c[k] * (1.0 - a) + rgb[k] * a;
-                    }
-                }
-                let i = 3 * (y * w + x);
-                img[i] = c[2].round() as u8;
-                img[i + 1] = c[1].round() as u8;
-                img[i + 2] = c[0].round() as u8;
-            }
-        }
+        let img = coloured_glows_on_paint(w, h, -10.0, spots);
         let mat = Mat::new_rows_cols_with_data(h as i32, 3 * w as i32, &img[..]).unwrap();
         let mat = mat.reshape(3, h as i32).unwrap();
         let mut buf = core::Vector::<u8>::new();

@@ -22,7 +22,9 @@
 //! and the unlabelled ones nearest to it: symmetric about the LED's centre
 //! for any symmetric profile, and white paint (d ≈ 0) next to an LED gets
 //! no weight, so they stay unbiased on glows, on paint and through a Bayer
-//! demosaic.
+//! demosaic. On block-coded frames a second tier
+//! ([`LedDetector::detect_faint`], [`super::faint_leds`]) finds LEDs whose
+//! red the codec left under these floors, by their luminance.
 //!
 //! *HSI* (the paper's, for comparison). The paper's HSI (eq. 1-4):
 //! H₁ = acos(½[(R−G)+(R−B)] /
@@ -1494,7 +1496,7 @@ pub fn clip(r: Rect, width: usize, height: usize) -> Rect {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
 
     fn circular_red(h: Option<f64>, s: f64, tol: f64, smin: f64) -> bool {
@@ -1627,13 +1629,24 @@ mod tests {
     /// Grey fuselage (110 DN) with white paint (230 DN) on x < `paint_x`, and
     /// Gaussian glows (x, y, σ px) of centre colour `rgb` blended over it.
     fn glows_on_paint(w: usize, h: usize, paint_x: f64, rgb: [f64; 3], spots: &[(f64, f64, f64)]) -> Vec<u8> {
+        let coloured: Vec<_> = spots.iter().map(|&(x, y, sigma)| (x, y, sigma, rgb)).collect();
+        coloured_glows_on_paint(w, h, paint_x, &coloured)
+    }
+
+    /// [`glows_on_paint`] with a centre colour per glow (x, y, σ px, RGB).
+    pub(in crate::vision) fn coloured_glows_on_paint(
+        w: usize,
+        h: usize,
+        paint_x: f64,
+        spots: &[(f64, f64, f64, [f64; 3])],
+    ) -> Vec<u8> {
         let mut img = vec![0u8; w * h * 3];
         for y in 0..h {
             for x in 0..w {
                 // The paint's edge is anti-aliased over one pixel.
                 let a_paint = (paint_x - x as f64 + 0.5).clamp(0.0, 1.0);
                 let mut c = [110.0 + 120.0 * a_paint; 3];
-                for &(sx, sy, sigma) in spots {
+                for &(sx, sy, sigma, rgb) in spots {
                     let r2 = (x as f64 - sx).powi(2) + (y as f64 - sy).powi(2);
                     let a = (-r2 / (2.0 * sigma * sigma)).exp();
                     for k in 0..3 {
