@@ -42,6 +42,11 @@
 //! of the two is kept). The map
 //! is therefore computed only when the track needs finding (and for the
 //! debug images), not on every tracked frame.
+//!
+//! Second tier. On a JPEG frame, a region whose blobs gave no pose from
+//! every LED is searched again by the detector's second tier (faint red
+//! at a bright luminance spot, `vision::faint_leds`), and solved again with
+//! both tiers' blobs; the better pose is kept.
 
 use nalgebra::{Isometry3, Matrix2, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
