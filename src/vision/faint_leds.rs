@@ -320,5 +320,11 @@ mod tests {
         detector.set_block_coded(false);
         let first = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
         assert!(detector.detect_faint(&view, &first).unwrap().is_empty());
+
+        // A region outside the frame leaves nothing of the call before.
+        detector.set_block_coded(true);
+        detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        let outside = detector.detect(&view, Rect::new(2 * w as i32, 0, 10, 10)).unwrap();
+        assert!(detector.detect_faint(&view, &outside).unwrap().is_empty());
     }
 }

@@ -515,8 +515,9 @@ impl LedDetector {
     /// that is not block-coded, in HSI mode, or before any call. Separate
     /// from `detect` because it is for LEDs the first tier could not see:
     /// the pipeline asks for it only when the first tier's blobs gave no
-    /// pose from every LED (on the benchmark's JPEG frames, searched always,
-    /// it cost a fifth of a tracked frame and a sixth of a first lock).
+    /// pose from every LED (on the benchmark's JPEG 85 frames, searched
+    /// always, it cost 0.06-0.19 ms a tracked frame and 0.4 ms a first
+    /// lock, release: `docs/vision.md`, "Faint LEDs in JPEG's colour").
     pub fn detect_faint(&mut self, img: &BgrView<'_>, first_tier: &[Blob]) -> Result<Vec<Blob>, VisionError> {
         let Some(floors) = self.last.faint.filter(|_| self.mode == DetectorMode::Chroma) else {
             return Ok(Vec::new());
@@ -567,6 +568,9 @@ impl LedDetector {
     /// signal first, at most `max_blobs`.
     pub fn detect(&mut self, img: &BgrView<'_>, roi: Rect) -> Result<Vec<Blob>, VisionError> {
         let roi = clip(roi, img.width, img.height);
+        // A region outside the frame leaves nothing of an earlier call for
+        // the second tier to read.
+        self.last = ChromaStats::default();
         if roi.width <= 0 || roi.height <= 0 {
             return Ok(Vec::new());
         }
@@ -575,7 +579,6 @@ impl LedDetector {
             .stage("leds: mask")?;
         self.red.clear();
         self.red.resize(w * h, false);
-        self.last = ChromaStats::default();
         match self.mode {
             DetectorMode::Hsi => self.hsi_mask(img, roi)?,
             DetectorMode::Chroma => self.chroma_mask(img, roi)?,
