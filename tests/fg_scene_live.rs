@@ -757,7 +757,7 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
     use aar_hil::emulator::render::PixelLayout;
     use aar_hil::emulator::scene::StandOff;
     use aar_hil::emulator::settings::Settings;
-    use aar_hil::report::filmed_panel::{self, Panel, RigCamera};
+    use aar_hil::report::filmed_panel::{self, RigCamera};
     use aar_hil::report::scorecard::score_frames_through;
 
     const SCREEN: (u32, u32) = filmed_panel::SCREEN_PX;
@@ -778,12 +778,7 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
     let mut conditions = Vec::new();
     let mut chains = Vec::new();
     for (k, (name, standoff, layout)) in placements.iter().enumerate() {
-        let panel = Panel {
-            name: name.to_string(),
-            layout: *layout,
-            defocus_sigma_px: rig.sensor.defocus_sigma_px,
-            exposure_us: filmed_panel::EXPOSURE_US,
-        };
+        let panel = rig.shipped_panel(name, *layout);
         let t = Instant::now();
         let (filmed, chain) = rig.film(&captured, &panel, *standoff).unwrap();
         eprintln!("{name}: {} frames filmed in {:.1} s", filmed.len(), t.elapsed().as_secs_f64());

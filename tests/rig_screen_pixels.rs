@@ -32,7 +32,7 @@ use aar_hil::emulator::render::PixelLayout;
 use aar_hil::emulator::scene::StandOff;
 use aar_hil::emulator::screen::{Display, ScreenCamera};
 use aar_hil::emulator::settings::Settings;
-use aar_hil::report::filmed_panel::{self, Panel, RigCamera};
+use aar_hil::report::filmed_panel::{self, RigCamera};
 use aar_hil::report::scorecard::{TABLE_HEADER, rough_prior, score_frames_through};
 use aar_hil::vision::VisionConfig;
 use nalgebra::Vector3;
@@ -106,12 +106,7 @@ fn a_striped_panel_moves_the_leds_along_its_stripes_and_the_bounds_still_hold() 
     for (layout, sign) in
         [(PixelLayout::Uniform, 0.0), (PixelLayout::RgbStripes, -1.0), (PixelLayout::BgrStripes, 1.0)]
     {
-        let panel = Panel {
-            name: format!("{layout:?}"),
-            layout,
-            defocus_sigma_px: rig.sensor.defocus_sigma_px,
-            exposure_us: filmed_panel::EXPOSURE_US,
-        };
+        let panel = rig.shipped_panel(&format!("{layout:?}"), layout);
         let t = Instant::now();
         let (frames, chain) = rig.film(&pictures, &panel, StandOff::square_on(1.0)).unwrap();
         let filming_s = t.elapsed().as_secs_f64();

@@ -126,6 +126,18 @@ pub struct RigCamera {
 }
 
 impl RigCamera {
+    /// A panel of `layout` filmed as the rig ships: this camera's own
+    /// defocus and the shipped exposure.
+    #[must_use]
+    pub fn shipped_panel(&self, name: &str, layout: PixelLayout) -> Panel {
+        Panel {
+            name: name.to_string(),
+            layout,
+            defocus_sigma_px: self.sensor.defocus_sigma_px,
+            exposure_us: EXPOSURE_US,
+        }
+    }
+
     /// The rig camera of the emulator's settings file (its lens relative
     /// to the file), as `aar-hil screen-camera` loads it.
     pub fn load(settings_path: &Path) -> Result<Self, ServeError> {

@@ -519,7 +519,8 @@ impl LedDetector {
     /// always, it cost 0.06-0.19 ms a tracked frame and 0.4 ms a first
     /// lock, release: `docs/vision.md`, "Faint LEDs in JPEG's colour").
     pub fn detect_faint(&mut self, img: &BgrView<'_>, first_tier: &[Blob]) -> Result<Vec<Blob>, VisionError> {
-        let Some(floors) = self.last.faint.filter(|_| self.mode == DetectorMode::Chroma) else {
+        // Set by the chroma test only, on block-coded frames.
+        let Some(floors) = self.last.faint else {
             return Ok(Vec::new());
         };
         let roi = self.last_roi;
