@@ -33,6 +33,14 @@ const RING_PX: i32 = 3;
 /// for the quick test, DN; [`luma_centroid`] then asks for its own tests.
 const MIN_RISE_DN: i32 = 12;
 
+/// The half-widths of the squares about the peak that [`luma_centroid`]
+/// is offered in turn, px: discs of 2.5, 3.5 and 4.5 px against rings 2 px
+/// wider. A far LED of σ 1 px fits the first; a nearer or more blurred one
+/// (σ 2 px) still lights the first's ring, which then is not of one level,
+/// and is measured on a wider disc. The smallest that passes is taken, so
+/// a small spot's centroid reads no more of its surroundings than before.
+const SPOT_HALF_WIDTHS_PX: [i32; 3] = [1, 2, 3];
+
 /// What the second tier reads, all region-sized but the frame.
 pub struct FaintPlanes<'a> {
     pub img: &'a BgrView<'a>,
@@ -63,9 +71,9 @@ pub struct FaintFloors {
 /// least [`MIN_RISE_DN`] over the median of its ring, whose top-hat of d
 /// within [`CHROMA_REACH_PX`] reaches `floors.tophat_dn` and whose d rises
 /// by `floors.contrast_dn` over its surroundings; then placed by the
-/// luminance spot ([`luma_centroid`], a 2.5 px disc against the ring to
-/// 4.5 px, fitted as a Gaussian spot when `fit_spot`), kept only if that
-/// spot is brighter than its ring.
+/// luminance spot ([`luma_centroid`] on the smallest disc of
+/// [`SPOT_HALF_WIDTHS_PX`] whose tests it passes, fitted as a Gaussian spot
+/// when `fit_spot`), kept only if that spot is brighter than its ring.
 pub fn find(
     planes: &FaintPlanes<'_>,
     floors: FaintFloors,
@@ -182,11 +190,12 @@ pub fn find(
             continue;
         }
         let peak_px = Point2::new(f64::from(roi.x + xi), f64::from(roi.y + yi));
-        let spot = Rect::new(roi.x + xi - 1, roi.y + yi - 1, 3, 3);
         let owned = |_: i32, _: i32| true;
-        let Some(LumaCentroid { centroid_px, sigma_px, brighter: true }) =
+        let Some(LumaCentroid { centroid_px, sigma_px, .. }) = SPOT_HALF_WIDTHS_PX.iter().find_map(|&k| {
+            let spot = Rect::new(roi.x + xi - k, roi.y + yi - k, 2 * k + 1, 2 * k + 1);
             luma_centroid(&mut scratch.border, img, roi, spot, peak_px, &owned, fit_spot)
-        else {
+                .filter(|l| l.brighter)
+        }) else {
             continue;
         };
         let area = reach().filter(|&(dx, dy)| tophat[at(xi + dx, yi + dy)] >= t_tophat).count() as u32;
@@ -262,7 +271,7 @@ mod tests {
 
     use crate::vision::VisionConfig;
     use crate::vision::leds::tests::coloured_glows_on_paint;
-    use crate::vision::leds::{BgrView, CentroidSource, LedDetector};
+    use crate::vision::leds::{BgrView, Blob, CentroidSource, LedDetector};
 
     /// A grey sky (110 DN) with Gaussian spots (x, y, σ px, centre colour
     /// RGB) blended over it, through a JPEG of `quality` (OpenCV's encoder,
@@ -326,5 +335,46 @@ mod tests {
         detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
         let outside = detector.detect(&view, Rect::new(2 * w as i32, 0, 10, 10)).unwrap();
         assert!(detector.detect_faint(&view, &outside).unwrap().is_empty());
+    }
+
+    /// Nearer or more blurred faint LEDs are wider spots: glows of σ 2 px
+    /// (centre R 230, G and B 170: saturation 0.26) through JPEG 85 are
+    /// too faint in red dominance for the first tier, and their luminance
+    /// still covers a ring 2.5-4.5 px from the peak; the second tier finds
+    /// them on a wider disc, within 0.1 px. A white glint and a dull red
+    /// spot as wide are still not LEDs.
+    #[test]
+    fn wide_faint_leds_are_found_on_a_wider_disc() {
+        let (w, h) = (144, 48);
+        let led = [230.0, 170.0, 170.0];
+        let leds = [(12.3, 24.6), (34.7, 23.2), (56.45, 24.9), (78.1, 24.35)];
+        let mut spots: Vec<_> = leds.iter().map(|&(x, y)| (x, y, 2.0, led)).collect();
+        let dull_red = (100.2, 24.1);
+        let glint = (122.6, 24.4);
+        spots.push((dull_red.0, dull_red.1, 2.0, [180.0, 82.0, 82.0]));
+        spots.push((glint.0, glint.1, 2.0, [200.0, 200.0, 200.0]));
+        let bytes = jpeg_of_spots(w, h, &spots, 85);
+        let mut detector = LedDetector::new(&VisionConfig::default()).unwrap();
+        detector.set_led_spacing_px(Some(22.0));
+        detector.set_block_coded(true);
+        let view = BgrView { data: &bytes, width: w, height: h };
+        let first = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        let on = |b: &Blob, (x, y): (f64, f64)| (b.centroid_px - Point2::new(x, y)).norm() < 3.0;
+        assert!(
+            !first.iter().any(|b| leds.iter().any(|&p| on(b, p))),
+            "the first tier found LEDs: {first:?}"
+        );
+        let faint = detector.detect_faint(&view, &first).unwrap();
+        for (what, p) in [("dull red spot", dull_red), ("white glint", glint)] {
+            assert!(!faint.iter().any(|b| on(b, p)), "the {what} was taken for a faint LED: {faint:?}");
+        }
+        for &(x, y) in &leds {
+            let err = faint
+                .iter()
+                .map(|b| (b.centroid_px - Point2::new(x, y)).norm())
+                .fold(f64::INFINITY, f64::min);
+            assert!(err < 0.1, "LED ({x}, {y}): nearest blob {err:.2} px off: {faint:?}");
+        }
+        assert_eq!(faint.len(), leds.len(), "{faint:?}");
     }
 }
