@@ -153,6 +153,24 @@ fn leds_beside_the_fuselage_edge_against_terrain_still_lock_early() {
 }
 
 #[test]
+fn over_exposed_faint_leds_under_jpeg_lock_from_the_far_end() {
+    // Mixture 2.1: an S 0.5 glow over-exposed 1.58 times on an overcast
+    // sky, Bayer, JPEG 86. The warm white balance gives the grey fuselage
+    // a red dominance near the LEDs' own, so the first tier finds almost
+    // none; the second finds them by their luminance, which at 31 m is a
+    // spot too wide for its smallest disc. Before the wider discs it never
+    // locked on these frames (111 of 114 tracked now, from frame 2); nearer than 24 m it still loses them
+    // (`docs/vision.md`, "Wider faint spots"), so only its far end is held.
+    let c = mixtures::mixture(2, 1);
+    let s = scorecard::score_between(&c, &VisionConfig::default(), 40, &[1, 2, 3], (31.0, 24.0)).unwrap();
+    eprintln!("{}", s.row(&c.name, "chroma"));
+    assert!(s.first_lock.is_some_and(|f| f < 10), "first lock {:?}", s.first_lock);
+    assert!(s.tracking_rate() >= 0.9, "tracking {}/{}", s.tracking, s.after_lock);
+    // Measured 0.24 m: a lock on the wrong LEDs would be metres off.
+    assert!(s.worst_m < 0.4, "worst {:.3} m", s.worst_m);
+}
+
+#[test]
 fn every_random_mixture_gives_a_pose_or_lost_never_an_error() {
     for c in mixtures::mixtures(3, 12) {
         let s = scorecard::score(&c, &VisionConfig::default(), 30, &[1])
