@@ -26,6 +26,9 @@
 //! - `pipeline/acquisition/chroma_jpeg85`: the first lock on the JPEG
 //!   stream's first frame, whose saliency region the detector's second
 //!   tier (faint LEDs found by their luminance) also searches.
+//! - `pipeline/acquisition/chroma_jpeg75_far`, `pipeline/tracking/chroma_jpeg75_far`:
+//!   the same on far LEDs the codec leaves faint in colour (an S 0.5 glow
+//!   at 31-29.5 m through JPEG 75), on frames that need the second tier.
 //! - `block_grid`: the JPEG block-grid statistic of one frame, which the
 //!   default `[vision] luminance_centroid = "auto"` takes on a stream's
 //!   first frame and every 32nd after.
@@ -39,7 +42,7 @@ use std::time::{Duration, Instant};
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
-use aar_hil::synthetic::appearance::Appearance;
+use aar_hil::synthetic::appearance::{Appearance, LedProfile};
 use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
 use aar_hil::vision::leds::{BgrView, LedDetector};
@@ -119,6 +122,26 @@ fn bench(c: &mut Criterion) {
             |mut p| black_box(p.process(&seq_jpeg[0]).expect("process")),
         );
     });
+    // Far LEDs the codec leaves faint in colour: the corpus's S 0.5 glow at
+    // 31 m through JPEG 75, where the first tier finds none to three of
+    // the seven and every frame searches the second tier too.
+    let faint = Scene {
+        appearance: Appearance {
+            led_profile: LedProfile::Glow { rgb: [255.0, 128.0, 128.0] },
+            jpeg_quality: Some(75),
+            ..Appearance::default()
+        },
+        ..Scene::with_distractors()
+    };
+    let (cam_far, seq_far) = frames(faint, 30, 31.0, 29.5, 3);
+    c.bench_function("pipeline/acquisition/chroma_jpeg75_far", |b| {
+        b.iter_with_setup(
+            || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
+            |mut p| black_box(p.process(&seq_far[0]).expect("process")),
+        );
+    });
+    let first_far = cam_far.truth(0).expect("pose");
+    bench_tracking(c, "pipeline/tracking/chroma_jpeg75_far", &cfg, &seq_far, Some(first_far));
     // Near the tanker the LEDs cover five times the pixels the fits read.
     // The default first guess is for the far end of the approach: start
     // from the first frame's pose (this times tracking, not acquisition).
