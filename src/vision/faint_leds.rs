@@ -73,7 +73,8 @@ pub struct FaintFloors {
 /// by `floors.contrast_dn` over its surroundings; then placed by the
 /// luminance spot ([`luma_centroid`] on the smallest disc of
 /// [`SPOT_HALF_WIDTHS_PX`] whose tests it passes, fitted as a Gaussian spot
-/// when `fit_spot`), kept only if that spot is brighter than its ring.
+/// when `fit_spot`), kept only if that spot is brighter than its ring and
+/// farther than [`RING_PX`] from a stronger one's; largest signal first.
 pub fn find(
     planes: &FaintPlanes<'_>,
     floors: FaintFloors,
@@ -211,7 +212,16 @@ pub fn find(
             source: CentroidSource::FaintLuminance,
         });
     }
-    out
+    // An over-exposed LED's flat top may hold two strict maxima, whose
+    // spots settle on one centroid: one LED, one blob (the larger signal).
+    out.sort_by(|a, b| b.signal.total_cmp(&a.signal));
+    let mut kept: Vec<Blob> = Vec::with_capacity(out.len());
+    for b in out {
+        if kept.iter().all(|k| (k.centroid_px - b.centroid_px).norm() > f64::from(RING_PX)) {
+            kept.push(b);
+        }
+    }
+    kept
 }
 
 /// What the second tier's scan has said of a region pixel.
@@ -376,5 +386,38 @@ mod tests {
             assert!(err < 0.1, "LED ({x}, {y}): nearest blob {err:.2} px off: {faint:?}");
         }
         assert_eq!(faint.len(), leds.len(), "{faint:?}");
+    }
+
+    /// An over-exposed LED is a flat-topped spot, whose top may hold two
+    /// strict maxima of the luminance (here 2 px apart, each 4 DN over the
+    /// plateau); both settle on the spot's centre, and it is one LED: one
+    /// blob.
+    #[test]
+    fn a_flat_topped_spot_with_two_maxima_is_one_led() {
+        let (w, h) = (48, 32);
+        let (cx, cy) = (24.0, 16.0);
+        let mut img = vec![0u8; 3 * w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let r = (x as f64 - cx).hypot(y as f64 - cy);
+                // A disc of 3.2 px, its edge blended over a pixel.
+                let a = (3.7 - r).clamp(0.0, 1.0);
+                let bump = if y == 16 && (x == 23 || x == 25) { 4.0 } else { 0.0 };
+                let rgb = [185.0 + 50.0 * a + bump, 185.0 + 15.0 * a + bump, 185.0 + 15.0 * a + bump];
+                for (k, v) in rgb.iter().rev().enumerate() {
+                    img[3 * (y * w + x) + k] = v.round() as u8;
+                }
+            }
+        }
+        let mut detector = LedDetector::new(&VisionConfig::default()).unwrap();
+        detector.set_led_spacing_px(Some(20.0));
+        detector.set_block_coded(true);
+        let view = BgrView { data: &img, width: w, height: h };
+        let first = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        assert!(first.is_empty(), "the first tier found it: {first:?}");
+        let faint = detector.detect_faint(&view, &first).unwrap();
+        assert_eq!(faint.len(), 1, "{faint:?}");
+        let err = (faint[0].centroid_px - Point2::new(cx, cy)).norm();
+        assert!(err < 0.2, "{err:.2} px off: {faint:?}");
     }
 }

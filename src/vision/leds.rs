@@ -540,9 +540,7 @@ impl LedDetector {
             core: &self.red,
         };
         let fit_spot = self.averages_luminance();
-        let mut faint = faint_leds::find(&planes, floors, fit_spot, &mut self.faint_scratch);
-        faint.sort_by(|a, b| b.signal.total_cmp(&a.signal));
-        Ok(faint)
+        Ok(faint_leds::find(&planes, floors, fit_spot, &mut self.faint_scratch))
     }
 
     /// The blobs of both tiers as one list, largest signal first, at most
