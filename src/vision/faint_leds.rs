@@ -296,6 +296,19 @@ mod tests {
         imgcodecs::imdecode(&buf, imgcodecs::IMREAD_COLOR).unwrap().data_bytes().unwrap().to_vec()
     }
 
+    /// Both tiers of a default chroma detector on the whole of a frame
+    /// taken for block-coded whose LEDs lie `spacing_px` apart: the first
+    /// tier's blobs and the second's.
+    fn both_tiers(bytes: &[u8], (w, h): (usize, usize), spacing_px: f64) -> (Vec<Blob>, Vec<Blob>) {
+        let mut detector = LedDetector::new(&VisionConfig::default()).unwrap();
+        detector.set_led_spacing_px(Some(spacing_px));
+        detector.set_block_coded(true);
+        let view = BgrView { data: bytes, width: w, height: h };
+        let first = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        let faint = detector.detect_faint(&view, &first).unwrap();
+        (first, faint)
+    }
+
     /// Small far LEDs as the corpus draws them at 31 m (a glow of σ 1 px,
     /// centre R 255 with G and B at 128: saturation 0.5) through JPEG 75:
     /// the codec leaves some of them too faint in red dominance for the
@@ -363,18 +376,12 @@ mod tests {
         let glint = (122.6, 24.4);
         spots.push((dull_red.0, dull_red.1, 2.0, [180.0, 82.0, 82.0]));
         spots.push((glint.0, glint.1, 2.0, [200.0, 200.0, 200.0]));
-        let bytes = jpeg_of_spots(w, h, &spots, 85);
-        let mut detector = LedDetector::new(&VisionConfig::default()).unwrap();
-        detector.set_led_spacing_px(Some(22.0));
-        detector.set_block_coded(true);
-        let view = BgrView { data: &bytes, width: w, height: h };
-        let first = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        let (first, faint) = both_tiers(&jpeg_of_spots(w, h, &spots, 85), (w, h), 22.0);
         let on = |b: &Blob, (x, y): (f64, f64)| (b.centroid_px - Point2::new(x, y)).norm() < 3.0;
         assert!(
             !first.iter().any(|b| leds.iter().any(|&p| on(b, p))),
             "the first tier found LEDs: {first:?}"
         );
-        let faint = detector.detect_faint(&view, &first).unwrap();
         for (what, p) in [("dull red spot", dull_red), ("white glint", glint)] {
             assert!(!faint.iter().any(|b| on(b, p)), "the {what} was taken for a faint LED: {faint:?}");
         }
@@ -409,13 +416,8 @@ mod tests {
                 }
             }
         }
-        let mut detector = LedDetector::new(&VisionConfig::default()).unwrap();
-        detector.set_led_spacing_px(Some(20.0));
-        detector.set_block_coded(true);
-        let view = BgrView { data: &img, width: w, height: h };
-        let first = detector.detect(&view, Rect::new(0, 0, w as i32, h as i32)).unwrap();
+        let (first, faint) = both_tiers(&img, (w, h), 20.0);
         assert!(first.is_empty(), "the first tier found it: {first:?}");
-        let faint = detector.detect_faint(&view, &first).unwrap();
         assert_eq!(faint.len(), 1, "{faint:?}");
         let err = (faint[0].centroid_px - Point2::new(cx, cy)).norm();
         assert!(err < 0.2, "{err:.2} px off: {faint:?}");
