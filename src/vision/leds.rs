@@ -547,10 +547,14 @@ impl LedDetector {
     /// `max_blobs`: as [`LedDetector::detect`] keeps its own.
     #[must_use]
     pub fn merge_tiers(&self, first_tier: &[Blob], faint: Vec<Blob>) -> Vec<Blob> {
-        let mut all: Vec<Blob> = first_tier.iter().cloned().chain(faint).collect();
-        all.sort_by(|a, b| b.signal.total_cmp(&a.signal));
-        all.truncate(self.max_blobs);
-        all
+        self.strongest(first_tier.iter().cloned().chain(faint).collect())
+    }
+
+    /// `blobs` largest signal first, at most `max_blobs` of them.
+    fn strongest(&self, mut blobs: Vec<Blob>) -> Vec<Blob> {
+        blobs.sort_by(|a, b| b.signal.total_cmp(&a.signal));
+        blobs.truncate(self.max_blobs);
+        blobs
     }
 
     /// Sets the chroma top-hat's square from the expected spacing of the
@@ -689,9 +693,7 @@ impl LedDetector {
         }
         self.label_buf = labels;
         self.last_roi = roi;
-        blobs.sort_by(|a, b| b.signal.total_cmp(&a.signal));
-        blobs.truncate(self.max_blobs);
-        Ok(blobs)
+        Ok(self.strongest(blobs))
     }
 }
 

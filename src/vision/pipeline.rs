@@ -308,7 +308,6 @@ impl Pipeline {
         } else {
             None
         };
-        let leds = LedDetector::new(cfg)?;
         Ok(Self {
             shape,
             grid: BlockGridWatch::default(),
@@ -317,7 +316,7 @@ impl Pipeline {
             chain,
             layout,
             saliency: Saliency::new(cfg.roi_threshold, cfg.roi_margin_px),
-            leds,
+            leds: LedDetector::new(cfg)?,
             track: Track::Searching { prior },
             glsdc: GlsdcSettings { max_iterations: cfg.glsdc_max_iterations, tolerance: cfg.glsdc_tolerance },
             lhm: LhmSettings { max_iterations: cfg.lhm_max_iterations, tolerance: cfg.lhm_tolerance },
