@@ -74,7 +74,8 @@ pub struct FaintFloors {
 /// luminance spot ([`luma_centroid`] on the smallest disc of
 /// [`SPOT_HALF_WIDTHS_PX`] whose tests it passes, fitted as a Gaussian spot
 /// when `fit_spot`), kept only if that spot is brighter than its ring and
-/// farther than [`RING_PX`] from a stronger one's; largest signal first.
+/// its centroid farther than [`RING_PX`] from a first-tier blob's and a
+/// stronger one's of this tier; largest signal first.
 pub fn find(
     planes: &FaintPlanes<'_>,
     floors: FaintFloors,
@@ -214,10 +215,13 @@ pub fn find(
     }
     // An over-exposed LED's flat top may hold two strict maxima, whose
     // spots settle on one centroid: one LED, one blob (the larger signal).
+    // A spot followed from a peak beyond a first-tier blob's ring may settle
+    // on that blob's LED too: that LED is the first tier's.
     out.sort_by(|a, b| b.signal.total_cmp(&a.signal));
     let mut kept: Vec<Blob> = Vec::with_capacity(out.len());
     for b in out {
-        if kept.iter().all(|k| (k.centroid_px - b.centroid_px).norm() > f64::from(RING_PX)) {
+        let apart = |k: &Blob| (k.centroid_px - b.centroid_px).norm() > f64::from(RING_PX);
+        if first_tier.iter().chain(&kept).all(apart) {
             kept.push(b);
         }
     }
