@@ -17,10 +17,16 @@
 //! to them, and every mixture of a stream the scorecard does not print must
 //! give a pose or `lost`, never an error or a pose that is not finite.
 
+use std::time::Duration;
+
 use aar_hil::report::mixtures;
 use aar_hil::report::scorecard::{self, Condition, Score};
-use aar_hil::vision::VisionConfig;
+use aar_hil::synthetic::camera::{SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
+use aar_hil::vision::leds::{BgrView, Blob, LedDetector};
+use aar_hil::vision::{MarkerLayout, VisionConfig};
+use nalgebra::Point2;
+use opencv::core::Rect;
 
 /// Frames per approach: 60 samples the same 31 m → 9 m path more coarsely
 /// than the scorecard's 120, to keep the test short.
@@ -168,6 +174,69 @@ fn over_exposed_faint_leds_under_jpeg_lock_from_the_far_end() {
     assert!(s.tracking_rate() >= 0.9, "tracking {}/{}", s.tracking, s.after_lock);
     // Measured 0.24 m: a lock on the wrong LEDs would be metres off.
     assert!(s.worst_m < 0.4, "worst {:.3} m", s.worst_m);
+}
+
+#[test]
+fn over_exposed_leds_stay_tracked_when_their_halos_outgrow_the_gap() {
+    // Mixture 2.1 again, nearer: from about 17.5 m its over-exposed LEDs'
+    // red halos are wider than the top-hat's square (0.8 of the gap between
+    // the two closest LEDs), which took them for background: both tiers
+    // found none to three LEDs a frame and the track was lost. The frames
+    // with too few blobs are searched again with a wider square
+    // (`docs/vision.md`, "Halos wider than the gap").
+    let c = mixtures::mixture(2, 1);
+    let s = scorecard::score_between(&c, &VisionConfig::default(), 40, &[1, 2, 3], (20.0, 10.0)).unwrap();
+    eprintln!("{}", s.row(&c.name, "chroma"));
+    assert!(s.first_lock.is_some_and(|f| f < 10), "first lock {:?}", s.first_lock);
+    assert!(s.tracking_rate() >= 0.95, "tracking {}/{}", s.tracking, s.after_lock);
+    // Measured 53.6 mm and 264 mm; without the second search 108.1 mm,
+    // 522 mm and 103 of 114 frames tracked.
+    assert!(s.range_rms_m < 0.08, "range RMS {:.4} m", s.range_rms_m);
+    assert!(s.worst_m < 0.4, "worst {:.3} m", s.worst_m);
+}
+
+#[test]
+fn a_wider_square_finds_over_exposed_leds_the_gap_square_misses() {
+    // The detector alone on mixture 2.1's frames at 19, 18 and 17 m, given
+    // the true gap between the two closest LEDs (12-13.6 px, a square of
+    // 11 px): how many of the seven each square finds within 1.5 px.
+    // Measured: one with the gap's square, five or six with the wider.
+    // (At 16 m the gap's square is 13 px and finds all seven; nearer, the
+    // boom covers some and both squares find the same.)
+    let c = mixtures::mixture(2, 1);
+    let poses = approach_poses(120, 31.0, 9.0);
+    let cam = SyntheticCamera::new(&c.camera, c.scene.clone(), poses.clone(), Duration::from_millis(33), 1)
+        .unwrap();
+    let layout = MarkerLayout::default();
+    let mut detector = LedDetector::new(&VisionConfig::default()).unwrap();
+    for range_m in [19.0, 18.0, 17.0] {
+        let i = poses.iter().position(|p| p.translation.vector.z <= range_m).unwrap();
+        let frame = cam.render(i as u64, &poses[i]).unwrap();
+        let view = BgrView { data: &frame.data, width: frame.width as usize, height: frame.height as usize };
+        let truth: Vec<Point2<f64>> =
+            layout.leds_m.iter().filter_map(|q| c.camera.project(&(poses[i] * q))).collect();
+        let gap_px = truth
+            .iter()
+            .enumerate()
+            .flat_map(|(k, a)| truth[k + 1..].iter().map(move |b| (a - b).norm()))
+            .fold(f64::INFINITY, f64::min);
+        let (x0, y0) =
+            truth.iter().fold((f64::INFINITY, f64::INFINITY), |(x, y), p| (x.min(p.x), y.min(p.y)));
+        let (x1, y1) = truth.iter().fold((0.0f64, 0.0f64), |(x, y), p| (x.max(p.x), y.max(p.y)));
+        let region = Rect::new(x0 as i32 - 30, y0 as i32 - 30, (x1 - x0) as i32 + 60, (y1 - y0) as i32 + 60);
+        let found = |blobs: &[Blob]| {
+            truth.iter().filter(|t| blobs.iter().any(|b| (b.centroid_px - **t).norm() < 1.5)).count()
+        };
+        detector.set_led_spacing_px(Some(gap_px));
+        let by_gap = found(&detector.detect(&view, region).unwrap());
+        detector.widen_square();
+        let by_wide = found(&detector.detect(&view, region).unwrap());
+        eprintln!(
+            "{range_m} m, gap {gap_px:.1} px: {by_gap} of 7 with the gap's square, {by_wide} with the wider"
+        );
+        assert!(by_gap <= 2, "{range_m} m: the gap's square found {by_gap}");
+        assert!(by_wide >= 5, "{range_m} m: the wider square found {by_wide}");
+    }
 }
 
 #[test]

@@ -203,6 +203,28 @@ pub enum CentroidSource {
 /// pixel noise does not capture, so no LED gets an outsized weight.
 const SIGMA_FLOOR_PX: f64 = 0.02;
 
+/// The chroma top-hat's square over the predicted gap between the two
+/// closest LEDs: narrower than the gap, so it cannot fit inside an LED
+/// imaged no wider than that gap.
+pub const SQUARE_OVER_GAP: f64 = 0.8;
+
+/// The square the pipeline searches again with when the first search found
+/// too few LEDs: an over-exposed LED's red halo can be wider than the gap,
+/// and the default square then fits inside it and takes it for background.
+/// On mixture 2.1 at 17-19 m (gaps 12-13.6 px, an 11 px square) the default
+/// found one LED of seven and 1.6 of the gap five or six; 2.0 tracked that
+/// approach no better. Not the default: 1.3 of the gap on every frame made
+/// blurred, cluttered mixtures worse (`docs/vision.md`, "Halos wider than
+/// the gap").
+pub const WIDE_SQUARE_OVER_GAP: f64 = 1.6;
+
+/// The top-hat's side for `spacing_px` times `over_gap`: 9-61 px, odd;
+/// 21 px with no spacing.
+fn square_px(spacing_px: Option<f64>, over_gap: f64) -> u32 {
+    let k = spacing_px.map_or(21.0, |s| (over_gap * s).clamp(9.0, 61.0));
+    (k.round() as u32) | 1
+}
+
 /// What the chroma detector's thresholds were in the last call, for the
 /// debug images and the docs: which pixels were taken, and why.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -559,12 +581,20 @@ impl LedDetector {
 
     /// Sets the chroma top-hat's square from the expected spacing of the
     /// LEDs in the image (px): an LED is no wider than the gap to its
-    /// neighbour, so a square of 0.8 of it removes the background and
-    /// keeps the LED. Clamped to 9-61 px, odd; `None`: 21 px.
+    /// neighbour, so a square of [`SQUARE_OVER_GAP`] of it removes the
+    /// background and keeps the LED. Clamped to 9-61 px, odd; `None`: 21 px.
     pub fn set_led_spacing_px(&mut self, spacing: Option<f64>) {
         self.spacing_px = spacing.filter(|s| s.is_finite() && *s > 0.0);
-        let k = spacing.filter(|s| s.is_finite()).map_or(21.0, |s| (0.8 * s).clamp(9.0, 61.0));
-        self.tophat_px = (k.round() as u32) | 1;
+        self.tophat_px = square_px(spacing.filter(|s| s.is_finite()), SQUARE_OVER_GAP);
+    }
+
+    /// Widens the top-hat's square to [`WIDE_SQUARE_OVER_GAP`] of the
+    /// spacing last set, until the next [`LedDetector::set_led_spacing_px`]:
+    /// for over-exposed LEDs whose red halo is wider than the gap the
+    /// default square assumes, which that square's opening keeps as
+    /// background (`docs/vision.md`, "Halos wider than the gap").
+    pub fn widen_square(&mut self) {
+        self.tophat_px = square_px(self.spacing_px, WIDE_SQUARE_OVER_GAP);
     }
 
     /// Finds the LED blobs inside `roi` (clipped to the image), largest

@@ -587,8 +587,8 @@ impl Pipeline {
         mode: SolveMode,
     ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
         self.leds.set_led_spacing_px(self.min_spacing_px(prior));
-        let blobs = self.leds.detect(view, region)?;
-        let solved = self.solve(&blobs, prior, mode);
+        let mut blobs = self.leds.detect(view, region)?;
+        let mut solved = self.solve(&blobs, prior, mode);
         // On a JPEG frame, LEDs the codec left too faint for the detector's
         // first tier may still be found by their luminance
         // (`vision::faint_leds`): looked for only when the first tier's
@@ -600,8 +600,22 @@ impl Pipeline {
                 let all = self.leds.merge_tiers(&blobs, faint);
                 let with_faint = self.solve(&all, prior, mode);
                 if with_faint.as_ref().is_some_and(|s| s.outranks(solved.as_ref())) {
-                    return Ok((with_faint, all));
+                    (solved, blobs) = (with_faint, all);
                 }
+            }
+        }
+        // Fewer blobs than a first lock needs: the LEDs may be over-exposed,
+        // their red halos wider than the gap the top-hat's square assumes,
+        // which then takes them for background. Searched once more with a
+        // wider square (`LedDetector::widen_square`), taken if better; a
+        // frame that already holds enough LEDs is never searched twice. (The
+        // paper's HSI test has no top-hat.)
+        if blobs.len() < self.cfg.acquire_min_leds && self.leds.mode() == DetectorMode::Chroma {
+            self.leds.widen_square();
+            let wide = self.leds.detect(view, region)?;
+            let with_wide = self.solve(&wide, prior, mode);
+            if with_wide.as_ref().is_some_and(|s| s.outranks(solved.as_ref())) {
+                return Ok((with_wide, wide));
             }
         }
         Ok((solved, blobs))
