@@ -19,6 +19,9 @@
 //! - `pipeline/reacquisition/{chroma,hsi}`: the same first lock by a
 //!   pipeline that lost its track (buffers in place): the cost of each
 //!   acquisition after the first.
+//! - `pipeline/searching/chroma_receiver_out_of_view`: a frame searched
+//!   for a first lock with no receiver in view (the red beacon and the sun
+//!   glint still are): the saliency region and then the whole frame.
 //! - `pipeline/tracking/chroma_jpeg85`: tracking on the same frames through
 //!   JPEG at quality 85, where the default averages each LED's chroma and
 //!   luminance centroids and fits its luminance spot; `.._at_9m` the same
@@ -29,6 +32,10 @@
 //! - `pipeline/acquisition/chroma_jpeg75_far`, `pipeline/tracking/chroma_jpeg75_far`:
 //!   the same on far LEDs the codec leaves faint in colour (an S 0.5 glow
 //!   at 31-29.5 m through JPEG 75), on frames that need the second tier.
+//! - `pipeline/tracking/chroma_overexposed_17m`: tracking over-exposed
+//!   LEDs whose red halos are wider than the top-hat's square assumes
+//!   (random mixture 2.1 at 17.5-16.5 m), frames whose window is searched
+//!   twice, the second time with a wider square.
 //! - `block_grid`: the JPEG block-grid statistic of one frame, which the
 //!   default `[vision] luminance_centroid = "auto"` takes on a stream's
 //!   first frame and every 32nd after.
@@ -42,6 +49,7 @@ use std::time::{Duration, Instant};
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
+use aar_hil::report::mixtures;
 use aar_hil::synthetic::appearance::{Appearance, LedProfile};
 use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
@@ -73,7 +81,7 @@ fn bench(c: &mut Criterion) {
     opencv::core::set_num_threads(1).expect("one OpenCV thread");
     let cfg = VisionConfig::default();
     // 30 frames around 20 m, 1.5 m/s closing at 30 fps: 5 cm per frame.
-    let (_, seq) = frames(Scene::with_distractors(), 30, 20.7, 19.25, 3);
+    let (cam, seq) = frames(Scene::with_distractors(), 30, 20.7, 19.25, 3);
     let frame = &seq[0];
     let mat = Mat::new_rows_cols_with_data(540, 700 * 3, &frame.data[..]).expect("mat");
     let bgr = mat.reshape(3, 540).expect("bgr").try_clone().expect("bgr");
@@ -108,6 +116,18 @@ fn bench(c: &mut Criterion) {
         });
         bench_reacquisition(c, &format!("pipeline/reacquisition/{m}"), &cfg, frame);
     }
+    // The receiver 7 m below where it was, out of view, the red beacon and
+    // the sun glint still in it: each frame is a search of the saliency
+    // region and of the whole frame that finds too few LEDs.
+    let mut gone = cam.truth(0).expect("pose");
+    gone.translation.vector.y += 7.0;
+    let out_of_view = cam.render(0, &gone).expect("render");
+    c.bench_function("pipeline/searching/chroma_receiver_out_of_view", |b| {
+        let mut p = Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+        let m = p.process(&out_of_view).expect("process");
+        assert!(m.status == TrackStatus::Lost && m.confirming == 0, "the benchmark must time a search");
+        b.iter(|| black_box(p.process(&out_of_view).expect("process")));
+    });
     // The same frames through JPEG at quality 85: the luminance centroids,
     // their spot fits and the averaging that JPEG frames take.
     let jpeg = Scene {
@@ -148,6 +168,13 @@ fn bench(c: &mut Criterion) {
     let (cam_near, seq_near) = frames(jpeg, 30, 10.0, 9.0, 3);
     let first = cam_near.truth(0).expect("pose");
     bench_tracking(c, "pipeline/tracking/chroma_jpeg85_at_9m", &cfg, &seq_near, Some(first));
+    // Over-exposed LEDs whose red halos are wider than the top-hat's square
+    // assumes (random mixture 2.1 at 17.5-16.5 m): the first search of the
+    // window round them finds too few and each frame searches the window
+    // again with a wider square.
+    let (cam_bright, seq_bright) = frames(mixtures::mixture(2, 1).scene, 30, 17.5, 16.5, 3);
+    let first_bright = cam_bright.truth(0).expect("pose");
+    bench_tracking(c, "pipeline/tracking/chroma_overexposed_17m", &cfg, &seq_bright, Some(first_bright));
     measurement_model();
 }
 

@@ -171,6 +171,19 @@ impl Motion {
     }
 }
 
+/// Which top-hat squares [`Pipeline::detect_and_solve`] may search with.
+/// Only the small window round tracked LEDs is searched twice: on a
+/// searching frame, the saliency region and the whole frame searched
+/// twice cost 6.1 ms against 3.4 ms (release, receiver out of view;
+/// `docs/vision.md`, "Halos wider than the gap").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Square {
+    /// The square from the gap between the closest LEDs only.
+    Gap,
+    /// That square, then a wider one if it found too few blobs.
+    WidenIfFew,
+}
+
 /// How a frame's LEDs are turned into a pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum SolveMode {
@@ -420,7 +433,7 @@ impl Pipeline {
         if let Some(win) = window {
             region = win;
             searched.push(win);
-            result = self.detect_and_solve(&view, region, &prior, mode)?;
+            result = self.detect_and_solve(&view, region, &prior, mode, Square::WidenIfFew)?;
         }
         let mut salient = None;
         if self.cfg.saliency_enabled && (result.0.is_none() || self.keep_debug) {
@@ -452,7 +465,7 @@ impl Pipeline {
             }
             searched.push(next);
             region = next;
-            let (solved, blobs) = self.detect_and_solve(&view, region, &prior, mode)?;
+            let (solved, blobs) = self.detect_and_solve(&view, region, &prior, mode, Square::Gap)?;
             let better = solved.as_ref().is_some_and(|s| s.outranks(result.0.as_ref()));
             result = (if better { solved } else { result.0 }, blobs);
         }
@@ -585,6 +598,7 @@ impl Pipeline {
         region: Rect,
         prior: &Isometry3<f64>,
         mode: SolveMode,
+        square: Square,
     ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
         self.leds.set_led_spacing_px(self.min_spacing_px(prior));
         let mut blobs = self.leds.detect(view, region)?;
@@ -604,13 +618,17 @@ impl Pipeline {
                 }
             }
         }
-        // Fewer blobs than a first lock needs: the LEDs may be over-exposed,
-        // their red halos wider than the gap the top-hat's square assumes,
-        // which then takes them for background. Searched once more with a
-        // wider square (`LedDetector::widen_square`), taken if better; a
-        // frame that already holds enough LEDs is never searched twice. (The
-        // paper's HSI test has no top-hat.)
-        if blobs.len() < self.cfg.acquire_min_leds && self.leds.mode() == DetectorMode::Chroma {
+        // Fewer blobs than a first lock needs in the window round the
+        // tracked LEDs: they may be over-exposed, their red halos wider than
+        // the gap the top-hat's square assumes, which then takes them for
+        // background. Searched once more with a wider square
+        // (`LedDetector::widen_square`), taken if better; a window that
+        // already holds enough LEDs is never searched twice. (The paper's
+        // HSI test has no top-hat.)
+        if square == Square::WidenIfFew
+            && blobs.len() < self.cfg.acquire_min_leds
+            && self.leds.mode() == DetectorMode::Chroma
+        {
             self.leds.widen_square();
             let wide = self.leds.detect(view, region)?;
             let with_wide = self.solve(&wide, prior, mode);
