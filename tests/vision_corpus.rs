@@ -13,7 +13,7 @@
 //! distractors (ten seeds, 20.3-29.3 mm; JPEG 50 does not yet: README).
 //!
 //! Random mixtures of the conditions (`report::mixtures`) mostly do not meet
-//! the bounds yet (7 of 24 in the scorecard): the mixtures that do are held
+//! the bounds yet (9 of 24 in the scorecard): the mixtures that do are held
 //! to them, and every mixture of a stream the scorecard does not print must
 //! give a pose or `lost`, never an error or a pose that is not finite.
 
