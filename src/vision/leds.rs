@@ -208,9 +208,10 @@ const SIGMA_FLOOR_PX: f64 = 0.02;
 /// imaged no wider than that gap.
 pub const SQUARE_OVER_GAP: f64 = 0.8;
 
-/// The square the pipeline searches again with when the first search found
-/// too few LEDs: an over-exposed LED's red halo can be wider than the gap,
-/// and the default square then fits inside it and takes it for background.
+/// The square the pipeline searches a tracked window again with when the
+/// first search left too few blobs: an over-exposed LED's red halo can be
+/// wider than the gap, and the default square then fits inside it and
+/// takes it for background.
 /// On mixture 2.1 at 17-19 m (gaps 12-13.6 px, an 11 px square) the default
 /// found one LED of seven and 1.6 of the gap five or six; 2.0 tracked that
 /// approach no better. Not the default: 1.3 of the gap on every frame made
@@ -580,9 +581,10 @@ impl LedDetector {
     }
 
     /// Sets the chroma top-hat's square from the expected spacing of the
-    /// LEDs in the image (px): an LED is no wider than the gap to its
+    /// LEDs in the image (px): an LED is seldom wider than the gap to its
     /// neighbour, so a square of [`SQUARE_OVER_GAP`] of it removes the
-    /// background and keeps the LED. Clamped to 9-61 px, odd; `None`: 21 px.
+    /// background and keeps the LED (an over-exposed one may need
+    /// [`LedDetector::widen_square`]). Clamped to 9-61 px, odd; `None`: 21 px.
     pub fn set_led_spacing_px(&mut self, spacing: Option<f64>) {
         self.spacing_px = spacing.filter(|s| s.is_finite() && *s > 0.0);
         self.tophat_px = square_px(spacing.filter(|s| s.is_finite()), SQUARE_OVER_GAP);
