@@ -23,7 +23,7 @@ use aar_hil::report::mixtures;
 use aar_hil::report::scorecard::{self, Condition, Score};
 use aar_hil::synthetic::camera::{SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
-use aar_hil::vision::leds::{BgrView, Blob, LedDetector};
+use aar_hil::vision::leds::{BgrView, Blob, LedDetector, smallest_gap_px};
 use aar_hil::vision::{MarkerLayout, VisionConfig};
 use nalgebra::Point2;
 use opencv::core::Rect;
@@ -215,11 +215,7 @@ fn a_wider_square_finds_over_exposed_leds_the_gap_square_misses() {
         let view = BgrView { data: &frame.data, width: frame.width as usize, height: frame.height as usize };
         let truth: Vec<Point2<f64>> =
             layout.leds_m.iter().filter_map(|q| c.camera.project(&(poses[i] * q))).collect();
-        let gap_px = truth
-            .iter()
-            .enumerate()
-            .flat_map(|(k, a)| truth[k + 1..].iter().map(move |b| (a - b).norm()))
-            .fold(f64::INFINITY, f64::min);
+        let gap_px = smallest_gap_px(&truth).unwrap();
         let (x0, y0) =
             truth.iter().fold((f64::INFINITY, f64::INFINITY), |(x, y), p| (x.min(p.x), y.min(p.y)));
         let (x1, y1) = truth.iter().fold((0.0f64, 0.0f64), |(x, y), p| (x.max(p.x), y.max(p.y)));

@@ -219,6 +219,20 @@ pub const SQUARE_OVER_GAP: f64 = 0.8;
 /// the gap").
 pub const WIDE_SQUARE_OVER_GAP: f64 = 1.6;
 
+/// The smallest distance between two of `points`, px: the spacing
+/// [`LedDetector::set_led_spacing_px`] takes, from the LEDs' predicted
+/// image points. `None` with fewer than two points.
+#[must_use]
+pub fn smallest_gap_px(points: &[Point2<f64>]) -> Option<f64> {
+    let mut d = f64::INFINITY;
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            d = d.min((a - b).norm());
+        }
+    }
+    d.is_finite().then_some(d)
+}
+
 /// The top-hat's side for `spacing_px` times `over_gap`: 9-61 px, odd;
 /// 21 px with no spacing.
 fn square_px(spacing_px: Option<f64>, over_gap: f64) -> u32 {

@@ -55,7 +55,7 @@ use opencv::prelude::*;
 use super::block_grid::BlockGridWatch;
 use super::camera_chain::CameraChain;
 use super::config::{DetectorMode, LuminanceCentroid};
-use super::leds::{BgrView, Blob, ChromaStats, LedDetector};
+use super::leds::{BgrView, Blob, ChromaStats, LedDetector, smallest_gap_px};
 use super::matching::match_gated;
 use super::measurement::{MarkerPoint, Measurement, TrackStatus};
 use super::pose::from_rodrigues;
@@ -975,13 +975,7 @@ impl Pipeline {
     fn min_spacing_px(&self, pose: &Isometry3<f64>) -> Option<f64> {
         let pred: Vec<Point2<f64>> =
             self.layout.leds_m.iter().filter_map(|p| self.chain.raw_from_cam(&(pose * p))).collect();
-        let mut d = f64::INFINITY;
-        for (i, a) in pred.iter().enumerate() {
-            for b in &pred[i + 1..] {
-                d = d.min((a - b).norm());
-            }
-        }
-        d.is_finite().then_some(d)
+        smallest_gap_px(&pred)
     }
 
     /// The largest distance between two predicted LEDs, pixels.
