@@ -58,6 +58,7 @@ use opencv::prelude::*;
 
 use super::config::{DetectorMode, LuminanceCentroid};
 use super::faint_leds::{self, FaintFloors, FaintPlanes, FaintScratch};
+use super::region_planes::{RegionPlanes, RegionStats};
 use super::spot_fit::fit_gaussian_spot;
 use super::{CvContext, VisionConfig, VisionError};
 
@@ -303,6 +304,8 @@ pub struct LedDetector {
     faint_scratch: FaintScratch,
     /// The region of the last call, clipped to the frame.
     last_roi: Rect,
+    /// Measures the chroma planes, reusing a region of the same frame.
+    planes: RegionPlanes,
 }
 
 /// Red dominance R − max(G, B) of one pixel, DN (`docs/vision.md`).
@@ -311,9 +314,6 @@ pub struct LedDetector {
 pub fn red_dominance(r: u8, g: u8, b: u8) -> i16 {
     i16::from(r) - i16::from(g.max(b))
 }
-
-/// A chroma pixel over-exposed to white: all three channels at or above this.
-const CHROMA_CORE_MIN: u8 = 250;
 
 /// The chroma floors (`min_red_dominance_dn`, `min_contrast_dn`) hold as
 /// set on a region whose brightest channel reaches this, DN; on a dimmer
@@ -371,6 +371,7 @@ impl LedDetector {
             tophat_px: 21,
             faint_scratch: FaintScratch::default(),
             last_roi: Rect::default(),
+            planes: RegionPlanes::default(),
         })
     }
 
@@ -430,44 +431,14 @@ impl LedDetector {
     /// core but never start a blob).
     fn chroma_mask(&mut self, img: &BgrView<'_>, roi: Rect) -> Result<(), VisionError> {
         let (w, h) = (roi.width as usize, roi.height as usize);
-        let (x0, y0) = (roi.x as usize, roi.y as usize);
-        self.dominance.clear();
-        self.dominance.resize(w * h, 0);
-        // The histogram of |d(x+1, y) − d(x, y)|. A row's d and its steps
-        // are found first, in loops that vectorise, and the steps counted
-        // after into four histograms they take in turn (summed below), so
-        // that a run of equal steps on a flat background does not wait on
-        // one bin; no bin can reach 2³² on a frame. With the median of d
-        // left to the debug images and the mask's empty words skipped, this
-        // made the detector of a whole frame a quarter faster (README,
+        // d, the over-exposed pixels, the region's level and the histogram
+        // of |d(x+1, y) − d(x, y)|; a region of this frame measured before
+        // is not measured again (`vision::region_planes`). With the median
+        // of d left to the debug images and the mask's empty words skipped,
+        // this made the detector of a whole frame a quarter faster (README,
         // "Per-frame cost").
-        let mut diffs = [[0u32; 511]; 4];
-        let mut steps: Vec<u16> = Vec::with_capacity(w);
-        let mut level = 0u8;
-        for y in 0..h {
-            let row = &img.data[3 * ((y0 + y) * img.width + x0)..3 * ((y0 + y) * img.width + x0 + w)];
-            level = level.max(row.iter().copied().max().unwrap_or(0));
-            let out = &mut self.dominance[y * w..(y + 1) * w];
-            let core = &mut self.red[y * w..(y + 1) * w];
-            for ((px, d), c) in row.chunks_exact(3).zip(out.iter_mut()).zip(core.iter_mut()) {
-                let (b, g, r) = (px[0], px[1], px[2]);
-                *d = red_dominance(r, g, b);
-                *c = b.min(g).min(r) >= CHROMA_CORE_MIN;
-            }
-            steps.clear();
-            steps.extend(out.windows(2).map(|p| (p[1] - p[0]).unsigned_abs().min(510)));
-            let mut chunks = steps.chunks_exact(4);
-            for c in &mut chunks {
-                for (k, &v) in c.iter().enumerate() {
-                    let bin = &mut diffs[k][usize::from(v)];
-                    *bin = bin.wrapping_add(1);
-                }
-            }
-            for &v in chunks.remainder() {
-                diffs[0][usize::from(v)] = diffs[0][usize::from(v)].wrapping_add(1);
-            }
-        }
-        let diff: [u32; 511] = std::array::from_fn(|i| diffs.iter().map(|p| p[i]).sum());
+        let RegionStats { level, steps: diff } =
+            self.planes.measure(img, roi, &mut self.dominance, &mut self.red);
         // The fine-scale spread: for pixel noise of σ, a neighbour difference
         // is N(0, 2σ²) and its median magnitude 0.6745·√2·σ. Broad structure
         // (fields, sky against fuselage) does not inflate it; texture and
@@ -613,6 +584,15 @@ impl LedDetector {
         self.tophat_px = square_px(self.spacing_px, WIDE_SQUARE_OVER_GAP);
     }
 
+    /// Starts a new frame. Within a frame, the chroma test's per-pixel
+    /// planes of a region are not measured again when a later call's region
+    /// holds it (`vision::region_planes`): the caller that searches one
+    /// frame in several regions says here when the frame changes. A caller
+    /// that never does gets every region measured anew.
+    pub fn new_frame(&mut self) {
+        self.planes.new_frame();
+    }
+
     /// Finds the LED blobs inside `roi` (clipped to the image), largest
     /// signal first, at most `max_blobs`.
     pub fn detect(&mut self, img: &BgrView<'_>, roi: Rect) -> Result<Vec<Blob>, VisionError> {
@@ -624,12 +604,20 @@ impl LedDetector {
             return Ok(Vec::new());
         }
         let (w, h) = (roi.width as usize, roi.height as usize);
-        self.mask = Mat::new_rows_cols_with_default(roi.height, roi.width, core::CV_8UC1, Scalar::all(0.0))
-            .stage("leds: mask")?;
-        self.red.clear();
-        self.red.resize(w * h, false);
+        // The planes are reused from call to call; the chroma test writes
+        // every pixel of them, the HSI test only the set ones.
+        if self.mask.rows() != roi.height || self.mask.cols() != roi.width {
+            self.mask =
+                Mat::new_rows_cols_with_default(roi.height, roi.width, core::CV_8UC1, Scalar::all(0.0))
+                    .stage("leds: mask")?;
+        }
         match self.mode {
-            DetectorMode::Hsi => self.hsi_mask(img, roi)?,
+            DetectorMode::Hsi => {
+                self.mask.data_bytes_mut().stage("leds: mask data")?.fill(0);
+                self.red.clear();
+                self.red.resize(w * h, false);
+                self.hsi_mask(img, roi)?;
+            }
             DetectorMode::Chroma => self.chroma_mask(img, roi)?,
         }
         // 2. Morphology: a 3x3 closing joins a ring around a core and fills pinholes.
@@ -657,7 +645,7 @@ impl LedDetector {
         );
         let mut components = Vec::with_capacity(found.len());
         let mut next_label = found.len() as i32 + 1;
-        for whole in found {
+        for &whole in &found {
             let area = whole.area;
             if area < self.min_area || area > self.max_area {
                 continue;
@@ -737,6 +725,7 @@ impl LedDetector {
                 blobs.push(b);
             }
         }
+        clear_labels(&mut labels, w, &found);
         self.label_buf = labels;
         self.last_roi = roi;
         Ok(self.strongest(blobs))
@@ -778,7 +767,10 @@ const SPLIT_MIN_SPACING_FRACTION: f64 = 0.65;
 /// 8-connected components of the set pixels of `mask` (`w`×`h`): `labels`
 /// becomes the label of each pixel (0: background, components from 1 in
 /// raster order of their first pixel), and each component's bounding box,
-/// area and binary centroid are returned.
+/// area and binary centroid are returned. `labels` must hold zeros on its
+/// first `w`×`h` entries (it is grown if shorter): a region's labels are
+/// cleared after use by [`clear_labels`], inside the components' boxes,
+/// rather than the whole plane before each call.
 fn label_components(
     mask: &[u8],
     w: usize,
@@ -786,18 +778,16 @@ fn label_components(
     labels: &mut Vec<i32>,
     stack: &mut Vec<usize>,
 ) -> Vec<Component> {
-    labels.clear();
-    labels.resize(w * h, 0);
+    if labels.len() < w * h {
+        labels.resize(w * h, 0);
+    }
     let mut out = Vec::new();
-    // The mask is mostly empty: eight of its bytes are skipped at once
-    // while all are clear.
-    let clear = |chunk: &[u8]| {
-        let mut word = [0u8; 8];
-        word[..chunk.len()].copy_from_slice(chunk);
-        u64::from_ne_bytes(word) == 0
-    };
-    let starts = mask.chunks(8).enumerate().filter(|(_, chunk)| !clear(chunk));
-    for start in starts.flat_map(|(c, chunk)| 8 * c..8 * c + chunk.len()) {
+    // The mask is mostly empty: a run of its bytes is skipped at once while
+    // all are clear (their OR, a loop that vectorises).
+    const RUN: usize = 64;
+    let set = |run: &[u8]| run.iter().fold(0u8, |a, &b| a | b) != 0;
+    let starts = mask.chunks(RUN).enumerate().filter(|(_, run)| set(run));
+    for start in starts.flat_map(|(c, run)| RUN * c..RUN * c + run.len()) {
         if mask[start] == 0 || labels[start] != 0 {
             continue;
         }
@@ -831,6 +821,19 @@ fn label_components(
         });
     }
     out
+}
+
+/// Sets back to zero the labels [`label_components`] gave `components` (and
+/// any split of them, which stays inside its component's box) in a plane
+/// `w` wide.
+fn clear_labels(labels: &mut [i32], w: usize, components: &[Component]) {
+    for c in components {
+        let (x0, x1) = (c.bbox.x as usize, (c.bbox.x + c.bbox.width) as usize);
+        for y in c.bbox.y..c.bbox.y + c.bbox.height {
+            let row = y as usize * w;
+            labels[row + x0..row + x1].fill(0);
+        }
+    }
 }
 
 /// What [`split_component`] reads, region-sized: the top-hat of d, the

@@ -7,6 +7,9 @@
 //!   components, blob filters and intensity-weighted sub-pixel centroids.
 //! - [`matching`]: Munkres assignment of blobs to LEDs (eq. 11-12), gated.
 //! - [`pose`]: GLSDC (eq. 19-24) and LHM (eq. 13-18).
+//! - `region_planes`: the chroma test's per-pixel planes of a region (red
+//!   dominance, over-exposed pixels, the noise histogram), measured once
+//!   per frame where [`leds`] searches regions that hold one another.
 //! - [`block_grid`]: whether a frame shows a JPEG's 8x8 block grid, which
 //!   chooses how [`leds`] places its centroids.
 //! - [`spot_fit`]: a small spot's centre by a Gaussian least-squares fit,
@@ -40,6 +43,7 @@ pub mod matching;
 pub mod measurement;
 pub mod pipeline;
 pub mod pose;
+mod region_planes;
 pub mod saliency;
 pub mod shape_config;
 pub mod shape_features;

@@ -392,6 +392,9 @@ impl Pipeline {
         }
         let (w, h) = (frame.width as usize, frame.height as usize);
         let view = BgrView { data: &frame.data, width: w, height: h };
+        // The regions searched below may hold one another; the detector
+        // measures a region's pixels once per frame.
+        self.leds.new_frame();
         let whole = Rect::new(0, 0, w as i32, h as i32);
         // A source that decoded JPEG says so; other frames are looked at
         // for the codec's grid, when the choice depends on it.
