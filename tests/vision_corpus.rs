@@ -23,10 +23,11 @@ use aar_hil::report::mixtures;
 use aar_hil::report::scorecard::{self, Condition, Score};
 use aar_hil::synthetic::camera::{SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
-use aar_hil::vision::leds::{BgrView, Blob, LedDetector, smallest_gap_px};
-use aar_hil::vision::{MarkerLayout, VisionConfig};
+use aar_hil::vision::leds::{BgrView, Blob, CentroidSource, LedDetector, smallest_gap_px};
+use aar_hil::vision::{MarkerLayout, Pipeline, VisionConfig};
 use nalgebra::Point2;
 use opencv::core::Rect;
+use opencv::prelude::*;
 
 /// Frames per approach: 60 samples the same 31 m → 9 m path more coarsely
 /// than the scorecard's 120, to keep the test short.
@@ -193,6 +194,62 @@ fn over_exposed_leds_stay_tracked_when_their_halos_outgrow_the_gap() {
     // 522 mm and 103 of 114 frames tracked.
     assert!(s.range_rms_m < 0.08, "range RMS {:.4} m", s.range_rms_m);
     assert!(s.worst_m < 0.4, "worst {:.3} m", s.worst_m);
+}
+
+#[test]
+fn the_debug_images_show_the_search_whose_blobs_were_kept() {
+    // Mixture 2.1 from 20 m to 10 m, where the tracked window is often left
+    // with too few blobs and searched again with the wider square, which
+    // is kept only when it gives a better pose. The debug view's mask and
+    // thresholds must be those of the search whose blobs it shows: the
+    // detector alone, given the view's region, spacing and square, finds
+    // that mask and those blobs again. (Measured: 47 frames shown with the
+    // gap's square, 13 with the wider; before the view kept the search it
+    // showed, frame 8 showed the wider search's mask with the first
+    // search's blobs.)
+    let c = mixtures::mixture(2, 1);
+    let poses = approach_poses(60, 20.0, 10.0);
+    let cam = SyntheticCamera::new(&c.camera, c.scene.clone(), poses.clone(), Duration::from_millis(33), 3)
+        .unwrap();
+    let cfg = VisionConfig::default();
+    let mut p = Pipeline::new(&cfg, &c.camera, MarkerLayout::default(), Some(poses[0])).unwrap();
+    p.set_keep_debug(true);
+    let mut detector = LedDetector::new(&cfg).unwrap();
+    let (mut wide, mut gap) = (0, 0);
+    for (i, pose) in poses.iter().enumerate() {
+        let frame = cam.render(i as u64, pose).unwrap();
+        p.process(&frame).unwrap();
+        let dv = p.debug_view();
+        let view = BgrView { data: &frame.data, width: frame.width as usize, height: frame.height as usize };
+        detector.set_block_coded(dv.averaged);
+        detector.set_led_spacing_px(dv.chroma.spacing_px);
+        detector.detect(&view, dv.region).unwrap();
+        if detector.chroma_stats().tophat_px == dv.chroma.tophat_px {
+            gap += 1;
+        } else {
+            detector.widen_square();
+            wide += 1;
+        }
+        let again = detector.detect(&view, dv.region).unwrap();
+        assert_eq!(detector.chroma_stats().tophat_px, dv.chroma.tophat_px, "frame {i}: the view's square");
+        assert!(
+            detector.closed_mask().data_bytes().unwrap() == dv.mask.data_bytes().unwrap(),
+            "frame {i}: the view's mask is not its square's"
+        );
+        let shown: Vec<Point2<f64>> = dv
+            .blobs
+            .iter()
+            .filter(|b| b.source != CentroidSource::FaintLuminance)
+            .map(|b| b.centroid_px)
+            .collect();
+        let found: Vec<Point2<f64>> = again.iter().map(|b| b.centroid_px).collect();
+        assert!(
+            shown.iter().all(|q| found.iter().any(|f| (f - q).norm() < 1e-9)),
+            "frame {i}: the view's blobs are not its mask's"
+        );
+    }
+    eprintln!("{gap} frames shown with the gap's square, {wide} with the wider");
+    assert!(gap > 0 && wide > 0, "both squares must be kept on some frames: {gap}, {wide}");
 }
 
 #[test]

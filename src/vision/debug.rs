@@ -9,8 +9,10 @@
 //! the overlay's lines give too.
 //! The overlay's first line names the colour test and, for the chroma
 //! detector, the numbers that chose the mask's pixels: the region's median
-//! red dominance and its spread, the pixel threshold and the contrast a blob
-//! needed (`docs/vision.md`); the searched region is outlined in cyan.
+//! red dominance and its spread, the top-hat's square, the pixel threshold
+//! and the contrast a blob needed (`docs/vision.md`); the searched region
+//! is outlined in cyan. The mask, the numbers and the circles are of one
+//! search: the one whose blobs the frame kept.
 
 use std::path::Path;
 
@@ -76,9 +78,10 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     let c = &view.chroma;
     let text = match view.detector {
         DetectorMode::Chroma => format!(
-            "chroma: d=R-max(G,B) median {:.0} sigma {:.1} -> pixel d>={:.0}, rise>={:.0} DN; {} blobs",
+            "chroma: d=R-max(G,B) median {:.0} sigma {:.1} -> top-hat {} px, pixel d>={:.0}, rise>={:.0} DN; {} blobs",
             c.median_dn,
             c.sigma_dn,
+            c.tophat_px,
             c.threshold_dn,
             c.contrast_dn,
             view.blobs.len()

@@ -261,6 +261,9 @@ pub struct ChromaStats {
     pub contrast_dn: f64,
     /// The side of the top-hat's square, px.
     pub tophat_px: u32,
+    /// The predicted smallest spacing of the LEDs in the image the square
+    /// (and the split of joined LEDs) came from, px; `None`: none given.
+    pub spacing_px: Option<f64>,
     /// Block-coded frames only: the floors of the second tier, whose
     /// fainter blobs must also be spots of luminance ([`faint_leds`]).
     pub faint: Option<FaintFloors>,
@@ -469,6 +472,7 @@ impl LedDetector {
             threshold_dn: threshold,
             contrast_dn: (self.dominance_sigmas * sigma).max(self.min_contrast * floor_scale),
             tophat_px: self.tophat_px,
+            spacing_px: self.spacing_px,
             faint,
         };
         let k = self.tophat_px as i32;

@@ -256,6 +256,10 @@ pub struct Pipeline {
     lhm: LhmSettings,
     debug: DebugView,
     keep_debug: bool,
+    /// With the debug images kept: the mask and thresholds of the search
+    /// whose blobs were kept, when a later search of the same window (the
+    /// wider square) was not; `None` when they are the detector's last.
+    kept_search: Option<(Mat, ChromaStats)>,
     /// The best acquisition attempt of the current frame.
     report: AcquireReport,
     /// Poses `refine` rejected (residual too large), for the report.
@@ -335,6 +339,7 @@ impl Pipeline {
             lhm: LhmSettings { max_iterations: cfg.lhm_max_iterations, tolerance: cfg.lhm_tolerance },
             debug: DebugView::default(),
             keep_debug: false,
+            kept_search: None,
             report: AcquireReport::default(),
             rejected: std::cell::Cell::new(AcquireReport::default()),
         })
@@ -476,11 +481,15 @@ impl Pipeline {
         let report = std::mem::take(&mut self.report);
 
         if self.keep_debug {
+            let (mask, chroma) = match self.kept_search.take() {
+                Some(kept) => kept,
+                None => (self.leds.closed_mask().try_clone().stage("debug: mask")?, self.leds.chroma_stats()),
+            };
             self.debug = DebugView {
                 saliency: saliency_map,
                 roi,
                 region,
-                mask: self.leds.closed_mask().try_clone().stage("debug: mask")?,
+                mask,
                 reprojected: solved
                     .as_ref()
                     .map(|s| {
@@ -494,7 +503,7 @@ impl Pipeline {
                 blobs: blobs.clone(),
                 averaged: self.leds.averages_luminance(),
                 detector: self.leds.mode(),
-                chroma: self.leds.chroma_stats(),
+                chroma,
             };
         }
 
@@ -603,6 +612,7 @@ impl Pipeline {
         mode: SolveMode,
         square: Square,
     ) -> Result<(Option<Solved>, Vec<Blob>), VisionError> {
+        self.kept_search = None;
         self.leds.set_led_spacing_px(self.min_spacing_px(prior));
         let mut blobs = self.leds.detect(view, region)?;
         let mut solved = self.solve(&blobs, prior, mode);
@@ -632,12 +642,21 @@ impl Pipeline {
             && blobs.len() < self.cfg.acquire_min_leds
             && self.leds.mode() == DetectorMode::Chroma
         {
+            // The debug images show the search whose blobs are kept.
+            let first = match self.keep_debug {
+                true => Some((
+                    self.leds.closed_mask().try_clone().stage("debug: mask")?,
+                    self.leds.chroma_stats(),
+                )),
+                false => None,
+            };
             self.leds.widen_square();
             let wide = self.leds.detect(view, region)?;
             let with_wide = self.solve(&wide, prior, mode);
             if with_wide.as_ref().is_some_and(|s| s.outranks(solved.as_ref())) {
                 return Ok((with_wide, wide));
             }
+            self.kept_search = first;
         }
         Ok((solved, blobs))
     }
