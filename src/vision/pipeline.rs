@@ -643,12 +643,10 @@ impl Pipeline {
             && self.leds.mode() == DetectorMode::Chroma
         {
             // The debug images show the search whose blobs are kept.
-            let first = match self.keep_debug {
-                true => Some((
-                    self.leds.closed_mask().try_clone().stage("debug: mask")?,
-                    self.leds.chroma_stats(),
-                )),
-                false => None,
+            let first = if self.keep_debug {
+                Some((self.leds.closed_mask().try_clone().stage("debug: mask")?, self.leds.chroma_stats()))
+            } else {
+                None
             };
             self.leds.widen_square();
             let wide = self.leds.detect(view, region)?;
