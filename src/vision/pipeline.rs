@@ -483,7 +483,7 @@ impl Pipeline {
         if self.keep_debug {
             let (mask, chroma) = match self.kept_search.take() {
                 Some(kept) => kept,
-                None => (self.leds.closed_mask().try_clone().stage("debug: mask")?, self.leds.chroma_stats()),
+                None => self.last_search()?,
             };
             self.debug = DebugView {
                 saliency: saliency_map,
@@ -643,11 +643,7 @@ impl Pipeline {
             && self.leds.mode() == DetectorMode::Chroma
         {
             // The debug images show the search whose blobs are kept.
-            let first = if self.keep_debug {
-                Some((self.leds.closed_mask().try_clone().stage("debug: mask")?, self.leds.chroma_stats()))
-            } else {
-                None
-            };
+            let first = if self.keep_debug { Some(self.last_search()?) } else { None };
             self.leds.widen_square();
             let wide = self.leds.detect(view, region)?;
             let with_wide = self.solve(&wide, prior, mode);
@@ -657,6 +653,12 @@ impl Pipeline {
             self.kept_search = first;
         }
         Ok((solved, blobs))
+    }
+
+    /// The detector's mask and thresholds of its last search, for the debug
+    /// images.
+    fn last_search(&self) -> Result<(Mat, ChromaStats), VisionError> {
+        Ok((self.leds.closed_mask().try_clone().stage("debug: mask")?, self.leds.chroma_stats()))
     }
 
     /// The pose from `blobs` in `mode`, from `prior`.

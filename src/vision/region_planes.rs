@@ -99,10 +99,7 @@ impl RegionPlanes {
         let mut counts = Counts::default();
         let mut level = 0;
         for y in 0..h {
-            let row = y * w..(y + 1) * w;
-            level =
-                level.max(measure_pixels(img.row(roi, y, 0, w), &mut d[row.clone()], &mut core[row.clone()]));
-            counts.add(&d[row], &mut self.steps);
+            level = level.max(measure_row(img, roi, y, d, core, &mut counts, &mut self.steps));
         }
         RegionStats { level, steps: counts.sum() }
     }
@@ -129,13 +126,7 @@ impl RegionPlanes {
         for y in 0..h {
             let at = y * w;
             if !(iy..iy + ih).contains(&y) {
-                let row = at..at + w;
-                level = level.max(measure_pixels(
-                    img.row(roi, y, 0, w),
-                    &mut d[row.clone()],
-                    &mut core[row.clone()],
-                ));
-                counts.add(&d[row], &mut self.steps);
+                level = level.max(measure_row(img, roi, y, d, core, &mut counts, &mut self.steps));
                 continue;
             }
             let kept = (y - iy) * iw..(y - iy + 1) * iw;
@@ -177,6 +168,24 @@ fn holds(outer: Rect, inner: Rect) -> bool {
 
 fn area(r: Rect) -> usize {
     r.width.max(0) as usize * r.height.max(0) as usize
+}
+
+/// Row `y` of `roi` whole into the region-sized planes `d` and `core`, its
+/// steps into `counts`; returns its largest channel value.
+fn measure_row(
+    img: &BgrView<'_>,
+    roi: Rect,
+    y: usize,
+    d: &mut [i16],
+    core: &mut [bool],
+    counts: &mut Counts,
+    steps: &mut Vec<u16>,
+) -> u8 {
+    let w = roi.width as usize;
+    let row = y * w..(y + 1) * w;
+    let level = measure_pixels(img.row(roi, y, 0, w), &mut d[row.clone()], &mut core[row.clone()]);
+    counts.add(&d[row], steps);
+    level
 }
 
 /// d = R − max(G, B) and the over-exposed flag of each BGR pixel of `px`
