@@ -6,12 +6,15 @@
 //! and the centre-surround pairs only ever use centres c ∈ {2, 3, 4} and
 //! surrounds s = c + δ, δ ∈ {3, 4}, so levels 0 and 1 never enter a feature
 //! map, and Itti computes the saliency map itself at level 4 (1:16). The
-//! frame is therefore reduced to level 2 by two 5x5 Gaussian `pyrDown`s
-//! (OpenCV, on the 8-bit frame) and the channels are computed there; levels
-//! 3-8 follow by the same reduction (OpenCV's `pyrDown` on the float maps).
-//! Computing the colour normalisation after the first two reductions instead
-//! of before them is the one departure from the paper, and it only changes
-//! how sharply one-pixel colour detail enters level 2.
+//! 8-bit frame is therefore reduced to level 1 by the mean of each 2x2 block
+//! and to level 2 by a 5x5 Gaussian `pyrDown` (both OpenCV), and the
+//! channels are computed there; levels 3-8 follow by `pyrDown` on the float
+//! maps. Two departures from the paper, both only in how sharply one-pixel
+//! detail enters level 2: the colour normalisation comes after the first two
+//! reductions instead of before them, and the first reduction is a box, not
+//! the Gaussian. The box costs half as much on a 700x540 frame, and with it
+//! every row of the vision scorecard came out the same (`docs/vision.md`,
+//! "The saliency's first reduction").
 //!
 //! Channels at each level, from r, g, b in [0, 1]:
 //! - intensity I = (r + g + b)/3;
@@ -44,7 +47,7 @@
 //! `tests` check the result against the plain step-by-step computation.
 //! `cargo bench --bench vision` prints the median on the machine at hand;
 //! the fused form took about 60 % of the step-by-step one's time, and of what
-//! remains the two 8-bit `pyrDown`s to level 2 and the Gabor filters are the
+//! remains the two 8-bit reductions to level 2 and the Gabor filters are the
 //! largest parts.
 //!
 //! Region of interest. Winner-take-all without the neuron dynamics (which
@@ -478,13 +481,25 @@ impl Saliency {
     }
 }
 
+/// Level 1 from the 8-bit frame: the mean of each 2x2 block (OpenCV's
+/// `resize` with `INTER_AREA` at exactly half, rounded to nearest), to the
+/// size `pyrDown` gives, `((w + 1) / 2, (h + 1) / 2)`. Level 1 enters no
+/// feature map; it only carries the frame to level 2, where the next step is
+/// the Gaussian `pyrDown`. The box is not the Gaussian: it passes a little
+/// more of the finest detail into level 2 (see the module doc), and costs
+/// about half as much on a 700x540 frame (`docs/vision.md`, "The saliency's
+/// first reduction").
+fn halve_by_mean(bgr: &(impl MatTraitConst + core::ToInputArray), half: &mut Mat) -> CvResult {
+    let size = Size::new((bgr.cols() + 1) / 2, (bgr.rows() + 1) / 2);
+    imgproc::resize(bgr, half, size, 0.0, 0.0, imgproc::INTER_AREA).stage("saliency: level 1")
+}
+
 impl Buffers {
     fn saliency_map(
         &mut self,
         bgr: &(impl MatTraitConst + core::ToInputArray),
     ) -> Result<Plane, VisionError> {
-        imgproc::pyr_down(bgr, &mut self.half, Size::default(), core::BORDER_DEFAULT)
-            .stage("saliency: pyrDown")?;
+        halve_by_mean(bgr, &mut self.half)?;
         imgproc::pyr_down(&self.half, &mut self.quarter, Size::default(), core::BORDER_DEFAULT)
             .stage("saliency: pyrDown")?;
         self.level2_channels()?;

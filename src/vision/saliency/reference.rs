@@ -27,6 +27,28 @@ pub(super) fn reflect(i: isize, n: usize) -> usize {
     i as usize
 }
 
+/// Level 1 of an 8-bit BGR frame of even size: each 2x2 block's mean,
+/// rounded half up, per channel.
+pub(super) fn half_by_2x2_mean(bgr: &Mat, half: &mut Mat) {
+    let (w, h) = (bgr.cols() as usize, bgr.rows() as usize);
+    assert!(w % 2 == 0 && h % 2 == 0, "the plain pass takes even sizes");
+    let src = bgr.data_bytes().unwrap();
+    let (hw, hh) = (w / 2, h / 2);
+    let mut out = vec![0u8; hw * hh * 3];
+    for y in 0..hh {
+        for x in 0..hw {
+            for c in 0..3 {
+                let at = |yy: usize, xx: usize| u32::from(src[3 * (yy * w + xx) + c]);
+                let sum =
+                    at(2 * y, 2 * x) + at(2 * y, 2 * x + 1) + at(2 * y + 1, 2 * x) + at(2 * y + 1, 2 * x + 1);
+                out[3 * (y * hw + x) + c] = ((sum + 2) / 4) as u8;
+            }
+        }
+    }
+    let m = Mat::new_rows_cols_with_data(hh as i32, (hw * 3) as i32, &out).unwrap();
+    *half = m.reshape(3, hh as i32).unwrap().try_clone().unwrap();
+}
+
 /// One Gaussian pyramid step: [1 4 6 4 1]/16 both ways, every second pixel.
 pub(super) fn pyr_down(src: &Plane) -> Plane {
     const K: [f32; 5] = [1.0 / 16.0, 4.0 / 16.0, 6.0 / 16.0, 4.0 / 16.0, 1.0 / 16.0];
@@ -183,7 +205,7 @@ fn add_into(acc: &mut Plane, m: &Plane) {
 /// S at level 4 for a BGR8 frame of at least 64x64.
 pub(super) fn saliency_map(bgr: &Mat) -> Plane {
     let (mut half, mut quarter) = (Mat::default(), Mat::default());
-    imgproc::pyr_down(bgr, &mut half, Size::default(), core::BORDER_DEFAULT).unwrap();
+    half_by_2x2_mean(bgr, &mut half);
     imgproc::pyr_down(&half, &mut quarter, Size::default(), core::BORDER_DEFAULT).unwrap();
     let (w, h) = (quarter.cols() as usize, quarter.rows() as usize);
     let px = quarter.data_bytes().unwrap();
