@@ -787,7 +787,18 @@ mod tests {
 
     #[test]
     fn red_dot_on_grey_wins() {
-        let (w, h) = (320usize, 240usize);
+        red_dot_on_grey_wins_at(320, 240);
+    }
+
+    /// A frame of odd width and height: level 1 is then not a plain halving
+    /// (`halve_by_mean` still gives `pyrDown`'s size), and the dot must win
+    /// all the same.
+    #[test]
+    fn red_dot_on_grey_wins_on_an_odd_sized_frame() {
+        red_dot_on_grey_wins_at(321, 241);
+    }
+
+    fn red_dot_on_grey_wins_at(w: usize, h: usize) {
         let mut img = vec![128u8; w * h * 3];
         let (dx, dy) = (215usize, 70usize);
         for y in dy - 3..=dy + 3 {
