@@ -306,3 +306,46 @@ fn every_random_mixture_gives_a_pose_or_lost_never_an_error() {
         );
     }
 }
+
+#[test]
+fn a_first_lock_kept_from_the_saliency_region_is_reported_as_that_search() {
+    // The boom over the receptacle near contact hides two LEDs, and the
+    // beacon and the glint are in view: the saliency region's search
+    // matches five of the seven, so the whole frame is searched too, and
+    // the region's lock, not outranked, is kept. The telemetry and the
+    // debug images must then describe the region's search, not the whole
+    // frame's that ran last. (Measured: seeds 1 and 2 keep the region's
+    // lock on their first frame; before, the measurement said `full_frame`
+    // and counted, and the view drew, the whole frame's blobs.)
+    use aar_hil::synthetic::appearance::Appearance;
+    use aar_hil::synthetic::camera::Scene;
+    let model = scorecard::camera_model();
+    let scene = Scene {
+        appearance: Appearance { boom_occlusion: true, ..Appearance::default() },
+        ..Scene::with_distractors()
+    };
+    let poses = approach_poses(2, 13.5, 13.3);
+    for seed in [1, 2] {
+        let cam = SyntheticCamera::new(&model, scene.clone(), poses.clone(), Duration::from_millis(33), seed)
+            .unwrap();
+        let prior = scorecard::rough_prior(&poses[0], seed);
+        let mut p =
+            Pipeline::new(&VisionConfig::default(), &model, MarkerLayout::default(), Some(prior)).unwrap();
+        p.set_keep_debug(true);
+        let m = p.process(&cam.render(0, &poses[0]).unwrap()).unwrap();
+        let dv = p.debug_view();
+        let roi = m.roi.expect("a saliency region");
+        assert!(roi != Rect::new(0, 0, 700, 540), "seed {seed}: the region is the whole frame");
+        assert_eq!(m.acquire_matched, 5, "seed {seed}: not a partial lock");
+        assert!(!m.full_frame, "seed {seed}: reported as the whole frame's search");
+        assert_eq!(dv.region, roi, "seed {seed}: the view shows another search");
+        assert_eq!(m.blobs, dv.blobs.len());
+        for b in &dv.blobs {
+            let c = b.centroid_px;
+            assert!(
+                roi.contains(opencv::core::Point::new(c.x as i32, c.y as i32)),
+                "seed {seed}: a blob at {c} outside the region {roi:?}"
+            );
+        }
+    }
+}

@@ -45,12 +45,13 @@ pub struct Measurement {
     pub rms_px: f64,
     /// Covariance of (δω rad, δt m) from GLSDC, when tracking.
     pub covariance: Option<Matrix6<f64>>,
-    /// LED candidates found.
+    /// LED candidates found by the search whose pose (or, with none, whose
+    /// attempt: the last) this is.
     pub blobs: usize,
     /// The saliency ROI (`None`: flat map, saliency off, or not computed:
     /// a frame tracked in the predicted window needs no map).
     pub roi: Option<Rect>,
-    /// Whether the whole frame was searched.
+    /// Whether that search was of the whole frame.
     pub full_frame: bool,
     /// GLSDC iterations of this frame's pose.
     pub iterations: usize,

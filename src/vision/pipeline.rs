@@ -471,11 +471,24 @@ impl Pipeline {
             if result.0.is_some() && !partial {
                 continue;
             }
+            // The telemetry and the debug images describe the search whose
+            // pose is kept: the earlier search's mask is taken before the
+            // next one overwrites it.
+            let earlier = match (&result.0, self.keep_debug) {
+                (Some(_), true) => Some(match self.kept_search.take() {
+                    Some(kept) => kept,
+                    None => self.last_search()?,
+                }),
+                _ => None,
+            };
             searched.push(next);
-            region = next;
-            let (solved, blobs) = self.detect_and_solve(&view, region, &prior, mode, Square::Gap)?;
-            let better = solved.as_ref().is_some_and(|s| s.outranks(result.0.as_ref()));
-            result = (if better { solved } else { result.0 }, blobs);
+            let (solved, blobs) = self.detect_and_solve(&view, next, &prior, mode, Square::Gap)?;
+            if result.0.is_none() || solved.as_ref().is_some_and(|s| s.outranks(result.0.as_ref())) {
+                result = (solved, blobs);
+                region = next;
+            } else {
+                self.kept_search = earlier;
+            }
         }
         let (solved, blobs) = result;
         let report = std::mem::take(&mut self.report);
