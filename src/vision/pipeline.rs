@@ -475,10 +475,7 @@ impl Pipeline {
             // pose is kept: the earlier search's mask is taken before the
             // next one overwrites it.
             let earlier = match (&result.0, self.keep_debug) {
-                (Some(_), true) => Some(match self.kept_search.take() {
-                    Some(kept) => kept,
-                    None => self.last_search()?,
-                }),
+                (Some(_), true) => Some(self.shown_search()?),
                 _ => None,
             };
             searched.push(next);
@@ -494,10 +491,7 @@ impl Pipeline {
         let report = std::mem::take(&mut self.report);
 
         if self.keep_debug {
-            let (mask, chroma) = match self.kept_search.take() {
-                Some(kept) => kept,
-                None => self.last_search()?,
-            };
+            let (mask, chroma) = self.shown_search()?;
             self.debug = DebugView {
                 saliency: saliency_map,
                 roi,
@@ -672,6 +666,16 @@ impl Pipeline {
     /// images.
     fn last_search(&self) -> Result<(Mat, ChromaStats), VisionError> {
         Ok((self.leds.closed_mask().try_clone().stage("debug: mask")?, self.leds.chroma_stats()))
+    }
+
+    /// The mask and thresholds of the search whose blobs are kept so far,
+    /// for the debug images: the one set aside in `kept_search`, else the
+    /// detector's last.
+    fn shown_search(&mut self) -> Result<(Mat, ChromaStats), VisionError> {
+        match self.kept_search.take() {
+            Some(kept) => Ok(kept),
+            None => self.last_search(),
+        }
     }
 
     /// The pose from `blobs` in `mode`, from `prior`.
