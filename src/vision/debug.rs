@@ -12,7 +12,8 @@
 //! red dominance and its spread, the top-hat's square, the pixel threshold
 //! and the contrast a blob needed (`docs/vision.md`); the searched region
 //! is outlined in cyan. The mask, the numbers and the circles are of one
-//! search: the one whose blobs the frame kept.
+//! search: the one whose blobs the frame kept. With the boom's position
+//! told (`vision::occluder`), its silhouette is outlined in white.
 
 use std::path::Path;
 
@@ -23,6 +24,7 @@ use opencv::prelude::*;
 
 use super::config::DetectorMode;
 use super::leds::CentroidSource;
+use super::occluder::Silhouette;
 use super::pipeline::DebugView;
 use super::{CvContext, VisionError};
 use crate::camera::Frame;
@@ -38,6 +40,29 @@ fn source_colour(source: CentroidSource) -> Scalar {
         CentroidSource::ChromaDistrusted => Scalar::new(0.0, 165.0, 255.0, 0.0),
         CentroidSource::FaintLuminance => Scalar::new(255.0, 0.0, 255.0, 0.0),
     }
+}
+
+/// What the white outline is, on the overlay itself.
+const SILHOUETTE_LEGEND: &str =
+    "white outline: the boom as the tanker knows it; blobs touching it are trusted less";
+
+/// The outline of an occluder's silhouette: each side of its axis, at the
+/// radius there, in white.
+fn draw_silhouette(img: &mut Mat, s: &Silhouette) -> Result<(), VisionError> {
+    let white = Scalar::all(255.0);
+    for run in &s.runs {
+        for pair in run.windows(2) {
+            let ((a, ra), (b, rb)) = (pair[0], pair[1]);
+            let Some(along) = (b - a).try_normalize(1e-9) else { continue };
+            let normal = nalgebra::Vector2::new(-along.y, along.x);
+            for side in [-1.0, 1.0] {
+                let (p, q) = (a + normal * (side * ra), b + normal * (side * rb));
+                let at = |v: nalgebra::Point2<f64>| Point::new(v.x.round() as i32, v.y.round() as i32);
+                imgproc::line(img, at(p), at(q), white, 1, imgproc::LINE_AA, 0).stage("debug: overlay")?;
+            }
+        }
+    }
+    Ok(())
 }
 
 fn write(path: &Path, img: &Mat) -> Result<(), VisionError> {
@@ -75,6 +100,9 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     }
     let cyan = Scalar::new(255.0, 255.0, 0.0, 0.0);
     imgproc::rectangle(&mut overlay, view.region, cyan, 1, imgproc::LINE_8, 0).stage("debug: overlay")?;
+    for s in &view.silhouettes {
+        draw_silhouette(&mut overlay, s)?;
+    }
     let c = &view.chroma;
     let text = match view.detector {
         DetectorMode::Chroma => format!(
@@ -100,6 +128,9 @@ pub fn write_debug(dir: &Path, frame: &Frame, view: &DebugView) -> Result<(), Vi
     }
     if view.detector == DetectorMode::Chroma {
         lines.push(CIRCLES_LEGEND.to_string());
+    }
+    if !view.silhouettes.is_empty() {
+        lines.push(SILHOUETTE_LEGEND.to_string());
     }
     for (row, line) in lines.iter().enumerate() {
         for (colour, thickness) in [(Scalar::all(0.0), 3), (Scalar::all(255.0), 1)] {
@@ -157,6 +188,30 @@ mod tests {
             signal: 100.0,
             source,
         }
+    }
+
+    /// A silhouette the pipeline was told of is outlined in white, each
+    /// side of its axis at its radius.
+    #[test]
+    fn the_overlay_outlines_the_boom_the_pipeline_was_told_of() {
+        // Below the overlay's lines of text.
+        let (w, h) = (200u32, 200u32);
+        let frame = Frame::new(0, w, h, PixelFormat::Bgr8, vec![40u8; (w * h * 3) as usize], 0).unwrap();
+        let axis = vec![(Point2::new(20.0, 150.0), 10.0), (Point2::new(180.0, 150.0), 10.0)];
+        let view = DebugView {
+            region: Rect::new(0, 0, w as i32, h as i32),
+            silhouettes: vec![Silhouette { runs: vec![axis] }],
+            ..DebugView::default()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        write_debug(dir.path(), &frame, &view).unwrap();
+        let path = dir.path().join(format!("{:06}_overlay.png", frame.seq));
+        let img = imgcodecs::imread(path.to_string_lossy().as_ref(), imgcodecs::IMREAD_COLOR).unwrap();
+        let at = |y: i32| img.at_2d::<core::Vec3b>(y, 100).unwrap().0;
+        for y in [140, 160] {
+            assert!(at(y).iter().all(|&c| c > 200), "row {y}: {:?}", at(y));
+        }
+        assert_eq!(at(150), [40, 40, 40], "inside the outline the frame is untouched");
     }
 
     /// The overlay draws each blob's circle in the colour of how its

@@ -65,6 +65,10 @@ pub struct Measurement {
     /// `[vision] lock_confirm_frames`; 0 otherwise. `acquire_matched` and
     /// `acquire_rms_px` are then the candidate's.
     pub confirming: u32,
+    /// Blobs trusted less because they touch the silhouette of something the
+    /// pipeline was told hides LEDs (the boom, `vision::occluder`), in the
+    /// search whose pose this is.
+    pub occluded: usize,
     /// The marker points the pose used: each one's model point and its
     /// detected, undistorted pixel (what eq. 43's detection error compares
     /// with the true projection). Empty when held or lost.
@@ -92,6 +96,7 @@ impl Measurement {
             acquire_matched: 0,
             acquire_rms_px: None,
             confirming: 0,
+            occluded: 0,
             marker_points: Vec::new(),
             hold_reason: None,
         }

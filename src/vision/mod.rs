@@ -44,6 +44,7 @@ pub mod leds;
 pub mod markers;
 pub mod matching;
 pub mod measurement;
+pub mod occluder;
 pub mod pipeline;
 pub mod pose;
 mod region_planes;

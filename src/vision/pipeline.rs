@@ -48,6 +48,8 @@
 //! at a bright luminance spot, `vision::faint_leds`), and solved again with
 //! both tiers' blobs; the better pose is kept.
 
+use std::borrow::Cow;
+
 use nalgebra::{Isometry3, Matrix2, Matrix6, Point2, Point3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Rect};
 use opencv::prelude::*;
@@ -59,6 +61,7 @@ use super::config::{DetectorMode, LuminanceCentroid};
 use super::leds::{BgrView, Blob, ChromaStats, LedDetector, smallest_gap_px};
 use super::matching::match_gated;
 use super::measurement::{MarkerPoint, Measurement, TrackStatus};
+use super::occluder::{Occluder, Silhouette};
 use super::pose::from_rodrigues;
 use super::pose::glsdc::{self, GlsdcSettings};
 use super::pose::lhm::{self, LhmSettings};
@@ -99,6 +102,15 @@ const LEFT_OUT_GATE_MIN_PX: f64 = 0.5;
 /// RMS went from 70.7 to 85.4 mm.
 const LEFT_OUT_SIGMA_FLOOR_PX: f64 = 0.29;
 
+/// The σ of a blob that touches an occluder's silhouette, per px of its
+/// extent (its radius): a disc cut in half by a straight edge moves its
+/// centroid 4r/3π = 0.42 r, a sliver left in view nearly r. Of 0.25,
+/// 0.35, 0.5 and 0.7 measured on the corpus's boom conditions, 0.5 gave
+/// the smallest range RMS on "all at once" with the boom known exactly
+/// (85.0 mm, the others 93.5-120.3 mm) and 0.7 with it 5 cm off (106.3
+/// mm against 112.5; `docs/vision.md`, "The boom's shadow").
+const CUT_SIGMA_PER_EXTENT: f64 = 0.5;
+
 /// What the last frame looked like inside, for `--debug-dir`.
 #[derive(Debug, Clone, Default)]
 pub struct DebugView {
@@ -116,6 +128,8 @@ pub struct DebugView {
     /// Whether the chroma and luminance centroids were averaged (a
     /// JPEG-coded frame, `[vision] luminance_centroid`).
     pub averaged: bool,
+    /// Where the occluders the pipeline was told of hide LEDs.
+    pub silhouettes: Vec<Silhouette>,
 }
 
 #[derive(Debug, Clone)]
@@ -234,6 +248,8 @@ struct Solved {
     covariance: Matrix6<f64>,
     iterations: usize,
     points: Vec<MarkerPoint>,
+    /// Blobs trusted less as touching an occluder's silhouette.
+    occluded: usize,
 }
 
 impl Solved {
@@ -277,6 +293,10 @@ pub struct Pipeline {
     /// Whether the last frame's centroids were averaged by the `auto`
     /// choice, to log its changes.
     averaging: bool,
+    /// What the caller says hides LEDs (the boom), in the measuring
+    /// camera's frame, and this frame's silhouettes of it.
+    occluders: Vec<Occluder>,
+    silhouettes: Vec<Silhouette>,
 }
 
 /// The view the LEDs of `region` are measured in: with a lens's lateral
@@ -350,6 +370,8 @@ impl Pipeline {
             grid: BlockGridWatch::default(),
             colour,
             averaging: false,
+            occluders: Vec::new(),
+            silhouettes: Vec::new(),
             cfg: cfg.clone(),
             chain,
             layout,
@@ -364,6 +386,15 @@ impl Pipeline {
             report: AcquireReport::default(),
             rejected: std::cell::Cell::new(AcquireReport::default()),
         })
+    }
+
+    /// What hides LEDs from the next frames on, in the measuring camera's
+    /// frame (the boom, from the tanker's kinematics); empty: nothing. A
+    /// blob that touches an occluder's silhouette is trusted less in the
+    /// pose (`vision::occluder`).
+    pub fn set_occluders(&mut self, occluders: &[Occluder]) {
+        self.occluders.clear();
+        self.occluders.extend_from_slice(occluders);
     }
 
     /// Keep the inner images of each frame for [`Pipeline::debug_view`].
@@ -436,6 +467,7 @@ impl Pipeline {
     ) -> Result<Measurement, VisionError> {
         let (w, h) = (frame.width as usize, frame.height as usize);
         let view = BgrView { data: &frame.data, width: w, height: h };
+        self.silhouettes = self.occluders.iter().filter_map(|o| o.silhouette(&self.chain)).collect();
         // The regions searched below may hold one another; the detector
         // measures a region's pixels once per frame.
         self.leds.new_frame();
@@ -552,6 +584,7 @@ impl Pipeline {
                 averaged: self.leds.averages_luminance(),
                 detector: self.leds.mode(),
                 chroma,
+                silhouettes: self.silhouettes.clone(),
             };
         }
 
@@ -613,6 +646,7 @@ impl Pipeline {
                     rms_px: s.rms_px,
                     covariance: Some(s.covariance),
                     iterations: s.iterations,
+                    occluded: s.occluded,
                     marker_points: s.points,
                     ..base
                 }
@@ -721,6 +755,39 @@ impl Pipeline {
 
     /// The pose from `blobs` in `mode`, from `prior`.
     fn solve(&mut self, blobs: &[Blob], prior: &Isometry3<f64>, mode: SolveMode) -> Option<Solved> {
+        let (blobs, occluded) = self.clear_of_occluders(blobs);
+        self.solve_from(&blobs, prior, mode).map(|s| Solved { occluded, ..s })
+    }
+
+    /// `blobs` with those that touch an occluder's silhouette trusted less,
+    /// and how many they are. Such a blob may be an LED the boom cuts, its
+    /// centroid that of the part left in view: its σ is raised to
+    /// [`CUT_SIGMA_PER_EXTENT`] of its extent (half its bounding box's
+    /// longer side). Not dropped: near contact the boom hides one or two
+    /// LEDs outright, and the pose of the four or five left trades range
+    /// for tilt (on the corpus's "all at once" the blobs dropped gave
+    /// 95.7 mm of range RMS, trusted less 85.0 mm; `docs/vision.md`, "The
+    /// boom's shadow").
+    fn clear_of_occluders<'b>(&self, blobs: &'b [Blob]) -> (Cow<'b, [Blob]>, usize) {
+        let extent_px = |b: &Blob| 0.5 * f64::from(b.bbox.width.max(b.bbox.height));
+        let touched = |b: &Blob| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b)));
+        let occluded = blobs.iter().filter(|b| touched(b)).count();
+        if occluded == 0 {
+            return (Cow::Borrowed(blobs), 0);
+        }
+        let distrusted = blobs
+            .iter()
+            .map(|b| {
+                let sigma_px =
+                    if touched(b) { b.sigma_px.max(CUT_SIGMA_PER_EXTENT * extent_px(b)) } else { b.sigma_px };
+                Blob { sigma_px, ..b.clone() }
+            })
+            .collect();
+        (Cow::Owned(distrusted), occluded)
+    }
+
+    /// [`Self::solve`] from every blob of `blobs`.
+    fn solve_from(&mut self, blobs: &[Blob], prior: &Isometry3<f64>, mode: SolveMode) -> Option<Solved> {
         let points: Vec<Point2<f64>> =
             blobs.iter().map(|b| self.chain.ideal_from_raw(b.centroid_px)).collect();
         let weights: Vec<f64> = blobs
@@ -849,6 +916,7 @@ impl Pipeline {
                                 ideal_px: points[b],
                             })
                             .collect(),
+                        occluded: 0,
                     });
                 }
             }

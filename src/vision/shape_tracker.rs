@@ -302,6 +302,7 @@ impl ShapeTracker {
             acquire_matched: 0,
             acquire_rms_px: None,
             confirming: 0,
+            occluded: 0,
             marker_points,
             hold_reason: None,
         };
