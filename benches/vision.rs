@@ -41,6 +41,10 @@
 //!   tracking and the search above with `[vision] lateral_colour` set
 //!   (Imatest's "serious" lens), whose frames' red and blue planes are
 //!   resampled onto the green one first.
+//! - `pipeline/tracking/chroma_boom_told`: that tracking with the boom
+//!   told to the pipeline (`Pipeline::set_occluders`) reaching over the
+//!   receptacle: its silhouette projected each frame, the LEDs it touches
+//!   trusted less.
 //! - `block_grid`: the JPEG block-grid statistic of one frame, which the
 //!   default `[vision] luminance_centroid = "auto"` takes on a stream's
 //!   first frame and every 32nd after.
@@ -59,10 +63,11 @@ use aar_hil::synthetic::appearance::{Appearance, LedProfile};
 use aar_hil::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
 use aar_hil::vision::leds::{BgrView, LedDetector};
+use aar_hil::vision::occluder::Occluder;
 use aar_hil::vision::saliency::Saliency;
 use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 use criterion::{Criterion, criterion_group, criterion_main};
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Point3};
 use opencv::core::{Mat, Rect};
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -112,7 +117,7 @@ fn bench(c: &mut Criterion) {
             let view = BgrView { data: &frame.data, width: 700, height: 540 };
             b.iter(|| black_box(d.detect(&view, Rect::new(0, 0, 700, 540)).expect("detect")));
         });
-        bench_tracking(c, &format!("pipeline/tracking/{m}"), &cfg, &seq, None);
+        bench_tracking(c, &format!("pipeline/tracking/{m}"), &cfg, &seq, None, &[]);
         c.bench_function(&format!("pipeline/acquisition/{m}"), |b| {
             b.iter_with_setup(
                 || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
@@ -136,7 +141,16 @@ fn bench(c: &mut Criterion) {
     // A lens with lateral colour told to the pipeline: every frame's red
     // and blue planes are resampled before anything else.
     let lateral = VisionConfig { lateral_colour: [1.00075, 0.99925], ..VisionConfig::default() };
-    bench_tracking(c, "pipeline/tracking/chroma_lateral_colour", &lateral, &seq, None);
+    bench_tracking(c, "pipeline/tracking/chroma_lateral_colour", &lateral, &seq, None, &[]);
+    // The boom told to the pipeline, reaching over the receptacle: each
+    // frame projects its silhouette and trusts the LEDs it touches less.
+    let rcv = cam.truth(0).expect("pose");
+    let boom = Occluder {
+        a_cam: Point3::new(0.0, -3.0, 0.6),
+        b_cam: rcv * Point3::new(0.3, 0.9, 0.15),
+        radius_m: aar_hil::synthetic::camera::BOOM_RADIUS_M,
+    };
+    bench_tracking(c, "pipeline/tracking/chroma_boom_told", &cfg, &seq, None, &[boom]);
     c.bench_function("pipeline/searching/chroma_lateral_colour_receiver_out_of_view", |b| {
         let mut p = Pipeline::new(&lateral, &model(), MarkerLayout::default(), None).expect("pipeline");
         b.iter(|| black_box(p.process(&out_of_view).expect("process")));
@@ -148,7 +162,7 @@ fn bench(c: &mut Criterion) {
         ..Scene::with_distractors()
     };
     let (_, seq_jpeg) = frames(jpeg.clone(), 30, 20.7, 19.25, 3);
-    bench_tracking(c, "pipeline/tracking/chroma_jpeg85", &cfg, &seq_jpeg, None);
+    bench_tracking(c, "pipeline/tracking/chroma_jpeg85", &cfg, &seq_jpeg, None, &[]);
     c.bench_function("pipeline/acquisition/chroma_jpeg85", |b| {
         b.iter_with_setup(
             || Pipeline::new(&cfg, &model(), MarkerLayout::default(), None).expect("pipeline"),
@@ -174,20 +188,20 @@ fn bench(c: &mut Criterion) {
         );
     });
     let first_far = cam_far.truth(0).expect("pose");
-    bench_tracking(c, "pipeline/tracking/chroma_jpeg75_far", &cfg, &seq_far, Some(first_far));
+    bench_tracking(c, "pipeline/tracking/chroma_jpeg75_far", &cfg, &seq_far, Some(first_far), &[]);
     // Near the tanker the LEDs cover five times the pixels the fits read.
     // The default first guess is for the far end of the approach: start
     // from the first frame's pose (this times tracking, not acquisition).
     let (cam_near, seq_near) = frames(jpeg, 30, 10.0, 9.0, 3);
     let first = cam_near.truth(0).expect("pose");
-    bench_tracking(c, "pipeline/tracking/chroma_jpeg85_at_9m", &cfg, &seq_near, Some(first));
+    bench_tracking(c, "pipeline/tracking/chroma_jpeg85_at_9m", &cfg, &seq_near, Some(first), &[]);
     // Over-exposed LEDs whose red halos are wider than the top-hat's square
     // assumes (random mixture 2.1 at 17.5-16.5 m): the first search of the
     // window round them finds too few and each frame searches the window
     // again with a wider square.
     let (cam_bright, seq_bright) = frames(mixtures::mixture(2, 1).scene, 30, 17.5, 16.5, 3);
     let first_bright = cam_bright.truth(0).expect("pose");
-    bench_tracking(c, "pipeline/tracking/chroma_overexposed_17m", &cfg, &seq_bright, Some(first_bright));
+    bench_tracking(c, "pipeline/tracking/chroma_overexposed_17m", &cfg, &seq_bright, Some(first_bright), &[]);
     measurement_model();
 }
 
@@ -199,9 +213,11 @@ fn bench_tracking(
     cfg: &VisionConfig,
     seq: &[Frame],
     initial: Option<Isometry3<f64>>,
+    occluders: &[Occluder],
 ) {
     c.bench_function(name, |b| {
         let mut p = Pipeline::new(cfg, &model(), MarkerLayout::default(), initial).expect("pipeline");
+        p.set_occluders(occluders);
         let order: Vec<usize> = (0..seq.len()).chain((0..seq.len()).rev()).collect();
         // A first lock is confirmed over the next frames
         // (`[vision] lock_confirm_frames`): lock before timing, so every

@@ -33,7 +33,7 @@
 use std::time::Instant;
 
 use aar_hil::emulator::scene::StandOff;
-use aar_hil::report::scorecard::{self, TABLE_HEADER};
+use aar_hil::report::scorecard::{self, BoomTold, TABLE_HEADER};
 use aar_hil::report::{filmed_panel, led_centroids, mixtures};
 use aar_hil::synthetic::appearance::{Appearance, LedProfile};
 use aar_hil::synthetic::camera::Scene;
@@ -103,6 +103,7 @@ fn main() {
     );
 
     print_lateral_colour(frames, &seeds, only.as_deref());
+    print_boom_told(frames, &seeds, only.as_deref());
 
     let t1 = Instant::now();
     println!("\nFlightGear's LEDs with and without antialiasing (chroma; thirds from fresh guesses)");
@@ -183,6 +184,35 @@ fn print_lateral_colour(frames: usize, seeds: &[u64], only: Option<&str>) {
         let cfg = VisionConfig::default();
         for (label, cfg) in [("corrected", c.calibrated(&cfg)), ("not corrected", cfg)] {
             let s = scorecard::score_with(&c, &cfg, frames, seeds, (31.0, 9.0)).expect("scorecard run");
+            println!("{}", s.row(&format!("{}, {label}", c.name), "chroma"));
+        }
+    }
+    println!("({:.0} s)", t.elapsed().as_secs_f64());
+}
+
+/// The conditions and mixtures whose boom reaches over the receptacle,
+/// the pipeline told of the boom by the tanker's kinematics (exactly, and
+/// 5 and 10 cm off) and not.
+fn print_boom_told(frames: usize, seeds: &[u64], only: Option<&str>) {
+    if only.is_some_and(|o| !"boom told".contains(o)) {
+        return;
+    }
+    let t = Instant::now();
+    println!("\nThe boom over the receptacle, the pipeline told where it is (chroma)");
+    println!("{TABLE_HEADER}");
+    let over = |c: &scorecard::Condition| c.scene.appearance.boom_occlusion;
+    let conditions = scorecard::conditions().into_iter().filter(over);
+    let mixed = [1, 2].into_iter().flat_map(|stream| mixtures::mixtures(stream, 12)).filter(over);
+    let cfg = VisionConfig::default();
+    for c in conditions.chain(mixed) {
+        for (label, told) in [
+            ("not told", BoomTold::Nothing),
+            ("told", BoomTold::Kinematics { error_m: 0.0 }),
+            ("told 5 cm off", BoomTold::Kinematics { error_m: 0.05 }),
+            ("told 10 cm off", BoomTold::Kinematics { error_m: 0.10 }),
+        ] {
+            let s = scorecard::score_told(&c, &c.calibrated(&cfg), frames, seeds, (31.0, 9.0), told)
+                .expect("scorecard run");
             println!("{}", s.row(&format!("{}, {label}", c.name), "chroma"));
         }
     }

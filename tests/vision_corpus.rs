@@ -20,11 +20,11 @@
 use std::time::Duration;
 
 use aar_hil::report::mixtures;
-use aar_hil::report::scorecard::{self, Condition, Score};
+use aar_hil::report::scorecard::{self, BoomTold, Condition, Score};
 use aar_hil::synthetic::camera::{SyntheticCamera, approach_poses};
 use aar_hil::vision::config::DetectorMode;
 use aar_hil::vision::leds::{BgrView, Blob, CentroidSource, LedDetector, smallest_gap_px};
-use aar_hil::vision::{MarkerLayout, Pipeline, VisionConfig};
+use aar_hil::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig};
 use nalgebra::Point2;
 use opencv::core::Rect;
 use opencv::prelude::*;
@@ -158,6 +158,58 @@ fn hot_pixels_on_a_bayer_sensor() {
 fn boom_hiding_leds_near_contact() {
     let name = "boom over receptacle";
     assert_bounds(name, &chroma(name, 4));
+}
+
+/// Near contact, told where the boom is (as the tanker's kinematics say),
+/// the pipeline trusts the LEDs the nozzle cuts less and reads the range
+/// better than from the pictures alone; told it 5 cm off, no worse.
+#[test]
+fn a_boom_the_tanker_knows_of_cuts_fewer_centroids_into_the_pose() {
+    let c = condition("all at once");
+    let (n, seed) = (40, 1);
+    let poses = approach_poses(n, 16.0, 9.0);
+    let cam =
+        SyntheticCamera::new(&c.camera, c.scene.clone(), poses.clone(), Duration::from_millis(33), seed)
+            .unwrap();
+    let frames: Vec<_> = poses.iter().enumerate().map(|(i, p)| cam.render(i as u64, p).unwrap()).collect();
+    let cfg = c.calibrated(&VisionConfig::default());
+    let run = |told: BoomTold| {
+        let mut pipe = Pipeline::new(
+            &cfg,
+            &c.camera,
+            MarkerLayout::default(),
+            Some(scorecard::rough_prior(&poses[0], seed)),
+        )
+        .unwrap();
+        let (mut sq, mut tracked, mut occluded_frames) = (0.0, 0usize, 0usize);
+        for (frame, p) in frames.iter().zip(&poses) {
+            let boom: Vec<_> = told.occluder(cam.boom(p), seed).into_iter().collect();
+            pipe.set_occluders(&boom);
+            let m = pipe.process(frame).unwrap();
+            occluded_frames += usize::from(m.occluded > 0);
+            if let (TrackStatus::Tracking, Some(q)) = (m.status, m.cam_from_rcv) {
+                let e = q.translation.vector.z - p.translation.vector.z;
+                sq += e * e;
+                tracked += 1;
+            }
+        }
+        assert!(tracked >= n - 6, "{told:?}: {tracked} of {n} frames tracked");
+        ((sq / tracked as f64).sqrt(), occluded_frames)
+    };
+    let (not_told, none) = run(BoomTold::Nothing);
+    let (told, occluded) = run(BoomTold::Kinematics { error_m: 0.0 });
+    let (off, _) = run(BoomTold::Kinematics { error_m: 0.05 });
+    eprintln!(
+        "range RMS 16-9 m: not told {:.1} mm, told {:.1} mm ({occluded} frames with blobs on the boom), \
+         told 5 cm off {:.1} mm",
+        1e3 * not_told,
+        1e3 * told,
+        1e3 * off
+    );
+    assert_eq!(none, 0, "nothing told, nothing occluded");
+    assert!(occluded >= n / 4, "{occluded} frames with blobs on the boom");
+    assert!(told < 0.7 * not_told, "told {told} m against {not_told} m");
+    assert!(off < not_told, "5 cm off {off} m against {not_told} m");
 }
 
 #[test]

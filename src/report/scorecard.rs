@@ -15,8 +15,9 @@ use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
 use crate::calibration::CameraModel;
 use crate::camera::{CameraError, Frame};
 use crate::synthetic::appearance::{Appearance, Background, LedProfile};
-use crate::synthetic::camera::{Scene, SyntheticCamera, approach_poses};
+use crate::synthetic::camera::{DrawnBoom, Scene, SyntheticCamera, approach_poses};
 use crate::vision::camera_chain::CameraChain;
+use crate::vision::occluder::Occluder;
 use crate::vision::{MarkerLayout, Pipeline, TrackStatus, VisionConfig, VisionError};
 
 /// One imaging condition of the corpus: what the camera sees and the
@@ -299,12 +300,13 @@ impl Tally {
         cfg: &VisionConfig,
         chain: &CameraChain,
         prior: Isometry3<f64>,
-        frames: impl Iterator<Item = Result<(Frame, Isometry3<f64>), CameraError>>,
+        frames: impl Iterator<Item = Result<Scored, CameraError>>,
     ) -> Result<(), ScorecardError> {
         let mut pipe = Pipeline::with_chain(cfg, chain.clone(), MarkerLayout::default(), Some(prior))?;
         let mut locked = None;
         for (i, item) in frames.enumerate() {
-            let (frame, truth) = item?;
+            let Scored { frame, truth, boom } = item?;
+            pipe.set_occluders(boom.as_slice());
             let m = pipe.process(&frame)?;
             self.frames += 1;
             self.blobs += m.blobs;
@@ -343,6 +345,44 @@ impl Tally {
             first_lock: if self.never { None } else { self.first_lock },
             mean_blobs: self.blobs as f64 / self.frames.max(1) as f64,
         }
+    }
+}
+
+/// One frame to score: the frame, the true pose, and the boom as the
+/// pipeline is told of it.
+struct Scored {
+    frame: Frame,
+    truth: Isometry3<f64>,
+    boom: Option<Occluder>,
+}
+
+/// What the pipeline is told of the boom while an approach is scored.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum BoomTold {
+    /// Nothing: the pipeline finds out from the pictures (a replay of
+    /// footage without the boom's state).
+    #[default]
+    Nothing,
+    /// The boom's axis as the tanker's kinematics give it, `error_m` off
+    /// the drawn one (both ends, the same way, a direction across the line
+    /// of sight that each seed draws) and grown by `error_m` for it.
+    Kinematics { error_m: f64 },
+}
+
+impl BoomTold {
+    /// The occluder the pipeline is told of, for the boom `drawn` in the
+    /// approach of `seed`.
+    #[must_use]
+    pub fn occluder(self, drawn: Option<DrawnBoom>, seed: u64) -> Option<Occluder> {
+        let BoomTold::Kinematics { error_m } = self else { return None };
+        let drawn = drawn?;
+        let theta = (seed as f64 * 2.399_963).rem_euclid(std::f64::consts::TAU);
+        let off = Vector3::new(theta.cos(), theta.sin(), 0.0) * error_m;
+        Some(Occluder {
+            a_cam: drawn.pivot_cam + off,
+            b_cam: drawn.nozzle_cam + off,
+            radius_m: drawn.radius_m + error_m,
+        })
     }
 }
 
@@ -387,6 +427,18 @@ pub fn score_with(
     seeds: &[u64],
     range_m: (f64, f64),
 ) -> Result<Score, ScorecardError> {
+    score_told(condition, cfg, frames, seeds, range_m, BoomTold::Nothing)
+}
+
+/// [`score_with`], the pipeline told `boom` of the boom each frame.
+pub fn score_told(
+    condition: &Condition,
+    cfg: &VisionConfig,
+    frames: usize,
+    seeds: &[u64],
+    range_m: (f64, f64),
+    boom: BoomTold,
+) -> Result<Score, ScorecardError> {
     let model = &condition.camera;
     let poses = approach_poses(frames, range_m.0, range_m.1);
     let mut tally = Tally::default();
@@ -399,7 +451,9 @@ pub fn score_with(
             seed,
         )?;
         let prior = rough_prior(&poses[0], seed);
-        let frames = poses.iter().enumerate().map(|(i, p)| Ok((cam.render(i as u64, p)?, *p)));
+        let frames = poses.iter().enumerate().map(|(i, p)| {
+            Ok(Scored { frame: cam.render(i as u64, p)?, truth: *p, boom: boom.occluder(cam.boom(p), seed) })
+        });
         tally.run(cfg, &CameraChain::direct(model), prior, frames)?;
     }
     Ok(tally.score())
@@ -427,7 +481,10 @@ pub fn score_frames_through(
 ) -> Result<Score, ScorecardError> {
     let mut tally = Tally::default();
     for prior in priors {
-        tally.run(cfg, chain, *prior, frames.iter().cloned().map(Ok))?;
+        let scored = frames
+            .iter()
+            .map(|(frame, truth)| Ok(Scored { frame: frame.clone(), truth: *truth, boom: None }));
+        tally.run(cfg, chain, *prior, scored)?;
     }
     Ok(tally.score())
 }

@@ -105,6 +105,17 @@ impl Scene {
 /// tint (B > G, so its hue is ≈ 354°, across the wraparound at red).
 pub const LED_RGB: [f64; 3] = [255.0, 12.0, 30.0];
 
+/// The boom's radius as drawn, m (the corpus's boom, not a measured one).
+pub const BOOM_RADIUS_M: f64 = 0.175;
+
+/// The boom as the synthetic camera draws it, camera frame (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DrawnBoom {
+    pub pivot_cam: Point3<f64>,
+    pub nozzle_cam: Point3<f64>,
+    pub radius_m: f64,
+}
+
 /// The red beacon's position, marker frame.
 pub const BEACON_M: [f64; 3] = [0.0, -3.3, 0.05];
 
@@ -458,18 +469,10 @@ impl SyntheticCamera {
         }
         // The boom: from above and just behind the camera to a nozzle 3 m
         // short of the receiver and 1.6 m above its line of sight.
-        if self.scene.boom {
-            let rcv = cam_from_rcv.translation.vector;
-            // Near contact the nozzle may reach over the receptacle, beside
-            // the front LED: in the nominal view it hides two LEDs.
-            let tip = if self.scene.appearance.boom_occlusion && rcv.z < 14.0 {
-                to_cam(0.3, 0.9, 0.15)
-            } else {
-                rcv + Vector3::new(0.0, -1.6, -3.0)
-            };
-            let pivot = Vector3::new(0.0, -3.0, 0.6);
+        if let Some(DrawnBoom { pivot_cam, nozzle_cam, radius_m }) = self.boom(cam_from_rcv) {
+            let (pivot, tip) = (pivot_cam.coords, nozzle_cam.coords);
             if tip.z > 1.0 {
-                let thickness = (0.35 * self.k.fx / tip.z).clamp(1.0, 200.0);
+                let thickness = (2.0 * radius_m * self.k.fx / tip.z).clamp(1.0, 200.0);
                 let (a, b) = (self.to_px(&pivot), self.to_px(&tip));
                 if let (Some(a), Some(b)) = (a, b) {
                     let ends = [a, b].map(|p| (f64::from(p.x) / 16.0, f64::from(p.y) / 16.0));
@@ -491,6 +494,29 @@ impl SyntheticCamera {
             Self::draw_light(img, dirty, g, 10.0, [255.0, 250.0, 235.0], 0.0, 400.0)?;
         }
         Ok(())
+    }
+
+    /// The boom as this camera draws it for the receiver at `cam_from_rcv`:
+    /// from above and just behind the camera to a nozzle 3 m short of the
+    /// receiver and 1.6 m above its line of sight, [`BOOM_RADIUS_M`] in
+    /// radius; `None` in a scene without it. This is what the tanker's
+    /// kinematics tell the pipeline (`vision::occluder`). The drawing keeps
+    /// the nozzle's width along the whole boom, which a cylinder's
+    /// silhouette, in perspective, exceeds towards the pivot.
+    #[must_use]
+    pub fn boom(&self, cam_from_rcv: &Isometry3<f64>) -> Option<DrawnBoom> {
+        if !self.scene.boom {
+            return None;
+        }
+        let rcv = cam_from_rcv.translation.vector;
+        // Near contact the nozzle may reach over the receptacle, beside the
+        // front LED: in the nominal view it hides two LEDs.
+        let tip = if self.scene.appearance.boom_occlusion && rcv.z < 14.0 {
+            cam_from_rcv * Point3::new(0.3, 0.9, 0.15)
+        } else {
+            Point3::from(rcv + Vector3::new(0.0, -1.6, -3.0))
+        };
+        Some(DrawnBoom { pivot_cam: Point3::new(0.0, -3.0, 0.6), nozzle_cam: tip, radius_m: BOOM_RADIUS_M })
     }
 
     /// An emissive disk of `radius` px seen through the optics' blur: it
