@@ -55,9 +55,9 @@ use crate::config::Config;
 use crate::control::PoseSource;
 use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::world::{ControlWorld, RunSetup, WorldError};
-use crate::flightgear::camera_pose;
 use crate::flightgear::sender::SenderError;
 use crate::flightgear::view::ViewDriver;
+use crate::flightgear::{camera_pose, tanker_scene};
 use crate::live::mcap_log::McapLogError;
 use crate::synthetic::world_view::CameraTruth;
 use crate::vision::camera_chain::{CameraChain, FilmedScreen};
@@ -265,6 +265,7 @@ async fn fly(
     stop: &CancellationToken,
 ) {
     let receptacle_m = receptacle_in_receiver_m(cfg);
+    let boom_geometry = cfg.control.boom.geometry();
     let tick_s = 1.0 / cfg.world.step_rate_hz;
     let substeps = (tick_s / cfg.control.dt_s).round().max(1.0) as usize;
     let mut tick = tokio::time::interval(Duration::from_secs_f64(tick_s));
@@ -304,6 +305,9 @@ async fn fly(
             cam_from_rcv: true_cam_from_rcv(&snapshot, world, &receptacle_m),
         };
         running.publish(snapshot, truth);
+        running.tell_boom(|| {
+            tanker_scene::boom_occluders(&world.boom_pose(), &boom_geometry, world.mount()).to_vec()
+        });
         control.remember_truth(truth);
 
         if status.report_due() {

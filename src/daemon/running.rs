@@ -32,6 +32,7 @@ use crate::live::{LiveCounts, LiveServer, LiveState, StateTap};
 use crate::stage::Stage;
 use crate::synthetic::camera::Scene;
 use crate::synthetic::world_view::{CameraTruth, WorldView};
+use crate::vision::occluder::Occluder;
 use crate::vision::{Pipeline, VisionError};
 use crate::world::WorldState;
 
@@ -58,6 +59,10 @@ pub(super) struct Running {
     world_tx: watch::Sender<WorldState>,
     /// The truth, for the synthetic camera.
     truth_tx: watch::Sender<CameraTruth>,
+    /// The boom FlightGear draws, for the vision (frames of FlightGear's
+    /// view only: the synthetic camera draws its own boom, clear of the
+    /// LEDs, and an external camera need not be filming this boom).
+    occluders_tx: Option<watch::Sender<Vec<Occluder>>>,
     /// The vision's latest measurement.
     pub(super) measurements: watch::Receiver<Option<VisionOut>>,
     /// Telemetry records: bounded, never blocks control.
@@ -120,6 +125,7 @@ impl Running {
         let sender =
             tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, anchor, world_rx.clone(), stop.clone()));
 
+        let drawn_by_flightgear = matches!(w.input, FrameInput::FlightGear(_));
         let (source, view): (Box<dyn FrameSource>, _) = match w.input {
             FrameInput::SyntheticWorld { frame_rate_hz } => {
                 let scene = Scene { leds_m: pipeline.layout().leds_m.clone(), ..Scene::default() };
@@ -145,6 +151,11 @@ impl Running {
 
         // The vision, with a copy of each frame for the MCAP file on request.
         let mut stage = VisionStage::new(pipeline);
+        let occluders_tx = drawn_by_flightgear.then(|| {
+            let (tx, rx) = watch::channel(Vec::new());
+            stage.occluders = Some(rx);
+            tx
+        });
         if let Some(d) = w.debug {
             std::fs::create_dir_all(&d.dir)
                 .map_err(|source| DaemonError::Io { path: d.dir.clone(), source })?;
@@ -174,6 +185,7 @@ impl Running {
         Ok(Self {
             world_tx,
             truth_tx,
+            occluders_tx,
             measurements,
             telemetry,
             frames,
@@ -195,6 +207,14 @@ impl Running {
         // A receiver gone is a stage that ended; stopping reports it.
         let _ = self.world_tx.send(snapshot);
         let _ = self.truth_tx.send(truth);
+    }
+
+    /// Tells the vision where the boom FlightGear draws is, when its frames
+    /// are FlightGear's view (`boom` is not called otherwise).
+    pub(super) fn tell_boom(&self, boom: impl FnOnce() -> Vec<Occluder>) {
+        if let Some(tx) = &self.occluders_tx {
+            let _ = tx.send(boom());
+        }
     }
 
     /// Stops the stages in order (`stop` has fired) and collects what they

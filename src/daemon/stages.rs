@@ -29,6 +29,7 @@ use tracing::{info, warn};
 use crate::camera::latest::{Handover, Latest};
 use crate::camera::{Frame, FrameSource, PixelFormat, SourceFault, StreamCounters};
 use crate::stage::Stage;
+use crate::vision::occluder::Occluder;
 use crate::vision::{Measurement, Pipeline, TrackStatus, VisionError};
 
 /// Frames a file source may read ahead of the vision: decoding the next ones
@@ -227,18 +228,24 @@ pub struct VisionStage {
     pub tap: Option<FrameTap>,
     /// The live view's images (`--foxglove`), offered at its rate.
     pub live: Option<crate::live::ImageTap>,
+    /// What hides LEDs, as control last published it (the boom FlightGear
+    /// draws), told to the pipeline before each frame.
+    pub occluders: Option<watch::Receiver<Vec<Occluder>>>,
 }
 
 impl VisionStage {
     #[must_use]
     pub fn new(pipeline: Pipeline) -> Self {
-        Self { pipeline, debug: None, tap: None, live: None }
+        Self { pipeline, debug: None, tap: None, live: None, occluders: None }
     }
 
     /// Measures one frame (demosaicing Bayer and mono frames first); the BGR
     /// frame is returned when it had to be made, for the debug images.
     fn measure(&mut self, frame: &Frame) -> Result<(Measurement, Option<Frame>), FrameFault> {
         self.pipeline.check_frame_size(frame)?;
+        if let Some(rx) = self.occluders.as_mut() {
+            self.pipeline.set_occluders(&rx.borrow_and_update());
+        }
         if frame.format == PixelFormat::Bgr8 {
             return Ok((self.pipeline.process(frame)?, None));
         }

@@ -26,9 +26,11 @@
 //! the config's pivot and retracted length must be the model's (measured
 //! from `KC135.ac`, below); [`TankerScene::for_boom`] refuses otherwise.
 
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 
-use crate::control::boom::BoomConfig;
+use crate::control::boom::{BoomConfig, BoomGeometry, BoomPose};
+use crate::control::measurement::CameraMount;
+use crate::vision::occluder::Occluder;
 
 /// The KC-135 geometry Debian's FlightGear data ships (FG_ROOT-relative).
 pub const KC135_AC: &str = "Models/Geometry/KC135/KC135.ac";
@@ -53,6 +55,22 @@ pub const MODEL_TRAIL_ELEVATION_DEG: f64 = 35.5;
 /// Pivot to the nozzle end of the retracted telescope, m (`KC135.ac`: the
 /// `tube` object's aft end, AC (22.612, −5.746)). The simulated l1.
 pub const MODEL_RETRACTED_LENGTH_M: f64 = 9.414;
+/// The boom tube (`cylinder` in `KC135.ac`): from the pivot aft along the
+/// axis, m, and its radius, m (the median distance of its 108 vertices from
+/// their least-squares axis, 0.229 m; its fairing at the pivot reaches
+/// 0.435 m, beyond the view of the receptacle).
+pub const MODEL_BOOM_TUBE_LENGTH_M: f64 = 7.06;
+pub const MODEL_BOOM_TUBE_RADIUS_M: f64 = 0.23;
+/// The telescope (`tube`): its length, m, and radius, m (the farthest of
+/// its 48 vertices from its axis, 0.093 m; the median 0.069 m).
+pub const MODEL_TELESCOPE_LENGTH_M: f64 = 2.84;
+pub const MODEL_TELESCOPE_RADIUS_M: f64 = 0.093;
+/// What the drawn boom's silhouette is grown by, m: FlightGear draws the
+/// boom state sent its window's latency before the frame (at the boom's
+/// rates a centimetre or two at the nozzle), and the ruddervators are not
+/// modelled.
+pub const BOOM_SHADOW_MARGIN_M: f64 = 0.05;
+
 /// How far the config's boom may be from the model's, m.
 pub const GEOMETRY_TOLERANCE_M: f64 = 0.05;
 
@@ -64,6 +82,29 @@ pub enum TankerSceneError {
          (Models/Geometry/KC135/KC135.ac): the drawn boom would not be the simulated one"
     )]
     Geometry { key: &'static str, config: String, model: String },
+}
+
+/// The boom FlightGear draws for `pose`, as the tanker camera on `mount`
+/// sees it: the boom tube and the telescope (extended by the pose's
+/// extension), each grown by [`BOOM_SHADOW_MARGIN_M`]. What the vision is
+/// told hides LEDs on frames of FlightGear's view (`vision::occluder`).
+#[must_use]
+pub fn boom_occluders(pose: &BoomPose, geometry: &BoomGeometry, mount: &CameraMount) -> [Occluder; 2] {
+    let axis = BoomGeometry::axis(pose.elevation_rad, pose.azimuth_rad);
+    let along = |s_m: f64| Point3::from(mount.to_cam(&(geometry.pivot_m + axis * s_m)));
+    let tip_s_m = geometry.l1_m + pose.extension_m;
+    [
+        Occluder {
+            a_cam: along(0.0),
+            b_cam: along(MODEL_BOOM_TUBE_LENGTH_M),
+            radius_m: MODEL_BOOM_TUBE_RADIUS_M + BOOM_SHADOW_MARGIN_M,
+        },
+        Occluder {
+            a_cam: along(tip_s_m - MODEL_TELESCOPE_LENGTH_M),
+            b_cam: along(tip_s_m),
+            radius_m: MODEL_TELESCOPE_RADIUS_M + BOOM_SHADOW_MARGIN_M,
+        },
+    ]
 }
 
 /// The tanker wrapper model for a config.
@@ -194,6 +235,27 @@ mod tests {
             let simulated = to_model(sim.tip_m(&pose));
             assert!((drawn - simulated).norm() < 1e-9, "{el} {az} {ext}: {drawn} vs {simulated}");
         }
+    }
+
+    /// The telescope's silhouette ends at the nozzle the simulation
+    /// extends, and the boom reaches into the shipped camera's view from
+    /// above, nearer than the nozzle.
+    #[test]
+    fn the_boom_the_camera_is_told_of_ends_at_the_nozzle() {
+        let geometry =
+            BoomGeometry { pivot_m: Vector3::from(MODEL_PIVOT_BODY_M), l1_m: MODEL_RETRACTED_LENGTH_M };
+        let mount = CameraMount::new(&crate::control::measurement::CameraMountConfig {
+            position_in_tanker_m: [-16.5, 0.0, 2.2],
+            boresight_azimuth_deg: 180.0,
+            boresight_depression_deg: 30.0,
+        });
+        let pose = BoomPose { elevation_rad: 30f64.to_radians(), azimuth_rad: 0.02, extension_m: 4.0 };
+        let [tube, telescope] = boom_occluders(&pose, &geometry, &mount);
+        let nozzle = mount.to_cam(&geometry.tip_m(&pose));
+        assert!((telescope.b_cam.coords - nozzle).norm() < 1e-9);
+        assert!(((telescope.b_cam - telescope.a_cam).norm() - MODEL_TELESCOPE_LENGTH_M).abs() < 1e-9);
+        assert!(tube.a_cam.z < tube.b_cam.z && tube.b_cam.z < telescope.b_cam.z, "{tube:?} {telescope:?}");
+        assert!(tube.radius_m > telescope.radius_m);
     }
 
     #[test]
