@@ -158,16 +158,25 @@ fn main() {
     println!("mixtures meeting every bound: {met}/{count} ({:.0} s)", t3.elapsed().as_secs_f64());
 }
 
+/// Prints a table's title and header unless `AAR_SCORECARD_ONLY` (`only`)
+/// is not part of its `key`; the time it starts at.
+fn open_table(title: &str, key: &str, only: Option<&str>) -> Option<Instant> {
+    if only.is_some_and(|o| !key.contains(o)) {
+        return None;
+    }
+    println!("\n{title}");
+    println!("{TABLE_HEADER}");
+    Some(Instant::now())
+}
+
 /// Lateral colour at Imatest's grade boundaries, glow LEDs: the pipeline
 /// told of it (`[vision] lateral_colour`, as `aar-hil calibrate` measures
 /// it) and not.
 fn print_lateral_colour(frames: usize, seeds: &[u64], only: Option<&str>) {
-    if only.is_some_and(|o| !"lateral colour".contains(o)) {
+    let Some(t) = open_table("Lateral colour, glow LEDs (chroma): corrected and not", "lateral colour", only)
+    else {
         return;
-    }
-    let t = Instant::now();
-    println!("\nLateral colour, glow LEDs (chroma): corrected and not");
-    println!("{TABLE_HEADER}");
+    };
     // Red to blue 2ε: where Imatest's minor, moderate and serious begin,
     // and twice that.
     for (grade, e) in [("minor", 0.0002), ("moderate", 0.0004), ("serious", 0.00075), ("serious", 0.0015)] {
@@ -194,12 +203,8 @@ fn print_lateral_colour(frames: usize, seeds: &[u64], only: Option<&str>) {
 /// the pipeline told of the boom by the tanker's kinematics (exactly, and
 /// 5 and 10 cm off) and not.
 fn print_boom_told(frames: usize, seeds: &[u64], only: Option<&str>) {
-    if only.is_some_and(|o| !"boom told".contains(o)) {
-        return;
-    }
-    let t = Instant::now();
-    println!("\nThe boom over the receptacle, the pipeline told where it is (chroma)");
-    println!("{TABLE_HEADER}");
+    let title = "The boom over the receptacle, the pipeline told where it is (chroma)";
+    let Some(t) = open_table(title, "boom told", only) else { return };
     let over = |c: &scorecard::Condition| c.scene.appearance.boom_occlusion;
     let conditions = scorecard::conditions().into_iter().filter(over);
     let mixed = [1, 2].into_iter().flat_map(|stream| mixtures::mixtures(stream, 12)).filter(over);
