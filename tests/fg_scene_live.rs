@@ -11,7 +11,9 @@
 //! Figures are printed (`--no-capture` shows them). With
 //! `AAR_HIL_DOCS_DIR=docs` the overlay of one measured frame is written
 //! there as `fg-scene-overlay.png`; with `AAR_HIL_FG_FRAMES_DIR=DIR` the
-//! first captured frame (PPM) and the vision's debug images go to DIR, and
+//! first captured frame (PPM), the two frames of the boom
+//! (`fg-boom-on.ppm`, `fg-boom-aside.ppm`) and the vision's debug images go
+//! to DIR, and
 //! the approach tests write every captured frame (`fg-corpus-NNN.ppm`) with
 //! its true pose in FlightGear's camera (`truths.txt`: one line per frame,
 //! translation in metres then the rotation's quaternion w, i, j, k), so a
@@ -29,6 +31,7 @@ use aar_hil::calibration::CameraModel;
 use aar_hil::camera::Frame;
 use aar_hil::camera::x11::{WindowSelect, X11Capture};
 use aar_hil::config::Config;
+use aar_hil::control::boom::BoomPose;
 use aar_hil::control::episode::Episode;
 use aar_hil::control::measurement::CameraMount;
 use aar_hil::control::world::RunSetup;
@@ -36,11 +39,13 @@ use aar_hil::flightgear::camera_pose::{displayed_camera_pose, true_cam_from_rcv}
 use aar_hil::flightgear::mp;
 use aar_hil::flightgear::scene::ReceiverScene;
 use aar_hil::flightgear::sender::MpClock;
-use aar_hil::flightgear::tanker_scene::TankerScene;
+use aar_hil::flightgear::tanker_scene::{MODEL_TELESCOPE_RADIUS_M, TankerScene, boom_occluders};
 use aar_hil::flightgear::view::ViewDriver;
 use aar_hil::flightgear::{FlightGearConfig, aircraft};
 use aar_hil::geometry::{Attitude, Geodetic};
 use aar_hil::report::scorecard::Score;
+use aar_hil::vision::camera_chain::CameraChain;
+use aar_hil::vision::occluder::{Occluder, Silhouette};
 use aar_hil::vision::{self, Pipeline, TrackStatus, VisionConfig};
 use aar_hil::world::WorldState;
 use common::fgfs::{Fgfs, repo};
@@ -407,6 +412,59 @@ fn flightgear_draws_what_the_vision_measures() {
     );
     assert!(dock_err.len() >= 5 && dock_err.iter().all(|e| e.abs() < 5.0), "{dock_err:?}");
     assert!(dock_leds.iter().all(|n| *n >= 6), "LEDs matched at the docking point: {dock_leds:?}");
+
+    // The boom FlightGear draws is where the daemon tells the vision it is
+    // (`tanker_scene::boom_occluders`): the nozzle put on the receptacle,
+    // then the boom swung 6° to the side; the pixels that change between
+    // the two frames near the nozzle are those the two silhouettes cover.
+    let geometry = cfg.control.boom.geometry();
+    let receptacle_tanker = mount.tanker_from_cam * Point3::from(dock_truth.translation.vector);
+    let on = geometry.pose_to_reach(&receptacle_tanker.coords);
+    let aside = BoomPose { azimuth_rad: on.azimuth_rad + 6f64.to_radians(), ..on };
+    let mut drawn_at = |pose: &BoomPose| {
+        let mut w = docked;
+        w.boom.elevation_rad = pose.elevation_rad;
+        w.boom.azimuth_rad = pose.azimuth_rad;
+        w.boom.extension_m = pose.extension_m;
+        let g = feed.set(w);
+        feed.sent_at(g);
+        std::thread::sleep(Duration::from_millis(800));
+        capture.grab().unwrap()
+    };
+    let (frame_on, frame_aside) = (drawn_at(&on), drawn_at(&aside));
+    if let Some(dir) = &frames_dir {
+        save_ppm(&frame_on, &Path::new(dir).join("fg-boom-on.ppm"));
+        save_ppm(&frame_aside, &Path::new(dir).join("fg-boom-aside.ppm"));
+    }
+    let chain = CameraChain::direct(&model);
+    let told: Vec<Silhouette> = [&on, &aside]
+        .into_iter()
+        .flat_map(|p| boom_occluders(p, &geometry, &mount))
+        .filter_map(|o| o.silhouette(&chain))
+        .collect();
+    // The telescope as drawn: its radius without the margin for latency,
+    // its ends drawn in by a radius so that the silhouette's round caps
+    // stay on the flat-ended tube.
+    let [_, telescope] = boom_occluders(&on, &geometry, &mount);
+    let r = MODEL_TELESCOPE_RADIUS_M;
+    let along = (telescope.b_cam - telescope.a_cam).normalize() * r;
+    let drawn = Occluder { a_cam: telescope.a_cam + along, b_cam: telescope.b_cam - along, radius_m: r }
+        .silhouette(&chain)
+        .unwrap();
+    let fit = boom_fit(&frame_on, &frame_aside, &drawn, &told);
+    eprintln!(
+        "the boom FlightGear draws against the one the vision is told: {:.1} % of the drawn telescope's \
+         pixels changed when it swung aside, {:.1} % of the {} changed pixels near it outside the told \
+         silhouettes",
+        100.0 * fit.inside_changed,
+        100.0 * fit.changed_outside,
+        fit.changed
+    );
+    // Measured 69 %: the telescope's grey bands over the grey fuselage
+    // change by less than the threshold; the silhouette moved by up to 8 px
+    // either way gave at most 72 %, 2 px down its axis.
+    assert!(fit.inside_changed > 0.6 && fit.changed > 200, "{fit:?}");
+    assert!(fit.changed_outside < 0.05, "{fit:?}");
     let g = feed.set(world);
     feed.sent_at(g);
 
@@ -467,6 +525,52 @@ fn flightgear_draws_what_the_vision_measures() {
         grab_time.as_secs_f64() * 1e3 / f64::from(grabs)
     );
     assert!(median(&mut sorted) < 1000.0);
+}
+
+/// How the boom FlightGear drew matches the silhouettes the vision is told.
+#[derive(Debug)]
+struct BoomFit {
+    /// Of the pixels well inside the drawn telescope's silhouette (1 px
+    /// in), the share that changed when the boom swung aside.
+    inside_changed: f64,
+    /// Pixels that changed, in the box round the drawn telescope grown by
+    /// 40 px.
+    changed: usize,
+    /// Of those, the share more than 2 px outside every told silhouette.
+    changed_outside: f64,
+}
+
+fn boom_fit(on: &Frame, aside: &Frame, drawn: &Silhouette, told: &[Silhouette]) -> BoomFit {
+    let (w, h) = (on.width as usize, on.height as usize);
+    let points = drawn.runs.iter().flatten();
+    let (mut x0, mut y0, mut x1, mut y1) =
+        (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for (p, r) in points {
+        (x0, y0, x1, y1) = (x0.min(p.x - r), y0.min(p.y - r), x1.max(p.x + r), y1.max(p.y + r));
+    }
+    let clamp = |v: f64, n: usize| (v.max(0.0) as usize).min(n - 1);
+    let (mut inside, mut inside_changed, mut changed, mut outside) = (0usize, 0usize, 0usize, 0usize);
+    for y in clamp(y0 - 40.0, h)..=clamp(y1 + 40.0, h) {
+        for x in clamp(x0 - 40.0, w)..=clamp(x1 + 40.0, w) {
+            let i = 3 * (y * w + x);
+            let diff: u32 = (0..3).map(|c| u32::from(on.data[i + c].abs_diff(aside.data[i + c]))).sum();
+            let moved = diff > 40;
+            let p = Point2::new(x as f64, y as f64);
+            if drawn.clearance_px(p) < -1.0 {
+                inside += 1;
+                inside_changed += usize::from(moved);
+            }
+            if moved {
+                changed += 1;
+                outside += usize::from(told.iter().all(|s| s.clearance_px(p) > 2.0));
+            }
+        }
+    }
+    BoomFit {
+        inside_changed: inside_changed as f64 / inside.max(1) as f64,
+        changed,
+        changed_outside: outside as f64 / changed.max(1) as f64,
+    }
 }
 
 /// Flies the receiver from 31 m to 9 m in 120 positions along the line
