@@ -43,8 +43,7 @@ fn source_colour(source: CentroidSource) -> Scalar {
 }
 
 /// What the white outline is, on the overlay itself.
-const SILHOUETTE_LEGEND: &str =
-    "white outline: the boom as the tanker knows it; blobs touching it are trusted less";
+const SILHOUETTE_LEGEND: &str = "white: the boom as the tanker knows it (blobs on it trusted less)";
 
 /// The outline of an occluder's silhouette: each side of its axis, at the
 /// radius there, in white.
