@@ -307,6 +307,7 @@ mod tests {
             acquire_matched: 3,
             acquire_rms_px: Some(4.5),
             confirming: 0,
+            occluded: 0,
             error: None,
         })
     }

@@ -61,6 +61,9 @@ pub struct FrameRecord {
     /// How old the picture was when the frame arrived, ms, where the
     /// camera's timestamps are on the host's clock (`camera::exposure_age_ms`).
     pub frame_age_ms: Option<f64>,
+    /// LED candidates trusted less for touching the boom's silhouette
+    /// (`vision::occluder`); 0 when the vision is not told where the boom is.
+    pub occluded: u32,
 }
 
 /// What kind of value a [`Field`] holds, which fixes its CSV cells and its
@@ -115,7 +118,7 @@ fn three(a: Option<[f64; 3]>) -> Cell<'static> {
 }
 
 /// Every field of a record, in CSV column order.
-pub const FIELDS: [Field; 20] = [
+pub const FIELDS: [Field; 21] = [
     Field {
         key: Some("frame"),
         columns: &["frame"],
@@ -255,6 +258,13 @@ pub const FIELDS: [Field; 20] = [
         kind: Kind::Number,
         description: "age of the picture at the frame's arrival (host clock minus the camera's timestamp), ms; empty when the camera's clock is not the host's",
         cell: |r| Cell::Number(r.frame_age_ms),
+    },
+    Field {
+        key: Some("occluded"),
+        columns: &["occluded"],
+        kind: Kind::Integer,
+        description: "LED candidates trusted less for touching the boom's silhouette; 0 when the vision is not told where the boom is",
+        cell: |r| Cell::Integer(u64::from(r.occluded)),
     },
 ];
 
@@ -434,6 +444,7 @@ mod tests {
             queue_ms: Some(0.1),
             tanker_cmd_mps2: Some([0.01, -0.02, 0.0]),
             frame_age_ms: Some(41.5),
+            occluded: 1,
         };
         line.clear();
         full.write_csv_line(&mut line);

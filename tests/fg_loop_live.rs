@@ -11,7 +11,9 @@
 //! docking) every measured range is within 5 % of the range the daemon sent
 //! FlightGear (the true pose of the world a frame shows, taken
 //! `[flightgear.window] latency_s` before it arrived); the scenario reached
-//! boom release. Only the processes this test started are stopped.
+//! boom release; after it, blobs touched the silhouette of the boom the
+//! daemon tells the vision of. Only the processes this test started are
+//! stopped.
 //!
 //! Figures are printed (`--no-capture` shows them).
 
@@ -227,6 +229,17 @@ fn the_loop_closes_through_flightgears_window() {
         scenario.iter().any(|s| matches!(*s, "boom_release" | "docking" | "contact")),
         "the scenario never reached boom release:\n{stderr}"
     );
+    // The daemon tells the vision where the boom FlightGear draws is: once
+    // the boom is released its telescope's red bands come into view beside
+    // the LEDs and are found as blobs, which its silhouette marks.
+    let occluded = table.numbers("occluded");
+    let marked = scenario
+        .iter()
+        .zip(&occluded)
+        .filter(|(s, o)| matches!(**s, "boom_release" | "docking" | "contact") && o.is_some_and(|o| o > 0.0))
+        .count();
+    eprintln!("frames with blobs on the boom's silhouette after boom release: {marked}");
+    assert!(marked > 0, "no blob after boom release touched the boom's silhouette");
     let overlays = std::fs::read_dir(&debug_dir)
         .unwrap()
         .filter(|e| e.as_ref().is_ok_and(|e| e.file_name().to_string_lossy().ends_with("_overlay.png")))

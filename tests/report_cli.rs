@@ -31,6 +31,7 @@ fn telemetry(with_truth: bool) -> Vec<u8> {
             queue_ms: Some(0.2),
             tanker_cmd_mps2: Some([0.05 * t.cos(), 0.0, 0.01]),
             frame_age_ms: None,
+            occluded: 0,
         })
         .unwrap();
     }

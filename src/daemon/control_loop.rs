@@ -181,6 +181,7 @@ impl ControlLoop {
             queue_ms: Some(out.queue_ms),
             tanker_cmd_mps2: Some(world.tanker_command_mps2().into()),
             frame_age_ms: crate::camera::exposure_age_ms(out.stamp_ns, out.received_at),
+            occluded: u32::try_from(out.occluded).unwrap_or(u32::MAX),
         };
         if let Some(e) = &out.error {
             tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");

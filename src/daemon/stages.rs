@@ -141,6 +141,8 @@ pub struct VisionOut {
     /// A first lock being confirmed: the frames it has been found in so far
     /// (the measurement's `confirming`), 0 otherwise.
     pub confirming: u32,
+    /// Blobs trusted less for touching the boom's silhouette.
+    pub occluded: usize,
     /// Why the frame was not measured (wrong size, undecodable), if so;
     /// shared, so the result can go to several consumers.
     pub error: Option<Arc<FrameFault>>,
@@ -332,6 +334,7 @@ pub fn spawn_vision(
                     acquire_matched: m.acquire_matched,
                     acquire_rms_px: m.acquire_rms_px,
                     confirming: m.confirming,
+                    occluded: m.occluded,
                     error: None,
                 },
                 Err(e) => VisionOut {
@@ -349,6 +352,7 @@ pub fn spawn_vision(
                     acquire_matched: 0,
                     acquire_rms_px: None,
                     confirming: 0,
+                    occluded: 0,
                     error: Some(Arc::new(e)),
                 },
             };
