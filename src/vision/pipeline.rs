@@ -755,7 +755,7 @@ impl Pipeline {
 
     /// The pose from `blobs` in `mode`, from `prior`.
     fn solve(&mut self, blobs: &[Blob], prior: &Isometry3<f64>, mode: SolveMode) -> Option<Solved> {
-        let (blobs, occluded) = self.clear_of_occluders(blobs);
+        let (blobs, occluded) = self.distrust_occluded(blobs);
         self.solve_from(&blobs, prior, mode).map(|s| Solved { occluded, ..s })
     }
 
@@ -765,10 +765,11 @@ impl Pipeline {
     /// [`CUT_SIGMA_PER_EXTENT`] of its extent (half its bounding box's
     /// longer side). Not dropped: near contact the boom hides one or two
     /// LEDs outright, and the pose of the four or five left trades range
-    /// for tilt (on the corpus's "all at once" the blobs dropped gave
-    /// 95.7 mm of range RMS, trusted less 85.0 mm; `docs/vision.md`, "The
-    /// boom's shadow").
-    fn clear_of_occluders<'b>(&self, blobs: &'b [Blob]) -> (Cow<'b, [Blob]>, usize) {
+    /// for tilt (on the corpus's "all at once", told the boom exactly,
+    /// range RMS 85.0 mm so; 95.7 mm with them dropped while five blobs
+    /// remained, 131.1 mm and 97.5 % tracked dropped while the mode's
+    /// minimum remained; `docs/vision.md`, "The boom's shadow").
+    fn distrust_occluded<'b>(&self, blobs: &'b [Blob]) -> (Cow<'b, [Blob]>, usize) {
         let extent_px = |b: &Blob| 0.5 * f64::from(b.bbox.width.max(b.bbox.height));
         let touched = |b: &Blob| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b)));
         let occluded = blobs.iter().filter(|b| touched(b)).count();
