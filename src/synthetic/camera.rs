@@ -467,8 +467,7 @@ impl SyntheticCamera {
                 }
             }
         }
-        // The boom: from above and just behind the camera to a nozzle 3 m
-        // short of the receiver and 1.6 m above its line of sight.
+        // The boom (`Self::boom`), drawn with the nozzle's width.
         if let Some(DrawnBoom { pivot_cam, nozzle_cam, radius_m }) = self.boom(cam_from_rcv) {
             let (pivot, tip) = (pivot_cam.coords, nozzle_cam.coords);
             if tip.z > 1.0 {
@@ -497,9 +496,9 @@ impl SyntheticCamera {
     }
 
     /// The boom as this camera draws it for the receiver at `cam_from_rcv`:
-    /// from above and just behind the camera to a nozzle 3 m short of the
-    /// receiver and 1.6 m above its line of sight, [`BOOM_RADIUS_M`] in
-    /// radius; `None` in a scene without it. This is what the tanker's
+    /// from 3 m above the camera and 0.6 m ahead of it to a nozzle 3 m
+    /// short of the receiver and 1.6 m above its line of sight,
+    /// [`BOOM_RADIUS_M`] in radius; `None` in a scene without it. This is what the tanker's
     /// kinematics tell the pipeline (`vision::occluder`). The drawing keeps
     /// the nozzle's width along the whole boom, which a cylinder's
     /// silhouette, in perspective, exceeds towards the pivot.
