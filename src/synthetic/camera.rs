@@ -498,10 +498,10 @@ impl SyntheticCamera {
     /// The boom as this camera draws it for the receiver at `cam_from_rcv`:
     /// from 3 m above the camera and 0.6 m ahead of it to a nozzle 3 m
     /// short of the receiver and 1.6 m above its line of sight,
-    /// [`BOOM_RADIUS_M`] in radius; `None` in a scene without it. This is what the tanker's
-    /// kinematics tell the pipeline (`vision::occluder`). The drawing keeps
-    /// the nozzle's width along the whole boom, which a cylinder's
-    /// silhouette, in perspective, exceeds towards the pivot.
+    /// [`BOOM_RADIUS_M`] in radius; `None` in a scene without it. This is
+    /// what the tanker's kinematics tell the pipeline (`vision::occluder`).
+    /// The drawing keeps the nozzle's width along the whole boom, which a
+    /// cylinder's silhouette, in perspective, exceeds towards the pivot.
     #[must_use]
     pub fn boom(&self, cam_from_rcv: &Isometry3<f64>) -> Option<DrawnBoom> {
         if !self.scene.boom {
