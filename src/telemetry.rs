@@ -61,7 +61,8 @@ pub struct FrameRecord {
     /// How old the picture was when the frame arrived, ms, where the
     /// camera's timestamps are on the host's clock (`camera::exposure_age_ms`).
     pub frame_age_ms: Option<f64>,
-    /// LED candidates trusted less for touching the boom's silhouette
+    /// LED candidates taken as cut by the boom and trusted less (touching
+    /// its silhouette and smaller than the blobs clear of it)
     /// (`vision::occluder`); 0 when the vision is not told where the boom is.
     pub occluded: u32,
 }
@@ -263,7 +264,7 @@ pub const FIELDS: [Field; 21] = [
         key: Some("occluded"),
         columns: &["occluded"],
         kind: Kind::Integer,
-        description: "LED candidates trusted less for touching the boom's silhouette; 0 when the vision is not told where the boom is",
+        description: "LED candidates taken as cut by the boom (touching its silhouette, smaller than the blobs clear of it) and trusted less; 0 when the vision is not told where the boom is",
         cell: |r| Cell::Integer(u64::from(r.occluded)),
     },
 ];

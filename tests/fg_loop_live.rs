@@ -11,8 +11,8 @@
 //! docking) every measured range is within 5 % of the range the daemon sent
 //! FlightGear (the true pose of the world a frame shows, taken
 //! `[flightgear.window] latency_s` before it arrived); the scenario reached
-//! boom release; after it, blobs touched the silhouette of the boom the
-//! daemon tells the vision of. Only the processes this test started are
+//! boom release; after it, blobs were taken as cut by the boom the daemon
+//! tells the vision of. Only the processes this test started are
 //! stopped.
 //!
 //! Figures are printed (`--no-capture` shows them).
@@ -231,15 +231,16 @@ fn the_loop_closes_through_flightgears_window() {
     );
     // The daemon tells the vision where the boom FlightGear draws is: once
     // the boom is released its telescope's red bands come into view beside
-    // the LEDs and are found as blobs, which its silhouette marks.
+    // the LEDs and are found as blobs smaller than the LEDs, which its
+    // silhouette marks as cut.
     let occluded = table.numbers("occluded");
     let marked = scenario
         .iter()
         .zip(&occluded)
         .filter(|(s, o)| matches!(**s, "boom_release" | "docking" | "contact") && o.is_some_and(|o| o > 0.0))
         .count();
-    eprintln!("frames with blobs on the boom's silhouette after boom release: {marked}");
-    assert!(marked > 0, "no blob after boom release touched the boom's silhouette");
+    eprintln!("frames with blobs taken as cut by the boom after boom release: {marked}");
+    assert!(marked > 0, "no blob after boom release was taken as cut by the boom");
     let overlays = std::fs::read_dir(&debug_dir)
         .unwrap()
         .filter(|e| e.as_ref().is_ok_and(|e| e.file_name().to_string_lossy().ends_with("_overlay.png")))

@@ -465,6 +465,66 @@ fn flightgear_draws_what_the_vision_measures() {
     // either way gave at most 72 %, 2 px down its axis.
     assert!(fit.inside_changed > 0.6 && fit.changed > 200, "{fit:?}");
     assert!(fit.changed_outside < 0.05, "{fit:?}");
+
+    // The boom FlightGear draws cutting an LED: the nozzle put beside each
+    // LED in turn, its edge across the LED's centre, either side. A
+    // pipeline tracking from the frame with the boom aside measures the
+    // cut frame, told where the boom is and not.
+    let clear = drawn_at(&aside);
+    let led_cut = |told: bool, cut: &Frame, pose: &BoomPose| {
+        let mut p = Pipeline::new(&cfg.vision, &model, layout.clone(), Some(dock_prior)).unwrap();
+        let mut m = p.process(&clear).unwrap();
+        for _ in 0..cfg.vision.lock_confirm_frames + 2 {
+            m = p.process(&clear).unwrap();
+        }
+        assert_eq!(m.status, TrackStatus::Tracking, "no track from the clear frame");
+        if told {
+            p.set_occluders(&boom_occluders(pose, &geometry, &mount));
+        }
+        let m = p.process(cut).unwrap();
+        let e = m.cam_from_rcv.map(|q| (q.translation.vector - dock_truth.translation.vector).norm());
+        (e, m.markers, m.occluded)
+    };
+    let pivot_cam = mount.to_cam(&geometry.pivot_m);
+    let mut rows = Vec::new();
+    for (k, led) in layout.leds_m.iter().enumerate() {
+        let led_cam = (dock_truth * led).coords;
+        let across = (led_cam - pivot_cam).cross(&led_cam).normalize();
+        for side in [-1.0, 1.0] {
+            let aim_cam = led_cam + across * (side * MODEL_TELESCOPE_RADIUS_M);
+            let aim = mount.tanker_from_cam * Point3::from(aim_cam);
+            let pose = geometry.pose_to_reach(&aim.coords);
+            let cut = drawn_at(&pose);
+            let (not_told, n0, _) = led_cut(false, &cut, &pose);
+            let (told, n1, occluded) = led_cut(true, &cut, &pose);
+            eprintln!(
+                "LED {k} cut from side {side:+}: position error not told {:?} mm ({n0} LEDs), told {:?} mm \
+                 ({n1} LEDs, {occluded} blobs on the boom)",
+                not_told.map(|e| (e * 1e3).round()),
+                told.map(|e| (e * 1e3).round())
+            );
+            rows.push((not_told, told));
+        }
+    }
+    let errors = |told: bool| -> Vec<f64> {
+        rows.iter()
+            .map(|r| if told { r.1 } else { r.0 })
+            .map(|e| e.expect("a pose in every cut frame"))
+            .collect()
+    };
+    let rms = |e: &[f64]| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    let worst = |e: &[f64]| e.iter().copied().fold(0.0, f64::max);
+    let (not_told, told) = (errors(false), errors(true));
+    eprintln!(
+        "the boom cutting each LED: position error RMS not told {:.1} mm (worst {:.1}), told {:.1} mm (worst {:.1})",
+        1e3 * rms(&not_told),
+        1e3 * worst(&not_told),
+        1e3 * rms(&told),
+        1e3 * worst(&told)
+    );
+    // Measured 23.6 mm (worst 48.2) not told, 10.1 mm (worst 25.8) told.
+    assert!(rms(&told) < 0.7 * rms(&not_told), "told {told:?} against {not_told:?}");
+    assert!(worst(&told) < worst(&not_told), "told {told:?} against {not_told:?}");
     let g = feed.set(world);
     feed.sent_at(g);
 

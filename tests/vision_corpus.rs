@@ -162,7 +162,8 @@ fn boom_hiding_leds_near_contact() {
 
 /// Near contact, told where the boom is (as the tanker's kinematics say),
 /// the pipeline trusts the LEDs the nozzle cuts less and reads the range
-/// better than from the pictures alone; told it 5 cm off, no worse.
+/// far better than from the pictures alone, told it exactly or 5 cm off
+/// (measured, seed 1: 317.9 mm not told, 34.7 mm told, 35.5 mm 5 cm off).
 #[test]
 fn a_boom_the_tanker_knows_of_cuts_fewer_centroids_into_the_pose() {
     let c = condition("all at once");
@@ -208,8 +209,8 @@ fn a_boom_the_tanker_knows_of_cuts_fewer_centroids_into_the_pose() {
     );
     assert_eq!(none, 0, "nothing told, nothing occluded");
     assert!(occluded >= n / 4, "{occluded} frames with blobs on the boom");
-    assert!(told < 0.7 * not_told, "told {told} m against {not_told} m");
-    assert!(off < not_told, "5 cm off {off} m against {not_told} m");
+    assert!(told < 0.5 * not_told, "told {told} m against {not_told} m");
+    assert!(off < 0.5 * not_told, "5 cm off {off} m against {not_told} m");
 }
 
 #[test]

@@ -141,7 +141,7 @@ pub struct VisionOut {
     /// A first lock being confirmed: the frames it has been found in so far
     /// (the measurement's `confirming`), 0 otherwise.
     pub confirming: u32,
-    /// Blobs trusted less for touching the boom's silhouette.
+    /// Blobs taken as cut by the boom and trusted less.
     pub occluded: usize,
     /// Why the frame was not measured (wrong size, undecodable), if so;
     /// shared, so the result can go to several consumers.

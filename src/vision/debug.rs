@@ -43,7 +43,7 @@ fn source_colour(source: CentroidSource) -> Scalar {
 }
 
 /// What the white outline is, on the overlay itself.
-const SILHOUETTE_LEGEND: &str = "white: the boom as the tanker knows it (blobs on it trusted less)";
+const SILHOUETTE_LEGEND: &str = "white: the boom as the tanker knows it (cut blobs trusted less)";
 
 /// The outline of an occluder's silhouette: each side of its axis, at the
 /// radius there, in white.

@@ -65,9 +65,10 @@ pub struct Measurement {
     /// `[vision] lock_confirm_frames`; 0 otherwise. `acquire_matched` and
     /// `acquire_rms_px` are then the candidate's.
     pub confirming: u32,
-    /// Blobs trusted less because they touch the silhouette of something the
-    /// pipeline was told hides LEDs (the boom, `vision::occluder`), in the
-    /// search whose pose this is.
+    /// Blobs taken as cut and trusted less, in the search whose pose this
+    /// is: they touch the silhouette of something the pipeline was told
+    /// hides LEDs (the boom, `vision::occluder`) and are smaller than the
+    /// blobs clear of it.
     pub occluded: usize,
     /// The marker points the pose used: each one's model point and its
     /// detected, undistorted pixel (what eq. 43's detection error compares

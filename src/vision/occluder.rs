@@ -11,7 +11,8 @@
 //! the camera is fixed on the tanker, so the boom's axis in the camera's
 //! frame follows from them. An [`Occluder`] is that axis with a radius; the
 //! pipeline projects it through its camera chain into a [`Silhouette`] of
-//! raw pixels and trusts the blobs that touch it less
+//! raw pixels and trusts less the blobs that touch it and show less of
+//! themselves than the blobs clear of it
 //! ([`crate::vision::Pipeline::set_occluders`]).
 
 use nalgebra::{Point2, Point3, Vector2};

@@ -111,6 +111,19 @@ const LEFT_OUT_SIGMA_FLOOR_PX: f64 = 0.29;
 /// mm against 112.5; `docs/vision.md`, "The boom's shadow").
 const CUT_SIGMA_PER_EXTENT: f64 = 0.5;
 
+/// A blob beside the boom is taken as cut only if its area is under this
+/// share of the median area of the blobs clear of the boom: an LED the
+/// nozzle cuts shows less of itself than its neighbours at the same range,
+/// one the silhouette merely comes near (a silhouette grown for what the
+/// kinematics do not know) does not. Without the test, trusting every LED
+/// beside a silhouette 5 cm wide of the boom less cost more than the cut
+/// one did: on FlightGear's own frames of the boom cutting each LED in turn
+/// the position error was 23.6 mm RMS not told, about 17 mm told without
+/// the test, 10.1 mm with it; on the corpus's "all at once" told 5 cm off,
+/// 112.5 mm without it, 67.9 mm with it (0.8 of the median: 71.3 mm;
+/// `docs/vision.md`, "The boom's shadow").
+const CUT_AREA_PER_PEERS: f64 = 0.9;
+
 /// What the last frame looked like inside, for `--debug-dir`.
 #[derive(Debug, Clone, Default)]
 pub struct DebugView {
@@ -390,8 +403,8 @@ impl Pipeline {
 
     /// What hides LEDs from the next frames on, in the measuring camera's
     /// frame (the boom, from the tanker's kinematics); empty: nothing. A
-    /// blob that touches an occluder's silhouette is trusted less in the
-    /// pose (`vision::occluder`).
+    /// blob that touches an occluder's silhouette and is smaller than the
+    /// blobs clear of it is trusted less in the pose (`vision::occluder`).
     pub fn set_occluders(&mut self, occluders: &[Occluder]) {
         self.occluders.clear();
         self.occluders.extend_from_slice(occluders);
@@ -759,11 +772,13 @@ impl Pipeline {
         self.solve_from(&blobs, prior, mode).map(|s| Solved { occluded, ..s })
     }
 
-    /// `blobs` with those that touch an occluder's silhouette trusted less,
-    /// and how many they are. Such a blob may be an LED the boom cuts, its
-    /// centroid that of the part left in view: its σ is raised to
-    /// [`CUT_SIGMA_PER_EXTENT`] of its extent (half its bounding box's
-    /// longer side). Not dropped: near contact the boom hides one or two
+    /// `blobs` with those the boom may cut trusted less, and how many they
+    /// are: a blob that touches an occluder's silhouette and shows less of
+    /// itself than the blobs clear of it (its area under
+    /// [`CUT_AREA_PER_PEERS`] of their median; all that touch when none is
+    /// clear). Such a blob's centroid is that of the part left in view: its
+    /// σ is raised to [`CUT_SIGMA_PER_EXTENT`] of its extent (half its
+    /// bounding box's longer side). Not dropped: near contact the boom hides one or two
     /// LEDs outright, and the pose of the four or five left trades range
     /// for tilt (on the corpus's "all at once", told the boom exactly,
     /// range RMS 85.0 mm so; 95.7 mm with them dropped while five blobs
@@ -771,7 +786,13 @@ impl Pipeline {
     /// minimum remained; `docs/vision.md`, "The boom's shadow").
     fn distrust_occluded<'b>(&self, blobs: &'b [Blob]) -> (Cow<'b, [Blob]>, usize) {
         let extent_px = |b: &Blob| 0.5 * f64::from(b.bbox.width.max(b.bbox.height));
-        let touched = |b: &Blob| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b)));
+        let near = |b: &Blob| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b)));
+        // The blobs clear of every silhouette say how large an LED shows.
+        let mut peers: Vec<u32> = blobs.iter().filter(|b| !near(b)).map(|b| b.area_px).collect();
+        peers.sort_unstable();
+        let peer_area = peers.get(peers.len() / 2).map(|&a| f64::from(a));
+        let touched =
+            |b: &Blob| near(b) && peer_area.is_none_or(|m| f64::from(b.area_px) < CUT_AREA_PER_PEERS * m);
         let occluded = blobs.iter().filter(|b| touched(b)).count();
         if occluded == 0 {
             return (Cow::Borrowed(blobs), 0);
