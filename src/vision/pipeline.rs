@@ -105,10 +105,11 @@ const LEFT_OUT_SIGMA_FLOOR_PX: f64 = 0.29;
 /// The σ of a blob that touches an occluder's silhouette, per px of its
 /// extent (its radius): a disc cut in half by a straight edge moves its
 /// centroid 4r/3π = 0.42 r, a sliver left in view nearly r. Of 0.25,
-/// 0.35, 0.5 and 0.7 measured on the corpus's boom conditions, 0.5 gave
-/// the smallest range RMS on "all at once" with the boom known exactly
-/// (85.0 mm, the others 93.5-120.3 mm) and 0.7 with it 5 cm off (106.3
-/// mm against 112.5; `docs/vision.md`, "The boom's shadow").
+/// 0.35, 0.5 and 0.7 measured on the corpus's boom conditions (before
+/// [`CUT_AREA_PER_PEERS`] was added), 0.5 gave the smallest range RMS on
+/// "all at once" with the boom known exactly (85.0 mm, the others
+/// 93.5-120.3 mm) and 0.7 with it 5 cm off (106.3 mm against 112.5;
+/// `docs/vision.md`, "The boom's shadow").
 const CUT_SIGMA_PER_EXTENT: f64 = 0.5;
 
 /// A blob beside the boom is taken as cut only if its area is under this
@@ -778,12 +779,13 @@ impl Pipeline {
     /// [`CUT_AREA_PER_PEERS`] of their median; all that touch when none is
     /// clear). Such a blob's centroid is that of the part left in view: its
     /// σ is raised to [`CUT_SIGMA_PER_EXTENT`] of its extent (half its
-    /// bounding box's longer side). Not dropped: near contact the boom hides one or two
-    /// LEDs outright, and the pose of the four or five left trades range
-    /// for tilt (on the corpus's "all at once", told the boom exactly,
-    /// range RMS 85.0 mm so; 95.7 mm with them dropped while five blobs
-    /// remained, 131.1 mm and 97.5 % tracked dropped while the mode's
-    /// minimum remained; `docs/vision.md`, "The boom's shadow").
+    /// bounding box's longer side). Not dropped: near contact the boom
+    /// hides one or two LEDs outright, and the pose of the four or five
+    /// left trades range for tilt (on the corpus's "all at once", told the
+    /// boom exactly and before the area test, range RMS 85.0 mm so; 95.7 mm
+    /// with them dropped while five blobs remained, 131.1 mm and 97.5 %
+    /// tracked dropped while the mode's minimum remained; `docs/vision.md`,
+    /// "The boom's shadow").
     fn distrust_occluded<'b>(&self, blobs: &'b [Blob]) -> (Cow<'b, [Blob]>, usize) {
         let extent_px = |b: &Blob| 0.5 * f64::from(b.bbox.width.max(b.bbox.height));
         let near = |b: &Blob| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b)));
