@@ -4,9 +4,13 @@
 //! FlightGear's own aircraft is driven to the tanker camera's pose, its
 //! window is captured with the X11 frame source, and the real vision
 //! pipeline measures the receiver in those frames, at the scenario's start
-//! and at the docking point. Then the receiver is stepped sideways a few
-//! times and the time from the packet that moved it to the first captured
-//! frame that shows it moved is measured.
+//! and at the docking point. There the boom is put on the receptacle and
+//! swung aside, and the pixels FlightGear changes are compared with the
+//! boom's silhouettes the daemon tells the vision of; then it is put
+//! beside each LED in turn, cutting it, and the cut frames are measured
+//! with the vision told where the boom is and not. Then the receiver is
+//! stepped sideways a few times and the time from the packet that moved it
+//! to the first captured frame that shows it moved is measured.
 //!
 //! Figures are printed (`--no-capture` shows them). With
 //! `AAR_HIL_DOCS_DIR=docs` the overlay of one measured frame is written
