@@ -66,9 +66,10 @@ pub const MODEL_BOOM_TUBE_RADIUS_M: f64 = 0.23;
 pub const MODEL_TELESCOPE_LENGTH_M: f64 = 2.84;
 pub const MODEL_TELESCOPE_RADIUS_M: f64 = 0.093;
 /// What the drawn boom's silhouette is grown by, m: FlightGear draws the
-/// boom state sent its window's latency before the frame (at the boom's
-/// rates a centimetre or two at the nozzle), and the ruddervators are not
-/// modelled.
+/// boom state sent its window's latency before the frame (over its 0.12 s
+/// the boom's docking rates, 1.4°/s at the 95th percentile in the loop's
+/// telemetry, move the nozzle about 3 cm across its axis, the extension
+/// 4 cm along it), and the ruddervators are not modelled.
 pub const BOOM_SHADOW_MARGIN_M: f64 = 0.05;
 
 /// How far the config's boom may be from the model's, m.

@@ -787,23 +787,34 @@ impl Pipeline {
     /// tracked dropped while the mode's minimum remained; `docs/vision.md`,
     /// "The boom's shadow").
     fn distrust_occluded<'b>(&self, blobs: &'b [Blob]) -> (Cow<'b, [Blob]>, usize) {
+        if self.silhouettes.is_empty() {
+            return (Cow::Borrowed(blobs), 0);
+        }
         let extent_px = |b: &Blob| 0.5 * f64::from(b.bbox.width.max(b.bbox.height));
-        let near = |b: &Blob| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b)));
+        let near: Vec<bool> = blobs
+            .iter()
+            .map(|b| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b))))
+            .collect();
         // The blobs clear of every silhouette say how large an LED shows.
-        let mut peers: Vec<u32> = blobs.iter().filter(|b| !near(b)).map(|b| b.area_px).collect();
+        let mut peers: Vec<u32> =
+            blobs.iter().zip(&near).filter(|&(_, &n)| !n).map(|(b, _)| b.area_px).collect();
         peers.sort_unstable();
         let peer_area = peers.get(peers.len() / 2).map(|&a| f64::from(a));
-        let touched =
-            |b: &Blob| near(b) && peer_area.is_none_or(|m| f64::from(b.area_px) < CUT_AREA_PER_PEERS * m);
-        let occluded = blobs.iter().filter(|b| touched(b)).count();
+        let cut: Vec<bool> = blobs
+            .iter()
+            .zip(&near)
+            .map(|(b, &n)| n && peer_area.is_none_or(|m| f64::from(b.area_px) < CUT_AREA_PER_PEERS * m))
+            .collect();
+        let occluded = cut.iter().filter(|&&c| c).count();
         if occluded == 0 {
             return (Cow::Borrowed(blobs), 0);
         }
         let distrusted = blobs
             .iter()
-            .map(|b| {
+            .zip(&cut)
+            .map(|(b, &c)| {
                 let sigma_px =
-                    if touched(b) { b.sigma_px.max(CUT_SIGMA_PER_EXTENT * extent_px(b)) } else { b.sigma_px };
+                    if c { b.sigma_px.max(CUT_SIGMA_PER_EXTENT * extent_px(b)) } else { b.sigma_px };
                 Blob { sigma_px, ..b.clone() }
             })
             .collect();
