@@ -4,8 +4,9 @@
 # the light rendering profile, MP ports and the telnet property server.
 # Waits until /sim/sceneryloaded and /sim/multiplay/online are true, then
 # prints the PIDs it started (shell-assignable lines) and exits 0, leaving
-# FlightGear running. Stop exactly those PIDs when done:
-#     kill $FGFS_PID $DBUS_PID $XVFB_PID
+# FlightGear running. Stop exactly those PIDs when done, and remove the
+# private home (FlightGear builds a 170 MB navigation cache in it):
+#     kill $FGFS_PID $DBUS_PID $XVFB_PID; rm -rf "$FG_HOME"
 # On failure it stops what it started, prints the log tail and exits 1.
 #
 # Why each piece (docs/flightgear-mp.md, checked live on 2020.3.16):

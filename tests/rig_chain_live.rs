@@ -220,26 +220,6 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
     }
 }
 
-/// The test's working folder, removed when the test passes and kept (its
-/// path printed) when it fails, so a failed run can be looked at.
-struct KeptOnFailure(Option<tempfile::TempDir>);
-
-impl KeptOnFailure {
-    fn path(&self) -> &Path {
-        self.0.as_ref().map_or(Path::new("/nonexistent"), tempfile::TempDir::path)
-    }
-}
-
-impl Drop for KeptOnFailure {
-    fn drop(&mut self) {
-        if std::thread::panicking()
-            && let Some(dir) = self.0.take()
-        {
-            eprintln!("the test's folder is kept: {}", dir.keep().display());
-        }
-    }
-}
-
 fn median(v: Vec<Option<f64>>) -> f64 {
     quantile(v, 0.5)
 }
@@ -281,7 +261,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     // `Fgfs::start` (tests/common/fgfs.rs). No other test takes both.
     let _gige = common::emulator::lock_emulator();
     let t0 = Instant::now();
-    let dir = KeptOnFailure(Some(tempfile::tempdir().unwrap()));
+    let dir = common::KeptOnFailure::temp();
     let d = |n: &str| -> PathBuf { dir.path().join(n) };
     let camera_yml = d("camera.yml");
     let screen_yml = d("screen.yml");

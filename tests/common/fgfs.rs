@@ -63,6 +63,9 @@ pub struct Fgfs {
     pub log: PathBuf,
     /// The X display FlightGear draws on, e.g. `:100`.
     pub display: String,
+    /// FlightGear's private home (its navigation data cache alone is about
+    /// 170 MB), removed once FlightGear is stopped.
+    home: Option<PathBuf>,
     /// The FlightGear test lock, released once `drop` has stopped FlightGear.
     _lock: File,
 }
@@ -99,6 +102,7 @@ impl Fgfs {
             telnet,
             log: value("FG_LOG").unwrap_or_default().into(),
             display: value("DISPLAY").unwrap_or_default(),
+            home: value("FG_HOME").map(PathBuf::from),
             _lock: lock,
         };
         assert!(
@@ -114,6 +118,11 @@ impl Fgfs {
     pub fn telnet(&self) -> Telnet {
         Telnet::connect(self.telnet)
     }
+
+    /// The fgfs process itself (the script prints it first).
+    pub fn fgfs_pid(&self) -> u32 {
+        self.pids[0]
+    }
 }
 
 impl Drop for Fgfs {
@@ -125,6 +134,14 @@ impl Drop for Fgfs {
         std::thread::sleep(Duration::from_millis(500));
         for pid in &self.pids {
             let _ = Command::new("kill").args(["-9", &pid.to_string()]).output();
+        }
+        // Kept when the test fails, for FlightGear's log.
+        if let Some(home) = self.home.take().filter(|h| h.starts_with(std::env::temp_dir())) {
+            if std::thread::panicking() {
+                eprintln!("FlightGear's home is kept: {}", home.display());
+            } else {
+                let _ = std::fs::remove_dir_all(home);
+            }
         }
     }
 }

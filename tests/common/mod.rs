@@ -119,3 +119,28 @@ pub fn calibrate_filmed_screen(
     let files = aar_hil::calibration::calibrate::image_files(dir).unwrap();
     aar_hil::calibration::screen::calibrate_screen(&files, pattern, model, |_| {}).unwrap()
 }
+
+/// The test's working folder, removed when the test passes and kept (its
+/// path printed) when it fails, so a failed run can be looked at.
+pub struct KeptOnFailure(Option<tempfile::TempDir>);
+
+impl KeptOnFailure {
+    /// A fresh temporary folder.
+    pub fn temp() -> Self {
+        Self(Some(tempfile::tempdir().unwrap()))
+    }
+
+    pub fn path(&self) -> &std::path::Path {
+        self.0.as_ref().map_or(std::path::Path::new("/nonexistent"), tempfile::TempDir::path)
+    }
+}
+
+impl Drop for KeptOnFailure {
+    fn drop(&mut self) {
+        if std::thread::panicking()
+            && let Some(dir) = self.0.take()
+        {
+            eprintln!("the test's folder is kept: {}", dir.keep().display());
+        }
+    }
+}
