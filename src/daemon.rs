@@ -27,7 +27,8 @@
 //! vision threads, which `aar-hil replay` runs too, with lossless
 //! hand-overs), `running` (every stage of a run spawned with the one stop
 //! token, and stopped in order), `control_loop` (a measurement to a command
-//! and a telemetry record), `status` (READY, the watchdog and the running
+//! and a telemetry record), `still_picture` (whether FlightGear's picture
+//! still follows the scene it is sent), `status` (READY, the watchdog and the running
 //! line), `latency` (the histogram), `telemetry_writer` (CSV, and MCAP with
 //! the frames on request) and `summary` (the JSON last line). This file is
 //! the wiring: [`run`] builds, spawns, flies the fixed-rate loop and sums up.
@@ -37,6 +38,7 @@ mod latency;
 mod running;
 pub mod stages;
 mod status;
+mod still_picture;
 mod summary;
 mod telemetry_writer;
 
@@ -341,6 +343,7 @@ fn summarise(world: &ControlWorld, control: &ControlLoop, stopped: Stopped, out_
         separation_m: world.separation_m(),
         frames: counters.frames.load(Ordering::Relaxed),
         frames_tracking: control.frames_tracking,
+        frames_still: control.still.as_ref().map(|w| w.frames_still),
         frames_dropped_source: stopped.frames_dropped,
         // Handed over by vision but replaced before control took them.
         measurements_dropped: counters

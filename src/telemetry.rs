@@ -138,7 +138,7 @@ pub const FIELDS: [Field; 21] = [
         key: Some("status"),
         columns: &["status"],
         kind: Kind::Status,
-        description: "tracking, held or lost",
+        description: "tracking, held or lost; still: tracked on a FlightGear picture that no longer follows the scene sent, not flown on",
         cell: |r| Cell::Text(&r.status),
     },
     Field {

@@ -12,8 +12,8 @@
 //! FlightGear (the true pose of the world a frame shows, taken
 //! `[flightgear.window] latency_s` before it arrived); the scenario reached
 //! boom release; after it, blobs were taken as cut by the boom the daemon
-//! tells the vision of. Only the processes this test started are
-//! stopped.
+//! tells the vision of; no frame was taken as on a still picture. Only
+//! the processes this test started are stopped.
 //!
 //! Figures are printed (`--no-capture` shows them).
 
@@ -221,6 +221,10 @@ fn the_loop_closes_through_flightgears_window() {
             )),
         );
     }
+    // The watch for a frozen FlightGear must not take a moving picture as
+    // still (tests/fg_still_picture_live.rs stops FlightGear to see it find one).
+    let still = json_number(&summary, "frames_still");
+    assert!(still == 0.0, "{still} frames taken as on a still picture: {summary}");
     assert!(tracked_share >= 0.90, "tracked only {:.1} % of frames after lock", tracked_share * 100.0);
     assert!(range_err_pct.len() >= 30, "only {} measured frames over the approach", range_err_pct.len());
     let bad: Vec<_> = range_err_pct.iter().filter(|e| e.0.abs() > 5.0).collect();

@@ -131,6 +131,8 @@ struct RunFigures {
     /// The pictures' age at arrival (the emulator stamps each frame with
     /// its screen's capture time): median and 99th percentile, ms.
     frame_age_ms: (f64, f64),
+    /// Frames the daemon found FlightGear's picture still on (not flown on).
+    frames_still: f64,
     summary: String,
 }
 
@@ -149,7 +151,8 @@ impl RunFigures {
         format!(
             "{} frames in {:.1} s ({:.1} frames/s); first lock at {:?}; tracked {:.1} % after lock; approach {far:.2} to {near:.2} m: \
              range error mean {mean:+.2} %, worst {worst:.2} % over {} frames; latency p50 {} ms p99 {} ms; \
-             vision p50 {:.1} ms, queue p50 {:.1} ms; picture age at arrival p50 {:.1} ms p99 {:.1} ms; docked {}",
+             vision p50 {:.1} ms, queue p50 {:.1} ms; picture age at arrival p50 {:.1} ms p99 {:.1} ms; \
+             frames on a still picture {}; docked {}",
             self.frames,
             self.sim_s,
             self.frames / self.sim_s,
@@ -162,6 +165,7 @@ impl RunFigures {
             self.queue_ms_p50,
             self.frame_age_ms.0,
             self.frame_age_ms.1,
+            self.frames_still,
             self.docked
         )
     }
@@ -216,6 +220,7 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
         vision_ms_p50: median(col("vision_ms")),
         queue_ms_p50: median(col("queue_ms")),
         frame_age_ms: (quantile(col("frame_age_ms"), 0.5), quantile(col("frame_age_ms"), 0.99)),
+        frames_still: json_number(&summary, "frames_still"),
         summary,
     }
 }
@@ -437,6 +442,14 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     }
 
     assert!(with_h.first_lock.is_some(), "never locked through the camera");
+    // A FlightGear that stops drawing fails the run whatever the vision
+    // does; the daemon finds it (docs/rig-procedure.md, "A still picture").
+    assert!(
+        with_h.frames_still == 0.0,
+        "FlightGear's picture stood still for {} frames (its window froze under the chain's load): {}",
+        with_h.frames_still,
+        with_h.summary
+    );
     assert!(with_h.tracked_share >= 0.90, "tracked only {:.1} % after lock", with_h.tracked_share * 100.0);
     assert!(with_h.range_err.len() >= 30, "only {} tracked frames over the approach", with_h.range_err.len());
     let bad: Vec<_> = with_h.range_err.iter().filter(|e| e.0.abs() > 5.0).collect();

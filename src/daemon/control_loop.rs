@@ -1,7 +1,9 @@
 //! The control side's per-frame work: each measurement from the vision is
 //! turned into a command at once (the frame-to-command latency ends here),
 //! scored against the truth it was rendered from where there is one, and
-//! written out as one telemetry record.
+//! written out as one telemetry record. On FlightGear's view a measurement
+//! of a picture that has stopped following the scene sent is not flown on
+//! ([`super::still_picture`]).
 
 use std::collections::VecDeque;
 use std::sync::mpsc::{SyncSender, TrySendError};
@@ -11,6 +13,7 @@ use nalgebra::{Isometry3, Point3};
 use super::FrameInput;
 use super::latency::LatencyHistogram;
 use super::stages::VisionOut;
+use super::still_picture::{Change, StillPictureWatch};
 use crate::calibration::Pinhole;
 use crate::control::measurement::RelativePoseMeasurement;
 use crate::control::world::ControlWorld;
@@ -18,6 +21,9 @@ use crate::live::LiveState;
 use crate::synthetic::world_view::CameraTruth;
 use crate::telemetry::FrameRecord;
 use crate::vision::{MarkerLayout, TrackStatus};
+
+/// The telemetry's status of a frame tracked on a still picture.
+pub(super) const STILL_STATUS: &str = "still";
 
 /// A pose as the telemetry's six numbers: translation (m), Rodrigues vector (rad).
 fn pose_row(p: &Isometry3<f64>) -> [f64; 6] {
@@ -46,6 +52,8 @@ pub(super) struct ControlLoop {
     live: Option<crate::live::StateTap>,
     /// The camera's mount, for the live view's 3D panel.
     tanker_from_cam: Isometry3<f64>,
+    /// On FlightGear's view: whether its picture still moves with the scene.
+    pub(super) still: Option<StillPictureWatch>,
 }
 
 /// What world time a frame shows.
@@ -98,6 +106,7 @@ impl ControlLoop {
             clock,
             live,
             tanker_from_cam,
+            still: matches!(clock, FrameClock::Delayed { .. }).then(StillPictureWatch::default),
         }
     }
 
@@ -139,13 +148,14 @@ impl ControlLoop {
     ) {
         self.measurements_seen += 1;
         let (shown_s, truth) = self.shown_at(out.stamp_ns, world.t_s());
+        let still = self.watch_still(shown_s, out, truth.as_ref());
         let measurement = match (out.status, out.cam_from_rcv) {
-            (TrackStatus::Tracking, Some(p)) => {
+            (TrackStatus::Tracking, Some(p)) if !still => {
                 Some(RelativePoseMeasurement { t_s: shown_s, receptacle_in_cam_m: p.translation.vector })
             }
             _ => None,
         };
-        if out.status == TrackStatus::Tracking {
+        if measurement.is_some() {
             self.frames_tracking += 1;
         }
         if !self.use_truth && !self.hold {
@@ -162,7 +172,7 @@ impl ControlLoop {
         let record = FrameRecord {
             frame: out.seq,
             stamp_ns: out.stamp_ns,
-            status: out.status.as_str().to_string(),
+            status: if still { STILL_STATUS } else { out.status.as_str() }.to_string(),
             markers: out.markers as u32,
             pose: out.cam_from_rcv.as_ref().map(pose_row),
             true_pose: truth.as_ref().map(|t| pose_row(&t.cam_from_rcv)),
@@ -201,6 +211,31 @@ impl ControlLoop {
             Ok(()) => {}
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => self.telemetry_dropped += 1,
         }
+    }
+
+    /// Feeds a tracked frame to the still-picture watch (on FlightGear's
+    /// view), says what changed, and whether its picture is still.
+    fn watch_still(&mut self, shown_s: f64, out: &VisionOut, truth: Option<&CameraTruth>) -> bool {
+        let (Some(w), TrackStatus::Tracking, Some(p), Some(t)) =
+            (self.still.as_mut(), out.status, out.cam_from_rcv, truth)
+        else {
+            return false;
+        };
+        match w.observe(shown_s, p.translation.vector, t.cam_from_rcv.translation.vector) {
+            Change::Stopped(s) => tracing::warn!(
+                still_for_s = format_args!("{:.2}", s.for_s),
+                sent_moved_m = format_args!("{:.2}", s.sent_moved_m),
+                measured_moved_m = format_args!("{:.3}", s.measured_moved_m),
+                "FlightGear's picture has stopped following the scene it is sent (a frozen window, or a \
+                 camera filming something else); its measurements are not flown on until it moves"
+            ),
+            Change::Moves { still_for_s } => tracing::info!(
+                still_for_s = format_args!("{still_for_s:.2}"),
+                "FlightGear's picture moves with the scene again"
+            ),
+            Change::None => {}
+        }
+        w.is_still()
     }
 
     /// Mean distance between the LEDs projected with the measured pose and

@@ -19,6 +19,9 @@ pub struct RunSummary {
     pub separation_m: f64,
     pub frames: u64,
     pub frames_tracking: u64,
+    /// Frames tracked on a still picture and not flown on (FlightGear's
+    /// view only: `None` where the picture is not FlightGear's).
+    pub frames_still: Option<u64>,
     pub frames_dropped_source: u64,
     pub measurements_dropped: u64,
     pub telemetry_dropped: u64,
@@ -72,6 +75,8 @@ struct SummaryLine<'a> {
     packets_sent: u64,
     refused: u64,
     #[serde(skip_serializing_if = "Option::is_none")]
+    frames_still: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     camera: Option<StreamCounters>,
     #[serde(skip_serializing_if = "Option::is_none")]
     mcap: Option<&'a McapSummary>,
@@ -97,6 +102,7 @@ impl RunSummary {
             telemetry_dropped: self.telemetry_dropped,
             packets_sent: self.sender.packets_sent,
             refused: self.sender.refused,
+            frames_still: self.frames_still,
             camera: self.camera,
             mcap: self.mcap.as_ref(),
             live: self.live,

@@ -34,7 +34,7 @@ pub fn record_schema() -> String {
         let d = f.description;
         match f.kind {
             Kind::Integer => json!({"type": "integer", "description": d}),
-            Kind::Status => json!({"enum": ["tracking", "held", "lost"], "description": d}),
+            Kind::Status => json!({"enum": ["tracking", "held", "lost", "still"], "description": d}),
             Kind::Number => json!({"type": ["number", "null"], "description": d}),
             Kind::Text => json!({"type": ["string", "null"], "description": d}),
             Kind::Flag => json!({"type": ["boolean", "null"], "description": d}),
