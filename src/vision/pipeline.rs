@@ -80,6 +80,12 @@ use crate::receiver::viewing::nominal_cam_from_rcv;
 /// room for the measurement's own noise and faster approaches.
 const SPARSE_TRACK_MAX_RANGE_STEP: f64 = 0.10;
 
+/// How far a blob reaches from its centroid, px: half its bounding box's
+/// longer side.
+fn blob_extent_px(b: &Blob) -> f64 {
+    0.5 * f64::from(b.bbox.width.max(b.bbox.height))
+}
+
 /// `v` without its element `i`.
 fn without<T: Copy>(v: &[T], i: usize) -> Vec<T> {
     v.iter().enumerate().filter(|(j, _)| *j != i).map(|(_, x)| *x).collect()
@@ -405,7 +411,9 @@ impl Pipeline {
     /// What hides LEDs from the next frames on, in the measuring camera's
     /// frame (the boom, from the tanker's kinematics); empty: nothing. A
     /// blob that touches an occluder's silhouette and is smaller than the
-    /// blobs clear of it is trusted less in the pose (`vision::occluder`).
+    /// blobs clear of it is trusted less in the pose (`vision::occluder`),
+    /// and a first lock is taken from the blobs clear of them where there
+    /// are enough, never on a pattern matched mostly on them.
     pub fn set_occluders(&mut self, occluders: &[Occluder]) {
         self.occluders.clear();
         self.occluders.extend_from_slice(occluders);
@@ -769,8 +777,50 @@ impl Pipeline {
 
     /// The pose from `blobs` in `mode`, from `prior`.
     fn solve(&mut self, blobs: &[Blob], prior: &Isometry3<f64>, mode: SolveMode) -> Option<Solved> {
+        if mode == SolveMode::Acquire && !self.silhouettes.is_empty() {
+            return self.acquire_beside_boom(blobs, prior);
+        }
         let (blobs, occluded) = self.distrust_occluded(blobs);
         self.solve_from(&blobs, prior, mode).map(|s| Solved { occluded, ..s })
+    }
+
+    /// Whether `b` touches an occluder's silhouette.
+    fn near_boom(&self, b: &Blob) -> bool {
+        self.silhouettes.iter().any(|s| s.touches(b.centroid_px, blob_extent_px(b)))
+    }
+
+    /// A first lock when told where the boom is: from the blobs clear of
+    /// its silhouettes when there are enough for one, else from all of
+    /// them (near contact the nozzle cuts or hides some LEDs) but not on a
+    /// pattern matched mostly on the boom. The boom's own paint is the
+    /// likeliest pattern of red blobs after the LEDs: on FlightGear's
+    /// KC-135 the telescope's red and orange bands, blobs in a strip that
+    /// the acquisition once matched as five of the seven LEDs at 31 m, three
+    /// times the receiver's true range (docs/vision.md, "A first lock
+    /// beside the boom").
+    fn acquire_beside_boom(&mut self, blobs: &[Blob], prior: &Isometry3<f64>) -> Option<Solved> {
+        let near: Vec<bool> = blobs.iter().map(|b| self.near_boom(b)).collect();
+        let clear: Vec<Blob> =
+            blobs.iter().zip(&near).filter(|&(_, &n)| !n).map(|(b, _)| b.clone()).collect();
+        if clear.len() >= self.cfg.acquire_min_leds
+            && let Some(s) = self.solve_from(&clear, prior, SolveMode::Acquire)
+        {
+            return Some(s);
+        }
+        if clear.len() == blobs.len() {
+            return None;
+        }
+        let on_boom: Vec<Point2<f64>> = blobs
+            .iter()
+            .zip(&near)
+            .filter(|&(_, &n)| n)
+            .map(|(b, _)| self.chain.ideal_from_raw(b.centroid_px))
+            .collect();
+        let (distrusted, occluded) = self.distrust_occluded(blobs);
+        let s = self.solve_from(&distrusted, prior, SolveMode::Acquire)?;
+        let matched_on_boom =
+            s.points.iter().filter(|p| on_boom.iter().any(|q| (p.ideal_px - q).norm() < 1e-9)).count();
+        (2 * matched_on_boom <= s.used).then_some(Solved { occluded, ..s })
     }
 
     /// `blobs` with those the boom may cut trusted less, and how many they
@@ -790,11 +840,7 @@ impl Pipeline {
         if self.silhouettes.is_empty() {
             return (Cow::Borrowed(blobs), 0);
         }
-        let extent_px = |b: &Blob| 0.5 * f64::from(b.bbox.width.max(b.bbox.height));
-        let near: Vec<bool> = blobs
-            .iter()
-            .map(|b| self.silhouettes.iter().any(|s| s.touches(b.centroid_px, extent_px(b))))
-            .collect();
+        let near: Vec<bool> = blobs.iter().map(|b| self.near_boom(b)).collect();
         // The blobs clear of every silhouette say how large an LED shows.
         let mut peers: Vec<u32> =
             blobs.iter().zip(&near).filter(|&(_, &n)| !n).map(|(b, _)| b.area_px).collect();
@@ -814,7 +860,7 @@ impl Pipeline {
             .zip(&cut)
             .map(|(b, &c)| {
                 let sigma_px =
-                    if c { b.sigma_px.max(CUT_SIGMA_PER_EXTENT * extent_px(b)) } else { b.sigma_px };
+                    if c { b.sigma_px.max(CUT_SIGMA_PER_EXTENT * blob_extent_px(b)) } else { b.sigma_px };
                 Blob { sigma_px, ..b.clone() }
             })
             .collect();
@@ -1247,5 +1293,82 @@ mod tests {
             dropped += 5 - used;
         }
         assert_eq!(dropped, 0, "LEDs dropped in 200 frames of honest scatter");
+    }
+
+    /// A blob of `area_px` at `at` (raw px of a direct chain).
+    fn blob_at(at: Point2<f64>, area_px: u32) -> Blob {
+        Blob {
+            centroid_px: at,
+            binary_centroid_px: at,
+            sigma_px: 0.1,
+            area_px,
+            bbox: Rect::new(at.x as i32 - 3, at.y as i32 - 3, 7, 7),
+            signal: 1000.0,
+            source: super::super::leds::CentroidSource::Chroma,
+        }
+    }
+
+    /// Some of the receiver's LEDs at 12 m (the rest out of view), and a
+    /// decoy of the whole pattern (the boom's paint standing in for it)
+    /// that fits the seven LEDs at 31 m exactly, inside the silhouette of a
+    /// boom told to the pipeline. With six LEDs in view the first lock must
+    /// be the receiver's; with four, too few for a lock, there must be none,
+    /// where untold the same blobs lock on the decoy.
+    #[test]
+    fn a_first_lock_is_not_taken_on_a_pattern_on_the_boom() {
+        let model = CameraModel::from_hfov(700, 540, 41.0);
+        let mut pipe = Pipeline::with_chain(
+            &VisionConfig::default(),
+            CameraChain::direct(&model),
+            MarkerLayout::default(),
+            None,
+        )
+        .unwrap();
+        let k = Pinhole::of(&model);
+        let truth = nominal_cam_from_rcv(12.0, 0.15);
+        // The decoy up and to the right of the receiver, as the telescope
+        // is in FlightGear's view.
+        let decoy = Isometry3::from_parts(
+            (nominal_cam_from_rcv(31.0, 0.15).translation.vector + Vector3::new(4.0, -3.0, 0.0)).into(),
+            truth.rotation,
+        );
+        let project = |pose: &Isometry3<f64>| -> Vec<Point2<f64>> {
+            pipe.layout.leds_m.iter().map(|p| k.project(&(pose * p)).unwrap()).collect()
+        };
+        let (leds, decoys) = (project(&truth), project(&decoy));
+        // `shown` LED blobs with a tenth of a pixel of scatter; the decoy's exact.
+        let blobs_with = |shown: usize| -> Vec<Blob> {
+            let scatter = |i: usize| Vector2::new(0.1 * ((i % 3) as f64 - 1.0), 0.1 * ((i % 2) as f64));
+            let mut blobs: Vec<Blob> =
+                leds.iter().enumerate().skip(7 - shown).map(|(i, p)| blob_at(p + scatter(i), 40)).collect();
+            blobs.extend(decoys.iter().map(|p| blob_at(*p, 12)));
+            blobs
+        };
+        // A boom 5 m from the camera whose axis runs through the decoy.
+        let centre = decoy * Point3::origin();
+        let dir = centre.coords.normalize() * 5.0;
+        let across = Vector3::new(0.3, -0.2, 0.0);
+        let boom =
+            Occluder { a_cam: Point3::from(dir - across), b_cam: Point3::from(dir + across), radius_m: 0.2 };
+        let silhouette = boom.silhouette(&pipe.chain).unwrap();
+        assert!(decoys.iter().all(|p| silhouette.clearance_px(*p) < 0.0), "the decoy is not on the boom");
+        assert!(leds.iter().all(|p| silhouette.clearance_px(*p) > 10.0), "an LED is on the boom");
+        // The last tracked pose, as after a frozen picture: 17 m.
+        let prior = nominal_cam_from_rcv(17.0, 0.15);
+        let range_of = |s: Option<Solved>| s.map(|s| s.pose.translation.vector.norm());
+
+        let (six, four) = (blobs_with(6), blobs_with(4));
+        let untold_four = range_of(pipe.solve(&four, &prior, SolveMode::Acquire));
+        pipe.silhouettes = vec![silhouette];
+        let told_six = range_of(pipe.solve(&six, &prior, SolveMode::Acquire));
+        let told_four = range_of(pipe.solve(&four, &prior, SolveMode::Acquire));
+        let true_range = truth.translation.vector.norm();
+        let decoy_range = decoy.translation.vector.norm();
+        assert!(
+            told_six.is_some_and(|r| (r - true_range).abs() < 0.05),
+            "{told_six:?}, true {true_range:.2} m"
+        );
+        assert!(untold_four.is_some_and(|r| (r - decoy_range).abs() < 0.05), "{untold_four:?}");
+        assert_eq!(told_four, None);
     }
 }
