@@ -14,7 +14,11 @@
 #   under dbus-run-session;
 # - there is no off-screen renderer in 2020.3, so it needs an X server, and
 #   on an occupied display number it would silently attach to someone else's;
-# - default rendering crawls on 2 cores, so terrain, clouds and shaders are off.
+# - default rendering crawls on 2 cores, so terrain, clouds and shaders are off;
+# - FlightGear builds its navigation data cache (a 170 MB SQLite file) in
+#   FG_HOME on first start, about 20 s of a core: a copy kept from the first
+#   start (--navcache) is put in each fresh FG_HOME, and FlightGear takes it
+#   while FG_ROOT's data files are unchanged (it compares their stamps).
 set -euo pipefail
 
 usage() {
@@ -31,12 +35,15 @@ usage: $0 [options] [-- extra fgfs arguments]
   --log FILE         FlightGear's log (default: a file in the private FG_HOME)
   --timeout S        seconds to wait for readiness (default 300)
   --display N        use this X display number instead of searching for a free one
+  --navcache FILE    where the navigation data cache is kept between starts
+                     (default \${XDG_CACHE_HOME:-~/.cache}/aar-hil/fgfs-navdata.cache; "" for none)
 USAGE
 }
 
 mp_in=5000 mp_out=5002 telnet=5401 callsign=FGHIL
 lat=63.5 lon=-22.0 alt_ft=13123 heading=90 geometry=320x240 models=false fps=20
 log="" timeout=300 display=""
+navcache=${XDG_CACHE_HOME:-$HOME/.cache}/aar-hil/fgfs-navdata.cache
 extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -54,6 +61,7 @@ while [ $# -gt 0 ]; do
     --log) log=$2; shift 2 ;;
     --timeout) timeout=$2; shift 2 ;;
     --display) display=$2; shift 2 ;;
+    --navcache) navcache=$2; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     --) shift; extra=("$@"); break ;;
     *) echo "$0: unknown option $1" >&2; usage >&2; exit 2 ;;
@@ -83,6 +91,11 @@ fi
 
 fg_home=$(mktemp -d "${TMPDIR:-/tmp}/aar-hil-fghome.XXXXXX")
 [ -n "$log" ] || log="$fg_home/fgfs.log"
+# FlightGear 2020.3's cache file name in FG_HOME.
+fg_navcache="$fg_home/navdata_2020_3.cache"
+if [ -n "$navcache" ] && [ -f "$navcache" ]; then
+  cp "$navcache" "$fg_navcache" || true
+fi
 xvfb_pid="" dbus_pid="" fgfs_pid=""
 
 cleanup_on_failure() {
@@ -144,6 +157,22 @@ while :; do
   fi
   sleep 2
 done
+
+# Keep the cache FlightGear built (or rebuilt) for the next start. FlightGear
+# still has it open, so the copy is kept only if no write was under way
+# (SQLite's journal absent, the file unchanged) from before to after it; it
+# is renamed into place, so a concurrent start never reads half a file.
+if [ -n "$navcache" ] && [ -f "$fg_navcache" ] && grep -q "cache rebuild took" "$log" 2>/dev/null; then
+  quiet() { [ ! -e "$fg_navcache-journal" ] && [ ! -e "$fg_navcache-wal" ]; }
+  stamp=$(stat -c '%y %s' "$fg_navcache")
+  if quiet && mkdir -p "$(dirname "$navcache")" && cp "$fg_navcache" "$navcache.$$" 2>/dev/null \
+    && quiet && [ "$(stat -c '%y %s' "$fg_navcache")" = "$stamp" ]; then
+    mv -f "$navcache.$$" "$navcache"
+  else
+    rm -f "$navcache.$$"
+    echo "$0: the navigation cache was not kept at $navcache (FlightGear was writing it, or no room)" >&2
+  fi
+fi
 
 echo "FGFS_PID=$fgfs_pid"
 echo "DBUS_PID=$dbus_pid"
