@@ -45,6 +45,9 @@
 //!   told to the pipeline (`Pipeline::set_occluders`) reaching over the
 //!   receptacle: its silhouette projected each frame, the LEDs it touches
 //!   trusted less.
+//! - `pipeline/reacquisition/chroma_boom_told`: the first lock found again
+//!   with that boom told, which takes its pose from the blobs clear of the
+//!   boom's silhouette (`Pipeline::acquire_beside_boom`).
 //! - `block_grid`: the JPEG block-grid statistic of one frame, which the
 //!   default `[vision] luminance_centroid = "auto"` takes on a stream's
 //!   first frame and every 32nd after.
@@ -124,7 +127,7 @@ fn bench(c: &mut Criterion) {
                 |mut p| black_box(p.process(frame).expect("process")),
             );
         });
-        bench_reacquisition(c, &format!("pipeline/reacquisition/{m}"), &cfg, frame);
+        bench_reacquisition(c, &format!("pipeline/reacquisition/{m}"), &cfg, frame, &[]);
     }
     // The receiver 7 m below where it was, out of view, the red beacon and
     // the sun glint still in it: each frame is a search of the saliency
@@ -151,6 +154,7 @@ fn bench(c: &mut Criterion) {
         radius_m: aar_hil::synthetic::camera::BOOM_RADIUS_M,
     };
     bench_tracking(c, "pipeline/tracking/chroma_boom_told", &cfg, &seq, None, &[boom]);
+    bench_reacquisition(c, "pipeline/reacquisition/chroma_boom_told", &cfg, frame, &[boom]);
     c.bench_function("pipeline/searching/chroma_lateral_colour_receiver_out_of_view", |b| {
         let mut p = Pipeline::new(&lateral, &model(), MarkerLayout::default(), None).expect("pipeline");
         b.iter(|| black_box(p.process(&out_of_view).expect("process")));
@@ -243,10 +247,17 @@ fn bench_tracking(
 /// stream's first frame allocates already in place. Between timed frames a
 /// black frame makes the candidate lock fail its confirmation, which sends
 /// the pipeline back to searching from the default rough guess.
-fn bench_reacquisition(c: &mut Criterion, name: &str, cfg: &VisionConfig, frame: &Frame) {
+fn bench_reacquisition(
+    c: &mut Criterion,
+    name: &str,
+    cfg: &VisionConfig,
+    frame: &Frame,
+    occluders: &[Occluder],
+) {
     let black = Frame { data: vec![0u8; frame.data.len()].into(), ..frame.clone() };
     c.bench_function(name, |b| {
         let mut p = Pipeline::new(cfg, &model(), MarkerLayout::default(), None).expect("pipeline");
+        p.set_occluders(occluders);
         p.process(frame).expect("process");
         b.iter_custom(|iters| {
             let mut timed = Duration::ZERO;

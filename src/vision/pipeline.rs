@@ -789,26 +789,24 @@ impl Pipeline {
         self.silhouettes.iter().any(|s| s.touches(b.centroid_px, blob_extent_px(b)))
     }
 
-    /// A first lock when told where the boom is: from the blobs clear of
-    /// its silhouettes when there are enough for one, else from all of
-    /// them (near contact the nozzle cuts or hides some LEDs) but not on a
-    /// pattern matched mostly on the boom. The boom's own paint is the
+    /// A first lock when told where the boom is: from all the blobs, the
+    /// ones it may cut trusted less (near contact the nozzle cuts or hides
+    /// some LEDs), but not on a pattern matched mostly on the boom; then,
+    /// if that gave none, from the blobs clear of its silhouettes, when
+    /// there are enough of them for a lock. The boom's own paint is the
     /// likeliest pattern of red blobs after the LEDs: on FlightGear's
     /// KC-135 the telescope's red and orange bands, blobs in a strip that
     /// the acquisition once matched as five of the seven LEDs at 31 m, three
     /// times the receiver's true range (docs/vision.md, "A first lock
-    /// beside the boom").
+    /// beside the boom"). In this order the common case costs one
+    /// acquisition, as untold: the blobs clear of the boom first would cost
+    /// a second one whenever the boom hides LEDs enough to leave too few of
+    /// them clear (3.35 against 1.60 ms a re-acquisition, release, with
+    /// three of the seven LEDs touching the boom).
     fn acquire_beside_boom(&mut self, blobs: &[Blob], prior: &Isometry3<f64>) -> Option<Solved> {
         let near: Vec<bool> = blobs.iter().map(|b| self.near_boom(b)).collect();
-        let clear: Vec<Blob> =
-            blobs.iter().zip(&near).filter(|&(_, &n)| !n).map(|(b, _)| b.clone()).collect();
-        if clear.len() >= self.cfg.acquire_min_leds
-            && let Some(s) = self.solve_from(&clear, prior, SolveMode::Acquire)
-        {
-            return Some(s);
-        }
-        if clear.len() == blobs.len() {
-            return None;
+        if !near.contains(&true) {
+            return self.solve_from(blobs, prior, SolveMode::Acquire);
         }
         let on_boom: Vec<Point2<f64>> = blobs
             .iter()
@@ -817,10 +815,19 @@ impl Pipeline {
             .map(|(b, _)| self.chain.ideal_from_raw(b.centroid_px))
             .collect();
         let (distrusted, occluded) = self.distrust_occluded(blobs);
-        let s = self.solve_from(&distrusted, prior, SolveMode::Acquire)?;
-        let matched_on_boom =
-            s.points.iter().filter(|p| on_boom.iter().any(|q| (p.ideal_px - q).norm() < 1e-9)).count();
-        (2 * matched_on_boom <= s.used).then_some(Solved { occluded, ..s })
+        if let Some(s) = self.solve_from(&distrusted, prior, SolveMode::Acquire) {
+            let matched_on_boom =
+                s.points.iter().filter(|p| on_boom.iter().any(|q| (p.ideal_px - q).norm() < 1e-9)).count();
+            if 2 * matched_on_boom <= s.used {
+                return Some(Solved { occluded, ..s });
+            }
+        }
+        let clear: Vec<Blob> =
+            blobs.iter().zip(&near).filter(|&(_, &n)| !n).map(|(b, _)| b.clone()).collect();
+        if clear.len() < self.cfg.acquire_min_leds {
+            return None;
+        }
+        self.solve_from(&clear, prior, SolveMode::Acquire)
     }
 
     /// `blobs` with those the boom may cut trusted less, and how many they
