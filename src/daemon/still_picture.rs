@@ -15,8 +15,11 @@
 //! its range, whichever is larger), the receptacle sent has moved more than
 //! [`SENT_MOVED_M`]. A healthy picture moves with the scene (the vision's
 //! position error is centimetres where these are decimetres); a frozen one
-//! moves only with the camera's noise. It stops being still as soon as the
-//! measured receptacle moves again.
+//! moves only with the camera's noise. It stops being still when the
+//! measured receptacle has caught up at least [`CATCH_UP_SHARE`] of the way
+//! the receptacle sent has gone since: FlightGear's first picture after it
+//! draws again can be the old one shifted by centimetres (its catch-up),
+//! which is not yet the scene.
 
 use nalgebra::Vector3;
 
@@ -34,6 +37,14 @@ pub const MEASURED_STILL_PER_RANGE: f64 = 0.003;
 /// vision is held to (15 cm), so a picture that moves however poorly
 /// measured is never taken as still.
 pub const SENT_MOVED_M: f64 = 0.5;
+
+/// How much of the way the receptacle sent has gone since the picture
+/// stood still the measured one must have caught up for the picture to
+/// move again: half. Seen on the rig's chain (FlightGear stopped for 2 s):
+/// the first picture after it went on moved the measured receptacle 5 cm
+/// while the one sent had gone 2.0 m, and was flown on at 13 % off the
+/// range until the scene's own picture lost the track.
+pub const CATCH_UP_SHARE: f64 = 0.5;
 
 /// The measured and sent receptacle when the measured one last moved.
 #[derive(Debug, Clone, Copy)]
@@ -90,17 +101,19 @@ impl StillPictureWatch {
             return Change::None;
         };
         let measured_moved_m = (measured_m - a.measured_m).norm();
+        let sent_moved_m = (sent_m - a.sent_m).norm();
         let still_m = MEASURED_STILL_M.max(MEASURED_STILL_PER_RANGE * measured_m.norm());
+        if let Some(since) = self.still_since_s {
+            if measured_moved_m > still_m.max(CATCH_UP_SHARE * sent_moved_m) {
+                self.anchor = Some(Anchor { t_s, measured_m, sent_m });
+                self.still_since_s = None;
+                return Change::Moves { still_for_s: t_s - since };
+            }
+            self.frames_still += 1;
+            return Change::None;
+        }
         if measured_moved_m > still_m {
             self.anchor = Some(Anchor { t_s, measured_m, sent_m });
-            return match self.still_since_s.take() {
-                Some(since) => Change::Moves { still_for_s: t_s - since },
-                None => Change::None,
-            };
-        }
-        let sent_moved_m = (sent_m - a.sent_m).norm();
-        if self.still_since_s.is_some() {
-            self.frames_still += 1;
             return Change::None;
         }
         if sent_moved_m > SENT_MOVED_M {
@@ -171,6 +184,10 @@ mod tests {
         // 0.5 m at 0.8 m/s: 0.63 s after the freeze, to a frame.
         assert!((t - 1.0 - 0.625).abs() < 0.05, "found at {t}");
         assert!(s.sent_moved_m > SENT_MOVED_M && s.measured_moved_m < MEASURED_STILL_M, "{s:?}");
+        assert!(w.is_still());
+        // The first picture after it draws again: the old one shifted 6 cm
+        // (FlightGear's catch-up), still not the scene.
+        assert_eq!(w.observe(3.96, at(1.0, v) + Vector3::new(0.06, 0.0, 0.0), at(3.96, v)), Change::None);
         assert!(w.is_still());
         let still_frames = w.frames_still;
         assert!(still_frames > 40, "{still_frames}");
