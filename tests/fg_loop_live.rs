@@ -94,28 +94,14 @@ fn json_number(line: &str, key: &str) -> f64 {
 
 #[test]
 fn the_loop_closes_through_flightgears_window() {
-    let aircraft_dir = repo().join("flightgear/Aircraft");
-    let fg = Fgfs::start(&[
-        "--models",
-        "--geometry",
-        "700x540",
-        "--fps",
-        "30",
-        "--",
-        &format!("--fg-aircraft={}", aircraft_dir.display()),
-        "--prop:/sim/menubar/visibility=false",
-    ]);
+    let fg = Fgfs::start_with_aircraft(700, 540);
     let out_dir = tempfile::tempdir().unwrap();
     let debug_dir = out_dir.path().join("debug");
     let t0 = Instant::now();
     // 30 s: the scenario docks at about 21 s on this config; --duration keeps
     // the run at least 20 s long whatever happens.
-    let child = common::aar_hil()
-        .current_dir(repo())
-        .args(["sim", "--config", "config/fg-loop.toml", "--camera", "flightgear", "--duration", "30"])
-        .args(["--fg-display", &fg.display])
-        .args(["--fg-telnet", &format!("127.0.0.1:{}", fg.telnet)])
-        .args(["--fg-addr", &format!("127.0.0.1:{}", fg.mp_in)])
+    let child = fg
+        .sim_on_window("config/fg-loop.toml", "30")
         .arg("--out")
         .arg(out_dir.path())
         .arg("--debug-dir")

@@ -227,22 +227,7 @@ fn median(v: &mut [f64]) -> f64 {
 /// FlightGear with the repository's aircraft, its window the nominal
 /// camera's size, 30 frames/s.
 fn start_flightgear() -> Fgfs {
-    start_flightgear_sized(WIDTH, HEIGHT)
-}
-
-/// [`start_flightgear`] with a window of `width`x`height` pixels.
-fn start_flightgear_sized(width: u32, height: u32) -> Fgfs {
-    let aircraft_dir = repo().join("flightgear/Aircraft");
-    Fgfs::start(&[
-        "--models",
-        "--geometry",
-        &format!("{width}x{height}"),
-        "--fps",
-        "30",
-        "--",
-        &format!("--fg-aircraft={}", aircraft_dir.display()),
-        "--prop:/sim/menubar/visibility=false",
-    ])
+    Fgfs::start_with_aircraft(WIDTH, HEIGHT)
 }
 
 /// The formation at the scenario's start, held still, and what places the
@@ -940,7 +925,7 @@ fn flightgear_full_screen_filmed_by_the_rig_camera_meets_the_corpus_bounds_near_
         ("square-on at 1.0 m, RGB-striped panel", square_on, PixelLayout::RgbStripes),
     ];
 
-    let fg = start_flightgear_sized(SCREEN.0, SCREEN.1);
+    let fg = Fgfs::start_with_aircraft(SCREEN.0, SCREEN.1);
     let captured = fly_approach(&fg, &cfg);
     drop(fg);
     let mut conditions = Vec::new();

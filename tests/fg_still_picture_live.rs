@@ -22,7 +22,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use aar_hil::telemetry::Table;
-use common::fgfs::{Fgfs, repo};
+use common::fgfs::Fgfs;
 
 fn now_ns() -> u64 {
     u64::try_from(SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_nanos()).unwrap()
@@ -43,24 +43,10 @@ const FOUND_WITHIN_S: f64 = 2.0;
 
 #[test]
 fn a_stopped_flightgear_is_not_flown_on() {
-    let aircraft_dir = repo().join("flightgear/Aircraft");
-    let fg = Fgfs::start(&[
-        "--models",
-        "--geometry",
-        "700x540",
-        "--fps",
-        "30",
-        "--",
-        &format!("--fg-aircraft={}", aircraft_dir.display()),
-        "--prop:/sim/menubar/visibility=false",
-    ]);
+    let fg = Fgfs::start_with_aircraft(700, 540);
     let out_dir = common::KeptOnFailure::temp();
-    let mut child = common::aar_hil()
-        .current_dir(repo())
-        .args(["sim", "--config", "config/fg-loop.toml", "--camera", "flightgear", "--duration", "14"])
-        .args(["--fg-display", &fg.display])
-        .args(["--fg-telnet", &format!("127.0.0.1:{}", fg.telnet)])
-        .args(["--fg-addr", &format!("127.0.0.1:{}", fg.mp_in)])
+    let mut child = fg
+        .sim_on_window("config/fg-loop.toml", "14")
         .arg("--out")
         .arg(out_dir.path())
         .arg("--no-report")
@@ -150,14 +136,15 @@ fn a_stopped_flightgear_is_not_flown_on() {
     // (once, one frame 0.02 s after it went on, 17.28 m measured against
     // 12.92 m sent, the still picture shifted by 5 cm), which moves and so
     // is not still.
-    let range = |x: &str, y: &str, z: &str, i: usize| {
-        let c = |n: &str| table.numbers(n)[i];
-        Some((c(x)?.powi(2) + c(y)?.powi(2) + c(z)?.powi(2)).sqrt())
+    let columns = |names: [&str; 3]| names.map(|n| table.numbers(n));
+    let (measured, sent) = (columns(["tx", "ty", "tz"]), columns(["true_tx", "true_ty", "true_tz"]));
+    let range = |c: &[Vec<Option<f64>>; 3], i: usize| {
+        Some((c[0][i]?.powi(2) + c[1][i]?.powi(2) + c[2][i]?.powi(2)).sqrt())
     };
     let off: Vec<(f64, f64, f64)> = (0..table.len())
         .filter(|&i| secs(i) > resumed_s + 1.0 && status[i] == "tracking")
         .filter_map(|i| {
-            let (m, t) = (range("tx", "ty", "tz", i)?, range("true_tx", "true_ty", "true_tz", i)?);
+            let (m, t) = (range(&measured, i)?, range(&sent, i)?);
             ((m - t).abs() > 0.05 * t).then_some((secs(i), m, t))
         })
         .collect();

@@ -306,17 +306,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let aircraft_dir = repo().join("flightgear/Aircraft");
-    let fg = Fgfs::start(&[
-        "--models",
-        "--geometry",
-        "700x540",
-        "--fps",
-        "30",
-        "--",
-        &format!("--fg-aircraft={}", aircraft_dir.display()),
-        "--prop:/sim/menubar/visibility=false",
-    ]);
+    let fg = Fgfs::start_with_aircraft(700, 540);
     let out = calibrate.wait_with_output().unwrap();
     assert!(out.status.success(), "calibrate --camera failed:\n{}", String::from_utf8_lossy(&out.stderr));
     drop(board_camera);

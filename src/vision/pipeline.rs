@@ -780,7 +780,12 @@ impl Pipeline {
         if mode == SolveMode::Acquire && !self.silhouettes.is_empty() {
             return self.acquire_beside_boom(blobs, prior);
         }
-        let (blobs, occluded) = self.distrust_occluded(blobs);
+        let (blobs, occluded) = if self.silhouettes.is_empty() {
+            (Cow::Borrowed(blobs), 0)
+        } else {
+            let near: Vec<bool> = blobs.iter().map(|b| self.near_boom(b)).collect();
+            self.distrust_occluded(blobs, &near)
+        };
         self.solve_from(&blobs, prior, mode).map(|s| Solved { occluded, ..s })
     }
 
@@ -814,7 +819,7 @@ impl Pipeline {
             .filter(|&(_, &n)| n)
             .map(|(b, _)| self.chain.ideal_from_raw(b.centroid_px))
             .collect();
-        let (distrusted, occluded) = self.distrust_occluded(blobs);
+        let (distrusted, occluded) = self.distrust_occluded(blobs, &near);
         if let Some(s) = self.solve_from(&distrusted, prior, SolveMode::Acquire) {
             let matched_on_boom =
                 s.points.iter().filter(|p| on_boom.iter().any(|q| (p.ideal_px - q).norm() < 1e-9)).count();
@@ -842,20 +847,17 @@ impl Pipeline {
     /// boom exactly and before the area test, range RMS 85.0 mm so; 95.7 mm
     /// with them dropped while five blobs remained, 131.1 mm and 97.5 %
     /// tracked dropped while the mode's minimum remained; `docs/vision.md`,
-    /// "The boom's shadow").
-    fn distrust_occluded<'b>(&self, blobs: &'b [Blob]) -> (Cow<'b, [Blob]>, usize) {
-        if self.silhouettes.is_empty() {
-            return (Cow::Borrowed(blobs), 0);
-        }
-        let near: Vec<bool> = blobs.iter().map(|b| self.near_boom(b)).collect();
+    /// "The boom's shadow"). `near`: whether each blob touches a
+    /// silhouette ([`Self::near_boom`]), which the caller has at hand.
+    fn distrust_occluded<'b>(&self, blobs: &'b [Blob], near: &[bool]) -> (Cow<'b, [Blob]>, usize) {
         // The blobs clear of every silhouette say how large an LED shows.
         let mut peers: Vec<u32> =
-            blobs.iter().zip(&near).filter(|&(_, &n)| !n).map(|(b, _)| b.area_px).collect();
+            blobs.iter().zip(near).filter(|&(_, &n)| !n).map(|(b, _)| b.area_px).collect();
         peers.sort_unstable();
         let peer_area = peers.get(peers.len() / 2).map(|&a| f64::from(a));
         let cut: Vec<bool> = blobs
             .iter()
-            .zip(&near)
+            .zip(near)
             .map(|(b, &n)| n && peer_area.is_none_or(|m| f64::from(b.area_px) < CUT_AREA_PER_PEERS * m))
             .collect();
         let occluded = cut.iter().filter(|&&c| c).count();

@@ -115,6 +115,35 @@ impl Fgfs {
         fg
     }
 
+    /// FlightGear drawing the repository's aircraft (the KC-135 and the
+    /// receiver with its LEDs) in a `width`x`height` window at 30 frames/s,
+    /// its menu bar hidden: the picture the vision measures.
+    pub fn start_with_aircraft(width: u32, height: u32) -> Fgfs {
+        let aircraft_dir = repo().join("flightgear/Aircraft");
+        Fgfs::start(&[
+            "--models",
+            "--geometry",
+            &format!("{width}x{height}"),
+            "--fps",
+            "30",
+            "--",
+            &format!("--fg-aircraft={}", aircraft_dir.display()),
+            "--prop:/sim/menubar/visibility=false",
+        ])
+    }
+
+    /// `aar-hil sim --config CONFIG --camera flightgear --duration S` on
+    /// this FlightGear: its window as the camera, its telnet and MP ports.
+    pub fn sim_on_window(&self, config: &str, duration_s: &str) -> Command {
+        let mut cmd = super::aar_hil();
+        cmd.current_dir(repo())
+            .args(["sim", "--config", config, "--camera", "flightgear", "--duration", duration_s])
+            .args(["--fg-display", &self.display])
+            .args(["--fg-telnet", &format!("127.0.0.1:{}", self.telnet)])
+            .args(["--fg-addr", &format!("127.0.0.1:{}", self.mp_in)]);
+        cmd
+    }
+
     pub fn telnet(&self) -> Telnet {
         Telnet::connect(self.telnet)
     }
