@@ -13,11 +13,13 @@
 //! - [`replay`]: image folders and MCAP recordings as sources, paced and looped.
 //! - [`recorder`]: recordings in MCAP (ROS 2 `sensor_msgs/msg/Image` in CDR).
 //! - [`ros2`]: the CDR encoding of the ROS 2 messages recordings hold.
+//! - [`defects`]: hot photosites found in dark frames and replaced before demosaicing.
 //! - [`config`]: the `[camera]` config section.
 
 pub mod aravis;
 pub mod bayer;
 pub mod config;
+pub mod defects;
 pub mod frame;
 pub mod latest;
 pub mod recorder;
