@@ -154,6 +154,15 @@ fn hot_pixels_on_a_bayer_sensor() {
     assert_bounds(name, &chroma(name, 1));
 }
 
+/// Five times as many hot sites (0.5 %), which the pipeline alone does not
+/// cope with (149.4 mm range RMS), replaced before the demosaic from a map
+/// of 30 of the sensor's dark frames.
+#[test]
+fn hot_pixels_replaced_from_a_dark_frame_map() {
+    let name = "bayer + 1890 hot pixels, dark-frame map";
+    assert_bounds(name, &chroma(name, 2));
+}
+
 #[test]
 fn boom_hiding_leds_near_contact() {
     let name = "boom over receptacle";

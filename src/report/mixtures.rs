@@ -145,6 +145,7 @@ pub fn mixture(seed: u64, index: u64) -> Condition {
                 boom_occlusion,
                 lateral_colour: 0.0,
                 hot_pixels: 0,
+                defect_map: None,
                 exposure_hunt_ev: 0.0,
             },
             ..Scene::default()

@@ -8,11 +8,13 @@
 //! `cargo bench --bench vision_scorecard` prints the whole table for both
 //! detectors; `tests/vision_corpus.rs` asserts a subset.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
 
 use crate::calibration::CameraModel;
+use crate::camera::defects::DEFAULT_DARK_FRAMES;
 use crate::camera::{CameraError, Frame};
 use crate::synthetic::appearance::{Appearance, Background, LedProfile};
 use crate::synthetic::camera::{DrawnBoom, Scene, SyntheticCamera, approach_poses};
@@ -89,6 +91,16 @@ pub fn other_cameras() -> Vec<(&'static str, CameraModel)> {
 /// (saturation ≈ 0.6).
 pub const GLOW_RGB: [f64; 3] = [255.0, 100.0, 110.0];
 
+/// `glow` through a Bayer sensor with `hot` hot sites, corrected with the
+/// map of its dark frames (uncorrected if the map cannot be made, which the
+/// row's figures then show).
+fn mapped_hot_sites(glow: &Appearance, hot: u32, noise_sigma_dn: f64) -> Appearance {
+    let sensor = Appearance { bayer: true, hot_pixels: hot, ..glow.clone() };
+    let m = camera_model();
+    let map = sensor.dark_frame_map(m.width, m.height, noise_sigma_dn, DEFAULT_DARK_FRAMES, u64::from(hot));
+    Appearance { defect_map: map.ok().map(Arc::new), ..sensor }
+}
+
 /// The grid of conditions, each a scene for the synthetic camera.
 #[must_use]
 pub fn conditions() -> Vec<Condition> {
@@ -135,6 +147,9 @@ pub fn conditions() -> Vec<Condition> {
         with("bayer + demosaic", Appearance { bayer: true, ..glow.clone() }),
         // 0.1 % of the sites, a quarter of them red (appearance.rs).
         with("bayer + 378 hot pixels", Appearance { bayer: true, hot_pixels: 378, ..glow.clone() }),
+        // 0.5 % of the sites, replaced before the demosaic from a map made
+        // of 30 of the sensor's dark frames, as `aar-hil defect-map` does.
+        with("bayer + 1890 hot pixels, dark-frame map", mapped_hot_sites(&glow, 1890, base.noise_sigma_dn)),
         with("jpeg 85", Appearance { jpeg_quality: Some(85), ..glow.clone() }),
         with("jpeg 50", Appearance { jpeg_quality: Some(50), ..glow.clone() }),
         with("overcast sky", Appearance { background: Background::Overcast, ..glow.clone() }),

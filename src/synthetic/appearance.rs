@@ -14,7 +14,8 @@
 //!   little smaller, about the optical axis);
 //! - the sensor: exposure (scene radiance scale, clipped at 255), gain (which
 //!   scales the noise too), an RGGB Bayer mosaic sampled and demosaiced with
-//!   the noise added per photosite (and hot photosites, a fixed pattern),
+//!   the noise added per photosite (and hot photosites, a fixed pattern,
+//!   which a map from dark frames can replace before the demosaic),
 //!   colour crosstalk (a camera filming a monitor mixes its primaries),
 //!   white balance (per-channel gains after demosaicing, on clipped values,
 //!   as an ISP does) and JPEG compression.
@@ -27,10 +28,14 @@ use opencv::imgcodecs;
 use opencv::imgproc;
 use opencv::prelude::*;
 
+use super::hot_sites;
 use super::noise_bank::NoiseBank;
 use crate::calibration::CameraModel;
 use crate::camera::bayer::mosaic_rggb_from_bgr;
+use crate::camera::defects::{DarkStack, DefectError, DefectMap, FindOptions};
 use crate::camera::{CameraError, Frame, FrameCoding, PixelFormat};
+use crate::control::noise::Gaussian;
+use std::sync::Arc;
 
 /// Where the sensor's noise comes from.
 #[derive(Clone, Copy)]
@@ -121,6 +126,11 @@ pub struct Appearance {
     /// the noise, whatever light falls on it; the demosaic spreads each over
     /// its neighbours. A quarter fall on red sites.
     pub hot_pixels: u32,
+    /// A map of the hot sites (`aar-hil defect-map`, made from this
+    /// sensor's dark frames by [`Self::dark_frame_map`]) whose sites are
+    /// replaced on the mosaic before demosaicing, as the vision does
+    /// (with `bayer` only; `None`: not corrected).
+    pub defect_map: Option<Arc<DefectMap>>,
     /// An auto-exposure loop that hunts: frame n is exposed 2^(this ·
     /// sin(2π n / [`EXPOSURE_HUNT_PERIOD_FRAMES`])) times `exposure`, this
     /// many stops either way (0: a fixed exposure).
@@ -149,6 +159,7 @@ impl Default for Appearance {
             boom_occlusion: false,
             lateral_colour: 0.0,
             hot_pixels: 0,
+            defect_map: None,
             exposure_hunt_ev: 0.0,
         }
     }
@@ -158,27 +169,34 @@ fn cv(e: opencv::Error) -> CameraError {
     CameraError::Io { path: "appearance model".into(), source: std::io::Error::other(e.to_string()) }
 }
 
-/// The `count` hot sites of a `raw` mosaic: positions and levels from a
-/// hash of the site's index and the sensor's size, so a sensor keeps them
-/// from frame to frame and from seed to seed.
-fn set_hot_pixels(raw: &mut Mat, count: u32) -> Result<(), CameraError> {
-    let (w, h) = (raw.cols() as u64, raw.rows() as u64);
-    let px = raw.data_bytes_mut().map_err(cv)?;
-    for k in 0..u64::from(count) {
-        // splitmix64 of the index and the size.
-        let mut z = (k ^ (w << 40) ^ (h << 20)).wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        let (x, y) = ((z & 0xFFFF_FFFF) % w, (z >> 32) % h);
-        let level = 120 + (z >> 56) as u8 % 136;
-        let at = (y * w + x) as usize;
-        px[at] = px[at].max(level);
-    }
-    Ok(())
-}
-
 impl Appearance {
+    /// The map `aar-hil defect-map` would make of this sensor: `frames`
+    /// dark mosaics of `width` × `height` (the lens capped: no light, the
+    /// noise's σ `noise_sigma_dn` × gain clipped at 0, the hot sites)
+    /// through [`DarkStack`] with its defaults. Deterministic for `seed`.
+    pub fn dark_frame_map(
+        &self,
+        width: u32,
+        height: u32,
+        noise_sigma_dn: f64,
+        frames: u32,
+        seed: u64,
+    ) -> Result<DefectMap, DefectError> {
+        let mut g = Gaussian::new(seed);
+        let sigma = noise_sigma_dn * self.gain;
+        let mut stack = DarkStack::new();
+        for seq in 0..u64::from(frames) {
+            let mut px: Vec<u8> = (0..width as usize * height as usize)
+                .map(|_| (sigma * g.standard()).round().clamp(0.0, 255.0) as u8)
+                .collect();
+            hot_sites::plant(&mut px, width, height, self.hot_pixels);
+            let frame = Frame::new(seq, width, height, PixelFormat::BayerRg8, px, 0)
+                .map_err(|e| DefectError::Parse { path: "dark frame".into(), reason: e.to_string() })?;
+            stack.push(&frame)?;
+        }
+        stack.map(FindOptions::default())
+    }
+
     /// This appearance as frame `seq` is taken: the exposure the hunting
     /// auto-exposure set for it ([`Self::exposure_hunt_ev`]).
     #[must_use]
@@ -315,8 +333,24 @@ impl Appearance {
             let raw = mosaic_rggb_from_bgr(out.data_bytes().map_err(cv)?, w as usize, h as usize);
             let raw = Mat::new_rows_cols_with_data(h, w, &raw).map_err(cv)?.try_clone().map_err(cv)?;
             let mut raw = noise.add(&raw, core::CV_16SC1)?;
+            let px = raw.data_bytes_mut().map_err(cv)?;
             if self.hot_pixels > 0 {
-                set_hot_pixels(&mut raw, self.hot_pixels)?;
+                hot_sites::plant(px, w as u32, h as u32, self.hot_pixels);
+            }
+            if let Some(map) = &self.defect_map {
+                if (map.width_px, map.height_px) != (w as u32, h as u32) {
+                    return Err(DefectError::WrongFrame {
+                        seq: 0,
+                        width: w as u32,
+                        height: h as u32,
+                        format: PixelFormat::BayerRg8,
+                        map_width: map.width_px,
+                        map_height: map.height_px,
+                        map_format: map.pixel_format,
+                    }
+                    .into());
+                }
+                map.correct_in_place(px);
             }
             let mut bgr = Mat::default();
             imgproc::cvt_color_def(&raw, &mut bgr, crate::camera::bayer::CV_RGGB_TO_BGR).map_err(cv)?;
@@ -651,6 +685,19 @@ mod tests {
         assert!((30..=70).contains(&one.len()), "{} red hot sites", one.len());
         let none = Appearance { hot_pixels: 0, ..a.clone() };
         assert!(red_spots(&none.sensor(&img, 1.0, 1).unwrap()).is_empty());
+        // A map made from this sensor's dark frames finds every site, and
+        // with it applied before the demosaic no red spot is left.
+        let map = a.dark_frame_map(160, 120, 1.0, 30, 5).unwrap();
+        let mut planted: Vec<(u32, u32)> = hot_sites::hot_sites(160, 120, 200).map(|s| (s.x, s.y)).collect();
+        planted.sort_by_key(|&(x, y)| (y, x));
+        planted.dedup();
+        let found: Vec<(u32, u32)> = map.sites.iter().map(|s| (s.x, s.y)).collect();
+        assert_eq!(found, planted, "sites found in the dark frames");
+        let mapped = Appearance { defect_map: Some(Arc::new(map)), ..a.clone() };
+        assert!(red_spots(&mapped.sensor(&img, 1.0, 1).unwrap()).is_empty());
+        let wrong =
+            Appearance { defect_map: Some(Arc::new(a.dark_frame_map(80, 60, 1.0, 30, 5).unwrap())), ..a };
+        assert!(wrong.sensor(&img, 1.0, 1).is_err(), "a map of another sensor is refused");
     }
 
     #[test]
