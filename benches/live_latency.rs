@@ -47,6 +47,7 @@ fn run_sim(seconds: u64, out: &Path, fg: &str, live: Option<LiveOptions>) -> Run
         mcap: false,
         debug: None,
         live,
+        defects: None,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().expect("runtime");
     rt.block_on(daemon::run(cfg, opts, tokio_util::sync::CancellationToken::new())).expect("sim")

@@ -56,6 +56,7 @@ fn main() {
         let job = ReplayJob {
             source: path.clone(),
             calibration: None,
+            defect_map: None,
             markers: None,
             initial_pose: None,
             telemetry: dir.path().join(format!("t{pass}.csv")),

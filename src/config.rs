@@ -86,6 +86,9 @@ impl Config {
             if let Some(p) = camera.calibration.as_mut() {
                 files.push(("camera.calibration", p));
             }
+            if let Some(p) = camera.defect_map.as_mut() {
+                files.push(("camera.defect_map", p));
+            }
             if let Some(s) = camera.screen.as_mut() {
                 files.push(("camera.screen.homography", &mut s.homography));
             }

@@ -122,6 +122,9 @@ pub struct DaemonOptions {
     pub debug: Option<stages::DebugImages>,
     /// Serve the live view (Foxglove WebSocket) while the loop runs.
     pub live: Option<crate::live::LiveOptions>,
+    /// The camera's hot sites, replaced in each frame before it is measured
+    /// (`[camera] defect_map`).
+    pub defects: Option<std::sync::Arc<crate::camera::defects::DefectMap>>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -185,10 +188,11 @@ pub async fn run(
     shutdown: CancellationToken,
 ) -> Result<RunSummary, DaemonError> {
     let (mut world, start, pipeline, model) = prepare(&cfg, &opts)?;
-    let DaemonOptions { input, duration, fg_hosts, hold, out_dir, mode, mcap, debug, live, .. } = opts;
+    let DaemonOptions { input, duration, fg_hosts, hold, out_dir, mode, mcap, debug, live, defects, .. } =
+        opts;
     let (k, layout, clock) = (*pipeline.chain().pinhole(), pipeline.layout().clone(), FrameClock::of(&input));
     let stop = shutdown.child_token();
-    let wiring = Wiring { input, fg_hosts, out_dir: out_dir.clone(), mcap, debug, live };
+    let wiring = Wiring { input, fg_hosts, out_dir: out_dir.clone(), mcap, debug, live, defects };
     // A stage that cannot start ends the run; the ones already started stop.
     let mut running =
         Running::spawn(&cfg, wiring, &world, start, pipeline, model, &stop).inspect_err(|_| stop.cancel())?;

@@ -40,6 +40,7 @@ use tokio_util::sync::CancellationToken;
 
 use crate::calibration::CameraModel;
 use crate::calibration::model_file::ModelFileError;
+use crate::camera::defects::DefectMap;
 use crate::camera::replay::{self, Pace, ReplayOptions};
 use crate::camera::{CameraError, SourceFault};
 use crate::daemon::stages::{self, DebugImages, Feed, StageCounters, VisionEvent, VisionOut, VisionStage};
@@ -60,6 +61,9 @@ pub struct ReplayJob {
     /// Camera model file (OpenCV FileStorage or ROS YAML); `None`: the
     /// nominal 700x540, 41° model without distortion.
     pub calibration: Option<PathBuf>,
+    /// The recording camera's hot photosites (`aar-hil defect-map`),
+    /// replaced in each frame before it is measured; `None`: none.
+    pub defect_map: Option<PathBuf>,
     /// LED layout CSV; `None`: the config's layout.
     pub markers: Option<PathBuf>,
     /// Rough first pose, overriding the config's `initial_pose`.
@@ -106,6 +110,8 @@ pub enum ReplayError {
     #[error(transparent)]
     Model(#[from] ModelFileError),
     #[error(transparent)]
+    Defects(#[from] crate::camera::defects::DefectError),
+    #[error(transparent)]
     Vision(#[from] VisionError),
     #[error("{0}")]
     Source(CameraError),
@@ -128,6 +134,7 @@ impl ReplayError {
         matches!(
             self,
             ReplayError::Model(_)
+                | ReplayError::Defects(_)
                 | ReplayError::Source(_)
                 | ReplayError::Vision(VisionError::Markers { .. } | VisionError::Template { .. })
         )
@@ -169,6 +176,10 @@ pub fn run_with_live(
         Some(p) => CameraModel::load(p)?,
         None => CameraModel::nominal(),
     };
+    let defects = match &job.defect_map {
+        Some(p) => Some(Arc::new(DefectMap::load(p)?)),
+        None => None,
+    };
     let layout = job.vision.layout(job.markers.as_deref())?;
     let pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;
     let opts = ReplayOptions { pace: job.pace, ..ReplayOptions::default() };
@@ -184,6 +195,7 @@ pub fn run_with_live(
     let (frames, source_thread) =
         stages::spawn_source(source, Feed::File, stop.clone(), counters.clone()).map_err(spawn_err)?;
     let mut stage = VisionStage::new(pipeline);
+    stage.defects = defects;
     stage.debug = job.debug_dir.clone().map(|dir| DebugImages { dir, frames: job.debug_frames, every: 1 });
     // A replay has no control: the state hand-over is dropped at once.
     let live = match live {
@@ -281,6 +293,7 @@ mod tests {
         ReplayJob {
             source: dir.join("broken.mcap"),
             calibration: None,
+            defect_map: None,
             markers: None,
             initial_pose: None,
             telemetry: dir.join("t.csv"),

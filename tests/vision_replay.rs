@@ -110,3 +110,98 @@ fn missing_inputs_exit_2_naming_the_file() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// Footage of a Bayer sensor with 0.5 % of its photosites hot, demosaiced
+/// into PNGs (the camera's own processing): `defect-map` finds them in ten
+/// dark frames of the same camera (spread by the demosaic over their
+/// neighbours), refuses the lit footage as dark frames, and `replay
+/// --defect-map` measures the approach within the corpus's bounds, where
+/// without the map the hot spots are taken for LEDs.
+#[test]
+fn footage_with_hot_sites_is_measured_through_its_dark_frame_map() {
+    use aar_hil::report::scorecard::GLOW_RGB;
+    use aar_hil::synthetic::appearance::{Appearance, LedProfile};
+
+    let dir = tempfile::tempdir().unwrap();
+    let (frames, dark) = (dir.path().join("frames"), dir.path().join("dark"));
+    std::fs::create_dir(&frames).unwrap();
+    std::fs::create_dir(&dark).unwrap();
+    let model = CameraModel::from_hfov(700, 540, 41.0);
+    let appearance = Appearance {
+        led_profile: LedProfile::Glow { rgb: GLOW_RGB },
+        bayer: true,
+        hot_pixels: 1890,
+        ..Appearance::default()
+    };
+    let scene = Scene { appearance: appearance.clone(), ..Scene::default() };
+    let poses = approach_poses(90, 31.0, 9.0);
+    let cam = SyntheticCamera::new(&model, scene.clone(), poses, Duration::from_millis(33), 3).unwrap();
+    for i in 0..90u64 {
+        let f = cam.render(i, &cam.truth(i).unwrap()).unwrap();
+        write_png(&frames.join(format!("f{i:03}.png")), &f.data, 700, 540);
+    }
+    let black = Mat::new_rows_cols_with_default(540, 700, opencv::core::CV_8UC3, 0.into()).unwrap();
+    for seed in 0..10u64 {
+        let f = appearance.sensor(&black, scene.noise_sigma_dn, 100 + seed).unwrap();
+        write_png(&dark.join(format!("d{seed:02}.png")), f.data_bytes().unwrap(), 700, 540);
+    }
+    let aar = || Command::new(env!("CARGO_BIN_EXE_aar-hil"));
+    let map = dir.path().join("defects.toml");
+    let out = aar()
+        .args(["-q", "defect-map", "--frames", "10", "--recording"])
+        .arg(&dark)
+        .arg("--out")
+        .arg(&map)
+        .output()
+        .unwrap();
+    let line = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "{line}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(line.contains("\"pixel_format\":\"BGR8\""), "{line}");
+    let lit = aar()
+        .args(["-q", "defect-map", "--frames", "10", "--recording"])
+        .arg(&frames)
+        .arg("--out")
+        .arg(dir.path().join("lit.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(lit.status.code(), Some(2), "lit frames taken as dark");
+    assert!(
+        String::from_utf8_lossy(&lit.stderr).contains("not dark"),
+        "{}",
+        String::from_utf8_lossy(&lit.stderr)
+    );
+
+    // Range RMS after the first lock (m) and the share of those frames tracked.
+    let replay = |defects: Option<&Path>| -> (f64, f64) {
+        let csv = dir.path().join("out.csv");
+        let mut cmd = aar();
+        cmd.arg("-q").arg("replay").arg(&frames).arg("--telemetry").arg(&csv);
+        if let Some(m) = defects {
+            cmd.arg("--defect-map").arg(m);
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let rows: Vec<Vec<String>> =
+            text.lines().skip(1).map(|l| l.split(',').map(str::to_string).collect()).collect();
+        let first = rows.iter().position(|r| r[2] == "tracking").expect("a first lock");
+        let (mut sq, mut n) = (0.0, 0usize);
+        for (i, r) in rows.iter().enumerate().skip(first).filter(|(_, r)| r[2] == "tracking") {
+            let tz: f64 = r[6].parse().unwrap();
+            sq += (tz - cam.truth(i as u64).unwrap().translation.vector.z).powi(2);
+            n += 1;
+        }
+        ((sq / n as f64).sqrt(), n as f64 / (rows.len() - first) as f64)
+    };
+    let (rms_without, tracked_without) = replay(None);
+    let (rms_with, tracked_with) = replay(Some(&map));
+    println!(
+        "{line}without the map: range RMS {:.1} mm, {:.1} % tracked; with it: {:.1} mm, {:.1} %",
+        rms_without * 1e3,
+        tracked_without * 100.0,
+        rms_with * 1e3,
+        tracked_with * 100.0
+    );
+    assert!(tracked_with >= 0.95 && rms_with <= 0.03, "with the map: {rms_with} m, {tracked_with}");
+    assert!(rms_without > 2.0 * rms_with, "the hot spots did not disturb: {rms_without} m without the map");
+}

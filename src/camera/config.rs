@@ -5,6 +5,7 @@
 //! [camera]
 //! source = "aravis"            # or "replay"
 //! calibration = "../calibration/rig.yml"   # the camera's model; relative to the config file
+//! defect_map = "../calibration/rig.defects.toml"   # aar-hil defect-map (hot photosites); optional
 //!
 //! [camera.screen]              # the camera films FlightGear's monitor (the rig)
 //! homography = "../calibration/rig.screen.yml"   # aar-hil calibrate-screen
@@ -49,6 +50,11 @@ pub struct CameraConfig {
     /// The camera's model file (`aar-hil calibrate`), relative to the config
     /// file; `run --calibration` replaces it. Absent: the nominal camera.
     pub calibration: Option<PathBuf>,
+    /// The camera's hot photosites (`aar-hil defect-map`, from dark frames
+    /// at the rig's exposure and gain), relative to the config file; `run
+    /// --defect-map` replaces it. Absent: frames are measured as they come
+    /// (a camera with its own defect correction on needs none).
+    pub defect_map: Option<PathBuf>,
     /// The monitor the camera films. Absent: the camera is the tanker
     /// camera itself (its frames are measured as they are).
     pub screen: Option<ScreenConfig>,

@@ -51,6 +51,7 @@ pub(super) struct Wiring {
     pub(super) mcap: bool,
     pub(super) debug: Option<stages::DebugImages>,
     pub(super) live: Option<crate::live::LiveOptions>,
+    pub(super) defects: Option<Arc<crate::camera::defects::DefectMap>>,
 }
 
 /// The stages of a running loop and control's ends of their hand-overs.
@@ -151,6 +152,7 @@ impl Running {
 
         // The vision, with a copy of each frame for the MCAP file on request.
         let mut stage = VisionStage::new(pipeline);
+        stage.defects = w.defects.clone();
         let occluders_tx = drawn_by_flightgear.then(|| {
             let (tx, rx) = watch::channel(Vec::new());
             stage.occluders = Some(rx);

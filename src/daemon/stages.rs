@@ -26,6 +26,7 @@ use tokio::sync::watch;
 use tokio_util::sync::CancellationToken;
 use tracing::{info, warn};
 
+use crate::camera::defects::{DefectError, DefectMap};
 use crate::camera::latest::{Handover, Latest};
 use crate::camera::{Frame, FrameSource, PixelFormat, SourceFault, StreamCounters};
 use crate::stage::Stage;
@@ -158,6 +159,9 @@ pub enum FrameFault {
     /// A Bayer or mono frame could not be converted to BGR.
     #[error(transparent)]
     Demosaic(#[from] crate::camera::CameraError),
+    /// The defect map is for frames of another size or format.
+    #[error(transparent)]
+    Defects(#[from] DefectError),
 }
 
 /// What a lossless consumer of the vision receives, in source order.
@@ -233,23 +237,32 @@ pub struct VisionStage {
     /// What hides LEDs, as control last published it (the boom FlightGear
     /// draws), told to the pipeline before each frame.
     pub occluders: Option<watch::Receiver<Vec<Occluder>>>,
+    /// The camera's hot sites (`[camera] defect_map`), replaced in each
+    /// frame before it is demosaiced and measured.
+    pub defects: Option<Arc<DefectMap>>,
 }
 
 impl VisionStage {
     #[must_use]
     pub fn new(pipeline: Pipeline) -> Self {
-        Self { pipeline, debug: None, tap: None, live: None, occluders: None }
+        Self { pipeline, debug: None, tap: None, live: None, occluders: None, defects: None }
     }
 
-    /// Measures one frame (demosaicing Bayer and mono frames first); the BGR
-    /// frame is returned when it had to be made, for the debug images.
+    /// Measures one frame (its hot sites replaced, then Bayer and mono
+    /// frames demosaiced); the BGR frame is returned when it had to be made,
+    /// for the debug images.
     fn measure(&mut self, frame: &Frame) -> Result<(Measurement, Option<Frame>), FrameFault> {
         self.pipeline.check_frame_size(frame)?;
         if let Some(rx) = self.occluders.as_mut() {
             self.pipeline.set_occluders(&rx.borrow_and_update());
         }
+        let corrected = match &self.defects {
+            Some(map) => Some(map.correct(frame)?),
+            None => None,
+        };
+        let frame = corrected.as_ref().unwrap_or(frame);
         if frame.format == PixelFormat::Bgr8 {
-            return Ok((self.pipeline.process(frame)?, None));
+            return Ok((self.pipeline.process(frame)?, corrected));
         }
         let bgr = crate::camera::bayer::to_bgr(frame)?;
         let m = self.pipeline.process(&bgr)?;

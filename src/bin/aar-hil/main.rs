@@ -20,6 +20,7 @@ use cli_error::CliError;
 mod calibrate_cmd;
 mod cli_error;
 mod compare_cmd;
+mod defect_map;
 mod fg_scene;
 mod montecarlo;
 mod progress;
@@ -128,6 +129,18 @@ enum Command {
     /// file properly; a killed recorder leaves a file readable up to its last
     /// complete chunk. Prints a JSON summary line at the end.
     Record(record::RecordArgs),
+    /// Find the camera's hot photosites in dark frames (the lens capped) and
+    /// write them as a defect map.
+    ///
+    /// Take the frames at the exposure and gain the rig runs at (hot sites
+    /// grow with both): from --camera, the configured source, or a
+    /// --recording of dark frames. A site is hot when its median over the
+    /// frames stands more than --min-excess-dn (and 6 times the dark noise)
+    /// above the dark level. Name the map in [camera] defect_map (or pass
+    /// --defect-map to run or replay): each hot site is then replaced by
+    /// the median of its unflagged neighbours of its own colour before the
+    /// frame is demosaiced and measured. Exit 2 when the frames are not dark.
+    DefectMap(defect_map::DefectMapArgs),
     /// Measure the receiver's pose in recorded footage, one CSV row per frame.
     ///
     /// Runs the vision pipeline (Itti saliency ROI, HSI LED segmentation,
@@ -230,6 +243,7 @@ fn main() -> ExitCode {
         Command::Margins(args) => montecarlo::run_margins(args),
         Command::Cameras => record::run_cameras(),
         Command::Record(args) => record::run_record(args),
+        Command::DefectMap(args) => defect_map::run_defect_map(args),
         Command::FgScene(args) => fg_scene::run_fg_scene(args),
         Command::ScreenCamera(args) => screen_camera::run_screen_camera(args),
         Command::ShowPattern(args) => screen_camera::run_show_pattern(args),

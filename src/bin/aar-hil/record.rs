@@ -51,14 +51,19 @@ pub(crate) fn run_cameras() -> Result<(), CliError> {
     Ok(())
 }
 
-pub(crate) fn run_record(args: RecordArgs) -> Result<(), CliError> {
+/// The frames `config`'s `[camera]` section names, or those of the Aravis
+/// `camera` (IP address or serial) with `[camera.aravis]`'s settings when
+/// present, else defaults.
+pub(crate) fn open_camera(
+    config: &std::path::Path,
+    camera: Option<&String>,
+) -> Result<Box<dyn aar_hil::camera::FrameSource>, CliError> {
     use aar_hil::camera::aravis::AravisCamera;
     use aar_hil::camera::config::SourceKind;
-    use aar_hil::camera::recorder::{self, McapRecorder};
 
-    let cfg = load(&args.config)?;
+    let cfg = load(config)?;
     let camera_cfg = cfg.camera.clone();
-    let aravis_cfg = match (&args.camera, &camera_cfg) {
+    let aravis_cfg = match (camera, &camera_cfg) {
         (Some(address), c) => {
             let mut a = c.as_ref().and_then(|c| c.aravis.clone()).unwrap_or_default();
             a.address = address.clone();
@@ -76,13 +81,19 @@ pub(crate) fn run_record(args: RecordArgs) -> Result<(), CliError> {
         (None, None) => {
             return Err(CliError::bad(format!(
                 "{}: no [camera] section; add one or pass --camera ADDRESS",
-                args.config.display()
+                config.display()
             )));
         }
     };
+    opened.map_err(CliError::failed)
+}
+
+pub(crate) fn run_record(args: RecordArgs) -> Result<(), CliError> {
+    use aar_hil::camera::recorder::{self, McapRecorder};
+
     // A camera's stream counters go in the summary (FrameSource::counters:
     // other sources have none).
-    let mut source = opened.map_err(CliError::failed)?;
+    let mut source = open_camera(&args.config, args.camera.as_ref())?;
     let model = load_model(args.calibration.as_deref())?;
     let info = model.as_ref().map(CameraModel::camera_info);
     let recorder = McapRecorder::create(&args.out, info.as_ref()).map_err(CliError::failed)?;

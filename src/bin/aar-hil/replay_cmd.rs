@@ -17,6 +17,10 @@ pub(crate) struct ReplayArgs {
     /// the nominal 700x540, 41° camera without distortion.
     #[arg(long, value_name = "FILE.yml")]
     calibration: Option<PathBuf>,
+    /// The recording camera's hot photosites (`aar-hil defect-map`), replaced
+    /// in each frame before it is measured. Default: none.
+    #[arg(long, value_name = "FILE.toml")]
+    defect_map: Option<PathBuf>,
     /// LED layout CSV with header x,y,z (metres, receiver marker frame).
     /// Default: [vision] of --config, else the shipped seven LEDs.
     #[arg(long, value_name = "FILE.csv")]
@@ -85,6 +89,7 @@ pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
     let job = aar_hil::replay::ReplayJob {
         source: args.path,
         calibration: args.calibration,
+        defect_map: args.defect_map,
         markers: args.markers,
         initial_pose: args
             .initial_pose

@@ -1,6 +1,7 @@
 //! `aar-hil run`: the rig, the configured camera through the daemon.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Duration;
 
 use clap::Args;
@@ -8,6 +9,7 @@ use clap::Args;
 use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::screen::ScreenHomography;
 use aar_hil::camera::config::CameraConfig;
+use aar_hil::camera::defects::DefectMap;
 use aar_hil::daemon::{self, DaemonOptions, FrameInput};
 use aar_hil::vision::camera_chain::{FilmedScreen, check_fit};
 
@@ -24,6 +26,10 @@ pub(crate) struct RunArgs {
     /// 700x540, 41 degree camera.
     #[arg(long, value_name = "FILE.yml")]
     calibration: Option<PathBuf>,
+    /// The camera's hot photosites (`aar-hil defect-map`); replaces
+    /// [camera] defect_map. Default: that key, else none.
+    #[arg(long, value_name = "FILE.toml")]
+    defect_map: Option<PathBuf>,
     /// The screen homography (`aar-hil calibrate-screen`) of the monitor the
     /// camera films; replaces [camera.screen] homography.
     #[arg(long, value_name = "FILE.yml", conflicts_with = "no_screen")]
@@ -78,6 +84,11 @@ pub(crate) fn run_rig(args: RunArgs) -> Result<(), CliError> {
             CameraModel::nominal()
         }
     };
+    let defects = match (&args.defect_map, &camera.defect_map) {
+        (Some(p), _) => Some(load_defects(p, "--defect-map")?),
+        (None, Some(p)) => Some(load_defects(p, &camera_key("defect_map"))?),
+        (None, None) => None,
+    };
     let screen = if args.no_screen { None } else { screen_of(&args, &camera, &model)? };
     // FlightGear draws the tanker camera's view with the measuring camera's
     // field of view: the screen's virtual camera on the rig.
@@ -116,8 +127,22 @@ pub(crate) fn run_rig(args: RunArgs) -> Result<(), CliError> {
         debug: args.output.debug_images(),
         mcap: args.output.mcap,
         live: args.output.live.options(),
+        defects,
     };
     drive(cfg, opts, true)
+}
+
+/// A defect map named by `key`; one that cannot be read is bad input
+/// (exit 2, naming the key).
+pub(crate) fn load_defects(path: &std::path::Path, key: &str) -> Result<Arc<DefectMap>, CliError> {
+    let map = DefectMap::load(path).map_err(|e| CliError::bad(format!("{key}: {e}")))?;
+    tracing::info!(
+        map = %path.display(),
+        sites = map.sites.len(),
+        size = %format!("{}x{}", map.width_px, map.height_px),
+        "hot photosites replaced before each frame is measured"
+    );
+    Ok(Arc::new(map))
 }
 
 /// The monitor the camera films, from `--screen-homography` or

@@ -86,6 +86,7 @@ pub(crate) fn run_sim(args: SimArgs) -> Result<(), CliError> {
         debug: args.output.debug_images(),
         mcap: args.output.mcap,
         live: args.output.live.options(),
+        defects: None,
     };
     drive(cfg, opts, !args.no_report)
 }
