@@ -349,32 +349,24 @@ fn a_camera_is_found_by_its_serial_number() {
     }
 }
 
-/// The rig's calibration through a camera whose lens has lateral colour:
-/// `aar-hil screen-camera` shows its chessboard to a lens that images red
-/// 0.1 % larger than green and blue 0.1 % smaller, and sends the Bayer
-/// frames over GVCP/GVSP on 127.0.0.1; `aar-hil calibrate --camera` picks
-/// views from that stream, demosaics them and must measure both
-/// magnifications and print the `[vision]` line that corrects them.
-#[test]
-fn calibrating_through_the_camera_measures_its_lens_lateral_colour() {
-    let _lock = lock_emulator();
+/// Starts `aar-hil screen-camera --scene SCENE` for `seconds` on the
+/// shipped settings with the lens named absolutely and `from` replaced by
+/// `to`, and waits for its serving line.
+fn start_screen_camera(dir: &Path, scene: &str, seconds: &str, from: &str, to: &str) -> std::process::Child {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let dir = tempfile::tempdir().unwrap();
-    let shipped = repo.join("config/emulator/screen-camera.toml");
-    let text = std::fs::read_to_string(&shipped).unwrap();
+    let text = std::fs::read_to_string(repo.join("config/emulator/screen-camera.toml")).unwrap();
     let lens = repo.join("calibration/emulator-manta-g125c.yml");
     let text = text
         .replace(
             "lens = \"../../calibration/emulator-manta-g125c.yml\"",
             &format!("lens = \"{}\"", lens.display()),
         )
-        .replace("defocus_sigma_px = 0.8", "defocus_sigma_px = 0.8\nlateral_colour = 0.001");
-    assert!(text.contains("lateral_colour = 0.001") && text.contains(&lens.display().to_string()));
-    let settings = dir.path().join("screen-camera.toml");
+        .replace(from, to);
+    assert!(text.contains(to) && text.contains(&lens.display().to_string()));
+    let settings = dir.join("screen-camera.toml");
     std::fs::write(&settings, text).unwrap();
-
     let mut camera = std::process::Command::new(env!("CARGO_BIN_EXE_aar-hil"))
-        .args(["-q", "screen-camera", "--scene", "chessboard", "--duration", "90", "--config"])
+        .args(["-q", "screen-camera", "--scene", scene, "--duration", seconds, "--config"])
         .arg(&settings)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::inherit())
@@ -384,6 +376,26 @@ fn calibrating_through_the_camera_measures_its_lens_lateral_colour() {
     let mut stdout = std::io::BufReader::new(camera.stdout.take().unwrap());
     std::io::BufRead::read_line(&mut stdout, &mut ready).unwrap();
     assert!(ready.contains("\"serving\":\"127.0.0.1\""), "{ready}");
+    camera
+}
+
+/// The rig's calibration through a camera whose lens has lateral colour:
+/// `aar-hil screen-camera` shows its chessboard to a lens that images red
+/// 0.1 % larger than green and blue 0.1 % smaller, and sends the Bayer
+/// frames over GVCP/GVSP on 127.0.0.1; `aar-hil calibrate --camera` picks
+/// views from that stream, demosaics them and must measure both
+/// magnifications and print the `[vision]` line that corrects them.
+#[test]
+fn calibrating_through_the_camera_measures_its_lens_lateral_colour() {
+    let _lock = lock_emulator();
+    let dir = tempfile::tempdir().unwrap();
+    let mut camera = start_screen_camera(
+        dir.path(),
+        "chessboard",
+        "90",
+        "defocus_sigma_px = 0.8",
+        "defocus_sigma_px = 0.8\nlateral_colour = 0.001",
+    );
 
     let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
         .args(["-q", "calibrate", "--camera", "127.0.0.1", "--board", "9x6", "--square", "0.02"])
@@ -413,4 +425,50 @@ fn calibrating_through_the_camera_measures_its_lens_lateral_colour() {
     assert!((red - 1.001).abs() < 5e-5, "red {red} against 1.001");
     assert!((blue - 0.999).abs() < 5e-5, "blue {blue} against 0.999");
     assert!(report.contains("lateral_colour = [1.00"), "{report}");
+}
+
+/// A sensor with hot photosites, the lens capped: `aar-hil screen-camera
+/// --scene dark` plants 400 hot sites in its mosaic (each 120-255 DN at the
+/// 8 ms the rig's config sets); `aar-hil defect-map --camera` takes 20 dark
+/// frames over GVCP/GVSP on 127.0.0.1 and must find every one of them and
+/// nothing else; the map must then clear a fresh frame of them.
+#[test]
+fn the_hot_sites_of_a_capped_camera_are_mapped_and_replaced() {
+    use aar_hil::camera::defects::DefectMap;
+    use aar_hil::synthetic::hot_sites::hot_sites;
+
+    let _lock = lock_emulator();
+    let dir = tempfile::tempdir().unwrap();
+    let mut camera = start_screen_camera(dir.path(), "dark", "60", "# hot_sites = 0", "\nhot_sites = 400");
+
+    let map_path = dir.path().join("defects.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+        .args(["-q", "defect-map", "--camera", "127.0.0.1", "--frames", "20", "--config"])
+        .arg(emulator_config(dir.path()))
+        .arg("--out")
+        .arg(&map_path)
+        .output()
+        .unwrap();
+    let line = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(out.status.success(), "defect-map failed:\n{line}{}", String::from_utf8_lossy(&out.stderr));
+    println!("{line}");
+    let map = DefectMap::load(&map_path).unwrap();
+    assert_eq!((map.width_px, map.height_px, map.pixel_format), (1292, 964, PixelFormat::BayerRg8));
+    let mut planted: Vec<(u32, u32)> = hot_sites(1292, 964, 400).map(|s| (s.x, s.y)).collect();
+    planted.sort_by_key(|&(x, y)| (y, x));
+    planted.dedup();
+    let found: Vec<(u32, u32)> = map.sites.iter().map(|s| (s.x, s.y)).collect();
+    assert_eq!(found, planted, "the map's sites against the emulator's");
+    assert!(line.contains(&format!("\"hot_sites\":{}", planted.len())), "{line}");
+
+    // A fresh frame at the same settings: hot before, dark after.
+    let mut cam = AravisCamera::open(&AravisConfig { exposure_us: 8000.0, ..manta_like() }).unwrap();
+    let frame = first_frame(&mut cam, Duration::from_secs(10));
+    drop(cam);
+    let _ = camera.kill();
+    let _ = camera.wait();
+    let brightest = |f: &Frame| f.data.iter().copied().max().unwrap();
+    assert!(brightest(&frame) >= 250, "the raw frame's brightest site reads {}", brightest(&frame));
+    let cleared = map.correct(&frame).unwrap();
+    assert!(brightest(&cleared) <= 10, "after the map the brightest site reads {}", brightest(&cleared));
 }

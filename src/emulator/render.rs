@@ -37,6 +37,7 @@ use super::noise::{BANK_LEN, NoiseBank};
 use super::scene::{self, PlaneGrid, Rays};
 use crate::calibration::CameraModel;
 use crate::camera::{CameraError, Frame, PixelFormat};
+use crate::synthetic::hot_sites::hot_sites;
 
 /// The sensor and lens settings that are not the camera model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -57,6 +58,11 @@ pub struct Sensor {
     /// Lateral colour: the lens images red magnified by 1 + this about the
     /// principal point, relative to green, and blue by 1 − this (0: none).
     pub lateral_colour: f64,
+    /// Hot photosites: this many sites (a fixed pattern,
+    /// [`crate::synthetic::hot_sites`]) whose dark current adds their level
+    /// (120-255 DN at `reference_exposure_us` and 0 dB) scaled by the
+    /// exposure and the gain, as dark current accumulates (0: none).
+    pub hot_sites: u32,
 }
 
 /// What a plane looks like: linear-light radiance planes (R, G, B, relative
@@ -442,6 +448,13 @@ impl Renderer {
                     row[2 * i + dx] = (black + e_noisy * dpe).round().clamp(0.0, 255.0) as u8;
                 }
             }
+        }
+        // The hot sites' dark current, in proportion to the exposure and the gain.
+        let dark_scale = exposure_us / s.reference_exposure_us * gain;
+        for site in hot_sites(self.model.width, self.model.height, s.hot_sites) {
+            let at = site.y as usize * w + site.x as usize;
+            let v = f64::from(mosaic[at]) + f64::from(site.level_dn) * dark_scale;
+            mosaic[at] = v.round().clamp(0.0, 255.0) as u8;
         }
         Frame::new(seq, self.model.width, self.model.height, PixelFormat::BayerRg8, mosaic, stamp_ns)
     }

@@ -155,6 +155,7 @@ mod tests {
             black_level_dn: 0.0,
             defocus_sigma_px,
             lateral_colour: 0.0,
+            hot_sites: 0,
         };
         let monitor = Monitor { width_m: 0.5313, height_m: 0.2989, width_px: 1920, height_px: 1080 };
         let standoff = StandOff::square_on(1.0);

@@ -25,6 +25,9 @@ pub enum Scene {
     Screen,
     /// A printed chessboard at `[chessboard] poses` poses, each held `hold_s`.
     Chessboard,
+    /// Nothing: the lens capped, for the dark frames of `defect-map` (the
+    /// read noise, the black level and the hot sites alone).
+    Dark,
 }
 
 /// Why the emulator could not run. `Settings`, `Lens` and `Display` are the
@@ -145,6 +148,24 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
             };
             let camera = ScreenCamera::new(model.clone(), sensor, monitor, s.standoff(), s.display())?;
             Producer::Screen { capture, camera: Box::new(camera) }
+        }
+        Scene::Dark => {
+            // One pose of a plane that gives no light, nor does its surround.
+            let renderer = Renderer::new(model.clone(), sensor)?;
+            let grid = super::scene::PlaneGrid { origin_m: (-1.0, -1.0), texel_m: (1.0, 1.0) };
+            let texture = super::render::Texture::grey(&[0.0; 4], 2, 2, grid, 0.0)?;
+            let pose = nalgebra::Isometry3::translation(0.0, 0.0, 1.0);
+            let rate = Duration::from_secs_f64(1.0 / s.camera.frame_rate_hz);
+            Producer::Chessboard {
+                renderer,
+                poses: vec![pose],
+                hold: Duration::from_secs(3600),
+                current: None,
+                texture,
+                started: Instant::now(),
+                rate,
+                next_due: Instant::now(),
+            }
         }
         Scene::Chessboard => {
             let board = Board::new(s.board_size(), s.chessboard.square_m);

@@ -83,6 +83,11 @@ pub struct SensorSection {
     /// to green, blue by 1 − this (0, the default: none).
     #[serde(default)]
     pub lateral_colour: f64,
+    /// Hot photosites of the sensor (a fixed pattern; 0, the default:
+    /// none): each adds 120-255 DN at the reference exposure and 0 dB,
+    /// scaled by the exposure and gain the client sets.
+    #[serde(default)]
+    pub hot_sites: u32,
 }
 
 /// `[chessboard]`: the printed board of `--scene chessboard`.
@@ -133,6 +138,7 @@ impl Settings {
             black_level_dn: s.black_level_dn,
             defocus_sigma_px: s.defocus_sigma_px,
             lateral_colour: s.lateral_colour,
+            hot_sites: s.hot_sites,
         }
     }
 

@@ -20,8 +20,9 @@ pub(crate) struct ScreenCameraArgs {
     /// The emulator's settings (camera identity and lens, monitor, pose, sensor, chessboard).
     #[arg(long, default_value = "config/emulator/screen-camera.toml")]
     config: PathBuf,
-    /// What the camera looks at: the monitor showing the X display, or a
-    /// printed chessboard at varied poses (for `calibrate`).
+    /// What the camera looks at: the monitor showing the X display, a
+    /// printed chessboard at varied poses (for `calibrate`), or nothing, the
+    /// lens capped (dark frames for `defect-map`).
     #[arg(long, value_enum, default_value_t = SceneChoice::Screen)]
     scene: SceneChoice,
     /// The X display the monitor shows (default $DISPLAY); its whole screen is the monitor.
@@ -40,6 +41,7 @@ pub(crate) struct ScreenCameraArgs {
 pub(crate) enum SceneChoice {
     Screen,
     Chessboard,
+    Dark,
 }
 
 pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> Result<(), CliError> {
@@ -67,6 +69,7 @@ pub(crate) fn run_screen_camera(args: ScreenCameraArgs) -> Result<(), CliError> 
         scene: match args.scene {
             SceneChoice::Screen => Scene::Screen,
             SceneChoice::Chessboard => Scene::Chessboard,
+            SceneChoice::Dark => Scene::Dark,
         },
         display: args.display,
         duration: args.duration,
