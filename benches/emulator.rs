@@ -7,7 +7,8 @@
 //! (`cv::randn` over the four 646x482 site planes, what the renderer did
 //! before its noise bank) against reading them from the bank; the demosaic's
 //! BGR bytes collected pixel by pixel (what `bayer::to_bgr` did) against one
-//! copy, with the bare `cvtColor` beside them.
+//! copy, with the bare `cvtColor` beside them; and the same demosaic after
+//! a defect map of 0.1 % of the sites has replaced them.
 //!
 //! `cargo bench --bench emulator` prints criterion's figures and, at the
 //! end, the median of each benchmark (from criterion's own estimates).
@@ -25,6 +26,7 @@ use aar_hil::emulator::scene::Monitor;
 use aar_hil::emulator::screen::ScreenCamera;
 use aar_hil::emulator::serve::load_lens;
 use aar_hil::emulator::settings::Settings;
+use aar_hil::synthetic::appearance::Appearance;
 use criterion::Criterion;
 use opencv::core::{self, Mat, Scalar, Vec3b};
 use opencv::imgproc;
@@ -119,6 +121,13 @@ fn emulator_benches(c: &mut Criterion) {
         });
     });
     g.bench_function("to_bgr", |b| b.iter(|| bayer::to_bgr(&mosaic).unwrap()));
+    // A map of 0.1 % of the sites (1245), as `defect-map` makes it, applied
+    // before the demosaic (`VisionStage`).
+    let sensor = Appearance { bayer: true, hot_pixels: 1245, ..Appearance::default() };
+    let map = sensor.dark_frame_map(1292, 964, 1.0, 5, 1).unwrap();
+    g.bench_function("defect_map_then_to_bgr", |b| {
+        b.iter(|| bayer::to_bgr(&map.correct(&mosaic).unwrap()).unwrap())
+    });
     g.finish();
 }
 
@@ -138,7 +147,7 @@ fn main() {
                 "render_frame",
             ],
         ),
-        (DAEMON, &["baseline_per_pixel_collect", "cvt_color_only", "to_bgr"]),
+        (DAEMON, &["baseline_per_pixel_collect", "cvt_color_only", "to_bgr", "defect_map_then_to_bgr"]),
     ];
     common::print_medians(&groups);
 }
