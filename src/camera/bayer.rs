@@ -7,6 +7,8 @@
 //! `COLOR_BayerRGGB2BGR` is the same value under an unambiguous name, and it is
 //! the one used here (`docs/aravis.md`, "Demosaicing BayerRG8").
 
+use std::sync::Arc;
+
 use opencv::core::Mat;
 use opencv::imgproc;
 use opencv::prelude::*;
@@ -19,6 +21,16 @@ pub const CV_RGGB_TO_BGR: i32 = imgproc::COLOR_BayerRGGB2BGR;
 /// Returns `frame` as BGR8: Bayer frames are demosaiced (bilinear), Mono8 is
 /// replicated into three channels, BGR8 is passed through without a copy.
 pub fn to_bgr(frame: &Frame) -> Result<Frame, CameraError> {
+    to_bgr_of(frame, &frame.data)
+}
+
+/// [`to_bgr`] of `pixels` in place of `frame`'s own (the same size and
+/// format: a copy the caller corrected, e.g. through a defect map, in a
+/// buffer it keeps from frame to frame).
+pub fn to_bgr_of(frame: &Frame, pixels: &[u8]) -> Result<Frame, CameraError> {
+    if pixels.len() != frame.data.len() {
+        return Err(bad_frame(frame));
+    }
     let code = match frame.format {
         PixelFormat::Bgr8 => return Ok(frame.clone()),
         PixelFormat::BayerRg8 => CV_RGGB_TO_BGR,
@@ -29,7 +41,7 @@ pub fn to_bgr(frame: &Frame) -> Result<Frame, CameraError> {
     };
     let rows = i32::try_from(frame.height).map_err(|_| bad_frame(frame))?;
     let cols = i32::try_from(frame.width).map_err(|_| bad_frame(frame))?;
-    let src = Mat::new_rows_cols_with_data::<u8>(rows, cols, &frame.data).map_err(cv_err("wrap"))?;
+    let src = Mat::new_rows_cols_with_data::<u8>(rows, cols, pixels).map_err(cv_err("wrap"))?;
     let mut dst = Mat::default();
     imgproc::cvt_color_def(&src, &mut dst, code).map_err(cv_err("cvtColor"))?;
     // One copy of the continuous BGR bytes: 3.7 MB for a 1292x964 frame, per
@@ -37,6 +49,55 @@ pub fn to_bgr(frame: &Frame) -> Result<Frame, CameraError> {
     // itself in the test build (`benches/emulator.rs`).
     let bgr: Vec<u8> = dst.data_bytes().map_err(cv_err("data"))?.to_vec();
     let mut out = Frame::new(frame.seq, frame.width, frame.height, PixelFormat::Bgr8, bgr, frame.stamp_ns)?;
+    out.received_at = frame.received_at;
+    Ok(out)
+}
+
+/// [`to_bgr_of`] into `reuse`'s bytes when nothing else holds them any
+/// more (the last frame's, once it was measured and dropped), else into a
+/// new buffer, which `reuse` keeps for the next frame. The daemon converts
+/// a 1292x964 frame 30 times a second: three fresh 3.7 MB buffers per
+/// frame (OpenCV's output, its copy, the frame's) cost their page faults
+/// each time the allocator has given the memory back, several milliseconds
+/// on a loaded machine (`docs/defect-map.md`, "What it costs").
+pub fn to_bgr_reusing(
+    frame: &Frame,
+    pixels: &[u8],
+    reuse: &mut Option<Arc<[u8]>>,
+) -> Result<Frame, CameraError> {
+    if frame.format == PixelFormat::Bgr8 || pixels.len() != frame.data.len() {
+        return to_bgr_of(frame, pixels);
+    }
+    let code = if frame.format == PixelFormat::BayerRg8 { CV_RGGB_TO_BGR } else { imgproc::COLOR_GRAY2BGR };
+    let cv_err = |op: &'static str| {
+        move |e: opencv::Error| CameraError::OpenCv { seq: frame.seq, op, reason: e.to_string() }
+    };
+    let rows = i32::try_from(frame.height).map_err(|_| bad_frame(frame))?;
+    let cols = i32::try_from(frame.width).map_err(|_| bad_frame(frame))?;
+    let n = frame.width as usize * frame.height as usize * 3;
+    let mut buf = match reuse.take() {
+        Some(b) if b.len() == n && Arc::strong_count(&b) == 1 && Arc::weak_count(&b) == 0 => b,
+        _ => Arc::from(vec![0u8; n]),
+    };
+    {
+        let bytes = Arc::get_mut(&mut buf).ok_or_else(|| bad_frame(frame))?;
+        let src = Mat::new_rows_cols_with_data::<u8>(rows, cols, pixels).map_err(cv_err("wrap"))?;
+        let start = bytes.as_ptr();
+        let mut flat =
+            Mat::new_rows_cols_with_data_mut::<u8>(rows, cols * 3, bytes).map_err(cv_err("wrap"))?;
+        let mut dst = flat.reshape_mut(3, rows).map_err(cv_err("reshape"))?;
+        imgproc::cvt_color_def(&src, &mut dst, code).map_err(cv_err("cvtColor"))?;
+        // OpenCV writes into the header's memory only when its size and type
+        // are what the conversion makes; had it allocated, take its bytes.
+        if dst.data() != start {
+            let made = dst.data_bytes().map_err(cv_err("data"))?.to_vec();
+            drop(dst);
+            drop(flat);
+            bytes.copy_from_slice(&made);
+        }
+    }
+    *reuse = Some(buf.clone());
+    let mut out = Frame::new(frame.seq, frame.width, frame.height, PixelFormat::Bgr8, buf, frame.stamp_ns)?;
     out.received_at = frame.received_at;
     Ok(out)
 }
@@ -104,6 +165,30 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Converting into the last frame's buffer gives the same pixels, and
+    /// reuses the buffer once nothing else holds it.
+    #[test]
+    fn a_reused_buffer_gives_the_same_pixels() {
+        let (w, h) = (64usize, 48usize);
+        let bgr: Vec<u8> = (0..w * h * 3).map(|i| (i * 7 % 251) as u8).collect();
+        let raw =
+            Frame::new(3, w as u32, h as u32, PixelFormat::BayerRg8, mosaic_rggb_from_bgr(&bgr, w, h), 5)
+                .unwrap();
+        let want = to_bgr(&raw).unwrap();
+        let mut reuse = None;
+        let first = to_bgr_reusing(&raw, &raw.data, &mut reuse).unwrap();
+        assert_eq!((&first.data[..], first.format, first.seq), (&want.data[..], PixelFormat::Bgr8, 3));
+        let at = first.data.as_ptr();
+        drop(first);
+        let second = to_bgr_reusing(&raw, &raw.data, &mut reuse).unwrap();
+        assert_eq!(&second.data[..], &want.data[..]);
+        assert_eq!(second.data.as_ptr(), at, "the buffer was not reused");
+        // Held elsewhere (a debug image, the live view), a new one is made.
+        let third = to_bgr_reusing(&raw, &raw.data, &mut reuse).unwrap();
+        assert_ne!(third.data.as_ptr(), second.data.as_ptr());
+        assert_eq!(&third.data[..], &want.data[..]);
     }
 
     /// The trap the module doc warns about: the similarly named code swaps red and blue.

@@ -240,12 +240,27 @@ pub struct VisionStage {
     /// The camera's hot sites (`[camera] defect_map`), replaced in each
     /// frame before it is demosaiced and measured.
     pub defects: Option<Arc<DefectMap>>,
+    /// The raw frame's corrected copy and the demosaiced frame's bytes,
+    /// kept from frame to frame: megabyte-sized buffers made afresh for
+    /// every frame cost their page faults each time (`docs/defect-map.md`,
+    /// "What it costs").
+    corrected_raw: Vec<u8>,
+    bgr: Option<Arc<[u8]>>,
 }
 
 impl VisionStage {
     #[must_use]
     pub fn new(pipeline: Pipeline) -> Self {
-        Self { pipeline, debug: None, tap: None, live: None, occluders: None, defects: None }
+        Self {
+            pipeline,
+            debug: None,
+            tap: None,
+            live: None,
+            occluders: None,
+            defects: None,
+            corrected_raw: Vec::new(),
+            bgr: None,
+        }
     }
 
     /// Measures one frame (its hot sites replaced, then Bayer and mono
@@ -256,15 +271,21 @@ impl VisionStage {
         if let Some(rx) = self.occluders.as_mut() {
             self.pipeline.set_occluders(&rx.borrow_and_update());
         }
-        let corrected = match &self.defects {
-            Some(map) => Some(map.correct(frame)?),
-            None => None,
+        let bgr = match (&self.defects, frame.format) {
+            (None, PixelFormat::Bgr8) => return Ok((self.pipeline.process(frame)?, None)),
+            (Some(map), PixelFormat::Bgr8) => {
+                let corrected = map.correct(frame)?;
+                return Ok((self.pipeline.process(&corrected)?, Some(corrected)));
+            }
+            (None, _) => crate::camera::bayer::to_bgr_reusing(frame, &frame.data, &mut self.bgr)?,
+            (Some(map), _) => {
+                map.check(frame)?;
+                self.corrected_raw.clear();
+                self.corrected_raw.extend_from_slice(&frame.data);
+                map.correct_in_place(&mut self.corrected_raw);
+                crate::camera::bayer::to_bgr_reusing(frame, &self.corrected_raw, &mut self.bgr)?
+            }
         };
-        let frame = corrected.as_ref().unwrap_or(frame);
-        if frame.format == PixelFormat::Bgr8 {
-            return Ok((self.pipeline.process(frame)?, corrected));
-        }
-        let bgr = crate::camera::bayer::to_bgr(frame)?;
         let m = self.pipeline.process(&bgr)?;
         Ok((m, Some(bgr)))
     }
