@@ -6,10 +6,13 @@
 //!
 //! 1. `calibrate --camera`: distinct views of a chessboard the camera is
 //!    shown; the focal length must come out within 1 % of the emulator's lens;
+//!    then `defect-map --camera` with the lens capped (`--scene dark`): the
+//!    emulated sensor has 0.1 % of its photosites hot, and the map must
+//!    hold every one of them;
 //! 2. `show-pattern` on FlightGear's display and `calibrate-screen
 //!    --camera`: the homography must put the screen's corners within 2 px of
 //!    where the camera really sees them;
-//! 3. `run --fg-view` on that camera with both files: it must dock, track at
+//! 3. `run --fg-view` on that camera with both files and the map: it must dock, track at
 //!    least 90 % of the frames after the first lock, and measure every
 //!    tracked range over the approach within 5 % of the range sent to
 //!    FlightGear;
@@ -42,6 +45,8 @@ use std::time::Instant;
 
 use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::screen::{self, ScreenHomography};
+use aar_hil::camera::defects::DefectMap;
+use aar_hil::synthetic::hot_sites::hot_sites;
 use aar_hil::telemetry::Table;
 use common::fgfs::{Fgfs, repo};
 use nalgebra::Point2;
@@ -88,11 +93,29 @@ impl Drop for Spawned {
     }
 }
 
-fn screen_camera(args: &[&str]) -> Spawned {
+/// Hot photosites of the emulated sensor: 0.1 % of its 1292x964 sites.
+const HOT_SITES: u32 = 1245;
+
+/// The shipped emulator settings with the lens named absolutely and
+/// [`HOT_SITES`] hot photosites, written into `dir`.
+fn emulator_settings(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("config/emulator/screen-camera.toml")).unwrap();
+    let lens = repo().join("calibration/emulator-manta-g125c.yml");
+    let text = text
+        .replace(
+            "lens = \"../../calibration/emulator-manta-g125c.yml\"",
+            &format!("lens = \"{}\"", lens.display()),
+        )
+        .replace("# hot_sites = 0", &format!("hot_sites = {HOT_SITES}"));
+    assert!(text.contains(&format!("\nhot_sites = {HOT_SITES}")));
+    let path = dir.join("screen-camera.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn screen_camera(settings: &Path, args: &[&str]) -> Spawned {
     let mut cmd = common::aar_hil();
-    cmd.current_dir(repo())
-        .args(["-q", "screen-camera", "--config", "config/emulator/screen-camera.toml"])
-        .args(args);
+    cmd.current_dir(repo()).args(["-q", "screen-camera", "--config"]).arg(settings).args(args);
     let mut s = Spawned::start(&mut cmd);
     let ready = s.line();
     assert!(ready.contains("\"serving\":\"127.0.0.1\"") && ready.contains("\"width\":1292"), "{ready}");
@@ -270,16 +293,13 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     let d = |n: &str| -> PathBuf { dir.path().join(n) };
     let camera_yml = d("camera.yml");
     let screen_yml = d("screen.yml");
+    let settings = emulator_settings(dir.path());
 
     // 1. The intrinsic calibration from the camera, while FlightGear starts.
-    let board_camera = screen_camera(&[
-        "--scene",
-        "chessboard",
-        "--duration",
-        "90",
-        "--write-truth",
-        d("truth").to_str().unwrap(),
-    ]);
+    let board_camera = screen_camera(
+        &settings,
+        &["--scene", "chessboard", "--duration", "90", "--write-truth", d("truth").to_str().unwrap()],
+    );
     let calibrate = common::aar_hil()
         .current_dir(repo())
         .args([
@@ -323,14 +343,34 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     );
     assert!(fx_err.abs() < 1.0 && fy_err.abs() < 1.0, "focal length off by {fx_err:.3} % / {fy_err:.3} %");
 
+    // The sensor's hot photosites, the lens capped, at the run's exposure.
+    let dark = screen_camera(&settings, &["--scene", "dark", "--duration", "30"]);
+    let line = run_ok(
+        common::aar_hil()
+            .current_dir(repo())
+            .args(["-q", "defect-map", "--camera", "127.0.0.1", "--frames", "20", "--out"])
+            .arg(d("defects.toml")),
+        "defect-map --camera",
+    );
+    drop(dark);
+    let mut planted: Vec<(u32, u32)> = hot_sites(1292, 964, HOT_SITES).map(|s| (s.x, s.y)).collect();
+    planted.sort_by_key(|&(x, y)| (y, x));
+    planted.dedup();
+    let map = DefectMap::load(&d("defects.toml")).unwrap();
+    let found: Vec<(u32, u32)> = map.sites.iter().map(|s| (s.x, s.y)).collect();
+    eprintln!("   hot photosites: {} found of {} ({})", found.len(), planted.len(), line.trim());
+    assert_eq!(found, planted, "the defect map against the emulator's hot sites");
+
     // 2. The screen homography: the pattern full screen on FlightGear's display.
     let mut pattern =
         Spawned::start(common::aar_hil().args(["show-pattern", "--display", &fg.display, "--board", "9x6"]));
     let shown = pattern.line();
     assert!(shown.contains("\"showing\":\"700x540\""), "{shown}");
     let screen_truth = d("screen-truth");
-    let screen_cam =
-        screen_camera(&["--display", &fg.display, "--write-truth", screen_truth.to_str().unwrap()]);
+    let screen_cam = screen_camera(
+        &settings,
+        &["--display", &fg.display, "--write-truth", screen_truth.to_str().unwrap()],
+    );
     run_ok(
         common::aar_hil()
             .args([
@@ -377,7 +417,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     assert!(config.contains("latency_s = 0.12"));
     config = config.replace("latency_s = 0.12", "latency_s = 0.17");
     config.push_str(
-        "\n[camera]\nsource = \"aravis\"\ncalibration = \"camera.yml\"\n\n[camera.screen]\nhomography = \"screen.yml\"\n\
+        "\n[camera]\nsource = \"aravis\"\ncalibration = \"camera.yml\"\ndefect_map = \"defects.toml\"\n\n[camera.screen]\nhomography = \"screen.yml\"\n\
          field_of_view_deg = 41.0\nsize_px = [700, 540]\n\n[camera.aravis]\naddress = \"127.0.0.1\"\npixel_format = \"BayerRG8\"\n\
          exposure_us = 8000.0\nframe_rate_hz = 30.0\npacket_size_bytes = 8192\n",
     );
