@@ -275,12 +275,14 @@ impl DefectMap {
         })
     }
 
-    /// `frame` with every hot site replaced by the median of its neighbours
-    /// of the same colour that are not sites themselves: two pixels away
-    /// in a Bayer mosaic (the nearest of its own colour filter), one pixel
-    /// away otherwise (in its own channel of a BGR frame). Where all of
-    /// those are sites (a cluster, or a hot site a demosaic spread), the ring
-    /// one step further out is taken.
+    /// `frame` with every hot site replaced from its neighbours of the same
+    /// colour that are not sites themselves, two pixels away in a Bayer
+    /// mosaic (the nearest of its own colour filter), one pixel away
+    /// otherwise (in its own channel of a BGR frame): the mean of the four
+    /// along its row and column (bilinear, as a demosaic interpolates) when
+    /// at least two of them are clear, else the median of the eight around
+    /// it; where all of those are sites (a cluster, or a hot site a demosaic
+    /// spread), the ring one step further out, up to three steps.
     pub fn correct(&self, frame: &Frame) -> Result<Frame, DefectError> {
         self.check(frame)?;
         let mut data = frame.data.to_vec();
@@ -297,6 +299,23 @@ impl DefectMap {
         let mut values: Vec<u8> = Vec::with_capacity(8);
         for s in &self.sites {
             let (x, y, c) = (i64::from(s.x), i64::from(s.y), usize::from(s.channel));
+            // The four nearest of its colour along the rows and columns
+            // first (bilinear), as a demosaic would interpolate it.
+            values.clear();
+            for (dx, dy) in [(-step, 0), (step, 0), (0, -step), (0, step)] {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx >= 0 && ny >= 0 && nx < w && ny < h {
+                    let at = (ny * w + nx) as usize * channels + c;
+                    if !self.flagged[at] {
+                        values.push(data[at]);
+                    }
+                }
+            }
+            if values.len() >= 2 {
+                let mean = values.iter().map(|&v| u32::from(v)).sum::<u32>() as f64 / values.len() as f64;
+                data[(y * w + x) as usize * channels + c] = mean.round() as u8;
+                continue;
+            }
             for ring in 1..=3i64 {
                 values.clear();
                 let d = step * ring;
