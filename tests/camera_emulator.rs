@@ -350,21 +350,11 @@ fn a_camera_is_found_by_its_serial_number() {
 }
 
 /// Starts `aar-hil screen-camera --scene SCENE` for `seconds` on the
-/// shipped settings with the lens named absolutely and `from` replaced by
-/// `to`, and waits for its serving line.
+/// shipped settings with `from` replaced by `to`
+/// ([`common::emulator::screen_camera_settings`]), and waits for its
+/// serving line.
 fn start_screen_camera(dir: &Path, scene: &str, seconds: &str, from: &str, to: &str) -> std::process::Child {
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(repo.join("config/emulator/screen-camera.toml")).unwrap();
-    let lens = repo.join("calibration/emulator-manta-g125c.yml");
-    let text = text
-        .replace(
-            "lens = \"../../calibration/emulator-manta-g125c.yml\"",
-            &format!("lens = \"{}\"", lens.display()),
-        )
-        .replace(from, to);
-    assert!(text.contains(to) && text.contains(&lens.display().to_string()));
-    let settings = dir.join("screen-camera.toml");
-    std::fs::write(&settings, text).unwrap();
+    let settings = common::emulator::screen_camera_settings(dir, from, to);
     let mut camera = std::process::Command::new(env!("CARGO_BIN_EXE_aar-hil"))
         .args(["-q", "screen-camera", "--scene", scene, "--duration", seconds, "--config"])
         .arg(&settings)
@@ -435,7 +425,7 @@ fn calibrating_through_the_camera_measures_its_lens_lateral_colour() {
 #[test]
 fn the_hot_sites_of_a_capped_camera_are_mapped_and_replaced() {
     use aar_hil::camera::defects::DefectMap;
-    use aar_hil::synthetic::hot_sites::hot_sites;
+    use aar_hil::synthetic::hot_sites::distinct_positions;
 
     let _lock = lock_emulator();
     let dir = tempfile::tempdir().unwrap();
@@ -454,9 +444,7 @@ fn the_hot_sites_of_a_capped_camera_are_mapped_and_replaced() {
     println!("{line}");
     let map = DefectMap::load(&map_path).unwrap();
     assert_eq!((map.width_px, map.height_px, map.pixel_format), (1292, 964, PixelFormat::BayerRg8));
-    let mut planted: Vec<(u32, u32)> = hot_sites(1292, 964, 400).map(|s| (s.x, s.y)).collect();
-    planted.sort_by_key(|&(x, y)| (y, x));
-    planted.dedup();
+    let planted = distinct_positions(1292, 964, 400);
     let found: Vec<(u32, u32)> = map.sites.iter().map(|s| (s.x, s.y)).collect();
     assert_eq!(found, planted, "the map's sites against the emulator's");
     assert!(line.contains(&format!("\"hot_sites\":{}", planted.len())), "{line}");

@@ -46,7 +46,7 @@ use std::time::Instant;
 use aar_hil::calibration::CameraModel;
 use aar_hil::calibration::screen::{self, ScreenHomography};
 use aar_hil::camera::defects::DefectMap;
-use aar_hil::synthetic::hot_sites::hot_sites;
+use aar_hil::synthetic::hot_sites::distinct_positions;
 use aar_hil::telemetry::Table;
 use common::fgfs::{Fgfs, repo};
 use nalgebra::Point2;
@@ -95,23 +95,6 @@ impl Drop for Spawned {
 
 /// Hot photosites of the emulated sensor: 0.1 % of its 1292x964 sites.
 const HOT_SITES: u32 = 1245;
-
-/// The shipped emulator settings with the lens named absolutely and
-/// [`HOT_SITES`] hot photosites, written into `dir`.
-fn emulator_settings(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(repo().join("config/emulator/screen-camera.toml")).unwrap();
-    let lens = repo().join("calibration/emulator-manta-g125c.yml");
-    let text = text
-        .replace(
-            "lens = \"../../calibration/emulator-manta-g125c.yml\"",
-            &format!("lens = \"{}\"", lens.display()),
-        )
-        .replace("# hot_sites = 0", &format!("hot_sites = {HOT_SITES}"));
-    assert!(text.contains(&format!("\nhot_sites = {HOT_SITES}")));
-    let path = dir.join("screen-camera.toml");
-    std::fs::write(&path, text).unwrap();
-    path
-}
 
 fn screen_camera(settings: &Path, args: &[&str]) -> Spawned {
     let mut cmd = common::aar_hil();
@@ -293,7 +276,11 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     let d = |n: &str| -> PathBuf { dir.path().join(n) };
     let camera_yml = d("camera.yml");
     let screen_yml = d("screen.yml");
-    let settings = emulator_settings(dir.path());
+    let settings = common::emulator::screen_camera_settings(
+        dir.path(),
+        "# hot_sites = 0",
+        &format!("\nhot_sites = {HOT_SITES}"),
+    );
 
     // 1. The intrinsic calibration from the camera, while FlightGear starts.
     let board_camera = screen_camera(
@@ -353,9 +340,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
         "defect-map --camera",
     );
     drop(dark);
-    let mut planted: Vec<(u32, u32)> = hot_sites(1292, 964, HOT_SITES).map(|s| (s.x, s.y)).collect();
-    planted.sort_by_key(|&(x, y)| (y, x));
-    planted.dedup();
+    let planted = distinct_positions(1292, 964, HOT_SITES);
     let map = DefectMap::load(&d("defects.toml")).unwrap();
     let found: Vec<(u32, u32)> = map.sites.iter().map(|s| (s.x, s.y)).collect();
     eprintln!("   hot photosites: {} found of {} ({})", found.len(), planted.len(), line.trim());

@@ -28,19 +28,10 @@ pub fn to_bgr(frame: &Frame) -> Result<Frame, CameraError> {
 /// format: a copy the caller corrected, e.g. through a defect map, in a
 /// buffer it keeps from frame to frame).
 pub fn to_bgr_of(frame: &Frame, pixels: &[u8]) -> Result<Frame, CameraError> {
-    if pixels.len() != frame.data.len() {
-        return Err(bad_frame(frame));
-    }
-    let code = match frame.format {
-        PixelFormat::Bgr8 => return Ok(frame.clone()),
-        PixelFormat::BayerRg8 => CV_RGGB_TO_BGR,
-        PixelFormat::Mono8 => imgproc::COLOR_GRAY2BGR,
-    };
+    let Some(Conversion { code, rows, cols }) = conversion(frame, pixels)? else { return Ok(frame.clone()) };
     let cv_err = |op: &'static str| {
         move |e: opencv::Error| CameraError::OpenCv { seq: frame.seq, op, reason: e.to_string() }
     };
-    let rows = i32::try_from(frame.height).map_err(|_| bad_frame(frame))?;
-    let cols = i32::try_from(frame.width).map_err(|_| bad_frame(frame))?;
     let src = Mat::new_rows_cols_with_data::<u8>(rows, cols, pixels).map_err(cv_err("wrap"))?;
     let mut dst = Mat::default();
     imgproc::cvt_color_def(&src, &mut dst, code).map_err(cv_err("cvtColor"))?;
@@ -65,15 +56,10 @@ pub fn to_bgr_reusing(
     pixels: &[u8],
     reuse: &mut Option<Arc<[u8]>>,
 ) -> Result<Frame, CameraError> {
-    if frame.format == PixelFormat::Bgr8 || pixels.len() != frame.data.len() {
-        return to_bgr_of(frame, pixels);
-    }
-    let code = if frame.format == PixelFormat::BayerRg8 { CV_RGGB_TO_BGR } else { imgproc::COLOR_GRAY2BGR };
+    let Some(Conversion { code, rows, cols }) = conversion(frame, pixels)? else { return Ok(frame.clone()) };
     let cv_err = |op: &'static str| {
         move |e: opencv::Error| CameraError::OpenCv { seq: frame.seq, op, reason: e.to_string() }
     };
-    let rows = i32::try_from(frame.height).map_err(|_| bad_frame(frame))?;
-    let cols = i32::try_from(frame.width).map_err(|_| bad_frame(frame))?;
     let n = frame.width as usize * frame.height as usize * 3;
     let mut buf = match reuse.take() {
         Some(b) if b.len() == n && Arc::strong_count(&b) == 1 && Arc::weak_count(&b) == 0 => b,
@@ -100,6 +86,28 @@ pub fn to_bgr_reusing(
     let mut out = Frame::new(frame.seq, frame.width, frame.height, PixelFormat::Bgr8, buf, frame.stamp_ns)?;
     out.received_at = frame.received_at;
     Ok(out)
+}
+
+/// OpenCV's conversion code for `frame` and its size as OpenCV takes it;
+/// `None` for a BGR frame, which needs none.
+struct Conversion {
+    code: i32,
+    rows: i32,
+    cols: i32,
+}
+
+fn conversion(frame: &Frame, pixels: &[u8]) -> Result<Option<Conversion>, CameraError> {
+    if pixels.len() != frame.data.len() {
+        return Err(bad_frame(frame));
+    }
+    let code = match frame.format {
+        PixelFormat::Bgr8 => return Ok(None),
+        PixelFormat::BayerRg8 => CV_RGGB_TO_BGR,
+        PixelFormat::Mono8 => imgproc::COLOR_GRAY2BGR,
+    };
+    let rows = i32::try_from(frame.height).map_err(|_| bad_frame(frame))?;
+    let cols = i32::try_from(frame.width).map_err(|_| bad_frame(frame))?;
+    Ok(Some(Conversion { code, rows, cols }))
 }
 
 fn bad_frame(frame: &Frame) -> CameraError {

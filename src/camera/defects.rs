@@ -175,14 +175,10 @@ pub struct DefectMap {
     flagged: Arc<[bool]>,
 }
 
-fn channels_of(f: PixelFormat) -> usize {
-    f.bytes_per_pixel()
-}
-
 impl DefectMap {
     fn with_sites(mut self) -> Self {
         self.sites.sort_by_key(|s| (s.y, s.x, s.channel));
-        let c = channels_of(self.pixel_format);
+        let c = self.pixel_format.bytes_per_pixel();
         let mut flagged = vec![false; self.width_px as usize * self.height_px as usize * c];
         for s in &self.sites {
             flagged[(s.y as usize * self.width_px as usize + s.x as usize) * c + usize::from(s.channel)] =
@@ -205,7 +201,7 @@ impl DefectMap {
         if f.width_px == 0 || f.height_px == 0 || f.width_px > 1 << 15 || f.height_px > 1 << 15 {
             return Err(bad(format!("{}x{} is not a sensor's size", f.width_px, f.height_px)));
         }
-        let channels = channels_of(pixel_format);
+        let channels = pixel_format.bytes_per_pixel();
         if let Some(s) = f.sites.iter().find(|s| s.x >= f.width_px || s.y >= f.height_px) {
             return Err(bad(format!("site ({}, {}) lies outside {}x{}", s.x, s.y, f.width_px, f.height_px)));
         }
@@ -255,20 +251,25 @@ impl DefectMap {
     #[must_use]
     pub fn hot_share(&self) -> f64 {
         let bytes =
-            f64::from(self.width_px) * f64::from(self.height_px) * channels_of(self.pixel_format) as f64;
+            f64::from(self.width_px) * f64::from(self.height_px) * self.pixel_format.bytes_per_pixel() as f64;
         self.sites.len() as f64 / bytes
     }
 
     /// Whether `frame` is one this map is for.
     pub fn check(&self, frame: &Frame) -> Result<(), DefectError> {
-        if (frame.width, frame.height, frame.format) == (self.width_px, self.height_px, self.pixel_format) {
+        self.fits(frame.seq, frame.width, frame.height, frame.format)
+    }
+
+    /// Whether frame `seq` of `width` × `height` `format` is one this map is for.
+    pub fn fits(&self, seq: u64, width: u32, height: u32, format: PixelFormat) -> Result<(), DefectError> {
+        if (width, height, format) == (self.width_px, self.height_px, self.pixel_format) {
             return Ok(());
         }
         Err(DefectError::WrongFrame {
-            seq: frame.seq,
-            width: frame.width,
-            height: frame.height,
-            format: frame.format,
+            seq,
+            width,
+            height,
+            format,
             map_width: self.width_px,
             map_height: self.height_px,
             map_format: self.pixel_format,
@@ -295,7 +296,7 @@ impl DefectMap {
     pub fn correct_in_place(&self, data: &mut [u8]) {
         let (w, h) = (self.width_px as i64, self.height_px as i64);
         let step = if self.pixel_format == PixelFormat::BayerRg8 { 2i64 } else { 1 };
-        let channels = channels_of(self.pixel_format);
+        let channels = self.pixel_format.bytes_per_pixel();
         let mut values: Vec<u8> = Vec::with_capacity(8);
         for s in &self.sites {
             let (x, y, c) = (i64::from(s.x), i64::from(s.y), usize::from(s.channel));
@@ -450,7 +451,7 @@ impl DarkStack {
             .enumerate()
             .filter(|&(_, &m)| f64::from(m) - level > threshold)
             .map(|(i, &m)| {
-                let (px, channel) = (i / channels_of(format), i % channels_of(format));
+                let (px, channel) = (i / format.bytes_per_pixel(), i % format.bytes_per_pixel());
                 HotSite {
                     x: (px % w as usize) as u32,
                     y: (px / w as usize) as u32,

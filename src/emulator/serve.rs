@@ -159,6 +159,7 @@ pub fn serve(opts: ServeOptions<'_>) -> Result<ServeSummary, ServeError> {
             Producer::Chessboard {
                 renderer,
                 poses: vec![pose],
+                // One pose: how long each is held does not matter.
                 hold: Duration::from_secs(3600),
                 current: None,
                 texture,

@@ -338,18 +338,7 @@ impl Appearance {
                 hot_sites::plant(px, w as u32, h as u32, self.hot_pixels);
             }
             if let Some(map) = &self.defect_map {
-                if (map.width_px, map.height_px) != (w as u32, h as u32) {
-                    return Err(DefectError::WrongFrame {
-                        seq: 0,
-                        width: w as u32,
-                        height: h as u32,
-                        format: PixelFormat::BayerRg8,
-                        map_width: map.width_px,
-                        map_height: map.height_px,
-                        map_format: map.pixel_format,
-                    }
-                    .into());
-                }
+                map.fits(0, w as u32, h as u32, PixelFormat::BayerRg8)?;
                 map.correct_in_place(px);
             }
             let mut bgr = Mat::default();
@@ -688,9 +677,7 @@ mod tests {
         // A map made from this sensor's dark frames finds every site, and
         // with it applied before the demosaic no red spot is left.
         let map = a.dark_frame_map(160, 120, 1.0, 30, 5).unwrap();
-        let mut planted: Vec<(u32, u32)> = hot_sites::hot_sites(160, 120, 200).map(|s| (s.x, s.y)).collect();
-        planted.sort_by_key(|&(x, y)| (y, x));
-        planted.dedup();
+        let planted = hot_sites::distinct_positions(160, 120, 200);
         let found: Vec<(u32, u32)> = map.sites.iter().map(|s| (s.x, s.y)).collect();
         assert_eq!(found, planted, "sites found in the dark frames");
         let mapped = Appearance { defect_map: Some(Arc::new(map)), ..a.clone() };

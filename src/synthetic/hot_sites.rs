@@ -31,6 +31,16 @@ pub fn hot_sites(width: u32, height: u32, count: u32) -> impl Iterator<Item = Ho
     })
 }
 
+/// The distinct positions of the first `count` hot sites, in row order
+/// (as a defect map lists the sites it finds).
+#[must_use]
+pub fn distinct_positions(width: u32, height: u32, count: u32) -> Vec<(u32, u32)> {
+    let mut p: Vec<(u32, u32)> = hot_sites(width, height, count).map(|s| (s.x, s.y)).collect();
+    p.sort_by_key(|&(x, y)| (y, x));
+    p.dedup();
+    p
+}
+
 /// Every hot site of a `width` × `height` mosaic `px` reads at least its
 /// level, whatever light fell on it.
 pub fn plant(px: &mut [u8], width: u32, height: u32, count: u32) {

@@ -41,3 +41,21 @@ impl Drop for Emulator {
         let _ = self.child.wait();
     }
 }
+
+/// The shipped `aar-hil screen-camera` settings with the lens named
+/// absolutely and `from` replaced by `to`, written into `dir`.
+pub fn screen_camera_settings(dir: &std::path::Path, from: &str, to: &str) -> std::path::PathBuf {
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(repo.join("config/emulator/screen-camera.toml")).unwrap();
+    let lens = repo.join("calibration/emulator-manta-g125c.yml");
+    let text = text
+        .replace(
+            "lens = \"../../calibration/emulator-manta-g125c.yml\"",
+            &format!("lens = \"{}\"", lens.display()),
+        )
+        .replace(from, to);
+    assert!(text.contains(to) && text.contains(&lens.display().to_string()));
+    let path = dir.join("screen-camera.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}

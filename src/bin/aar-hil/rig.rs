@@ -134,7 +134,7 @@ pub(crate) fn run_rig(args: RunArgs) -> Result<(), CliError> {
 
 /// A defect map named by `key`; one that cannot be read is bad input
 /// (exit 2, naming the key).
-pub(crate) fn load_defects(path: &std::path::Path, key: &str) -> Result<Arc<DefectMap>, CliError> {
+fn load_defects(path: &std::path::Path, key: &str) -> Result<Arc<DefectMap>, CliError> {
     let map = DefectMap::load(path).map_err(|e| CliError::bad(format!("{key}: {e}")))?;
     tracing::info!(
         map = %path.display(),
