@@ -24,7 +24,9 @@
 //! under JPEG of falling quality, by third of the approach. A fourth scores
 //! random mixtures of the conditions (`report::mixtures`;
 //! `AAR_SCORECARD_MIXTURES`, default 12, 0 for none;
-//! `AAR_SCORECARD_MIXTURE_STREAM`, default 1, draws another set). A fifth
+//! `AAR_SCORECARD_MIXTURE_STREAM`, default 1, draws another set;
+//! `AAR_SCORECARD_AXIS_COSTS=1` flies each mixture that misses again with
+//! one of its conditions taken out at a time, `report::axis_costs`). A fifth
 //! films FlightGear's full-screen view with the emulated rig camera on
 //! panels of each pixel layout, at several defocus values and exposures
 //! (`report::filmed_panel`), with the LEDs' mean shift on the screen, and
@@ -33,6 +35,7 @@
 use std::time::Instant;
 
 use aar_hil::emulator::scene::StandOff;
+use aar_hil::report::axis_costs::{self, Axis};
 use aar_hil::report::scorecard::{self, BoomTold, TABLE_HEADER};
 use aar_hil::report::{filmed_panel, led_centroids, mixtures};
 use aar_hil::synthetic::appearance::{Appearance, LedProfile};
@@ -144,6 +147,7 @@ fn main() {
     println!("\nRandom mixtures of the conditions (chroma; mixture stream {stream}, seeds {seeds:?})");
     println!("{TABLE_HEADER}");
     let mut met = 0;
+    let mut missed = Vec::new();
     for c in mixtures::mixtures(stream, count) {
         if only.as_ref().is_some_and(|o| !c.name.contains(o.as_str())) {
             continue;
@@ -154,8 +158,49 @@ fn main() {
         if thirds {
             print_thirds(&c, &cfg, "chroma", frames, &seeds);
         }
+        if !s.meets_bounds() {
+            missed.push((c, s));
+        }
     }
     println!("mixtures meeting every bound: {met}/{count} ({:.0} s)", t3.elapsed().as_secs_f64());
+    if std::env::var("AAR_SCORECARD_AXIS_COSTS").is_ok_and(|v| v == "1") {
+        print_axis_costs(&missed, &cfg, frames, &seeds);
+    }
+}
+
+/// The mixtures that missed the bounds, each flown again with one of its
+/// conditions taken out (`report::axis_costs`): per cell the range RMS in
+/// mm, `ok` when every bound is then met, `–` where the mixture does not
+/// have that condition.
+fn print_axis_costs(
+    missed: &[(scorecard::Condition, scorecard::Score)],
+    cfg: &VisionConfig,
+    frames: usize,
+    seeds: &[u64],
+) {
+    let t = Instant::now();
+    let cell = |s: &scorecard::Score| {
+        let ok = if s.meets_bounds() { " ok" } else { "" };
+        format!("{:.1}{ok}", s.range_rms_m * 1000.0)
+    };
+    println!(
+        "\nWhat each condition costs in the mixtures that miss (chroma; range RMS, mm, with that condition taken out)"
+    );
+    let names: Vec<&str> = Axis::ALL.iter().map(|a| a.name()).collect();
+    println!("| mixture | as drawn | {} |", names.join(" | "));
+    println!("|---|---|{}", "---|".repeat(names.len()));
+    for (c, s) in missed {
+        let label = c.name.split(':').next().unwrap_or(&c.name);
+        let mut cells = vec![cell(s)];
+        for axis in Axis::ALL {
+            cells.push(match axis_costs::without(c, axis) {
+                Some(w) => cell(&scorecard::score(&w, cfg, frames, seeds).expect("scorecard run")),
+                None => "–".to_string(),
+            });
+        }
+        println!("| {label} | {} |", cells.join(" | "));
+    }
+    println!("({:.0} s)", t.elapsed().as_secs_f64());
 }
 
 /// Prints a table's title and header unless `AAR_SCORECARD_ONLY` (`only`)

@@ -12,12 +12,14 @@
 //! [`overlay`] the live view's image and annotations from a recording
 //! (`aar-hil overlay`), [`scorecard`] scores the vision on the corpus of
 //! imaging conditions the synthetic camera draws, [`mixtures`] draws random
-//! combinations of those conditions, and [`led_centroids`] measures what a
-//! condition costs the LED centroids alone.
+//! combinations of those conditions, [`axis_costs`] takes one condition out
+//! of a mixture at a time, and [`led_centroids`] measures what a condition
+//! costs the LED centroids alone.
 //!
 //! A plot whose columns hold no values (no truth in a replay, no boom in an
 //! open-loop run) is skipped, and the caller is told which were drawn.
 
+pub mod axis_costs;
 pub mod compare;
 pub mod filmed_panel;
 pub mod led_centroids;
