@@ -117,6 +117,9 @@ pub struct LiveImage {
     pub reprojected_px: Vec<Point2<f64>>,
     /// The saliency region: x, y, width, height, pixels.
     pub roi: Option<[i32; 4]>,
+    /// What the vision was told hides LEDs in this frame (the boom), in
+    /// the measuring camera's frame; empty when it was told nothing.
+    pub occluders: Vec<crate::vision::occluder::Occluder>,
 }
 
 /// One control step: the telemetry record and the geometry for the 3D view.

@@ -115,7 +115,8 @@ impl Running {
         model: CameraModel,
         stop: &CancellationToken,
     ) -> Result<Self, DaemonError> {
-        let files = TelemetryFiles::create(&w.out_dir, w.mcap.then_some(&model))?;
+        let drawn_by_flightgear = matches!(w.input, FrameInput::FlightGear(_));
+        let files = TelemetryFiles::create(&w.out_dir, w.mcap.then_some(&model), drawn_by_flightgear)?;
         let counters = Arc::new(StageCounters::default());
         let (world_tx, world_rx) = watch::channel(start.snapshot);
         let (truth_tx, truth_rx) = watch::channel(start.truth);
@@ -126,7 +127,6 @@ impl Running {
         let sender =
             tokio::spawn(sender::run(cfg.flightgear.clone(), hosts, anchor, world_rx.clone(), stop.clone()));
 
-        let drawn_by_flightgear = matches!(w.input, FrameInput::FlightGear(_));
         let (source, view): (Box<dyn FrameSource>, _) = match w.input {
             FrameInput::SyntheticWorld { frame_rate_hz } => {
                 let scene = Scene { leds_m: pipeline.layout().leds_m.clone(), ..Scene::default() };
@@ -155,7 +155,7 @@ impl Running {
         stage.defects = w.defects.clone();
         let occluders_tx = drawn_by_flightgear.then(|| {
             let (tx, rx) = watch::channel(Vec::new());
-            stage.occluders = Some(rx);
+            stage.occluders = Some(stages::OccluderFeed::Latest(rx));
             tx
         });
         if let Some(d) = w.debug {

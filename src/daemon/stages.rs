@@ -225,6 +225,16 @@ pub struct FrameTap {
     pub dropped: Arc<AtomicU64>,
 }
 
+/// Where the vision learns what hides LEDs in a frame.
+pub enum OccluderFeed {
+    /// As control last published it (a live run on FlightGear's view).
+    Latest(watch::Receiver<Vec<Occluder>>),
+    /// As a recording says each frame was told, by the replay's frame id
+    /// (`crate::replay::recorded_occluders`); a frame beyond them is told
+    /// nothing.
+    Recorded(Arc<[Vec<Occluder>]>),
+}
+
 /// The vision thread's work: the pipeline and what else to do per frame.
 pub struct VisionStage {
     /// The pipeline; frames not of its camera's size are refused before
@@ -234,9 +244,9 @@ pub struct VisionStage {
     pub tap: Option<FrameTap>,
     /// The live view's images (`--foxglove`), offered at its rate.
     pub live: Option<crate::live::ImageTap>,
-    /// What hides LEDs, as control last published it (the boom FlightGear
-    /// draws), told to the pipeline before each frame.
-    pub occluders: Option<watch::Receiver<Vec<Occluder>>>,
+    /// What hides LEDs (the boom FlightGear draws), told to the pipeline
+    /// before each frame.
+    pub occluders: Option<OccluderFeed>,
     /// The camera's hot sites (`[camera] defect_map`), replaced in each
     /// frame before it is demosaiced and measured.
     pub defects: Option<Arc<DefectMap>>,
@@ -268,8 +278,13 @@ impl VisionStage {
     /// for the debug images.
     fn measure(&mut self, frame: &Frame) -> Result<(Measurement, Option<Frame>), FrameFault> {
         self.pipeline.check_frame_size(frame)?;
-        if let Some(rx) = self.occluders.as_mut() {
-            self.pipeline.set_occluders(&rx.borrow_and_update());
+        match self.occluders.as_mut() {
+            Some(OccluderFeed::Latest(rx)) => self.pipeline.set_occluders(&rx.borrow_and_update()),
+            Some(OccluderFeed::Recorded(per_frame)) => {
+                let told = usize::try_from(frame.seq).ok().and_then(|i| per_frame.get(i));
+                self.pipeline.set_occluders(told.map_or(&[], Vec::as_slice));
+            }
+            None => {}
         }
         let bgr = match (&self.defects, frame.format) {
             (None, PixelFormat::Bgr8) => return Ok((self.pipeline.process(frame)?, None)),
@@ -450,5 +465,6 @@ fn live_image(
         detected_px,
         reprojected_px,
         roi: m.and_then(|m| m.roi).map(|r| [r.x, r.y, r.width, r.height]),
+        occluders: pipeline.occluders().to_vec(),
     }
 }

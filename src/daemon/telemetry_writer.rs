@@ -41,8 +41,13 @@ pub(super) struct TelemetryCounts {
 
 impl TelemetryFiles {
     /// Creates `out_dir/telemetry.csv` and, given a camera model,
-    /// `out_dir/telemetry.mcap`.
-    pub(super) fn create(out_dir: &Path, mcap_model: Option<&CameraModel>) -> Result<Self, DaemonError> {
+    /// `out_dir/telemetry.mcap`, with what each frame was told hides LEDs
+    /// when `told_occluders`.
+    pub(super) fn create(
+        out_dir: &Path,
+        mcap_model: Option<&CameraModel>,
+        told_occluders: bool,
+    ) -> Result<Self, DaemonError> {
         std::fs::create_dir_all(out_dir)
             .map_err(|source| DaemonError::Io { path: out_dir.to_path_buf(), source })?;
         let csv_path = out_dir.join("telemetry.csv");
@@ -50,7 +55,9 @@ impl TelemetryFiles {
         let file = File::create(&csv_path).map_err(io_err)?;
         let csv = CsvWriter::new(BufWriter::new(file)).map_err(io_err)?;
         let mcap = match mcap_model {
-            Some(model) => Some(TelemetryMcap::create(&out_dir.join("telemetry.mcap"), model)?),
+            Some(model) => {
+                Some(TelemetryMcap::create(&out_dir.join("telemetry.mcap"), model, told_occluders)?)
+            }
             None => None,
         };
         Ok(Self { csv, csv_path, mcap })

@@ -41,6 +41,7 @@ use super::{LiveImage, LiveState, messages};
 use crate::calibration::CameraModel;
 use crate::camera::Frame;
 use crate::camera::recorder::{CameraChannels, wall_clock_ns_at, write_options};
+use crate::telemetry::occluder_record::{OCCLUDER_SCHEMA_NAME, OccluderRecord, occluder_schema};
 use crate::telemetry::{FrameRecord, RECORD_SCHEMA_NAME, record_schema};
 
 /// JPEG images (with their calibration and annotations) a second in the
@@ -72,6 +73,10 @@ fn add_proto<T: Encode, W: std::io::Write + std::io::Seek>(
 
 /// The topic of the per-frame telemetry records.
 pub const TELEMETRY_TOPIC: &str = "/aar_hil/telemetry";
+/// The topic of what the vision was told hides LEDs in each frame
+/// ([`crate::telemetry::occluder_record`]), in the files of runs that told
+/// it (frames of FlightGear's view).
+pub const OCCLUDERS_TOPIC: &str = "/aar_hil/occluders";
 
 /// What can go wrong while writing; every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -102,6 +107,8 @@ pub struct TelemetryMcap {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
     record_channel: u16,
+    /// [`OCCLUDERS_TOPIC`], when the run tells the vision what hides LEDs.
+    occluder_channel: Option<u16>,
     camera: CameraChannels,
     view: ViewChannels,
     model: CameraModel,
@@ -113,8 +120,10 @@ pub struct TelemetryMcap {
 
 impl TelemetryMcap {
     /// Creates (or truncates) `path`; `model` goes with every frame as its
-    /// camera info.
-    pub fn create(path: &Path, model: &CameraModel) -> Result<Self, McapLogError> {
+    /// camera info. `told_occluders`: the run tells the vision what hides
+    /// LEDs (the boom FlightGear draws), and each frame is written with
+    /// what it was told.
+    pub fn create(path: &Path, model: &CameraModel, told_occluders: bool) -> Result<Self, McapLogError> {
         let create = |source| McapLogError::Create { path: path.to_path_buf(), source };
         let mcap_err = |e: mcap::McapError| create(std::io::Error::other(e.to_string()));
         let file = File::create(path).map_err(create)?;
@@ -124,6 +133,14 @@ impl TelemetryMcap {
             .map_err(mcap_err)?;
         let record_channel =
             writer.add_channel(schema, TELEMETRY_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err)?;
+        let occluder_channel = if told_occluders {
+            let schema = writer
+                .add_schema(OCCLUDER_SCHEMA_NAME, "jsonschema", occluder_schema().as_bytes())
+                .map_err(mcap_err)?;
+            Some(writer.add_channel(schema, OCCLUDERS_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err)?)
+        } else {
+            None
+        };
         let camera = CameraChannels::add(&mut writer, Some(&model.camera_info())).map_err(mcap_err)?;
         let view = ViewChannels {
             image: add_proto::<CompressedImage, _>(&mut writer, topics::IMAGE_TOPIC).map_err(mcap_err)?,
@@ -140,6 +157,7 @@ impl TelemetryMcap {
             path: path.to_path_buf(),
             writer,
             record_channel,
+            occluder_channel,
             camera,
             view,
             model: model.clone(),
@@ -156,24 +174,42 @@ impl TelemetryMcap {
 
     /// Appends one telemetry record.
     pub fn write_record(&mut self, r: &FrameRecord) -> Result<(), McapLogError> {
+        let log_time = wall_clock_ns_at(Instant::now());
+        self.write_json(self.record_channel, r.frame as u32, log_time, r)?;
+        self.counts.records += 1;
+        Ok(())
+    }
+
+    /// Appends what the vision was told of `image`'s frame, before the
+    /// frame, so a reader has it when the frame comes.
+    fn write_occluders(&mut self, channel_id: u16, image: &LiveImage) -> Result<(), McapLogError> {
+        let record = OccluderRecord::of(image.frame.seq, &image.occluders);
+        self.write_json(
+            channel_id,
+            image.frame.seq as u32,
+            wall_clock_ns_at(image.frame.received_at),
+            &record,
+        )
+    }
+
+    /// Appends one JSON message; log and publish time are `log_time`.
+    fn write_json(
+        &mut self,
+        channel_id: u16,
+        sequence: u32,
+        log_time: u64,
+        value: &impl serde::Serialize,
+    ) -> Result<(), McapLogError> {
         self.json.clear();
-        serde_json::to_writer(&mut self.json, r).map_err(|e| McapLogError::Write {
+        serde_json::to_writer(&mut self.json, value).map_err(|e| McapLogError::Write {
             path: self.path.clone(),
             source: mcap::McapError::Io(e.into()),
         })?;
-        let log_time = wall_clock_ns_at(Instant::now());
-        let header = mcap::records::MessageHeader {
-            channel_id: self.record_channel,
-            sequence: r.frame as u32,
-            log_time,
-            publish_time: log_time,
-        };
+        let header = mcap::records::MessageHeader { channel_id, sequence, log_time, publish_time: log_time };
         let json = std::mem::take(&mut self.json);
         let written = self.writer.write_to_known_channel(&header, &json);
         self.json = json;
-        written.map_err(self.write_err())?;
-        self.counts.records += 1;
-        Ok(())
+        written.map_err(self.write_err())
     }
 
     /// Appends one protobuf message; log and publish time are `log_time`.
@@ -217,6 +253,9 @@ impl TelemetryMcap {
     /// as JPEG with its calibration and annotations, all stamped with the
     /// frame's arrival (the raw image's header keeps the camera's stamp).
     pub fn write_image(&mut self, image: &LiveImage) -> Result<(), McapLogError> {
+        if let Some(channel) = self.occluder_channel {
+            self.write_occluders(channel, image)?;
+        }
         self.write_frame(&image.frame)?;
         let at = image.frame.received_at;
         if !super::due_at(&mut self.next_view_at, Duration::from_secs_f64(1.0 / VIEW_RATE_HZ), at) {
@@ -270,7 +309,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.mcap");
         let model = CameraModel::from_hfov(4, 2, 40.0);
-        let mut w = TelemetryMcap::create(&path, &model).unwrap();
+        let mut w = TelemetryMcap::create(&path, &model, false).unwrap();
         for i in 0..3 {
             let f = Frame::new(i, 4, 2, crate::camera::PixelFormat::Bgr8, vec![i as u8; 24], i * 10).unwrap();
             w.write_frame(&f).unwrap();

@@ -238,6 +238,7 @@ mod tests {
             detected_px: vec![nalgebra::Point2::new(1.0, 2.0), nalgebra::Point2::new(3.0, 4.0)],
             reprojected_px: vec![nalgebra::Point2::new(1.1, 2.1)],
             roi: Some([10, 20, 30, 40]),
+            occluders: Vec::new(),
         };
         let a = annotations(&image, 5);
         assert_eq!(a.circles.len(), 2);

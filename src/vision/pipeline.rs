@@ -419,6 +419,12 @@ impl Pipeline {
         self.occluders.extend_from_slice(occluders);
     }
 
+    /// What the pipeline was last told hides LEDs.
+    #[must_use]
+    pub fn occluders(&self) -> &[Occluder] {
+        &self.occluders
+    }
+
     /// Keep the inner images of each frame for [`Pipeline::debug_view`].
     pub fn set_keep_debug(&mut self, keep: bool) {
         self.keep_debug = keep;
