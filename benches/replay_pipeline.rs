@@ -64,6 +64,7 @@ fn main() {
             debug_frames: 0,
             vision: VisionConfig::default(),
             pace: Pace::Fast,
+            recorded_boom: true,
         };
         let t0 = Instant::now();
         let s = run(&job, |_| {}).expect("replay");

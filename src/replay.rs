@@ -5,14 +5,20 @@
 //! `frame,stamp_ns,status,markers,tx,ty,tz,rx,ry,rz` — status `tracking`,
 //! `held` or `lost`, markers the number of matched LEDs, t (m) and r (a
 //! Rodrigues vector, rad) of `cam_from_rcv` (empty when lost). Then
-//! `rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,confirming,error`:
+//! `rms_px,blobs,full_frame,acquire_leds,acquire_rms_px,confirming,occluded,error`:
 //! the reprojection error, the LED candidates found, whether the whole frame
 //! was searched, before the first lock the most LEDs acquisition matched and
 //! the smallest residual it reached (why it did not lock; empty while
 //! tracking), while a first lock is being confirmed the frames it has been
-//! found in (`[vision] lock_confirm_frames`; empty otherwise), and the
-//! per-frame error (a frame of the wrong size, an unreadable image),
-//! if any.
+//! found in (`[vision] lock_confirm_frames`; empty otherwise), the LED
+//! candidates taken as cut by the boom (0 unless the recording says where
+//! the boom was, below), and the per-frame error (a frame of the wrong
+//! size, an unreadable image), if any.
+//!
+//! An MCAP recording of a run on FlightGear's view keeps what the vision
+//! was told of the boom in each frame ([`recorded_occluders`]); the replay
+//! tells the pipeline the same on the same frames, so the recording
+//! measures as it did live ([`ReplayJob::recorded_boom`]).
 //!
 //! Frames are read as fast as the pipeline takes them (or at the recorded
 //! rate, [`Pace::RealTime`]). Bayer and mono frames are converted to BGR
@@ -26,6 +32,7 @@
 //! are lossless: the source waits for the vision and the vision for the
 //! writer, so every frame of the recording gets its row, in order.
 
+pub mod recorded_occluders;
 pub mod row;
 
 use std::fs::File;
@@ -43,7 +50,9 @@ use crate::calibration::model_file::ModelFileError;
 use crate::camera::defects::DefectMap;
 use crate::camera::replay::{self, Pace, ReplayOptions};
 use crate::camera::{CameraError, SourceFault};
-use crate::daemon::stages::{self, DebugImages, Feed, StageCounters, VisionEvent, VisionOut, VisionStage};
+use crate::daemon::stages::{
+    self, DebugImages, Feed, OccluderFeed, StageCounters, VisionEvent, VisionOut, VisionStage,
+};
 use crate::vision::{Pipeline, TrackStatus, VisionConfig, VisionError};
 use row::Row;
 
@@ -75,6 +84,10 @@ pub struct ReplayJob {
     pub vision: VisionConfig,
     /// As fast as possible, or at the rate the recording's timestamps say.
     pub pace: Pace,
+    /// Tell the pipeline where the boom was in each frame, where an MCAP
+    /// recording says so ([`recorded_occluders`]); `false` measures the
+    /// frames as if nothing hid the LEDs.
+    pub recorded_boom: bool,
 }
 
 /// Counts of one replay (the first keys of `aar-hil replay`'s summary line).
@@ -86,6 +99,9 @@ pub struct ReplaySummary {
     pub lost: u64,
     /// Frames that produced an error (counted in `lost` too).
     pub errors: u64,
+    /// Frames the recording says the boom was in view of, told to the
+    /// pipeline (0 when it says nothing or `recorded_boom` is off).
+    pub told_boom: u64,
 }
 
 impl ReplaySummary {
@@ -184,6 +200,11 @@ pub fn run_with_live(
     let pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;
     let opts = ReplayOptions { pace: job.pace, ..ReplayOptions::default() };
     let source = replay::open(&job.source, &opts).map_err(ReplayError::Source)?;
+    let told = if job.recorded_boom && replay::is_mcap(&job.source) {
+        recorded_occluders::read(&job.source, &opts.topic).map_err(ReplayError::Source)?
+    } else {
+        None
+    };
     if let Some(d) = &job.debug_dir {
         std::fs::create_dir_all(d).map_err(|source| ReplayError::Output { path: d.clone(), source })?;
     }
@@ -196,6 +217,15 @@ pub fn run_with_live(
         stages::spawn_source(source, Feed::File, stop.clone(), counters.clone()).map_err(spawn_err)?;
     let mut stage = VisionStage::new(pipeline);
     stage.defects = defects;
+    let told_boom = told.as_ref().map_or(0, |t| t.frames_told() as u64);
+    if let Some(t) = told {
+        tracing::info!(
+            frames = t.per_frame.len(),
+            told_boom,
+            "the recording says where the boom was: the vision is told so on each frame"
+        );
+        stage.occluders = Some(OccluderFeed::Recorded(t.per_frame.into()));
+    }
     stage.debug = job.debug_dir.clone().map(|dir| DebugImages { dir, frames: job.debug_frames, every: 1 });
     // A replay has no control: the state hand-over is dropped at once.
     let live = match live {
@@ -231,7 +261,7 @@ pub fn run_with_live(
     frames.close();
     let _ = source_thread.join();
     let live = live.map(crate::live::LiveServer::finish);
-    let summary = written?;
+    let summary = ReplaySummary { told_boom, ..written? };
     match vision {
         Ok(Ok(())) => Ok((summary, live)),
         Ok(Err(e)) => Err(ReplayError::Vision(e)),
@@ -301,6 +331,7 @@ mod tests {
             debug_frames: 0,
             vision: VisionConfig::default(),
             pace: Pace::Fast,
+            recorded_boom: true,
         }
     }
 
@@ -355,9 +386,9 @@ mod tests {
         let text = std::fs::read_to_string(&job.telemetry).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], row::header());
-        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,,\"camera t: e0\"");
-        assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,3,4.5000,,");
-        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,,\"camera t: f0\"");
+        assert_eq!(lines[1], "0,,lost,0,,,,,,,,,,,,,,\"camera t: e0\"");
+        assert_eq!(lines[100], "7,70,lost,0,,,,,,,NaN,2,1,3,4.5000,,0,");
+        assert_eq!(lines[101], "100,,lost,0,,,,,,,,,,,,,,\"camera t: f0\"");
         // The 100th in a row stops the replay, naming the source and the last error.
         let events = (0..150).map(|i| fault(&format!("g{i}"))).collect();
         match rows(&job, events) {

@@ -12,8 +12,11 @@
 //! FlightGear (the true pose of the world a frame shows, taken
 //! `[flightgear.window] latency_s` before it arrived); the scenario reached
 //! boom release; after it, blobs were taken as cut by the boom the daemon
-//! tells the vision of; no frame was taken as on a still picture. Only
-//! the processes this test started are stopped.
+//! tells the vision of; no frame was taken as on a still picture; and
+//! `aar-hil replay` of the run's `telemetry.mcap`, told of the boom as the
+//! recording says, measures every frame as the run did (when the recording
+//! lost no frame), and untold takes no blob as cut. Only the processes this
+//! test started are stopped.
 //!
 //! Figures are printed (`--no-capture` shows them).
 
@@ -92,6 +95,70 @@ fn json_number(line: &str, key: &str) -> f64 {
     rest[..end].trim_matches('"').parse().unwrap_or_else(|_| panic!("{key} in {line}"))
 }
 
+/// A CSV's rows by their `stamp_ns` (the camera's timestamp, which the run's
+/// telemetry and a replay of its recording both carry): the range `tz` (m,
+/// NaN when lost) and the blobs taken as cut.
+fn rows_by_stamp(path: &std::path::Path) -> std::collections::HashMap<String, (f64, u32)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no {name}"));
+    let (stamp, tz, occluded) = (col("stamp_ns"), col("tz"), col("occluded"));
+    lines
+        .map(|l| {
+            let r: Vec<&str> = l.split(',').collect();
+            (r[stamp].to_string(), (r[tz].parse().unwrap_or(f64::NAN), r[occluded].parse().unwrap_or(0)))
+        })
+        .collect()
+}
+
+/// The run's `telemetry.mcap` keeps what the vision was told of the boom in
+/// each frame; `aar-hil replay` tells the pipeline the same, so a replay
+/// of a complete recording measures every frame as the run did.
+fn replay_measures_as_the_run_did(out: &std::path::Path, summary: &str) {
+    let replay = |csv: &str, extra: &[&str]| {
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+            .arg("replay")
+            .arg(out.join("telemetry.mcap"))
+            .arg("--config")
+            .arg(repo().join("config/fg-loop.toml"))
+            .arg("--telemetry")
+            .arg(out.join(csv))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "replay: {}", String::from_utf8_lossy(&run.stderr));
+        rows_by_stamp(&out.join(csv))
+    };
+    let live = rows_by_stamp(&out.join("telemetry.csv"));
+    let (told, untold) = (replay("told.csv", &[]), replay("untold.csv", &["--no-recorded-boom"]));
+    let same = |a: f64, b: f64| (a.is_nan() && b.is_nan()) || (a - b).abs() < 2e-6;
+    let (mut paired, mut same_told, mut same_untold, mut cut_live, mut cut_told) = (0, 0, 0, 0, 0);
+    for (stamp, &(tz, cut)) in &live {
+        let (Some(&(told_tz, told_cut)), Some(&(untold_tz, _))) = (told.get(stamp), untold.get(stamp)) else {
+            continue;
+        };
+        paired += 1;
+        same_told += usize::from(same(tz, told_tz) && cut == told_cut);
+        same_untold += usize::from(same(tz, untold_tz));
+        cut_live += usize::from(cut > 0);
+        cut_told += usize::from(told_cut > 0);
+    }
+    assert!(untold.values().all(|&(_, cut)| cut == 0), "untold, blobs were taken as cut");
+    eprintln!(
+        "replay of telemetry.mcap: {paired} frames paired with the run's by stamp; told of the boom \
+         {same_told} measured as the run did, untold {same_untold}; frames with blobs taken as cut: \
+         run {cut_live}, replay {cut_told}"
+    );
+    assert!(paired * 10 >= live.len() * 9, "{paired} of {} rows paired", live.len());
+    assert!(cut_told > 0, "the replay was not told of the boom");
+    // A frame missing from the recording (dropped on a busy disk) leaves the
+    // replay's tracker in another state from there on.
+    if json_number(summary, "images_dropped") == 0.0 {
+        assert_eq!(same_told, paired, "frames the replay measured otherwise than the run");
+    }
+}
+
 #[test]
 fn the_loop_closes_through_flightgears_window() {
     let fg = Fgfs::start_with_aircraft(700, 540);
@@ -106,7 +173,7 @@ fn the_loop_closes_through_flightgears_window() {
         .arg(out_dir.path())
         .arg("--debug-dir")
         .arg(&debug_dir)
-        .args(["--debug-every", "60", "--debug-frames", "8", "--no-report"])
+        .args(["--debug-every", "60", "--debug-frames", "8", "--no-report", "--mcap"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -231,6 +298,7 @@ fn the_loop_closes_through_flightgears_window() {
         .count();
     eprintln!("frames with blobs taken as cut by the boom after boom release: {marked}");
     assert!(marked > 0, "no blob after boom release was taken as cut by the boom");
+    replay_measures_as_the_run_did(out_dir.path(), &summary);
     let overlays = std::fs::read_dir(&debug_dir)
         .unwrap()
         .filter(|e| e.as_ref().is_ok_and(|e| e.file_name().to_string_lossy().ends_with("_overlay.png")))

@@ -7,7 +7,7 @@ use crate::vision::TrackStatus;
 use crate::vision::pose::rodrigues;
 
 /// The columns, in order.
-pub const COLUMNS: [&str; 17] = [
+pub const COLUMNS: [&str; 18] = [
     "frame",
     "stamp_ns",
     "status",
@@ -24,6 +24,7 @@ pub const COLUMNS: [&str; 17] = [
     "acquire_leds",
     "acquire_rms_px",
     "confirming",
+    "occluded",
     "error",
 ];
 
@@ -50,6 +51,8 @@ pub(super) struct Row {
     acquire_leds: Option<usize>,
     acquire_rms_px: Option<f64>,
     confirming: Option<u32>,
+    /// LED candidates taken as cut by the boom the recording told of.
+    occluded: Option<usize>,
     error: Option<String>,
 }
 
@@ -80,6 +83,7 @@ impl Row {
             acquire_leds: (!locked).then_some(m.acquire_matched),
             acquire_rms_px: m.acquire_rms_px.filter(|_| !locked),
             confirming: Some(m.confirming).filter(|&c| c > 0),
+            occluded: Some(m.occluded),
             error: None,
         }
     }
@@ -104,6 +108,7 @@ impl Row {
             opt(self.acquire_leds.map(|n| n.to_string())),
             opt(self.acquire_rms_px.map(|r| format!("{r:.4}"))),
             opt(self.confirming.map(|c| c.to_string())),
+            opt(self.occluded.map(|n| n.to_string())),
             opt(self.error.as_deref().map(csv_escape)),
         ]);
         debug_assert_eq!(cells.len(), COLUMNS.len());

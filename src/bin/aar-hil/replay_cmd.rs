@@ -48,6 +48,10 @@ pub(crate) struct ReplayArgs {
     /// The marker detector: leds, sift, orb or snake; replaces [vision] marker_detector.
     #[arg(long, value_name = "NAME", value_parser = super::compare_cmd::parse_detector)]
     marker_detector: Option<aar_hil::vision::MarkerDetector>,
+    /// Measure as if nothing hid the LEDs, even where the recording (an
+    /// MCAP file of a run on FlightGear's view) says where the boom was.
+    #[arg(long)]
+    no_recorded_boom: bool,
     #[command(flatten)]
     live: super::LiveArgs,
 }
@@ -102,6 +106,7 @@ pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
             PaceArg::Fast => aar_hil::camera::replay::Pace::Fast,
             PaceArg::Realtime => aar_hil::camera::replay::Pace::RealTime,
         },
+        recorded_boom: !args.no_recorded_boom,
     };
     // On a terminal a bar over the frames; otherwise one line every few
     // seconds, like the daemon's: rate, counts, and the share of frames

@@ -189,6 +189,46 @@ pub fn image_count(path: &Path, topic: &str) -> Option<u64> {
     Some(images.map(|ch| counts.get(&ch.id).copied().unwrap_or(0)).sum())
 }
 
+/// Calls `f` with every message of `path` in file order, with its
+/// channel's topic: a whole pass over the file, for what a replay needs
+/// beside the frames (what the vision was told of each,
+/// `crate::replay::recorded_occluders`). A file cut off ends the pass
+/// with the error.
+pub fn for_each_message(
+    path: &Path,
+    mut f: impl FnMut(&str, &mcap::records::MessageHeader, &[u8]) -> Result<(), CameraError>,
+) -> Result<(), CameraError> {
+    let error = |reason: String| CameraError::Mcap { path: path.to_path_buf(), frame: None, reason };
+    let file =
+        File::open(path).map_err(|source| CameraError::Io { path: path.display().to_string(), source })?;
+    let mut file = BufReader::with_capacity(READ_SIZE, file);
+    let mut reader = new_reader();
+    let mut topics = HashMap::<u16, String>::new();
+    while let Some(event) = reader.next_event() {
+        match event.map_err(|e| error(format!("corrupt or cut off: {e}")))? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = read_full(&mut file, reader.insert(need.clamp(1, READ_SIZE)))
+                    .map_err(|source| CameraError::Io { path: path.display().to_string(), source })?;
+                reader.notify_read(n);
+            }
+            LinearReadEvent::Record { opcode, data } => {
+                match mcap::parse_record(opcode, data).map_err(|e| error(format!("corrupt record: {e}")))? {
+                    Record::Channel(ch) => {
+                        topics.insert(ch.id, ch.topic);
+                    }
+                    Record::Message { header, data } => {
+                        if let Some(topic) = topics.get(&header.channel_id) {
+                            f(topic, &header, &data)?;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 /// `sensor_msgs/msg/Image` as ROS 2 names it, or ROS 1's `sensor_msgs/Image`.
 fn is_image_schema(name: &str) -> bool {
     name == ros2::IMAGE_SCHEMA_NAME || name == "sensor_msgs/Image"

@@ -43,6 +43,13 @@ impl Default for ReplayOptions {
     }
 }
 
+/// Whether `path` names an MCAP recording (by its extension, as [`open`]
+/// tells one).
+#[must_use]
+pub fn is_mcap(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+}
+
 /// Opens a recording: a directory of PNG/JPEG images or an `.mcap` file.
 pub fn open(path: &Path, opts: &ReplayOptions) -> Result<Box<dyn FrameSource>, CameraError> {
     let meta = std::fs::metadata(path)
@@ -50,7 +57,7 @@ pub fn open(path: &Path, opts: &ReplayOptions) -> Result<Box<dyn FrameSource>, C
     if meta.is_dir() {
         let clip = folder::ImageFolder::open(path, opts.frame_rate_hz)?;
         Ok(Box::new(Paced::new(clip, opts)))
-    } else if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mcap")) {
+    } else if is_mcap(path) {
         let clip = mcap_file::McapImages::open(path, &opts.topic)?;
         Ok(Box::new(Paced::new(clip, opts)))
     } else {
