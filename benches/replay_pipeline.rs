@@ -64,6 +64,7 @@ fn main() {
             debug_frames: 0,
             vision: VisionConfig::default(),
             pace: Pace::Fast,
+            screen: None,
             recorded_boom: true,
         };
         let t0 = Instant::now();

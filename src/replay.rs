@@ -53,6 +53,7 @@ use crate::camera::{CameraError, SourceFault};
 use crate::daemon::stages::{
     self, DebugImages, Feed, OccluderFeed, StageCounters, VisionEvent, VisionOut, VisionStage,
 };
+use crate::vision::camera_chain::{CameraChain, FilmedScreenError, ScreenInput};
 use crate::vision::{Pipeline, TrackStatus, VisionConfig, VisionError};
 use row::Row;
 
@@ -84,6 +85,11 @@ pub struct ReplayJob {
     pub vision: VisionConfig,
     /// As fast as possible, or at the rate the recording's timestamps say.
     pub pace: Pace,
+    /// The monitor the camera filmed, on the rig: detections go through the
+    /// lens model and the screen homography into FlightGear's camera, and
+    /// poses are measured there, as `run` measures them; `None`: the frames
+    /// are the measuring camera's own.
+    pub screen: Option<ScreenInput>,
     /// Tell the pipeline where the boom was in each frame, where an MCAP
     /// recording says so ([`recorded_occluders`]); `false` measures the
     /// frames as if nothing hid the LEDs.
@@ -129,6 +135,8 @@ pub enum ReplayError {
     Defects(#[from] crate::camera::defects::DefectError),
     #[error(transparent)]
     Vision(#[from] VisionError),
+    #[error(transparent)]
+    Screen(#[from] FilmedScreenError),
     #[error("{0}")]
     Source(CameraError),
     #[error(transparent)]
@@ -151,6 +159,7 @@ impl ReplayError {
             self,
             ReplayError::Model(_)
                 | ReplayError::Defects(_)
+                | ReplayError::Screen(_)
                 | ReplayError::Source(_)
                 | ReplayError::Vision(VisionError::Markers { .. } | VisionError::Template { .. })
         )
@@ -197,7 +206,11 @@ pub fn run_with_live(
         None => None,
     };
     let layout = job.vision.layout(job.markers.as_deref())?;
-    let pipeline = Pipeline::new(&job.vision, &model, layout, job.initial_pose)?;
+    let chain = match &job.screen {
+        Some(s) => CameraChain::through_screen(&model, s.load(&model)?),
+        None => CameraChain::direct(&model),
+    };
+    let pipeline = Pipeline::with_chain(&job.vision, chain, layout, job.initial_pose)?;
     let opts = ReplayOptions { pace: job.pace, ..ReplayOptions::default() };
     let source = replay::open(&job.source, &opts).map_err(ReplayError::Source)?;
     let told = if job.recorded_boom && replay::is_mcap(&job.source) {
@@ -331,6 +344,7 @@ mod tests {
             debug_frames: 0,
             vision: VisionConfig::default(),
             pace: Pace::Fast,
+            screen: None,
             recorded_boom: true,
         }
     }

@@ -60,6 +60,51 @@ impl FilmedScreen {
     }
 }
 
+/// Where a filmed screen is described: its homography file and how
+/// FlightGear draws it (`[camera.screen]`, or the command line).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScreenInput {
+    /// The homography file (`aar-hil calibrate-screen`).
+    pub homography: std::path::PathBuf,
+    /// FlightGear's view's horizontal field of view, degrees.
+    pub field_of_view_deg: f64,
+    /// FlightGear's window size, pixels, when known: the homography must be
+    /// for it.
+    pub size_px: Option<(u32, u32)>,
+}
+
+impl ScreenInput {
+    /// The screen, checked to show a screen of `size_px` (when given) to
+    /// `camera` ([`check_fit`]).
+    pub fn load(&self, camera: &CameraModel) -> Result<FilmedScreen, FilmedScreenError> {
+        let h = ScreenHomography::load(&self.homography)?;
+        check_fit(&h, camera, self.size_px)
+            .map_err(|source| FilmedScreenError::Fit { path: self.homography.clone(), source })?;
+        let screen = FilmedScreen::new(h, self.field_of_view_deg);
+        tracing::info!(
+            homography = %self.homography.display(),
+            screen_px = ?(screen.virtual_camera.width, screen.virtual_camera.height),
+            field_of_view_deg = self.field_of_view_deg,
+            "the camera films FlightGear's screen: poses are measured in FlightGear's tanker camera"
+        );
+        Ok(screen)
+    }
+}
+
+/// Why a screen homography file cannot be used with a camera.
+#[derive(Debug, thiserror::Error)]
+pub enum FilmedScreenError {
+    /// The file cannot be read (the error names it).
+    #[error(transparent)]
+    File(#[from] crate::calibration::screen::ScreenError),
+    #[error("{}: {source}", path.display())]
+    Fit {
+        path: std::path::PathBuf,
+        #[source]
+        source: ChainError,
+    },
+}
+
 /// Raw pixels of the camera that takes the frames ↔ ideal pixels of the
 /// camera the pose is measured in.
 #[derive(Debug, Clone, PartialEq)]

@@ -14,13 +14,24 @@ pub(crate) struct ReplayArgs {
     /// An image folder or an .mcap recording.
     path: PathBuf,
     /// Camera model (OpenCV FileStorage or ROS camera_info YAML). Default:
-    /// the nominal 700x540, 41° camera without distortion.
+    /// [camera] calibration of --config, else the nominal 700x540, 41°
+    /// camera without distortion.
     #[arg(long, value_name = "FILE.yml")]
     calibration: Option<PathBuf>,
     /// The recording camera's hot photosites (`aar-hil defect-map`), replaced
-    /// in each frame before it is measured. Default: none.
+    /// in each frame before it is measured. Default: [camera] defect_map of
+    /// --config, else none.
     #[arg(long, value_name = "FILE.toml")]
     defect_map: Option<PathBuf>,
+    /// The screen homography (`aar-hil calibrate-screen`) of the monitor the
+    /// recording camera filmed (the rig): poses are measured in
+    /// FlightGear's camera, as `run` measures them. Default: [camera.screen]
+    /// of --config, else none.
+    #[arg(long, value_name = "FILE.yml", conflicts_with = "no_screen")]
+    screen_homography: Option<PathBuf>,
+    /// Measure the frames as they are, ignoring [camera.screen] of --config.
+    #[arg(long)]
+    no_screen: bool,
     /// LED layout CSV with header x,y,z (metres, receiver marker frame).
     /// Default: [vision] of --config, else the shipped seven LEDs.
     #[arg(long, value_name = "FILE.csv")]
@@ -37,7 +48,10 @@ pub(crate) struct ReplayArgs {
     /// How many frames --debug-dir covers.
     #[arg(long, default_value_t = 10)]
     debug_frames: u64,
-    /// A config file whose [vision] section to use (default: built-in defaults).
+    /// A config file whose [vision] section to use (default: built-in
+    /// defaults), and whose [camera] calibration, defect_map and screen, if
+    /// it has them, are the defaults of --calibration, --defect-map and
+    /// --screen-homography, as `run` takes them.
     #[arg(long)]
     config: Option<PathBuf>,
     /// fast: as fast as the pipeline goes; realtime: at the rate of the
@@ -80,20 +94,35 @@ pub(crate) fn parse_pose(s: &str) -> Result<[f64; 6], String> {
 const LOG_EVERY: Duration = Duration::from_secs(5);
 
 pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
-    let mut vision = match &args.config {
-        Some(p) => load(p)?.vision,
-        None => aar_hil::vision::VisionConfig::default(),
+    let (mut vision, camera) = match &args.config {
+        Some(p) => {
+            let cfg = load(p)?;
+            (cfg.vision, cfg.camera)
+        }
+        None => (aar_hil::vision::VisionConfig::default(), None),
     };
     if let Some(d) = args.marker_detector {
         vision.marker_detector = d;
     }
-    if args.calibration.is_none() {
+    // Config paths are already relative to the config file (Config::load).
+    let calibration = args.calibration.or_else(|| camera.as_ref().and_then(|c| c.calibration.clone()));
+    if calibration.is_none() {
         tracing::warn!("no --calibration: using the nominal 700x540, 41 degree camera without distortion");
     }
+    let defect_map = args.defect_map.or_else(|| camera.as_ref().and_then(|c| c.defect_map.clone()));
+    let screen = if args.no_screen {
+        None
+    } else {
+        super::rig::screen_input(
+            args.screen_homography.as_deref(),
+            camera.as_ref().and_then(|c| c.screen.as_ref()),
+        )
+        .map(|(input, _)| input)
+    };
     let job = aar_hil::replay::ReplayJob {
         source: args.path,
-        calibration: args.calibration,
-        defect_map: args.defect_map,
+        calibration,
+        defect_map,
         markers: args.markers,
         initial_pose: args
             .initial_pose
@@ -106,6 +135,7 @@ pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
             PaceArg::Fast => aar_hil::camera::replay::Pace::Fast,
             PaceArg::Realtime => aar_hil::camera::replay::Pace::RealTime,
         },
+        screen,
         recorded_boom: !args.no_recorded_boom,
     };
     // On a terminal a bar over the frames; otherwise one line every few

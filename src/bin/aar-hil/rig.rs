@@ -1,17 +1,16 @@
 //! `aar-hil run`: the rig, the configured camera through the daemon.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
 use clap::Args;
 
 use aar_hil::calibration::CameraModel;
-use aar_hil::calibration::screen::ScreenHomography;
-use aar_hil::camera::config::CameraConfig;
+use aar_hil::camera::config::{CameraConfig, ScreenConfig};
 use aar_hil::camera::defects::DefectMap;
 use aar_hil::daemon::{self, DaemonOptions, FrameInput};
-use aar_hil::vision::camera_chain::{FilmedScreen, check_fit};
+use aar_hil::vision::camera_chain::{FilmedScreen, ScreenInput};
 
 use crate::cli_error::CliError;
 use crate::{DaemonOutput, connect_view, drive, load, parse_duration, parse_fg_addr};
@@ -145,31 +144,37 @@ fn load_defects(path: &std::path::Path, key: &str) -> Result<Arc<DefectMap>, Cli
     Ok(Arc::new(map))
 }
 
-/// The monitor the camera films, from `--screen-homography` or
-/// `[camera.screen]`; a file that cannot be read, or a homography that does
-/// not fit the camera and the screen, is bad input (exit 2, naming the key).
+/// The monitor the camera films, as `--screen-homography` (`explicit`) or
+/// `[camera.screen]` (`screen`) describe it, with the name of the one it
+/// came from (for errors); `None` when neither does.
+pub(crate) fn screen_input(
+    explicit: Option<&Path>,
+    screen: Option<&ScreenConfig>,
+) -> Option<(ScreenInput, String)> {
+    let (homography, key) = match (explicit, screen) {
+        (Some(p), _) => (p.to_path_buf(), "--screen-homography".to_string()),
+        (None, Some(s)) => (s.homography.clone(), "camera.screen.homography".to_string()),
+        (None, None) => return None,
+    };
+    let input = ScreenInput {
+        homography,
+        field_of_view_deg: screen.map_or(41.0, |s| s.field_of_view_deg),
+        size_px: screen.and_then(|s| s.size_px).map(|[w, h]| (w, h)),
+    };
+    Some((input, key))
+}
+
+/// The monitor the camera films ([`screen_input`]); a file that cannot be
+/// read, or a homography that does not fit the camera and the screen, is
+/// bad input (exit 2, naming the key).
 fn screen_of(
     args: &RunArgs,
     camera: &CameraConfig,
     model: &CameraModel,
 ) -> Result<Option<FilmedScreen>, CliError> {
-    let (path, key) = match (&args.screen_homography, &camera.screen) {
-        (Some(p), _) => (p.clone(), "--screen-homography".to_string()),
-        (None, Some(s)) => (s.homography.clone(), "camera.screen.homography".to_string()),
-        (None, None) => return Ok(None),
+    let Some((input, key)) = screen_input(args.screen_homography.as_deref(), camera.screen.as_ref()) else {
+        return Ok(None);
     };
-    let fov_deg = camera.screen.as_ref().map_or(41.0, |s| s.field_of_view_deg);
-    let size = camera.screen.as_ref().and_then(|s| s.size_px).map(|[w, h]| (w, h));
-    let bad = |message: String| CliError::bad(format!("{key}: {message}"));
-    // The file's errors name the file; the fit's name it here.
-    let h = ScreenHomography::load(&path).map_err(|e| bad(e.to_string()))?;
-    check_fit(&h, model, size).map_err(|e| bad(format!("{}: {e}", path.display())))?;
-    let screen = FilmedScreen::new(h, fov_deg);
-    tracing::info!(
-        homography = %path.display(),
-        screen_px = ?(screen.virtual_camera.width, screen.virtual_camera.height),
-        field_of_view_deg = fov_deg,
-        "the camera films FlightGear's screen: poses are measured in FlightGear's tanker camera"
-    );
+    let screen = input.load(model).map_err(|e| CliError::bad(format!("{key}: {e}")))?;
     Ok(Some(screen))
 }
