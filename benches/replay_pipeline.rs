@@ -55,6 +55,7 @@ fn main() {
 
         let job = ReplayJob {
             source: path.clone(),
+            topic: None,
             calibration: None,
             defect_map: None,
             markers: None,

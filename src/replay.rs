@@ -68,6 +68,9 @@ const ROW_QUEUE: usize = 8;
 pub struct ReplayJob {
     /// An image folder or an `.mcap` recording.
     pub source: PathBuf,
+    /// The image topic of an MCAP recording (`sensor_msgs/msg/Image` or
+    /// `CompressedImage`); `None`: this program's, `/camera/image`.
+    pub topic: Option<String>,
     /// Camera model file (OpenCV FileStorage or ROS YAML); `None`: the
     /// nominal 700x540, 41° model without distortion.
     pub calibration: Option<PathBuf>,
@@ -170,7 +173,19 @@ impl ReplayError {
 /// ([`replay::frame_count`]): a progress bar's total.
 #[must_use]
 pub fn expected_frames(job: &ReplayJob) -> Option<u64> {
-    replay::frame_count(&job.source, &ReplayOptions { pace: job.pace, ..ReplayOptions::default() })
+    replay::frame_count(&job.source, &job.options())
+}
+
+impl ReplayJob {
+    /// How the source is read: at the job's pace, from its topic.
+    fn options(&self) -> ReplayOptions {
+        let defaults = ReplayOptions::default();
+        ReplayOptions {
+            pace: self.pace,
+            topic: self.topic.clone().unwrap_or(defaults.topic.clone()),
+            ..defaults
+        }
+    }
 }
 
 /// Runs the job; `progress` is called every [`PROGRESS_EVERY`] with the
@@ -211,7 +226,7 @@ pub fn run_with_live(
         None => CameraChain::direct(&model),
     };
     let pipeline = Pipeline::with_chain(&job.vision, chain, layout, job.initial_pose)?;
-    let opts = ReplayOptions { pace: job.pace, ..ReplayOptions::default() };
+    let opts = job.options();
     let source = replay::open(&job.source, &opts).map_err(ReplayError::Source)?;
     let told = if job.recorded_boom && replay::is_mcap(&job.source) {
         recorded_occluders::read(&job.source, &opts.topic).map_err(ReplayError::Source)?
@@ -335,6 +350,7 @@ mod tests {
     fn job(dir: &Path) -> ReplayJob {
         ReplayJob {
             source: dir.join("broken.mcap"),
+            topic: None,
             calibration: None,
             defect_map: None,
             markers: None,

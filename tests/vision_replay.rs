@@ -205,3 +205,82 @@ fn footage_with_hot_sites_is_measured_through_its_dark_frame_map() {
     assert!(tracked_with >= 0.95 && rms_with <= 0.03, "with the map: {rms_with} m, {tracked_with}");
     assert!(rms_without > 2.0 * rms_with, "the hot spots did not disturb: {rms_without} m without the map");
 }
+
+/// A camera driver's `sensor_msgs/msg/CompressedImage` recording (JPEG, as
+/// `image_transport`'s `compressed` records it) replays as the same JPEG
+/// files in a folder do: the same decoded pixels, marked JPEG by their
+/// bytes, row for row the same measurement.
+#[test]
+fn compressed_images_in_an_mcap_file_replay_as_the_same_jpeg_files() {
+    use aar_hil::camera::ros2;
+    use aar_hil::report::scorecard::GLOW_RGB;
+    use aar_hil::synthetic::appearance::{Appearance, LedProfile};
+
+    let dir = tempfile::tempdir().unwrap();
+    let folder = dir.path().join("jpeg");
+    std::fs::create_dir(&folder).unwrap();
+    let model = CameraModel::from_hfov(700, 540, 41.0);
+    let appearance = Appearance { led_profile: LedProfile::Glow { rgb: GLOW_RGB }, ..Appearance::default() };
+    let scene = Scene { appearance, ..Scene::default() };
+    let n = 60u64;
+    let poses = approach_poses(n as usize, 31.0, 9.0);
+    let cam = SyntheticCamera::new(&model, scene, poses, Duration::from_millis(33), 4).unwrap();
+    let mcap = dir.path().join("compressed.mcap");
+    let file = std::fs::File::create(&mcap).unwrap();
+    let mut w = mcap::WriteOptions::new().create(std::io::BufWriter::new(file)).unwrap();
+    let schema = w
+        .add_schema(
+            ros2::COMPRESSED_IMAGE_SCHEMA_NAME,
+            ros2::SCHEMA_ENCODING,
+            b"std_msgs/Header header\nstring format\nuint8[] data\n",
+        )
+        .unwrap();
+    let topic = "/front/image_raw/compressed";
+    let channel = w.add_channel(schema, topic, ros2::MESSAGE_ENCODING, &Default::default()).unwrap();
+    let quality = Vector::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, 85]);
+    for i in 0..n {
+        let f = cam.render(i, &cam.truth(i).unwrap()).unwrap();
+        let m = Mat::new_rows_cols_with_data(540, 3 * 700, &f.data)
+            .unwrap()
+            .reshape(3, 540)
+            .unwrap()
+            .clone_pointee();
+        let mut jpeg = Vector::<u8>::new();
+        assert!(imgcodecs::imencode(".jpg", &m, &mut jpeg, &quality).unwrap());
+        std::fs::write(folder.join(format!("f{i:03}.jpg")), jpeg.as_slice()).unwrap();
+        let stamp_ns = 1_700_000_000_000_000_000 + i * 33_333_333;
+        let msg = ros2::encode_compressed_image(stamp_ns, "front", "jpeg", jpeg.as_slice());
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: i as u32,
+            log_time: stamp_ns,
+            publish_time: stamp_ns,
+        };
+        w.write_to_known_channel(&header, &msg).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+
+    let rows = |source: &Path, csv: &str, topic: Option<&str>| -> Vec<Vec<String>> {
+        let csv = dir.path().join(csv);
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_aar-hil"));
+        cmd.arg("-q").arg("replay").arg(source).arg("--telemetry").arg(&csv);
+        if let Some(t) = topic {
+            cmd.args(["--topic", t]);
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = std::fs::read_to_string(&csv).unwrap();
+        // Everything but the stamp: the folder's frames are stamped at 30 fps from 0.
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').enumerate().filter(|(k, _)| *k != 1).map(|(_, c)| c.to_string()).collect())
+            .collect()
+    };
+    let from_folder = rows(&folder, "folder.csv", None);
+    let from_mcap = rows(&mcap, "mcap.csv", Some(topic));
+    assert_eq!(from_mcap.len(), n as usize);
+    assert_eq!(from_mcap, from_folder);
+    let tracked = from_mcap.iter().filter(|r| r[1] == "tracking").count();
+    assert!(tracked >= n as usize - 5, "{tracked} of {n} tracked");
+}

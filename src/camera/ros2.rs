@@ -13,6 +13,9 @@ use crate::camera::{Frame, PixelFormat};
 
 /// The MCAP schema name and encoding of an image message.
 pub const IMAGE_SCHEMA_NAME: &str = "sensor_msgs/msg/Image";
+/// The MCAP schema name of a compressed image message (`image_transport`'s
+/// `compressed`: JPEG or PNG bytes), as ROS 2 camera drivers record it.
+pub const COMPRESSED_IMAGE_SCHEMA_NAME: &str = "sensor_msgs/msg/CompressedImage";
 /// The MCAP schema name of a camera info message.
 pub const CAMERA_INFO_SCHEMA_NAME: &str = "sensor_msgs/msg/CameraInfo";
 /// MCAP's name for ROS 2 `.msg` schema text.
@@ -153,6 +156,16 @@ impl<'a> CdrReader<'a> {
         let len = self.u32(what)? as usize;
         self.take(len, what)
     }
+    /// A `std_msgs/Header`: its stamp (ns since 1970) and frame id.
+    fn header(&mut self) -> Result<(u64, String), String> {
+        let sec = self.u32("header.stamp.sec")? as i32;
+        let nanosec = self.u32("header.stamp.nanosec")?;
+        if sec < 0 || nanosec >= 1_000_000_000 {
+            return Err(format!("header.stamp {sec} s {nanosec} ns is not a time after 1970"));
+        }
+        let stamp_ns = sec as u64 * 1_000_000_000 + u64::from(nanosec);
+        Ok((stamp_ns, self.string("header.frame_id")?))
+    }
 }
 
 /// Encodes a frame as a CDR `sensor_msgs/msg/Image`.
@@ -181,16 +194,42 @@ pub struct ImageMsg<'a> {
     pub data: &'a [u8],
 }
 
+/// A decoded compressed image message: its bytes still compressed.
+#[derive(Debug)]
+pub struct CompressedImageMsg<'a> {
+    pub stamp_ns: u64,
+    pub frame_id: String,
+    /// `jpeg`, `png`, or `image_transport`'s longer form (`bgr8; jpeg
+    /// compressed bgr8`); the bytes themselves say what they are.
+    pub format: String,
+    pub data: &'a [u8],
+}
+
+/// Decodes a CDR `sensor_msgs/msg/CompressedImage`; the error says which
+/// field is bad.
+pub fn decode_compressed_image(bytes: &[u8]) -> Result<CompressedImageMsg<'_>, String> {
+    let mut r = CdrReader::new(bytes)?;
+    let (stamp_ns, frame_id) = r.header()?;
+    let format = r.string("format")?;
+    let data = r.bytes("data")?;
+    Ok(CompressedImageMsg { stamp_ns, frame_id, format, data })
+}
+
+/// Encodes JPEG or PNG bytes as a CDR `sensor_msgs/msg/CompressedImage`
+/// (for tests and tools that make recordings as camera drivers do).
+#[must_use]
+pub fn encode_compressed_image(stamp_ns: u64, frame_id: &str, format: &str, data: &[u8]) -> Vec<u8> {
+    let mut w = CdrWriter::with_capacity(data.len() + 64 + frame_id.len() + format.len());
+    w.header(stamp_ns, frame_id);
+    w.string(format);
+    w.bytes(data);
+    w.buf
+}
+
 /// Decodes a CDR `sensor_msgs/msg/Image`; the error says which field is bad.
 pub fn decode_image(bytes: &[u8]) -> Result<ImageMsg<'_>, String> {
     let mut r = CdrReader::new(bytes)?;
-    let sec = r.u32("header.stamp.sec")? as i32;
-    let nanosec = r.u32("header.stamp.nanosec")?;
-    if sec < 0 || nanosec >= 1_000_000_000 {
-        return Err(format!("header.stamp {sec} s {nanosec} ns is not a time after 1970"));
-    }
-    let stamp_ns = sec as u64 * 1_000_000_000 + u64::from(nanosec);
-    let frame_id = r.string("header.frame_id")?;
+    let (stamp_ns, frame_id) = r.header()?;
     let height = r.u32("height")?;
     let width = r.u32("width")?;
     let encoding = r.string("encoding")?;

@@ -13,6 +13,11 @@ use crate::{load, print_json, runtime_with_shutdown};
 pub(crate) struct ReplayArgs {
     /// An image folder or an .mcap recording.
     path: PathBuf,
+    /// The image topic of an .mcap recording: sensor_msgs/msg/Image (raw,
+    /// rgb8, bgr8, mono8 or bayer_rggb8) or sensor_msgs/msg/CompressedImage
+    /// (JPEG or PNG, as image_transport's compressed records it).
+    #[arg(long, default_value = "/camera/image")]
+    topic: String,
     /// Camera model (OpenCV FileStorage or ROS camera_info YAML). Default:
     /// [camera] calibration of --config, else the nominal 700x540, 41°
     /// camera without distortion.
@@ -121,6 +126,7 @@ pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
     };
     let job = aar_hil::replay::ReplayJob {
         source: args.path,
+        topic: Some(args.topic),
         calibration,
         defect_map,
         markers: args.markers,

@@ -14,9 +14,9 @@ use std::path::{Path, PathBuf};
 use mcap::records::Record;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-use super::Clip;
+use super::{Clip, folder, image_header};
 use crate::camera::ros2;
-use crate::camera::{CameraError, Frame};
+use crate::camera::{CameraError, Frame, FrameCoding};
 
 /// No record of ours is near this; a corrupt length field above it is an
 /// error instead of an attempt to buffer gigabytes.
@@ -38,8 +38,8 @@ struct State {
     topic: String,
     /// Schema id → schema name, for channels that refer to it.
     schemas: HashMap<u16, String>,
-    /// Channel ids of `topic` whose schema is an image (`None`: another schema).
-    channels: HashMap<u16, bool>,
+    /// Channel ids of `topic`, with their kind of image (`None`: another schema).
+    channels: HashMap<u16, Option<ImageSchema>>,
     /// Every image topic seen, for the error when `topic` has none.
     image_topics: BTreeSet<String>,
     /// Image messages handed out in this pass.
@@ -106,7 +106,8 @@ impl State {
                 self.schemas.insert(header.id, header.name);
             }
             Record::Channel(ch) => {
-                let is_image = self.schemas.get(&ch.schema_id).is_some_and(|s| is_image_schema(s));
+                let kind = self.schemas.get(&ch.schema_id).and_then(|s| image_schema(s));
+                let is_image = kind.is_some();
                 if is_image {
                     self.image_topics.insert(ch.topic.clone());
                 }
@@ -122,11 +123,20 @@ impl State {
                             ),
                         ));
                     }
-                    self.channels.insert(ch.id, is_image);
+                    self.channels.insert(ch.id, kind);
                 }
             }
             Record::Message { header, data } => match self.channels.get(&header.channel_id) {
-                Some(true) => {
+                Some(Some(ImageSchema::Compressed)) => {
+                    let frame = self.frames;
+                    let mut f = self.compressed_frame(&data, frame)?;
+                    if self.use_log_time {
+                        f.stamp_ns = header.log_time;
+                    }
+                    self.frames += 1;
+                    return Ok(Some(f));
+                }
+                Some(Some(ImageSchema::Raw)) => {
                     let frame = self.frames;
                     let msg = ros2::decode_image(&data).map_err(|r| self.error(Some(frame), r))?;
                     if msg.format().is_none() {
@@ -143,10 +153,15 @@ impl State {
                     self.frames += 1;
                     return Ok(Some(f));
                 }
-                Some(false) => {
+                Some(None) => {
                     return Err(self.error(
                         None,
-                        format!("topic {} is not a {} topic", self.topic, ros2::IMAGE_SCHEMA_NAME),
+                        format!(
+                            "topic {} is not a {} or {} topic",
+                            self.topic,
+                            ros2::IMAGE_SCHEMA_NAME,
+                            ros2::COMPRESSED_IMAGE_SCHEMA_NAME
+                        ),
                     ));
                 }
                 None => {}
@@ -154,6 +169,25 @@ impl State {
             _ => {}
         }
         Ok(None)
+    }
+
+    /// The frame of a `CompressedImage` message: its JPEG or PNG bytes
+    /// decoded as the image folder decodes a file (the declared size checked
+    /// first), marked JPEG when they are.
+    fn compressed_frame(&self, data: &[u8], frame: u64) -> Result<Frame, CameraError> {
+        let msg = ros2::decode_compressed_image(data).map_err(|r| self.error(Some(frame), r))?;
+        let bad = |reason: String| {
+            self.error(
+                Some(frame),
+                format!("{} ({:?}): {reason}", ros2::COMPRESSED_IMAGE_SCHEMA_NAME, msg.format),
+            )
+        };
+        let (width, height) = image_header::declared_size(msg.data).map_err(bad)?;
+        let img = folder::decode_bytes(msg.data).map_err(bad)?;
+        let coding = if image_header::is_jpeg(msg.data) { FrameCoding::Jpeg } else { FrameCoding::Uncoded };
+        Frame::new(frame, width, height, img.format, img.data, msg.stamp_ns)
+            .map(|f| f.coded(coding))
+            .map_err(|e| bad(e.to_string()))
     }
 }
 
@@ -182,10 +216,9 @@ pub fn image_count(path: &Path, topic: &str) -> Option<u64> {
     }
     let summary = reader.finish()?;
     let counts = summary.stats?.channel_message_counts;
-    let images = summary
-        .channels
-        .values()
-        .filter(|ch| ch.topic == topic && ch.schema.as_ref().is_some_and(|s| is_image_schema(&s.name)));
+    let images = summary.channels.values().filter(|ch| {
+        ch.topic == topic && ch.schema.as_ref().is_some_and(|s| image_schema(&s.name).is_some())
+    });
     Some(images.map(|ch| counts.get(&ch.id).copied().unwrap_or(0)).sum())
 }
 
@@ -229,9 +262,23 @@ pub fn for_each_message(
     Ok(())
 }
 
-/// `sensor_msgs/msg/Image` as ROS 2 names it, or ROS 1's `sensor_msgs/Image`.
-fn is_image_schema(name: &str) -> bool {
-    name == ros2::IMAGE_SCHEMA_NAME || name == "sensor_msgs/Image"
+/// The two kinds of image message read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ImageSchema {
+    /// `sensor_msgs/msg/Image`: pixels as the camera gave them.
+    Raw,
+    /// `sensor_msgs/msg/CompressedImage`: JPEG or PNG bytes.
+    Compressed,
+}
+
+/// The kind of image a schema holds: ROS 2's names, or ROS 1's
+/// `sensor_msgs/Image` and `sensor_msgs/CompressedImage`.
+fn image_schema(name: &str) -> Option<ImageSchema> {
+    match name {
+        ros2::IMAGE_SCHEMA_NAME | "sensor_msgs/Image" => Some(ImageSchema::Raw),
+        ros2::COMPRESSED_IMAGE_SCHEMA_NAME | "sensor_msgs/CompressedImage" => Some(ImageSchema::Compressed),
+        _ => None,
+    }
 }
 
 fn new_reader() -> LinearReader {
@@ -297,8 +344,9 @@ impl Clip for McapImages {
                 st.image_topics.iter().cloned().collect::<Vec<_>>().join(", ")
             };
             let reason = format!(
-                "no {} messages on topic {}; image topics in the file: {seen}",
+                "no {} or {} messages on topic {}; image topics in the file: {seen}",
                 ros2::IMAGE_SCHEMA_NAME,
+                ros2::COMPRESSED_IMAGE_SCHEMA_NAME,
                 st.topic
             );
             return Err(st.error(None, reason));
@@ -437,10 +485,79 @@ mod tests {
 
         let (_, err) = read_all(&path, "/camera/image");
         let err = err.unwrap().to_string();
-        assert!(err.contains("no sensor_msgs/msg/Image messages on topic /camera/image"), "{err}");
+        assert!(
+            err.contains(
+                "no sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage messages on topic /camera/image"
+            ),
+            "{err}"
+        );
         assert!(err.contains("/front/image_raw"), "{err}");
         let (_, err) = read_all(&path, "/chatter");
-        assert!(err.unwrap().to_string().contains("not a sensor_msgs/msg/Image topic"));
+        assert!(
+            err.unwrap()
+                .to_string()
+                .contains("not a sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage topic")
+        );
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn compressed_images_are_decoded_and_a_jpeg_is_marked_so() {
+        use opencv::core::{Mat, Vector};
+        use opencv::prelude::*;
+        let path = tmp("compressed");
+        let encode = |ext: &str, seed: u8| {
+            let px: Vec<u8> = (0..48 * 32 * 3).map(|i| (i as u8).wrapping_mul(seed)).collect();
+            let m = Mat::new_rows_cols_with_data(32, 48 * 3, &px)
+                .unwrap()
+                .reshape(3, 32)
+                .unwrap()
+                .clone_pointee();
+            let mut out = Vector::<u8>::new();
+            assert!(opencv::imgcodecs::imencode(ext, &m, &mut out, &Vector::new()).unwrap());
+            (px, out.to_vec())
+        };
+        let file = std::fs::File::create(&path).unwrap();
+        let mut w = mcap::WriteOptions::new().create(std::io::BufWriter::new(file)).unwrap();
+        let schema = w
+            .add_schema(
+                ros2::COMPRESSED_IMAGE_SCHEMA_NAME,
+                ros2::SCHEMA_ENCODING,
+                b"std_msgs/Header header\nstring format\nuint8[] data\n",
+            )
+            .unwrap();
+        let ch = w.add_channel(schema, "/cam/image_raw/compressed", "cdr", &BTreeMap::new()).unwrap();
+        let (png_px, png) = encode(".png", 3);
+        let (_, jpg) = encode(".jpg", 5);
+        for (seq, (format, bytes)) in
+            [("png", &png), ("bgr8; jpeg compressed bgr8", &jpg)].into_iter().enumerate()
+        {
+            let msg = ros2::encode_compressed_image(1_000_000_000 + seq as u64, "cam", format, bytes);
+            let h = mcap::records::MessageHeader {
+                channel_id: ch,
+                sequence: seq as u32,
+                log_time: 9,
+                publish_time: 9,
+            };
+            w.write_to_known_channel(&h, &msg).unwrap();
+        }
+        // A message whose bytes are no image.
+        let msg = ros2::encode_compressed_image(3, "cam", "jpeg", b"not an image");
+        let h = mcap::records::MessageHeader { channel_id: ch, sequence: 2, log_time: 9, publish_time: 9 };
+        w.write_to_known_channel(&h, &msg).unwrap();
+        w.finish().unwrap();
+        drop(w);
+        let (got, err) = read_all(&path, "/cam/image_raw/compressed");
+        assert_eq!(got.len(), 2);
+        assert_eq!(
+            (got[0].width, got[0].height, got[0].format, got[0].coding),
+            (48, 32, PixelFormat::Bgr8, FrameCoding::Uncoded)
+        );
+        assert_eq!(&got[0].data[..], &png_px[..], "PNG is lossless");
+        assert_eq!(got[0].stamp_ns, 1_000_000_000);
+        assert_eq!((got[1].coding, got[1].stamp_ns), (FrameCoding::Jpeg, 1_000_000_001));
+        let err = err.unwrap().to_string();
+        assert!(err.contains("CompressedImage") && err.contains("frame 2"), "{err}");
         std::fs::remove_file(&path).unwrap();
     }
 
