@@ -460,3 +460,87 @@ fn the_hot_sites_of_a_capped_camera_are_mapped_and_replaced() {
     let cleared = map.correct(&frame).unwrap();
     assert!(brightest(&cleared) <= 10, "after the map the brightest site reads {}", brightest(&cleared));
 }
+
+/// How much a demosaiced picture changes from each pixel to its neighbour
+/// one up and one right, DN per channel. Aravis's fake camera draws a jet
+/// colour map of a ramp in x + y, so the picture is the same along each such
+/// diagonal, where the mosaic's sites alternate red and blue (or green and
+/// green): read with the green sites where they are it stays the same
+/// there, read with them a pixel off it alternates.
+fn diagonal_change_dn(bgr: &Frame) -> f64 {
+    let (w, h) = (bgr.width as usize, bgr.height as usize);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for y in (9..h - 8).step_by(5) {
+        for x in 8..w - 9 {
+            for c in 0..3 {
+                let a = f64::from(bgr.data[(y * w + x) * 3 + c]);
+                let b = f64::from(bgr.data[((y - 1) * w + x + 1) * 3 + c]);
+                sum += (a - b).abs();
+                n += 1;
+            }
+        }
+    }
+    sum / n as f64
+}
+
+/// How red changes from each pixel to the next one of its row, DN, where
+/// the jet map runs from cyan to yellow (green full, red and blue between):
+/// the ramp rises along x, so red rises there when red and blue are where
+/// they should be, and falls when they are swapped.
+fn red_slope_dn(bgr: &Frame) -> f64 {
+    let (w, h) = (bgr.width as usize, bgr.height as usize);
+    let px = |x: usize, y: usize, c: usize| f64::from(bgr.data[(y * w + x) * 3 + c]);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for y in (8..h - 8).step_by(3) {
+        for x in 8..w - 9 {
+            let mid = |v: f64| (40.0..=215.0).contains(&v);
+            if px(x, y, 1) >= 250.0 && px(x + 1, y, 1) >= 250.0 && mid(px(x, y, 2)) && mid(px(x, y, 0)) {
+                sum += px(x + 1, y, 2) - px(x, y, 2);
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 1000, "only {n} pixels between cyan and yellow");
+    sum / n as f64
+}
+
+#[test]
+fn each_bayer_order_of_the_emulator_is_read_as_genicam_names_it() {
+    let _lock = lock_emulator();
+    let _emu = Emulator::start("AARCFA");
+    // (name, format, whether the emulator draws red where GenICam puts red)
+    let orders = [
+        ("BayerRG8", PixelFormat::BayerRg8, false),
+        ("BayerGR8", PixelFormat::BayerGr8, true),
+        ("BayerGB8", PixelFormat::BayerGb8, true),
+        ("BayerBG8", PixelFormat::BayerBg8, false),
+    ];
+    for (name, format, red_where_named) in orders {
+        let cfg = AravisConfig { pixel_format: name.into(), ..manta_like() };
+        let mut cam = AravisCamera::open(&cfg).unwrap();
+        let raw = first_frame(&mut cam, Duration::from_secs(10));
+        assert_eq!(raw.format, format, "{name}");
+        assert_eq!(cam.read_back().unwrap().pixel_format, name);
+        let bgr = bayer::to_bgr(&raw).unwrap();
+        let (along, slope) = (diagonal_change_dn(&bgr), red_slope_dn(&bgr));
+        // The same bytes read with the green sites a pixel off.
+        let off = orders
+            .iter()
+            .filter(|(_, f, _)| (f.genicam_name().starts_with("BayerG")) != name.starts_with("BayerG"))
+            .map(|(_, f, _)| {
+                let other =
+                    Frame::new(raw.seq, raw.width, raw.height, *f, raw.data.clone(), raw.stamp_ns).unwrap();
+                diagonal_change_dn(&bayer::to_bgr(&other).unwrap())
+            })
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "{name}: {along:.2} DN along the diagonals ({off:.2} with the green sites a pixel off); \
+             red {slope:+.2} DN a pixel from cyan to yellow"
+        );
+        assert!(along * 4.0 < off, "{name}: {along:.2} against {off:.2} DN");
+        // Aravis 0.8's fake camera draws its BayerRG8 and BayerBG8 mosaics
+        // with red and blue swapped (docs/aravis.md, "The fake cameras").
+        let sign = if red_where_named { 1.0 } else { -1.0 };
+        assert!(slope * sign > 1.0, "{name}: red changes {slope:+.2} DN a pixel");
+    }
+}

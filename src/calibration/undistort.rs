@@ -122,7 +122,7 @@ impl Undistorter {
         let channels = match frame.format {
             PixelFormat::Mono8 => 1,
             PixelFormat::Bgr8 => 3,
-            PixelFormat::BayerRg8 => {
+            PixelFormat::BayerRg8 | PixelFormat::BayerGr8 | PixelFormat::BayerGb8 | PixelFormat::BayerBg8 => {
                 return Err(UndistortError::Format { seq: frame.seq, format: frame.format });
             }
         };

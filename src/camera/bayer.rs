@@ -103,6 +103,11 @@ fn conversion(frame: &Frame, pixels: &[u8]) -> Result<Option<Conversion>, Camera
     let code = match frame.format {
         PixelFormat::Bgr8 => return Ok(None),
         PixelFormat::BayerRg8 => CV_RGGB_TO_BGR,
+        // OpenCV's unambiguous aliases name the pattern by its first row,
+        // as GenICam does (`docs/aravis.md`, "Demosaicing BayerRG8").
+        PixelFormat::BayerGr8 => imgproc::COLOR_BayerGRBG2BGR,
+        PixelFormat::BayerGb8 => imgproc::COLOR_BayerGBRG2BGR,
+        PixelFormat::BayerBg8 => imgproc::COLOR_BayerBGGR2BGR,
         PixelFormat::Mono8 => imgproc::COLOR_GRAY2BGR,
     };
     let rows = i32::try_from(frame.height).map_err(|_| bad_frame(frame))?;

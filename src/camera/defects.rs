@@ -138,20 +138,11 @@ struct MapFile {
 
 /// The GenICam name of a pixel format, as the map file writes it.
 pub fn format_name(f: PixelFormat) -> &'static str {
-    match f {
-        PixelFormat::BayerRg8 => "BayerRG8",
-        PixelFormat::Mono8 => "Mono8",
-        PixelFormat::Bgr8 => "BGR8",
-    }
+    f.genicam_name()
 }
 
 fn format_from_name(s: &str) -> Option<PixelFormat> {
-    match s {
-        "BayerRG8" => Some(PixelFormat::BayerRg8),
-        "Mono8" => Some(PixelFormat::Mono8),
-        "BGR8" => Some(PixelFormat::Bgr8),
-        _ => None,
-    }
+    PixelFormat::from_genicam_name(s)
 }
 
 /// The hot sites of one sensor at one exposure and gain.
@@ -196,7 +187,11 @@ impl DefectMap {
             toml::from_str(&text).map_err(|e| DefectError::Parse { path: p(), reason: e.to_string() })?;
         let bad = |reason: String| DefectError::Parse { path: p(), reason };
         let pixel_format = format_from_name(&f.pixel_format).ok_or_else(|| {
-            bad(format!("pixel_format {:?}: expected BayerRG8, Mono8 or BGR8", f.pixel_format))
+            bad(format!(
+                "pixel_format {:?}: expected one of {}",
+                f.pixel_format,
+                PixelFormat::ALL.map(PixelFormat::genicam_name).join(", ")
+            ))
         })?;
         if f.width_px == 0 || f.height_px == 0 || f.width_px > 1 << 15 || f.height_px > 1 << 15 {
             return Err(bad(format!("{}x{} is not a sensor's size", f.width_px, f.height_px)));
@@ -295,7 +290,7 @@ impl DefectMap {
     /// of `pixel_format`).
     pub fn correct_in_place(&self, data: &mut [u8]) {
         let (w, h) = (self.width_px as i64, self.height_px as i64);
-        let step = if self.pixel_format == PixelFormat::BayerRg8 { 2i64 } else { 1 };
+        let step = if self.pixel_format.is_bayer() { 2i64 } else { 1 };
         let channels = self.pixel_format.bytes_per_pixel();
         let mut values: Vec<u8> = Vec::with_capacity(8);
         for s in &self.sites {

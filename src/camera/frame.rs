@@ -14,6 +14,15 @@ pub enum PixelFormat {
     /// (GenICam `BayerRG8`; OpenCV names this pattern by its second row: see
     /// `docs/aravis.md`, "Demosaicing BayerRG8").
     BayerRg8,
+    /// One byte per pixel, Bayer mosaic whose first row starts G R G R
+    /// (GenICam `BayerGR8`).
+    BayerGr8,
+    /// One byte per pixel, Bayer mosaic whose first row starts G B G B
+    /// (GenICam `BayerGB8`).
+    BayerGb8,
+    /// One byte per pixel, Bayer mosaic whose first row starts B G B G
+    /// (GenICam `BayerBG8`).
+    BayerBg8,
     /// Three bytes per pixel, blue, green, red (OpenCV's native order).
     Bgr8,
 }
@@ -23,9 +32,47 @@ impl PixelFormat {
     #[must_use]
     pub fn bytes_per_pixel(self) -> usize {
         match self {
-            PixelFormat::Mono8 | PixelFormat::BayerRg8 => 1,
             PixelFormat::Bgr8 => 3,
+            _ => 1,
         }
+    }
+
+    /// Every format.
+    pub const ALL: [PixelFormat; 6] = [
+        PixelFormat::Mono8,
+        PixelFormat::BayerRg8,
+        PixelFormat::BayerGr8,
+        PixelFormat::BayerGb8,
+        PixelFormat::BayerBg8,
+        PixelFormat::Bgr8,
+    ];
+
+    /// Its GenICam pixel format name (SFNC), as config and map files write it.
+    #[must_use]
+    pub fn genicam_name(self) -> &'static str {
+        match self {
+            PixelFormat::Mono8 => "Mono8",
+            PixelFormat::BayerRg8 => "BayerRG8",
+            PixelFormat::BayerGr8 => "BayerGR8",
+            PixelFormat::BayerGb8 => "BayerGB8",
+            PixelFormat::BayerBg8 => "BayerBG8",
+            PixelFormat::Bgr8 => "BGR8",
+        }
+    }
+
+    /// The format of a GenICam name ([`Self::genicam_name`]).
+    #[must_use]
+    pub fn from_genicam_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.genicam_name() == name)
+    }
+
+    /// Whether the pixels are a Bayer mosaic (of any of the four orders).
+    #[must_use]
+    pub fn is_bayer(self) -> bool {
+        matches!(
+            self,
+            PixelFormat::BayerRg8 | PixelFormat::BayerGr8 | PixelFormat::BayerGb8 | PixelFormat::BayerBg8
+        )
     }
 }
 

@@ -58,6 +58,9 @@ pub fn encoding_name(format: PixelFormat) -> &'static str {
     match format {
         PixelFormat::Mono8 => "mono8",
         PixelFormat::BayerRg8 => "bayer_rggb8",
+        PixelFormat::BayerGr8 => "bayer_grbg8",
+        PixelFormat::BayerGb8 => "bayer_gbrg8",
+        PixelFormat::BayerBg8 => "bayer_bggr8",
         PixelFormat::Bgr8 => "bgr8",
     }
 }
@@ -249,6 +252,9 @@ impl ImageMsg<'_> {
             "bgr8" => Some((PixelFormat::Bgr8, false)),
             "rgb8" => Some((PixelFormat::Bgr8, true)),
             "bayer_rggb8" => Some((PixelFormat::BayerRg8, false)),
+            "bayer_grbg8" => Some((PixelFormat::BayerGr8, false)),
+            "bayer_gbrg8" => Some((PixelFormat::BayerGb8, false)),
+            "bayer_bggr8" => Some((PixelFormat::BayerBg8, false)),
             _ => None,
         }
     }

@@ -26,7 +26,9 @@ pub struct AravisConfig {
     /// IP address, serial number, user id or Aravis device id. Never "the first
     /// camera": the rig and the tests must open the device they mean.
     pub address: String,
-    /// GenICam pixel format name: `BayerRG8`, `Mono8`, `BGR8`/`BGR8Packed` or `RGB8`/`RGB8Packed`.
+    /// GenICam pixel format name: `BayerRG8` (or another Bayer order:
+    /// `BayerGR8`, `BayerGB8`, `BayerBG8`), `Mono8`, `BGR8`/`BGR8Packed` or
+    /// `RGB8`/`RGB8Packed`.
     pub pixel_format: String,
     pub exposure_us: f64,
     pub gain_db: f64,
@@ -96,7 +98,7 @@ impl Validate for AravisConfig {
             pixel_format_from_name(&self.pixel_format).is_some(),
             "pixel_format",
             &self.pixel_format,
-            "must be one of BayerRG8, Mono8, BGR8, BGR8Packed, RGB8, RGB8Packed",
+            "must be one of BayerRG8, BayerGR8, BayerGB8, BayerBG8, Mono8, BGR8, BGR8Packed, RGB8, RGB8Packed",
         );
         v.positive("exposure_us", self.exposure_us);
         v.check(self.gain_db.is_finite(), "gain_db", self.gain_db, "must be a finite number");
@@ -139,9 +141,8 @@ impl Validate for AravisConfig {
 #[must_use]
 pub fn pixel_format_from_name(name: &str) -> Option<PixelFormat> {
     match name {
-        "BayerRG8" => Some(PixelFormat::BayerRg8),
-        "Mono8" => Some(PixelFormat::Mono8),
-        "BGR8" | "BGR8Packed" | "RGB8" | "RGB8Packed" => Some(PixelFormat::Bgr8),
-        _ => None,
+        // RGB frames are turned into BGR as they arrive.
+        "BGR8Packed" | "RGB8" | "RGB8Packed" => Some(PixelFormat::Bgr8),
+        _ => PixelFormat::from_genicam_name(name),
     }
 }

@@ -153,6 +153,9 @@ fn init_aravis() -> &'static Mutex<Option<aravis::Aravis>> {
 fn pixel_format_from_aravis(f: aravis::PixelFormat) -> Option<(PixelFormat, bool)> {
     match f {
         aravis::PixelFormat::BAYER_RG_8 => Some((PixelFormat::BayerRg8, false)),
+        aravis::PixelFormat::BAYER_GR_8 => Some((PixelFormat::BayerGr8, false)),
+        aravis::PixelFormat::BAYER_GB_8 => Some((PixelFormat::BayerGb8, false)),
+        aravis::PixelFormat::BAYER_BG_8 => Some((PixelFormat::BayerBg8, false)),
         aravis::PixelFormat::MONO_8 => Some((PixelFormat::Mono8, false)),
         aravis::PixelFormat::BGR_8_PACKED => Some((PixelFormat::Bgr8, false)),
         aravis::PixelFormat::RGB_8_PACKED => Some((PixelFormat::Bgr8, true)),

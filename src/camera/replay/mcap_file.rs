@@ -418,7 +418,7 @@ mod tests {
     #[test]
     fn our_recording_replays_frame_for_frame() {
         let path = tmp("roundtrip");
-        for format in [PixelFormat::Bgr8, PixelFormat::BayerRg8, PixelFormat::Mono8] {
+        for format in PixelFormat::ALL {
             let want = frames(5, 64, 48, format);
             record(&path, &want);
             let (got, err) = read_all(&path, "/camera/image");
