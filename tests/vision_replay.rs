@@ -228,15 +228,8 @@ fn compressed_images_in_an_mcap_file_replay_as_the_same_jpeg_files() {
     let mcap = dir.path().join("compressed.mcap");
     let file = std::fs::File::create(&mcap).unwrap();
     let mut w = mcap::WriteOptions::new().create(std::io::BufWriter::new(file)).unwrap();
-    let schema = w
-        .add_schema(
-            ros2::COMPRESSED_IMAGE_SCHEMA_NAME,
-            ros2::SCHEMA_ENCODING,
-            b"std_msgs/Header header\nstring format\nuint8[] data\n",
-        )
-        .unwrap();
     let topic = "/front/image_raw/compressed";
-    let channel = w.add_channel(schema, topic, ros2::MESSAGE_ENCODING, &Default::default()).unwrap();
+    let channel = aar_hil::camera::recorder::add_compressed_image_channel(&mut w, topic).unwrap();
     let quality = Vector::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, 85]);
     for i in 0..n {
         let f = cam.render(i, &cam.truth(i).unwrap()).unwrap();

@@ -98,6 +98,21 @@ pub struct CameraChannels {
     info: Option<(u16, ros2::CameraInfo)>,
 }
 
+/// Adds a `sensor_msgs/msg/CompressedImage` channel on `topic`, as a ROS 2
+/// camera driver's `image_transport` records one (tests and tools that make
+/// such recordings; this program records raw frames).
+pub fn add_compressed_image_channel<W: std::io::Write + std::io::Seek>(
+    writer: &mut mcap::Writer<W>,
+    topic: &str,
+) -> Result<u16, mcap::McapError> {
+    let schema = writer.add_schema(
+        ros2::COMPRESSED_IMAGE_SCHEMA_NAME,
+        ros2::SCHEMA_ENCODING,
+        ros2::compressed_image_schema().as_bytes(),
+    )?;
+    writer.add_channel(schema, topic, ros2::MESSAGE_ENCODING, &BTreeMap::new())
+}
+
 impl CameraChannels {
     /// Adds the schemas and channels to `writer`.
     pub fn add<W: std::io::Write + std::io::Seek>(

@@ -36,6 +36,16 @@ pub fn image_schema() -> String {
     )
 }
 
+/// The `ros2msg` schema of `sensor_msgs/msg/CompressedImage` and its
+/// dependencies, for recordings made as a camera driver makes them.
+#[must_use]
+pub fn compressed_image_schema() -> String {
+    format!(
+        "std_msgs/Header header\nstring format\nuint8[] data\n\
+         {SEPARATOR}MSG: std_msgs/Header\n{HEADER_MSG}{SEPARATOR}MSG: builtin_interfaces/Time\n{TIME_MSG}"
+    )
+}
+
 /// The `ros2msg` schema of `sensor_msgs/msg/CameraInfo` and its dependencies.
 #[must_use]
 pub fn camera_info_schema() -> String {

@@ -519,14 +519,8 @@ mod tests {
         };
         let file = std::fs::File::create(&path).unwrap();
         let mut w = mcap::WriteOptions::new().create(std::io::BufWriter::new(file)).unwrap();
-        let schema = w
-            .add_schema(
-                ros2::COMPRESSED_IMAGE_SCHEMA_NAME,
-                ros2::SCHEMA_ENCODING,
-                b"std_msgs/Header header\nstring format\nuint8[] data\n",
-            )
+        let ch = crate::camera::recorder::add_compressed_image_channel(&mut w, "/cam/image_raw/compressed")
             .unwrap();
-        let ch = w.add_channel(schema, "/cam/image_raw/compressed", "cdr", &BTreeMap::new()).unwrap();
         let (png_px, png) = encode(".png", 3);
         let (_, jpg) = encode(".jpg", 5);
         for (seq, (format, bytes)) in
