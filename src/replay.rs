@@ -32,6 +32,7 @@
 //! are lossless: the source waits for the vision and the vision for the
 //! writer, so every frame of the recording gets its row, in order.
 
+pub mod recorded_camera;
 pub mod recorded_occluders;
 pub mod row;
 
@@ -214,7 +215,7 @@ pub fn run_with_live(
 ) -> Result<(ReplaySummary, Option<crate::live::LiveCounts>), ReplayError> {
     let model = match &job.calibration {
         Some(p) => CameraModel::load(p)?,
-        None => CameraModel::nominal(),
+        None => recording_model(job)?,
     };
     let defects = match &job.defect_map {
         Some(p) => Some(Arc::new(DefectMap::load(p)?)),
@@ -295,6 +296,26 @@ pub fn run_with_live(
         Ok(Err(e)) => Err(ReplayError::Vision(e)),
         Err(panic) => std::panic::resume_unwind(panic),
     }
+}
+
+/// The model of a job given no calibration: the camera info an MCAP
+/// recording carries beside its frames ([`recorded_camera`]), else the
+/// nominal 700x540, 41° camera.
+fn recording_model(job: &ReplayJob) -> Result<CameraModel, ReplayError> {
+    if replay::is_mcap(&job.source)
+        && let Some((topic, model)) =
+            recorded_camera::read(&job.source, &job.options().topic).map_err(ReplayError::Source)?
+    {
+        tracing::info!(
+            topic,
+            size = %format!("{}x{}", model.width, model.height),
+            fx_px = model.fx,
+            "no calibration given: the camera model the recording carries"
+        );
+        return Ok(model);
+    }
+    tracing::warn!("no calibration: using the nominal 700x540, 41 degree camera without distortion");
+    Ok(CameraModel::nominal())
 }
 
 /// One CSV row per event, in source order, until the vision ends.

@@ -111,6 +111,19 @@ fn footage_of_the_rigs_monitor_replays_through_the_screen_homography() {
     assert!(errors.len() >= n - 5, "{} of {n} tracked", errors.len());
     assert!(rms < 0.03, "range RMS {:.1} mm through the screen", rms * 1e3);
 
+    // No calibration given: the camera info the recording carries beside
+    // each frame is the lens's, and measures the same.
+    let (stderr, from_recording) = replay(
+        &[mcap.as_os_str(), "--screen-homography".as_ref(), homography.as_os_str(), prior_arg.as_ref()],
+        &dir.path().join("recorded-model.csv"),
+    );
+    assert!(stderr.contains("the camera model the recording carries"), "{stderr}");
+    assert_eq!(from_recording.len(), n);
+    for (i, (got, want)) in from_recording.iter().zip(&through_screen).enumerate() {
+        assert_eq!(got.0, want.0, "frame {i}");
+        assert!((got.1.is_nan() && want.1.is_nan()) || (got.1 - want.1).abs() < 1e-5, "frame {i}");
+    }
+
     // The same footage as the camera's own frames: the monitor is a metre
     // away, so whatever is measured is not the receiver 9-31 m out.
     let (_, as_filmed) = replay(
@@ -135,7 +148,8 @@ fn footage_of_the_rigs_monitor_replays_through_the_screen_homography() {
     let config = repo().join("config/hil.toml");
     let (stderr, _) =
         replay(&[mcap.as_os_str(), "--config".as_ref(), config.as_os_str()], &dir.path().join("config.csv"));
-    assert!(stderr.contains("rig-screen-nominal.yml") && !stderr.contains("no --calibration"), "{stderr}");
+    assert!(stderr.contains("rig-screen-nominal.yml") && !stderr.contains("no calibration"), "{stderr}");
+    assert!(!stderr.contains("the recording carries"), "{stderr}");
     let (stderr, _) = replay(
         &[mcap.as_os_str(), "--config".as_ref(), config.as_os_str(), "--no-screen".as_ref()],
         &dir.path().join("no-screen.csv"),

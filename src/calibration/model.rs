@@ -51,6 +51,32 @@ impl CameraModel {
         }
     }
 
+    /// The model of a `width` x `height` camera with the intrinsic matrix
+    /// `k` (row-major, pixels) and the distortion `dist` (k1 k2 p1 p2 k3);
+    /// the error says what is not a pinhole of zero skew with positive,
+    /// finite focal lengths.
+    pub fn from_k(width: u32, height: u32, k: &[f64; 9], dist: [f64; 5]) -> Result<Self, String> {
+        if k[1] != 0.0 || k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0 {
+            return Err(format!("expected [fx 0 cx; 0 fy cy; 0 0 1] (zero skew), got {k:?}"));
+        }
+        let (fx, fy, cx, cy) = (k[0], k[4], k[2], k[5]);
+        if !(fx > 0.0 && fy > 0.0 && fx.is_finite() && fy.is_finite() && cx.is_finite() && cy.is_finite()) {
+            return Err(format!("fx, fy must be positive and finite, got {fx}, {fy}"));
+        }
+        if width == 0 || height == 0 {
+            return Err(format!("an image of {width}x{height} pixels"));
+        }
+        if dist.iter().any(|d| !d.is_finite()) {
+            return Err(format!("distortion {dist:?} is not finite"));
+        }
+        Ok(Self { width, height, fx, fy, cx, cy, dist })
+    }
+
+    /// The model a ROS `CameraInfo` carries ([`Self::from_k`]).
+    pub fn from_camera_info(info: &CameraInfo) -> Result<Self, String> {
+        Self::from_k(info.width, info.height, &info.k, info.d)
+    }
+
     /// An undistorted camera with a given horizontal field of view, centred
     /// principal point and square pixels.
     #[must_use]

@@ -111,23 +111,12 @@ pub fn parse(path: &Path, text: &str) -> Result<StoredModel, ModelFileError> {
         if r.optional(&root, "distortion_model")?.is_some() { ModelFormat::Ros } else { ModelFormat::OpenCv };
 
     let k = r.matrix(&root, "camera_matrix", 3, 3)?;
-    if k[1] != 0.0 || k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0 {
-        return Err(
-            r.bad("camera_matrix", format!("expected [fx 0 cx; 0 fy cy; 0 0 1] (zero skew), got {k:?}"))
-        );
-    }
-    let (fx, fy, cx, cy) = (k[0], k[4], k[2], k[5]);
-    if !(fx > 0.0 && fy > 0.0 && fx.is_finite() && fy.is_finite() && cx.is_finite() && cy.is_finite()) {
-        return Err(r.bad("camera_matrix", format!("fx, fy must be positive and finite, got {fx}, {fy}")));
-    }
+    let k: [f64; 9] = k.try_into().map_err(|_| r.bad("camera_matrix", "expected 9 numbers".to_owned()))?;
     let dist = r.distortion(&root)?;
+    let model =
+        CameraModel::from_k(width, height, &k, dist).map_err(|reason| r.bad("camera_matrix", reason))?;
 
-    let mut stored = StoredModel {
-        model: CameraModel { width, height, fx, fy, cx, cy, dist },
-        avg_reprojection_error_px: None,
-        camera_name: None,
-        format,
-    };
+    let mut stored = StoredModel { model, avg_reprojection_error_px: None, camera_name: None, format };
     match format {
         ModelFormat::OpenCv => {
             if let Some(n) = r.optional(&root, "avg_reprojection_error")? {

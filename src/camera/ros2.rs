@@ -159,6 +159,11 @@ impl<'a> CdrReader<'a> {
         let b = self.take(4, what)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
+    fn f64(&mut self, what: &str) -> Result<f64, String> {
+        self.align(8)?;
+        let b = self.take(8, what)?;
+        Ok(f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+    }
     fn string(&mut self, what: &str) -> Result<String, String> {
         let len = self.u32(what)? as usize;
         let raw = self.take(len, what)?;
@@ -330,6 +335,43 @@ pub struct CameraInfo {
     pub d: [f64; 5],
 }
 
+/// Decodes a CDR `sensor_msgs/msg/CameraInfo` of a camera this program can
+/// model: `plumb_bob` (or `rational_polynomial` whose k4-k6 are zero, or no
+/// distortion); the error says what does not fit.
+pub fn decode_camera_info(bytes: &[u8]) -> Result<CameraInfo, String> {
+    let mut r = CdrReader::new(bytes)?;
+    r.header()?;
+    let height = r.u32("height")?;
+    let width = r.u32("width")?;
+    let model = r.string("distortion_model")?;
+    let n = r.u32("d")? as usize;
+    if n > 16 {
+        return Err(format!("d has {n} coefficients"));
+    }
+    let d: Vec<f64> = (0..n).map(|i| r.f64(&format!("d[{i}]"))).collect::<Result<_, _>>()?;
+    let mut k = [0.0; 9];
+    for (i, v) in k.iter_mut().enumerate() {
+        *v = r.f64(&format!("k[{i}]"))?;
+    }
+    let fits = match model.as_str() {
+        "plumb_bob" => d.len() <= 5,
+        "rational_polynomial" => d.iter().skip(5).all(|&v| v == 0.0),
+        "" | "none" => d.iter().all(|&v| v == 0.0),
+        _ => false,
+    };
+    if !fits {
+        return Err(format!(
+            "distortion model {model:?} with {} coefficients: only plumb_bob (k1 k2 p1 p2 k3) is modelled",
+            d.len()
+        ));
+    }
+    let mut dist = [0.0; 5];
+    for (o, v) in dist.iter_mut().zip(&d) {
+        *o = *v;
+    }
+    Ok(CameraInfo { width, height, k, d: dist })
+}
+
 /// Encodes a camera's info as a CDR `sensor_msgs/msg/CameraInfo`.
 #[must_use]
 pub fn encode_camera_info(info: &CameraInfo, stamp_ns: u64, frame_id: &str) -> Vec<u8> {
@@ -358,6 +400,29 @@ pub fn encode_camera_info(info: &CameraInfo, stamp_ns: u64, frame_id: &str) -> V
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn camera_info_round_trips_and_other_lens_models_are_refused() {
+        let info = CameraInfo {
+            width: 1292,
+            height: 964,
+            k: [2133.3, 0.0, 645.5, 0.0, 2133.3, 481.5, 0.0, 0.0, 1.0],
+            d: [-0.21, 0.11, 0.0004, -0.0003, 0.02],
+        };
+        assert_eq!(decode_camera_info(&encode_camera_info(&info, 7, "camera")).unwrap(), info);
+        // The same, named another distortion model: fisheye is not modelled.
+        let mut w = CdrWriter::with_capacity(512);
+        w.header(7, "camera");
+        w.u32(964);
+        w.u32(1292);
+        w.string("equidistant");
+        w.u32(4);
+        [0.1, 0.01, 0.0, 0.0].iter().for_each(|&d| w.f64(d));
+        info.k.iter().for_each(|&v| w.f64(v));
+        let err = decode_camera_info(&w.buf).unwrap_err();
+        assert!(err.contains("equidistant"), "{err}");
+        assert!(decode_camera_info(&w.buf[..40]).is_err());
+    }
 
     #[test]
     fn image_round_trips_and_matches_the_cdr_layout() {

@@ -10,6 +10,7 @@
 //! channel once before the replay, so the pipeline is told the same on the
 //! same frames.
 
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use crate::camera::CameraError;
@@ -43,7 +44,7 @@ pub fn read(path: &Path, image_topic: &str) -> Result<Option<RecordedOccluders>,
     let mut seen_channel = false;
     // The record written just before the next image: its sequence and occluders.
     let mut pending: Option<(u32, Vec<Occluder>)> = None;
-    mcap_file::for_each_message(path, |topic, header, data| {
+    mcap_file::for_each_message(path, |topic, _schema, header, data| {
         if topic == OCCLUDERS_TOPIC {
             seen_channel = true;
             let frame = out.per_frame.len() as u64;
@@ -62,7 +63,7 @@ pub fn read(path: &Path, image_topic: &str) -> Result<Option<RecordedOccluders>,
             };
             out.per_frame.push(told);
         }
-        Ok(())
+        Ok(ControlFlow::Continue(()))
     })?;
     Ok(seen_channel.then_some(out))
 }

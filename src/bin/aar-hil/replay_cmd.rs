@@ -19,7 +19,8 @@ pub(crate) struct ReplayArgs {
     #[arg(long, default_value = "/camera/image")]
     topic: String,
     /// Camera model (OpenCV FileStorage or ROS camera_info YAML). Default:
-    /// [camera] calibration of --config, else the nominal 700x540, 41°
+    /// [camera] calibration of --config, else the camera info an .mcap
+    /// recording carries beside its frames, else the nominal 700x540, 41°
     /// camera without distortion.
     #[arg(long, value_name = "FILE.yml")]
     calibration: Option<PathBuf>,
@@ -111,9 +112,6 @@ pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
     }
     // Config paths are already relative to the config file (Config::load).
     let calibration = args.calibration.or_else(|| camera.as_ref().and_then(|c| c.calibration.clone()));
-    if calibration.is_none() {
-        tracing::warn!("no --calibration: using the nominal 700x540, 41 degree camera without distortion");
-    }
     let defect_map = args.defect_map.or_else(|| camera.as_ref().and_then(|c| c.defect_map.clone()));
     let screen = if args.no_screen {
         None

@@ -9,6 +9,7 @@
 use std::collections::{BTreeSet, HashMap};
 use std::fs::File;
 use std::io::{BufReader, Read};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
 use mcap::records::Record;
@@ -223,20 +224,23 @@ pub fn image_count(path: &Path, topic: &str) -> Option<u64> {
 }
 
 /// Calls `f` with every message of `path` in file order, with its
-/// channel's topic: a whole pass over the file, for what a replay needs
-/// beside the frames (what the vision was told of each,
-/// `crate::replay::recorded_occluders`). A file cut off ends the pass
-/// with the error.
+/// channel's topic and schema name, until it says to stop: a pass over the
+/// file for what a replay needs beside the frames (what the vision was
+/// told of each, `crate::replay::recorded_occluders`; the camera's model,
+/// `crate::replay::recorded_camera`). A file cut off ends the pass with
+/// the error.
 pub fn for_each_message(
     path: &Path,
-    mut f: impl FnMut(&str, &mcap::records::MessageHeader, &[u8]) -> Result<(), CameraError>,
+    mut f: impl FnMut(&str, &str, &mcap::records::MessageHeader, &[u8]) -> Result<ControlFlow<()>, CameraError>,
 ) -> Result<(), CameraError> {
     let error = |reason: String| CameraError::Mcap { path: path.to_path_buf(), frame: None, reason };
     let file =
         File::open(path).map_err(|source| CameraError::Io { path: path.display().to_string(), source })?;
     let mut file = BufReader::with_capacity(READ_SIZE, file);
     let mut reader = new_reader();
-    let mut topics = HashMap::<u16, String>::new();
+    let mut schemas = HashMap::<u16, String>::new();
+    // Channel id → topic and schema name.
+    let mut channels = HashMap::<u16, (String, String)>::new();
     while let Some(event) = reader.next_event() {
         match event.map_err(|e| error(format!("corrupt or cut off: {e}")))? {
             LinearReadEvent::ReadRequest(need) => {
@@ -246,12 +250,18 @@ pub fn for_each_message(
             }
             LinearReadEvent::Record { opcode, data } => {
                 match mcap::parse_record(opcode, data).map_err(|e| error(format!("corrupt record: {e}")))? {
+                    Record::Schema { header, .. } => {
+                        schemas.insert(header.id, header.name);
+                    }
                     Record::Channel(ch) => {
-                        topics.insert(ch.id, ch.topic);
+                        let schema = schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+                        channels.insert(ch.id, (ch.topic, schema));
                     }
                     Record::Message { header, data } => {
-                        if let Some(topic) = topics.get(&header.channel_id) {
-                            f(topic, &header, &data)?;
+                        if let Some((topic, schema)) = channels.get(&header.channel_id)
+                            && f(topic, schema, &header, &data)?.is_break()
+                        {
+                            return Ok(());
                         }
                     }
                     _ => {}
