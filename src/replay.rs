@@ -73,7 +73,9 @@ pub struct ReplayJob {
     /// `CompressedImage`); `None`: this program's, `/camera/image`.
     pub topic: Option<String>,
     /// Camera model file (OpenCV FileStorage or ROS YAML); `None`: the
-    /// nominal 700x540, 41° model without distortion.
+    /// camera info an MCAP recording carries beside its frames
+    /// ([`recorded_camera`]), else the nominal 700x540, 41° model without
+    /// distortion.
     pub calibration: Option<PathBuf>,
     /// The recording camera's hot photosites (`aar-hil defect-map`),
     /// replaced in each frame before it is measured; `None`: none.
@@ -109,8 +111,9 @@ pub struct ReplaySummary {
     pub lost: u64,
     /// Frames that produced an error (counted in `lost` too).
     pub errors: u64,
-    /// Frames the recording says the boom was in view of, told to the
-    /// pipeline (0 when it says nothing or `recorded_boom` is off).
+    /// Frames the recording says the vision was told of an occluder in (the
+    /// boom), told so again (0 when it says nothing or `recorded_boom` is
+    /// off).
     pub told_boom: u64,
 }
 
