@@ -136,15 +136,6 @@ struct MapFile {
     sites: Vec<HotSite>,
 }
 
-/// The GenICam name of a pixel format, as the map file writes it.
-pub fn format_name(f: PixelFormat) -> &'static str {
-    f.genicam_name()
-}
-
-fn format_from_name(s: &str) -> Option<PixelFormat> {
-    PixelFormat::from_genicam_name(s)
-}
-
 /// The hot sites of one sensor at one exposure and gain.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DefectMap {
@@ -186,7 +177,7 @@ impl DefectMap {
         let f: MapFile =
             toml::from_str(&text).map_err(|e| DefectError::Parse { path: p(), reason: e.to_string() })?;
         let bad = |reason: String| DefectError::Parse { path: p(), reason };
-        let pixel_format = format_from_name(&f.pixel_format).ok_or_else(|| {
+        let pixel_format = PixelFormat::from_genicam_name(&f.pixel_format).ok_or_else(|| {
             bad(format!(
                 "pixel_format {:?}: expected one of {}",
                 f.pixel_format,
@@ -226,7 +217,7 @@ impl DefectMap {
         let f = MapFile {
             width_px: self.width_px,
             height_px: self.height_px,
-            pixel_format: format_name(self.pixel_format).into(),
+            pixel_format: self.pixel_format.genicam_name().into(),
             dark_frames: self.dark_frames,
             dark_level_dn: self.dark_level_dn,
             dark_noise_dn: self.dark_noise_dn,

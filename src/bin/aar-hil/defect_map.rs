@@ -6,7 +6,7 @@ use clap::Args;
 
 use aar_hil::camera::FrameSource;
 use aar_hil::camera::defects::{
-    DEFAULT_DARK_FRAMES, DEFAULT_MIN_EXCESS_DN, DarkStack, FindOptions, MIN_DARK_FRAMES, format_name,
+    DEFAULT_DARK_FRAMES, DEFAULT_MIN_EXCESS_DN, DarkStack, FindOptions, MIN_DARK_FRAMES,
 };
 use aar_hil::camera::replay::{self, Pace, ReplayOptions};
 use aar_hil::json_line::rounded;
@@ -100,7 +100,7 @@ pub(crate) fn run_defect_map(args: DefectMapArgs) -> Result<(), CliError> {
         source: source.describe(),
         frames: map.dark_frames,
         size: format!("{}x{}", map.width_px, map.height_px),
-        pixel_format: format_name(map.pixel_format).to_string(),
+        pixel_format: map.pixel_format.genicam_name().to_string(),
         dark_level_dn: rounded(map.dark_level_dn, 1),
         dark_noise_dn: rounded(map.dark_noise_dn, 2),
         threshold_dn: rounded(map.threshold_dn, 1),

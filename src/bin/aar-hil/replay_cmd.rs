@@ -13,9 +13,10 @@ use crate::{load, print_json, runtime_with_shutdown};
 pub(crate) struct ReplayArgs {
     /// An image folder or an .mcap recording.
     path: PathBuf,
-    /// The image topic of an .mcap recording: sensor_msgs/msg/Image (raw,
-    /// rgb8, bgr8, mono8 or bayer_rggb8) or sensor_msgs/msg/CompressedImage
-    /// (JPEG or PNG, as image_transport's compressed records it).
+    /// The image topic of an .mcap recording: sensor_msgs/msg/Image (raw:
+    /// rgb8, bgr8, mono8 or an 8-bit Bayer order, bayer_rggb8, bayer_grbg8,
+    /// bayer_gbrg8 or bayer_bggr8) or sensor_msgs/msg/CompressedImage (JPEG
+    /// or PNG, as image_transport's compressed records it).
     #[arg(long, default_value = "/camera/image")]
     topic: String,
     /// Camera model (OpenCV FileStorage or ROS camera_info YAML). Default:

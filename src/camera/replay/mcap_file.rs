@@ -173,8 +173,8 @@ impl State {
     }
 
     /// The frame of a `CompressedImage` message: its JPEG or PNG bytes
-    /// decoded as the image folder decodes a file (the declared size checked
-    /// first), marked JPEG when they are.
+    /// decoded as the image folder decodes a file (which checks the declared
+    /// size first), marked JPEG when they are.
     fn compressed_frame(&self, data: &[u8], frame: u64) -> Result<Frame, CameraError> {
         let msg = ros2::decode_compressed_image(data).map_err(|r| self.error(Some(frame), r))?;
         let bad = |reason: String| {
@@ -183,10 +183,9 @@ impl State {
                 format!("{} ({:?}): {reason}", ros2::COMPRESSED_IMAGE_SCHEMA_NAME, msg.format),
             )
         };
-        let (width, height) = image_header::declared_size(msg.data).map_err(bad)?;
         let img = folder::decode_bytes(msg.data).map_err(bad)?;
         let coding = if image_header::is_jpeg(msg.data) { FrameCoding::Jpeg } else { FrameCoding::Uncoded };
-        Frame::new(frame, width, height, img.format, img.data, msg.stamp_ns)
+        Frame::new(frame, img.width, img.height, img.format, img.data, msg.stamp_ns)
             .map(|f| f.coded(coding))
             .map_err(|e| bad(e.to_string()))
     }
