@@ -65,7 +65,7 @@ fn main() {
             debug_frames: 0,
             vision: VisionConfig::default(),
             pace: Pace::Fast,
-            screen: None,
+            screen: aar_hil::replay::ScreenChoice::Off,
             recorded_boom: true,
         };
         let t0 = Instant::now();

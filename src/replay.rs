@@ -18,7 +18,11 @@
 //! An MCAP recording of a run on FlightGear's view keeps what the vision
 //! was told of the boom in each frame ([`recorded_occluders`]); the replay
 //! tells the pipeline the same on the same frames, so the recording
-//! measures as it did live ([`ReplayJob::recorded_boom`]).
+//! measures as it did live ([`ReplayJob::recorded_boom`]). It also keeps
+//! what the run measured through besides the camera's model (carried with
+//! each frame): the screen a rig's camera filmed and the camera's defect
+//! map ([`recorded_chain`]); given neither, the replay takes them, so a
+//! recording of the rig replays with no file of the lab it was made in.
 //!
 //! Frames are read as fast as the pipeline takes them (or at the recorded
 //! rate, [`Pace::RealTime`]). Bayer and mono frames are converted to BGR
@@ -33,6 +37,7 @@
 //! writer, so every frame of the recording gets its row, in order.
 
 pub mod recorded_camera;
+pub mod recorded_chain;
 pub mod recorded_occluders;
 pub mod row;
 
@@ -54,7 +59,9 @@ use crate::camera::{CameraError, SourceFault};
 use crate::daemon::stages::{
     self, DebugImages, Feed, OccluderFeed, StageCounters, VisionEvent, VisionOut, VisionStage,
 };
-use crate::vision::camera_chain::{CameraChain, FilmedScreenError, ScreenInput};
+use crate::live::mcap_log::CHAIN_TOPIC;
+use crate::telemetry::chain_record::ScreenRecord;
+use crate::vision::camera_chain::{CameraChain, FilmedScreen, FilmedScreenError, ScreenInput, check_fit};
 use crate::vision::{Pipeline, TrackStatus, VisionConfig, VisionError};
 use row::Row;
 
@@ -78,7 +85,8 @@ pub struct ReplayJob {
     /// distortion.
     pub calibration: Option<PathBuf>,
     /// The recording camera's hot photosites (`aar-hil defect-map`),
-    /// replaced in each frame before it is measured; `None`: none.
+    /// replaced in each frame before it is measured; `None`: the map an
+    /// MCAP recording says the run replaced ([`recorded_chain`]), else none.
     pub defect_map: Option<PathBuf>,
     /// LED layout CSV; `None`: the config's layout.
     pub markers: Option<PathBuf>,
@@ -93,13 +101,24 @@ pub struct ReplayJob {
     pub pace: Pace,
     /// The monitor the camera filmed, on the rig: detections go through the
     /// lens model and the screen homography into FlightGear's camera, and
-    /// poses are measured there, as `run` measures them; `None`: the frames
-    /// are the measuring camera's own.
-    pub screen: Option<ScreenInput>,
+    /// poses are measured there, as `run` measures them.
+    pub screen: ScreenChoice,
     /// Tell the pipeline where the boom was in each frame, where an MCAP
     /// recording says so ([`recorded_occluders`]); `false` measures the
     /// frames as if nothing hid the LEDs.
     pub recorded_boom: bool,
+}
+
+/// Which monitor, if any, a replay's camera filmed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScreenChoice {
+    /// The one an MCAP recording says the run measured through
+    /// ([`recorded_chain`]); none when it says none or nothing.
+    Recorded,
+    /// The one a homography file describes.
+    Given(ScreenInput),
+    /// None: the frames are the measuring camera's own.
+    Off,
 }
 
 /// Counts of one replay (the first keys of `aar-hil replay`'s summary line).
@@ -220,13 +239,35 @@ pub fn run_with_live(
         Some(p) => CameraModel::load(p)?,
         None => recording_model(job)?,
     };
-    let defects = match &job.defect_map {
-        Some(p) => Some(Arc::new(DefectMap::load(p)?)),
-        None => None,
+    let recorded = if replay::is_mcap(&job.source) {
+        recorded_chain::read(&job.source).map_err(ReplayError::Source)?
+    } else {
+        None
+    };
+    let origin = format!("{} {CHAIN_TOPIC}", job.source.display());
+    let defects = match (&job.defect_map, recorded.as_ref().and_then(|c| c.defect_map(&origin))) {
+        (Some(p), _) => Some(Arc::new(DefectMap::load(p)?)),
+        (None, Some(map)) => {
+            let map = map?;
+            tracing::info!(
+                sites = map.sites.len(),
+                "no defect map given: the one the recording was measured with"
+            );
+            Some(Arc::new(map))
+        }
+        (None, None) => None,
     };
     let layout = job.vision.layout(job.markers.as_deref())?;
-    let chain = match &job.screen {
-        Some(s) => CameraChain::through_screen(&model, s.load(&model)?),
+    let screen = match &job.screen {
+        ScreenChoice::Given(s) => Some(s.load(&model)?),
+        ScreenChoice::Off => None,
+        ScreenChoice::Recorded => match recorded.as_ref().and_then(|c| c.screen.as_ref()) {
+            Some(r) => Some(recorded_screen(r, &model, &origin)?),
+            None => None,
+        },
+    };
+    let chain = match screen {
+        Some(s) => CameraChain::through_screen(&model, s),
         None => CameraChain::direct(&model),
     };
     let pipeline = Pipeline::with_chain(&job.vision, chain, layout, job.initial_pose)?;
@@ -299,6 +340,21 @@ pub fn run_with_live(
         Ok(Err(e)) => Err(ReplayError::Vision(e)),
         Err(panic) => std::panic::resume_unwind(panic),
     }
+}
+
+/// The screen a recording says its camera filmed, checked to fit `model`
+/// as a homography file is.
+fn recorded_screen(r: &ScreenRecord, model: &CameraModel, origin: &str) -> Result<FilmedScreen, ReplayError> {
+    let screen =
+        r.screen().map_err(|reason| FilmedScreenError::Record { origin: origin.to_string(), reason })?;
+    check_fit(&screen.homography, model, None)
+        .map_err(|source| FilmedScreenError::Fit { path: origin.into(), source })?;
+    tracing::info!(
+        screen_px = ?(screen.virtual_camera.width, screen.virtual_camera.height),
+        field_of_view_deg = r.field_of_view_deg,
+        "no screen homography given: the recording's camera filmed FlightGear's screen, and is measured through it"
+    );
+    Ok(screen)
 }
 
 /// The model of a job given no calibration: the camera info an MCAP
@@ -384,7 +440,7 @@ mod tests {
             debug_frames: 0,
             vision: VisionConfig::default(),
             pace: Pace::Fast,
-            screen: None,
+            screen: ScreenChoice::Recorded,
             recorded_boom: true,
         }
     }

@@ -11,6 +11,7 @@
 //! [`record_schema`] describes the same record as JSON for MCAP readers;
 //! `crate::live::mcap_log` writes the records that way, with the frames.
 
+pub mod chain_record;
 pub mod occluder_record;
 pub mod record_schema;
 

@@ -75,7 +75,7 @@ fn a_recording_that_says_where_the_boom_was_replays_as_it_was_measured() {
     let calibration = dir.path().join("camera.yml");
     c.camera.save_opencv(&calibration, None).unwrap();
     let mcap = dir.path().join("telemetry.mcap");
-    let mut log = TelemetryMcap::create(&mcap, &c.camera, true).unwrap();
+    let mut log = TelemetryMcap::create(&mcap, &c.camera, &Default::default(), true).unwrap();
     // What the run measured, the pipeline told of the boom as the daemon tells it.
     let mut live =
         Pipeline::new(&VisionConfig::default(), &c.camera, MarkerLayout::default(), Some(prior)).unwrap();

@@ -1,8 +1,9 @@
 //! `aar-hil replay` of the rig's footage: frames of the camera that films
 //! FlightGear's monitor, replayed through the camera's calibration and the
 //! screen homography (`--screen-homography`, or `[camera.screen]` of
-//! `--config`), measure the pose in FlightGear's camera as `run` does;
-//! replayed as the camera's own frames they do not.
+//! `--config`, or as the recording says the run measured them), measure the
+//! pose in FlightGear's camera as `run` does; replayed as the camera's own
+//! frames they do not.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -12,6 +13,7 @@ use aar_hil::emulator::scene::StandOff;
 use aar_hil::live::mcap_log::TelemetryMcap;
 use aar_hil::report::filmed_panel::{self, RigCamera};
 use aar_hil::report::scorecard::rough_prior;
+use aar_hil::telemetry::chain_record::ChainRecord;
 use aar_hil::vision::pose::rodrigues;
 use aar_hil::vision::{MarkerLayout, Pipeline, VisionConfig};
 
@@ -59,7 +61,10 @@ fn footage_of_the_rigs_monitor_replays_through_the_screen_homography() {
     let homography = dir.path().join("screen.yml");
     chain.screen().unwrap().homography.save(&homography).unwrap();
     let mcap = dir.path().join("rig.mcap");
-    let mut log = TelemetryMcap::create(&mcap, &rig.lens, false).unwrap();
+    // Recorded as `run --mcap` records the rig: the lens model with each
+    // frame, the screen it films once.
+    let recorded_chain = ChainRecord::of(chain.screen(), None);
+    let mut log = TelemetryMcap::create(&mcap, &rig.lens, &recorded_chain, false).unwrap();
     for (f, _) in &frames {
         log.write_frame(f).unwrap();
     }
@@ -124,12 +129,29 @@ fn footage_of_the_rigs_monitor_replays_through_the_screen_homography() {
         assert!((got.1.is_nan() && want.1.is_nan()) || (got.1 - want.1).abs() < 1e-5, "frame {i}");
     }
 
+    // Given nothing but the first pose: the recording's model and screen,
+    // the same again.
+    let (stderr, alone) = replay(&[mcap.as_os_str(), prior_arg.as_ref()], &dir.path().join("alone.csv"));
+    assert!(stderr.contains("the recording's camera filmed FlightGear's screen"), "{stderr}");
+    assert_eq!(alone.len(), n);
+    for (i, (got, want)) in alone.iter().zip(&through_screen).enumerate() {
+        assert_eq!(got.0, want.0, "frame {i}");
+        assert!((got.1.is_nan() && want.1.is_nan()) || (got.1 - want.1).abs() < 1e-5, "frame {i}");
+    }
+
     // The same footage as the camera's own frames: the monitor is a metre
     // away, so whatever is measured is not the receiver 9-31 m out.
-    let (_, as_filmed) = replay(
-        &[mcap.as_os_str(), "--calibration".as_ref(), lens.as_os_str(), prior_arg.as_ref()],
+    let (stderr, as_filmed) = replay(
+        &[
+            mcap.as_os_str(),
+            "--calibration".as_ref(),
+            lens.as_os_str(),
+            "--no-screen".as_ref(),
+            prior_arg.as_ref(),
+        ],
         &dir.path().join("direct.csv"),
     );
+    assert!(!stderr.contains("FlightGear's screen"), "{stderr}");
     let near_truth = as_filmed
         .iter()
         .zip(&frames)

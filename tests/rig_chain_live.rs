@@ -15,7 +15,9 @@
 //! 3. `run --fg-view` on that camera with both files and the map: it must dock, track at
 //!    least 90 % of the frames after the first lock, and measure every
 //!    tracked range over the approach within 5 % of the range sent to
-//!    FlightGear;
+//!    FlightGear; its `telemetry.mcap`, replayed with none of those files
+//!    (the model, screen and map it carries), must measure every frame it
+//!    holds as the run did;
 //! 4. the same run with the homography left out (`--no-screen`) must fail
 //!    that range check.
 //!
@@ -231,6 +233,79 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
     }
 }
 
+/// A replay of a run's `telemetry.mcap` given nothing of the lab's files:
+/// the vision settings and LEDs of `config/fg-loop.toml` (which has no
+/// `[camera]`), so the camera model, screen and defect map come from the
+/// recording, against the run's own rows paired by the camera's stamp.
+struct Replayed {
+    /// Rows of the run, and of them those the replay has.
+    run_rows: usize,
+    paired: usize,
+    /// Paired rows with the same status and range (to 2 µm).
+    same: usize,
+    stderr: String,
+}
+
+fn replay_recording(out: &Path) -> Replayed {
+    let started = Instant::now();
+    let output = common::aar_hil()
+        .arg("replay")
+        .arg(out.join("telemetry.mcap"))
+        .arg("--config")
+        .arg(repo().join("config/fg-loop.toml"))
+        .arg("--telemetry")
+        .arg(out.join("replay.csv"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert!(output.status.success(), "replay of the rig's recording:\n{stderr}");
+    let rows = |name: &str| -> std::collections::HashMap<String, (String, f64)> {
+        let table = Table::parse(&std::fs::read_to_string(out.join(name)).unwrap()).unwrap();
+        let (stamp, status, tz) = (table.texts("stamp_ns"), table.texts("status"), table.numbers("tz"));
+        (0..table.len())
+            .map(|i| (stamp[i].to_string(), (status[i].to_string(), tz[i].unwrap_or(f64::NAN))))
+            .collect()
+    };
+    let (run, replay) = (rows("telemetry.csv"), rows("replay.csv"));
+    let same = |a: &(String, f64), b: &(String, f64)| {
+        a.0 == b.0 && ((a.1.is_nan() && b.1.is_nan()) || (a.1 - b.1).abs() < 2e-6)
+    };
+    let paired: Vec<_> = run.iter().filter_map(|(k, r)| replay.get(k).map(|p| (r, p))).collect();
+    let r = Replayed {
+        run_rows: run.len(),
+        paired: paired.len(),
+        same: paired.iter().filter(|(r, p)| same(r, p)).count(),
+        stderr,
+    };
+    eprintln!(
+        "   replay of its telemetry.mcap alone ({:.1} s): {} of {} rows paired by stamp, {} measured as the run did",
+        started.elapsed().as_secs_f64(),
+        r.paired,
+        r.run_rows,
+        r.same
+    );
+    r
+}
+
+impl Replayed {
+    /// `summary`: the run's summary line.
+    fn check(&self, summary: &str) {
+        assert!(
+            self.stderr.contains("the recording's camera filmed FlightGear's screen")
+                && self.stderr.contains("the one the recording was measured with")
+                && self.stderr.contains("the camera model the recording carries"),
+            "the replay did not take the recording's chain:\n{}",
+            self.stderr
+        );
+        assert!(self.paired * 10 >= self.run_rows * 9, "{} of {} rows paired", self.paired, self.run_rows);
+        // A frame missing from the recording (the writer behind) leaves the
+        // replay's tracker in another state from there on.
+        if json_number(summary, "images_dropped") == 0.0 {
+            assert_eq!(self.same, self.paired, "rows the replay measured otherwise than the run");
+        }
+    }
+}
+
 fn median(v: Vec<Option<f64>>) -> f64 {
     quantile(v, 0.5)
 }
@@ -418,9 +493,10 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
         &config_path,
         &out,
         "30",
-        &["--debug-dir", debug.to_str().unwrap(), "--debug-every", "75", "--debug-frames", "10"],
+        &["--debug-dir", debug.to_str().unwrap(), "--debug-every", "75", "--debug-frames", "10", "--mcap"],
     );
     eprintln!("3. through the camera with H: {}\n   {}", with_h.describe(), with_h.summary);
+    let replayed = replay_recording(&out);
 
     // 4. The same without the homography.
     let without = run_rig(&fg, &config_path, &d("run-no-h"), "15", &["--no-screen"]);
@@ -472,6 +548,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
     let bad: Vec<_> = with_h.range_err.iter().filter(|e| e.0.abs() > 5.0).collect();
     assert!(bad.is_empty(), "range errors beyond 5 % (error %, range m): {bad:.2?}");
     assert!(with_h.docked, "did not dock: {}", with_h.summary);
+    replayed.check(&with_h.summary);
     assert!(
         !without.passes_range_check(),
         "without the homography the range check passed: {}",

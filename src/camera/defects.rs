@@ -120,20 +120,23 @@ impl From<HotSite> for [u32; 4] {
     }
 }
 
-/// The file `aar-hil defect-map` writes (TOML).
+/// A map as `aar-hil defect-map` writes it (TOML), and as a recording
+/// keeps it (JSON, `telemetry::chain_record`): checked only when made a
+/// [`DefectMap`] ([`DefectMap::from_file`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct MapFile {
-    width_px: u32,
-    height_px: u32,
-    /// `BayerRG8`, `Mono8` or `BGR8`: the frames the map corrects.
-    pixel_format: String,
-    dark_frames: u32,
-    dark_level_dn: f64,
-    dark_noise_dn: f64,
-    threshold_dn: f64,
+pub struct DefectMapFile {
+    pub width_px: u32,
+    pub height_px: u32,
+    /// A GenICam pixel format name (`BayerRG8`, `Mono8`, `BGR8`, …): the
+    /// frames the map corrects.
+    pub pixel_format: String,
+    pub dark_frames: u32,
+    pub dark_level_dn: f64,
+    pub dark_noise_dn: f64,
+    pub threshold_dn: f64,
     /// x, y, channel, median dark level (DN).
-    sites: Vec<HotSite>,
+    pub sites: Vec<HotSite>,
 }
 
 /// The hot sites of one sensor at one exposure and gain.
@@ -174,9 +177,15 @@ impl DefectMap {
     pub fn load(path: &Path) -> Result<Self, DefectError> {
         let p = || path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| DefectError::Io { path: p(), source })?;
-        let f: MapFile =
+        let f: DefectMapFile =
             toml::from_str(&text).map_err(|e| DefectError::Parse { path: p(), reason: e.to_string() })?;
-        let bad = |reason: String| DefectError::Parse { path: p(), reason };
+        Self::from_file(f, &p())
+    }
+
+    /// The map `f` holds, checked (a known pixel format, a sensor's size,
+    /// sites inside it); `origin` names where it came from in the errors.
+    pub fn from_file(f: DefectMapFile, origin: &str) -> Result<Self, DefectError> {
+        let bad = |reason: String| DefectError::Parse { path: origin.to_string(), reason };
         let pixel_format = PixelFormat::from_genicam_name(&f.pixel_format).ok_or_else(|| {
             bad(format!(
                 "pixel_format {:?}: expected one of {}",
@@ -211,10 +220,10 @@ impl DefectMap {
         .with_sites())
     }
 
-    /// Writes the map as TOML, with a header saying what it is.
-    pub fn save(&self, path: &Path) -> Result<(), DefectError> {
-        let p = || path.display().to_string();
-        let f = MapFile {
+    /// The map as its file holds it.
+    #[must_use]
+    pub fn to_file(&self) -> DefectMapFile {
+        DefectMapFile {
             width_px: self.width_px,
             height_px: self.height_px,
             pixel_format: self.pixel_format.genicam_name().into(),
@@ -223,9 +232,14 @@ impl DefectMap {
             dark_noise_dn: self.dark_noise_dn,
             threshold_dn: self.threshold_dn,
             sites: self.sites.clone(),
-        };
-        let body =
-            toml::to_string(&f).map_err(|e| DefectError::Parse { path: p(), reason: e.to_string() })?;
+        }
+    }
+
+    /// Writes the map as TOML, with a header saying what it is.
+    pub fn save(&self, path: &Path) -> Result<(), DefectError> {
+        let p = || path.display().to_string();
+        let body = toml::to_string(&self.to_file())
+            .map_err(|e| DefectError::Parse { path: p(), reason: e.to_string() })?;
         let text = format!(
             "# Hot photosites found in dark frames by `aar-hil defect-map` (docs/defect-map.md).\n\
              # Valid for the exposure and gain the frames were taken at; sites are x, y, channel, median dark DN.\n{body}"

@@ -32,6 +32,7 @@ use crate::live::{LiveCounts, LiveServer, LiveState, StateTap};
 use crate::stage::Stage;
 use crate::synthetic::camera::Scene;
 use crate::synthetic::world_view::{CameraTruth, WorldView};
+use crate::telemetry::chain_record::ChainRecord;
 use crate::vision::occluder::Occluder;
 use crate::vision::{Pipeline, VisionError};
 use crate::world::WorldState;
@@ -116,7 +117,9 @@ impl Running {
         stop: &CancellationToken,
     ) -> Result<Self, DaemonError> {
         let drawn_by_flightgear = matches!(w.input, FrameInput::FlightGear(_));
-        let files = TelemetryFiles::create(&w.out_dir, w.mcap.then_some(&model), drawn_by_flightgear)?;
+        let chain = ChainRecord::of(pipeline.chain().screen(), w.defects.as_deref());
+        let mcap = w.mcap.then_some((&model, &chain));
+        let files = TelemetryFiles::create(&w.out_dir, mcap, drawn_by_flightgear)?;
         let counters = Arc::new(StageCounters::default());
         let (world_tx, world_rx) = watch::channel(start.snapshot);
         let (truth_tx, truth_rx) = watch::channel(start.truth);

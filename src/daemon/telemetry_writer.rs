@@ -18,6 +18,7 @@ use crate::live::mcap_log::{McapCounts, TelemetryMcap};
 use crate::live::{LiveImage, LiveState};
 use crate::stage::Stage;
 use crate::telemetry::CsvWriter;
+use crate::telemetry::chain_record::ChainRecord;
 
 /// Camera frames the MCAP writer may lag behind the vision: one second at
 /// 30 frames/s (30 frames of 700x540 BGR are 34 MB, of the Manta's 1292x964
@@ -40,12 +41,12 @@ pub(super) struct TelemetryCounts {
 }
 
 impl TelemetryFiles {
-    /// Creates `out_dir/telemetry.csv` and, given a camera model,
-    /// `out_dir/telemetry.mcap`, with what each frame was told hides LEDs
-    /// when `told_occluders`.
+    /// Creates `out_dir/telemetry.csv` and, given a camera model and what
+    /// else the frames are measured through, `out_dir/telemetry.mcap`, with
+    /// what each frame was told hides LEDs when `told_occluders`.
     pub(super) fn create(
         out_dir: &Path,
-        mcap_model: Option<&CameraModel>,
+        mcap: Option<(&CameraModel, &ChainRecord)>,
         told_occluders: bool,
     ) -> Result<Self, DaemonError> {
         std::fs::create_dir_all(out_dir)
@@ -54,9 +55,9 @@ impl TelemetryFiles {
         let io_err = |source| DaemonError::Io { path: csv_path.clone(), source };
         let file = File::create(&csv_path).map_err(io_err)?;
         let csv = CsvWriter::new(BufWriter::new(file)).map_err(io_err)?;
-        let mcap = match mcap_model {
-            Some(model) => {
-                Some(TelemetryMcap::create(&out_dir.join("telemetry.mcap"), model, told_occluders)?)
+        let mcap = match mcap {
+            Some((model, chain)) => {
+                Some(TelemetryMcap::create(&out_dir.join("telemetry.mcap"), model, chain, told_occluders)?)
             }
             None => None,
         };

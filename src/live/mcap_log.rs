@@ -1,6 +1,6 @@
 //! Telemetry in MCAP, with the camera frames (`sim --mcap`, `run --mcap`).
 //!
-//! One file, the three channels below and the live view's (`--foxglove`,
+//! One file, the base channels below and the live view's (`--foxglove`,
 //! `docs/foxglove.md`) in their `foxglove.*` protobuf schemas, so Foxglove
 //! shows the overlay, the 3D formation and the poses with no setup:
 //! `/camera/image/compressed` (JPEG), `/camera/calibration` and
@@ -12,7 +12,13 @@
 //! - [`IMAGE_TOPIC`](crate::camera::recorder::IMAGE_TOPIC) and
 //!   [`CAMERA_INFO_TOPIC`](crate::camera::recorder::CAMERA_INFO_TOPIC): the camera frames and model in
 //!   the encoding of [`crate::camera::recorder`] (ROS 2 `sensor_msgs` in CDR),
-//!   so `aar-hil replay` replays the file like any recording.
+//!   so `aar-hil replay` replays the file like any recording;
+//! - [`CHAIN_TOPIC`]: one message first, what the frames were measured
+//!   through besides that model (the screen a rig's camera films, the
+//!   camera's defect map; `crate::telemetry::chain_record`), so a replay of
+//!   the file needs none of the lab's calibration files;
+//! - [`OCCLUDERS_TOPIC`], on runs that tell the vision of the boom: what
+//!   each frame was told, just before it.
 //!
 //! The writer options are the recorder's too (Zstandard level 1 on the
 //! calling thread, chunks written whole): the bytes on disk are a valid
@@ -41,6 +47,7 @@ use super::{LiveImage, LiveState, messages};
 use crate::calibration::CameraModel;
 use crate::camera::Frame;
 use crate::camera::recorder::{CameraChannels, wall_clock_ns_at, write_options};
+use crate::telemetry::chain_record::{CHAIN_SCHEMA_NAME, ChainRecord, chain_schema};
 use crate::telemetry::occluder_record::{OCCLUDER_SCHEMA_NAME, OccluderRecord, occluder_schema};
 use crate::telemetry::{FrameRecord, RECORD_SCHEMA_NAME, record_schema};
 
@@ -77,6 +84,9 @@ pub const TELEMETRY_TOPIC: &str = "/aar_hil/telemetry";
 /// ([`crate::telemetry::occluder_record`]), in the files of runs that told
 /// it (frames of FlightGear's view).
 pub const OCCLUDERS_TOPIC: &str = "/aar_hil/occluders";
+/// The topic of what the run measured its frames through besides the
+/// camera's model ([`crate::telemetry::chain_record`]): one message, first.
+pub const CHAIN_TOPIC: &str = "/aar_hil/measuring_chain";
 
 /// What can go wrong while writing; every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -120,10 +130,16 @@ pub struct TelemetryMcap {
 
 impl TelemetryMcap {
     /// Creates (or truncates) `path`; `model` goes with every frame as its
-    /// camera info. `told_occluders`: the run tells the vision what hides
-    /// LEDs (the boom FlightGear draws), and each frame is written with
-    /// what it was told.
-    pub fn create(path: &Path, model: &CameraModel, told_occluders: bool) -> Result<Self, McapLogError> {
+    /// camera info, and `chain` (the screen the camera films, its defect
+    /// map) is written first. `told_occluders`: the run tells the vision
+    /// what hides LEDs (the boom FlightGear draws), and each frame is
+    /// written with what it was told.
+    pub fn create(
+        path: &Path,
+        model: &CameraModel,
+        chain: &ChainRecord,
+        told_occluders: bool,
+    ) -> Result<Self, McapLogError> {
         let create = |source| McapLogError::Create { path: path.to_path_buf(), source };
         let mcap_err = |e: mcap::McapError| create(std::io::Error::other(e.to_string()));
         let file = File::create(path).map_err(create)?;
@@ -141,6 +157,11 @@ impl TelemetryMcap {
         } else {
             None
         };
+        let schema = writer
+            .add_schema(CHAIN_SCHEMA_NAME, "jsonschema", chain_schema().as_bytes())
+            .map_err(mcap_err)?;
+        let chain_channel =
+            writer.add_channel(schema, CHAIN_TOPIC, "json", &BTreeMap::new()).map_err(mcap_err)?;
         let camera = CameraChannels::add(&mut writer, Some(&model.camera_info())).map_err(mcap_err)?;
         let view = ViewChannels {
             image: add_proto::<CompressedImage, _>(&mut writer, topics::IMAGE_TOPIC).map_err(mcap_err)?,
@@ -153,7 +174,7 @@ impl TelemetryMcap {
                 .map_err(mcap_err)?,
             pose_true: add_proto::<PoseInFrame, _>(&mut writer, topics::POSE_TRUE_TOPIC).map_err(mcap_err)?,
         };
-        Ok(Self {
+        let mut mcap = Self {
             path: path.to_path_buf(),
             writer,
             record_channel,
@@ -165,7 +186,9 @@ impl TelemetryMcap {
             counts: McapCounts::default(),
             json: Vec::with_capacity(1024),
             proto: Vec::with_capacity(1 << 16),
-        })
+        };
+        mcap.write_json(chain_channel, 0, wall_clock_ns_at(Instant::now()), chain)?;
+        Ok(mcap)
     }
 
     fn write_err(&self) -> impl Fn(mcap::McapError) -> McapLogError + '_ {
@@ -309,7 +332,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.mcap");
         let model = CameraModel::from_hfov(4, 2, 40.0);
-        let mut w = TelemetryMcap::create(&path, &model, false).unwrap();
+        let mut w = TelemetryMcap::create(&path, &model, &ChainRecord::default(), false).unwrap();
         for i in 0..3 {
             let f = Frame::new(i, 4, 2, crate::camera::PixelFormat::Bgr8, vec![i as u8; 24], i * 10).unwrap();
             w.write_frame(&f).unwrap();

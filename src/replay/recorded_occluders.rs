@@ -102,7 +102,7 @@ mod tests {
             radius_m: 0.2,
         };
         let told = dir.path().join("told.mcap");
-        let mut w = TelemetryMcap::create(&told, &model, true).unwrap();
+        let mut w = TelemetryMcap::create(&told, &model, &Default::default(), true).unwrap();
         // Camera ids 10, 12, 13 (11 never reached the vision), then a frame
         // written without its record, as a recording that lost it would be.
         w.write_image(&image(10, Vec::new())).unwrap();
@@ -115,7 +115,7 @@ mod tests {
         assert_eq!(got.frames_told(), 2);
 
         let untold = dir.path().join("untold.mcap");
-        let mut w = TelemetryMcap::create(&untold, &model, false).unwrap();
+        let mut w = TelemetryMcap::create(&untold, &model, &Default::default(), false).unwrap();
         w.write_image(&image(0, vec![boom])).unwrap();
         w.finish().unwrap();
         assert_eq!(read(&untold, crate::camera::recorder::IMAGE_TOPIC).unwrap(), None);

@@ -97,6 +97,10 @@ pub enum FilmedScreenError {
     /// The file cannot be read (the error names it).
     #[error(transparent)]
     File(#[from] crate::calibration::screen::ScreenError),
+    /// A recording's screen that no screen is (the origin names the
+    /// recording and its channel).
+    #[error("{origin}: {reason}")]
+    Record { origin: String, reason: String },
     #[error("{}: {source}", path.display())]
     Fit {
         path: std::path::PathBuf,

@@ -27,16 +27,19 @@ pub(crate) struct ReplayArgs {
     calibration: Option<PathBuf>,
     /// The recording camera's hot photosites (`aar-hil defect-map`), replaced
     /// in each frame before it is measured. Default: [camera] defect_map of
-    /// --config, else none.
+    /// --config, else the map an .mcap recording of `run` says it replaced,
+    /// else none.
     #[arg(long, value_name = "FILE.toml")]
     defect_map: Option<PathBuf>,
     /// The screen homography (`aar-hil calibrate-screen`) of the monitor the
     /// recording camera filmed (the rig): poses are measured in
     /// FlightGear's camera, as `run` measures them. Default: [camera.screen]
-    /// of --config, else none.
+    /// of --config, else the screen an .mcap recording of `run` says its
+    /// camera filmed, else none.
     #[arg(long, value_name = "FILE.yml", conflicts_with = "no_screen")]
     screen_homography: Option<PathBuf>,
-    /// Measure the frames as they are, ignoring [camera.screen] of --config.
+    /// Measure the frames as they are, ignoring [camera.screen] of --config
+    /// and the screen the recording names.
     #[arg(long)]
     no_screen: bool,
     /// LED layout CSV with header x,y,z (metres, receiver marker frame).
@@ -115,13 +118,15 @@ pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
     let calibration = args.calibration.or_else(|| camera.as_ref().and_then(|c| c.calibration.clone()));
     let defect_map = args.defect_map.or_else(|| camera.as_ref().and_then(|c| c.defect_map.clone()));
     let screen = if args.no_screen {
-        None
+        aar_hil::replay::ScreenChoice::Off
     } else {
         super::rig::screen_input(
             args.screen_homography.as_deref(),
             camera.as_ref().and_then(|c| c.screen.as_ref()),
         )
-        .map(|(input, _)| input)
+        .map_or(aar_hil::replay::ScreenChoice::Recorded, |(input, _)| {
+            aar_hil::replay::ScreenChoice::Given(input)
+        })
     };
     let job = aar_hil::replay::ReplayJob {
         source: args.path,
