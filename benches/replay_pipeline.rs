@@ -56,6 +56,7 @@ fn main() {
         let job = ReplayJob {
             source: path.clone(),
             topic: None,
+            sample_bits: 16,
             calibration: None,
             defect_map: None,
             markers: None,

@@ -79,6 +79,9 @@ pub struct ReplayJob {
     /// The image topic of an MCAP recording (`sensor_msgs/msg/Image` or
     /// `CompressedImage`); `None`: this program's, `/camera/image`.
     pub topic: Option<String>,
+    /// Significant bits of an MCAP recording's 16-bit samples
+    /// ([`ReplayOptions::sample_bits`]).
+    pub sample_bits: u8,
     /// Camera model file (OpenCV FileStorage or ROS YAML); `None`: the
     /// camera info an MCAP recording carries beside its frames
     /// ([`recorded_camera`]), else the nominal 700x540, 41° model without
@@ -206,6 +209,7 @@ impl ReplayJob {
         ReplayOptions {
             pace: self.pace,
             topic: self.topic.clone().unwrap_or(defaults.topic.clone()),
+            sample_bits: self.sample_bits,
             ..defaults
         }
     }
@@ -431,6 +435,7 @@ mod tests {
         ReplayJob {
             source: dir.join("broken.mcap"),
             topic: None,
+            sample_bits: 16,
             calibration: None,
             defect_map: None,
             markers: None,

@@ -277,3 +277,136 @@ fn compressed_images_in_an_mcap_file_replay_as_the_same_jpeg_files() {
     let tracked = from_mcap.iter().filter(|r| r[1] == "tracking").count();
     assert!(tracked >= n as usize - 5, "{tracked} of {n} tracked");
 }
+
+/// BT.601 studio-range Y, Cb, Cr of an 8-bit R, G, B (ITU-R BT.601's
+/// coefficients, Y 16-235 and chroma 16-240 about 128).
+fn ycbcr(r: f64, g: f64, b: f64) -> (f64, f64, f64) {
+    (
+        16.0 + (65.481 * r + 128.553 * g + 24.966 * b) / 255.0,
+        128.0 + (-37.797 * r - 74.203 * g + 112.0 * b) / 255.0,
+        128.0 + (112.0 * r - 93.786 * g - 18.214 * b) / 255.0,
+    )
+}
+
+#[test]
+fn other_drivers_raw_encodings_replay_twelve_bit_bayer_as_eight_and_four_two_two_within_the_bounds() {
+    use aar_hil::camera::bayer::mosaic_rggb_from_bgr;
+    use aar_hil::camera::recorder::add_image_channel;
+    use aar_hil::camera::ros2::ImageMsg;
+    use aar_hil::report::scorecard::GLOW_RGB;
+    use aar_hil::synthetic::appearance::{Appearance, LedProfile};
+
+    // The corpus's glow approach, written as a 12-bit Bayer camera's driver
+    // writes it (bayer_rggb16, the 8-bit mosaic times 16 plus low bits that
+    // only a 12-bit reading drops), as its 8-bit mosaic, and as a 4:2:2 UVC
+    // camera's (yuv422_yuy2, each pair's chroma averaged), beside bgr8.
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (700usize, 540usize);
+    let model = CameraModel::from_hfov(w as u32, h as u32, 41.0);
+    let appearance = Appearance { led_profile: LedProfile::Glow { rgb: GLOW_RGB }, ..Appearance::default() };
+    let scene = Scene { appearance, ..Scene::default() };
+    let n = 60u64;
+    let poses = approach_poses(n as usize, 31.0, 9.0);
+    let cam = SyntheticCamera::new(&model, scene, poses.clone(), Duration::from_millis(33), 4).unwrap();
+    let mcap = dir.path().join("drivers.mcap");
+    let file = std::fs::File::create(&mcap).unwrap();
+    let mut writer = mcap::WriteOptions::new().create(std::io::BufWriter::new(file)).unwrap();
+    let topics = ["/bgr8", "/bayer8", "/bayer12", "/yuyv"];
+    let channels: Vec<u16> = topics.iter().map(|t| add_image_channel(&mut writer, t).unwrap()).collect();
+    for i in 0..n {
+        let f = cam.render(i, &cam.truth(i).unwrap()).unwrap();
+        let mosaic = mosaic_rggb_from_bgr(&f.data, w, h);
+        let bayer12: Vec<u8> = mosaic
+            .iter()
+            .enumerate()
+            .flat_map(|(k, &v)| (u16::from(v) * 16 + (k % 16) as u16).to_le_bytes())
+            .collect();
+        let mut yuyv = Vec::with_capacity(w * h * 2);
+        for pair in f.data.chunks_exact(6) {
+            let (y0, cb0, cr0) = ycbcr(f64::from(pair[2]), f64::from(pair[1]), f64::from(pair[0]));
+            let (y1, cb1, cr1) = ycbcr(f64::from(pair[5]), f64::from(pair[4]), f64::from(pair[3]));
+            let q = |v: f64| v.round().clamp(0.0, 255.0) as u8;
+            yuyv.extend_from_slice(&[q(y0), q((cb0 + cb1) / 2.0), q(y1), q((cr0 + cr1) / 2.0)]);
+        }
+        let stamp_ns = 1_700_000_000_000_000_000 + i * 33_333_333;
+        let bodies: [(&str, u32, &[u8]); 4] = [
+            ("bgr8", 3, &f.data),
+            ("bayer_rggb8", 1, &mosaic),
+            ("bayer_rggb16", 2, &bayer12),
+            ("yuv422_yuy2", 2, &yuyv),
+        ];
+        for (&channel_id, (encoding, bytes_per_px, data)) in channels.iter().zip(bodies) {
+            let msg = ImageMsg {
+                stamp_ns,
+                frame_id: "camera".into(),
+                height: h as u32,
+                width: w as u32,
+                encoding: encoding.into(),
+                is_bigendian: false,
+                step: w as u32 * bytes_per_px,
+                data,
+            };
+            let header = mcap::records::MessageHeader {
+                channel_id,
+                sequence: i as u32,
+                log_time: stamp_ns,
+                publish_time: stamp_ns,
+            };
+            writer.write_to_known_channel(&header, &msg.encode()).unwrap();
+        }
+    }
+    writer.finish().unwrap();
+    drop(writer);
+
+    // (stderr, rows: every column but the frame index).
+    let replay = |topic: &str, extra: &[&str]| -> (String, Vec<Vec<String>>) {
+        let csv = dir.path().join(format!("{}.csv", topic.trim_start_matches('/')));
+        let out = Command::new(env!("CARGO_BIN_EXE_aar-hil"))
+            .arg("replay")
+            .arg(&mcap)
+            .args(["--topic", topic])
+            .args(extra)
+            .arg("--telemetry")
+            .arg(&csv)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{topic}: {stderr}");
+        let text = std::fs::read_to_string(&csv).unwrap();
+        (stderr, text.lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect())
+    };
+    let (_, bayer8) = replay("/bayer8", &[]);
+    let (_, bayer12) = replay("/bayer12", &["--sample-bits", "12"]);
+    assert_eq!(bayer12, bayer8, "12-bit samples read as 12 bits are the 8-bit mosaic");
+    let (stderr, as_sixteen) = replay("/bayer12", &[]);
+    assert!(stderr.contains("--sample-bits"), "no hint to the 12-bit samples read as 16:\n{stderr}");
+    let tracked = |rows: &[Vec<String>]| rows.iter().filter(|r| r[2] == "tracking").count();
+    assert_eq!(tracked(&as_sixteen), 0, "an almost black mosaic was tracked");
+
+    // 4:2:2 halves the chroma's horizontal resolution: within the corpus's
+    // bounds of the truth, like the bgr8 frames it was made from.
+    let (_, bgr8) = replay("/bgr8", &[]);
+    let (_, yuyv) = replay("/yuyv", &[]);
+    let range_rms = |rows: &[Vec<String>]| {
+        let e: Vec<f64> = rows
+            .iter()
+            .zip(&poses)
+            .filter(|(r, _)| r[2] == "tracking")
+            .map(|(r, p)| r[6].parse::<f64>().unwrap() - p.translation.vector.z)
+            .collect();
+        (e.iter().map(|v| v * v).sum::<f64>() / e.len().max(1) as f64).sqrt()
+    };
+    let (rms_bgr, rms_yuyv, rms_bayer) = (range_rms(&bgr8), range_rms(&yuyv), range_rms(&bayer8));
+    println!(
+        "bgr8 {} tracked, range RMS {:.1} mm; yuv422_yuy2 {} tracked, {:.1} mm; bayer_rggb16 at 12 bits as bayer_rggb8 {} tracked, {:.1} mm",
+        tracked(&bgr8),
+        rms_bgr * 1e3,
+        tracked(&yuyv),
+        rms_yuyv * 1e3,
+        tracked(&bayer8),
+        rms_bayer * 1e3
+    );
+    assert!(tracked(&yuyv) >= n as usize - 5, "yuv422_yuy2: {} of {n} tracked", tracked(&yuyv));
+    assert!(rms_yuyv < 0.03, "yuv422_yuy2: range RMS {:.1} mm", rms_yuyv * 1e3);
+    assert!(tracked(&bayer8) >= n as usize - 5, "bayer: {} of {n} tracked", tracked(&bayer8));
+}

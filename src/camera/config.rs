@@ -115,6 +115,9 @@ pub struct ReplayConfig {
     /// The `sensor_msgs/msg/Image` topic of an MCAP file.
     #[serde(default = "default_topic")]
     pub topic: String,
+    /// Significant bits of 16-bit image samples (9-16; default 16).
+    #[serde(default = "default_sample_bits")]
+    pub sample_bits: u8,
 }
 
 fn default_pace() -> Pace {
@@ -126,6 +129,9 @@ fn default_folder_rate() -> f64 {
 fn default_topic() -> String {
     ReplayOptions::default().topic
 }
+fn default_sample_bits() -> u8 {
+    ReplayOptions::default().sample_bits
+}
 
 impl ReplayConfig {
     #[must_use]
@@ -135,6 +141,7 @@ impl ReplayConfig {
             looping: self.looping,
             frame_rate_hz: self.frame_rate_hz,
             topic: self.topic.clone(),
+            sample_bits: self.sample_bits,
         }
     }
 }
@@ -143,6 +150,12 @@ impl Validate for ReplayConfig {
     fn validate(&self, v: &mut Validator) {
         v.check(!self.path.as_os_str().is_empty(), "path", &self.path, "must name an .mcap file or a folder");
         v.positive("frame_rate_hz", self.frame_rate_hz);
+        v.check(
+            (9..=16).contains(&self.sample_bits),
+            "sample_bits",
+            self.sample_bits,
+            "must be 9 to 16 (the significant bits of a 16-bit sample)",
+        );
         v.check(self.topic.starts_with('/'), "topic", &self.topic, "must be a topic name starting with '/'");
     }
 }

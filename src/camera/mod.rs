@@ -116,8 +116,9 @@ pub enum CameraError {
     Mcap { path: PathBuf, frame: Option<u64>, reason: String },
     /// An image message whose `encoding` this program cannot turn into a [`PixelFormat`].
     #[error(
-        "{} (frame {frame}): unsupported image encoding {encoding:?} (supported: mono8, bgr8, rgb8, bayer_rggb8)",
-        path.display()
+        "{} (frame {frame}): unsupported image encoding {encoding:?} (read: {})",
+        path.display(),
+        crate::camera::ros2::READ_ENCODINGS
     )]
     UnsupportedEncoding { path: PathBuf, frame: u64, encoding: String },
     /// The camera is lost or cannot be opened; the source keeps retrying.

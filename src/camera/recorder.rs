@@ -113,6 +113,17 @@ pub fn add_compressed_image_channel<W: std::io::Write + std::io::Seek>(
     writer.add_channel(schema, topic, ros2::MESSAGE_ENCODING, &BTreeMap::new())
 }
 
+/// Adds a `sensor_msgs/msg/Image` channel on `topic` (tests and tools that
+/// make recordings in other drivers' encodings, [`ros2::ImageMsg::encode`]).
+pub fn add_image_channel<W: std::io::Write + std::io::Seek>(
+    writer: &mut mcap::Writer<W>,
+    topic: &str,
+) -> Result<u16, mcap::McapError> {
+    let schema =
+        writer.add_schema(ros2::IMAGE_SCHEMA_NAME, ros2::SCHEMA_ENCODING, ros2::image_schema().as_bytes())?;
+    writer.add_channel(schema, topic, ros2::MESSAGE_ENCODING, &BTreeMap::new())
+}
+
 impl CameraChannels {
     /// Adds the schemas and channels to `writer`.
     pub fn add<W: std::io::Write + std::io::Seek>(
@@ -120,12 +131,7 @@ impl CameraChannels {
         info: Option<&ros2::CameraInfo>,
     ) -> Result<Self, mcap::McapError> {
         let no_metadata = BTreeMap::new();
-        let schema = writer.add_schema(
-            ros2::IMAGE_SCHEMA_NAME,
-            ros2::SCHEMA_ENCODING,
-            ros2::image_schema().as_bytes(),
-        )?;
-        let image = writer.add_channel(schema, IMAGE_TOPIC, ros2::MESSAGE_ENCODING, &no_metadata)?;
+        let image = add_image_channel(writer, IMAGE_TOPIC)?;
         let info = match info {
             Some(m) => {
                 let schema = writer.add_schema(

@@ -189,15 +189,17 @@ impl<'a> CdrReader<'a> {
 /// Encodes a frame as a CDR `sensor_msgs/msg/Image`.
 #[must_use]
 pub fn encode_image(frame: &Frame, frame_id: &str) -> Vec<u8> {
-    let mut w = CdrWriter::with_capacity(frame.data.len() + 64 + frame_id.len());
-    w.header(frame.stamp_ns, frame_id);
-    w.u32(frame.height);
-    w.u32(frame.width);
-    w.string(encoding_name(frame.format));
-    w.u8(0);
-    w.u32(frame.width * frame.format.bytes_per_pixel() as u32);
-    w.bytes(&frame.data);
-    w.buf
+    ImageMsg {
+        stamp_ns: frame.stamp_ns,
+        frame_id: frame_id.to_string(),
+        height: frame.height,
+        width: frame.width,
+        encoding: encoding_name(frame.format).to_string(),
+        is_bigendian: false,
+        step: frame.width * frame.format.bytes_per_pixel() as u32,
+        data: &frame.data,
+    }
+    .encode()
 }
 
 /// A decoded image message, pixels still as the message has them.
@@ -208,6 +210,9 @@ pub struct ImageMsg<'a> {
     pub height: u32,
     pub width: u32,
     pub encoding: String,
+    /// Byte order of 16-bit samples (`sensor_msgs/msg/Image`'s
+    /// `is_bigendian`); nothing to 8-bit ones.
+    pub is_bigendian: bool,
     pub step: u32,
     pub data: &'a [u8],
 }
@@ -251,40 +256,138 @@ pub fn decode_image(bytes: &[u8]) -> Result<ImageMsg<'_>, String> {
     let height = r.u32("height")?;
     let width = r.u32("width")?;
     let encoding = r.string("encoding")?;
-    let _is_bigendian = r.u8("is_bigendian")?;
+    let is_bigendian = r.u8("is_bigendian")? != 0;
     let step = r.u32("step")?;
     let data = r.bytes("data")?;
-    Ok(ImageMsg { stamp_ns, frame_id, height, width, encoding, step, data })
+    Ok(ImageMsg { stamp_ns, frame_id, height, width, encoding, is_bigendian, step, data })
+}
+
+/// The encodings [`ImageMsg::decoding`] reads, for error messages.
+pub const READ_ENCODINGS: &str = "mono8, mono16, bgr8, rgb8, bgra8, rgba8, bgr16, rgb16, bgra16, rgba16, \
+     bayer_rggb8, bayer_grbg8, bayer_gbrg8, bayer_bggr8 and their 16-bit forms, yuv422 (uyvy), yuv422_yuy2 (yuyv)";
+
+/// How an image message's samples become a frame's bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Decoding {
+    /// The frame's format.
+    pub format: PixelFormat,
+    /// Channels per pixel in the message (4 with alpha, 2 for YUV 4:2:2).
+    pub channels: usize,
+    /// Bytes per sample in the message: 1 or 2.
+    pub sample_bytes: usize,
+    /// RGB order in the message (BGR in the frame).
+    pub rgb: bool,
+    /// 4:2:2 luma-chroma pairs, in this order.
+    pub yuv: Option<YuvOrder>,
+}
+
+/// The byte order of a packed 4:2:2 pair of pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum YuvOrder {
+    /// U Y₀ V Y₁: ROS's `yuv422` (also named `uyvy`).
+    Uyvy,
+    /// Y₀ U Y₁ V: ROS's `yuv422_yuy2` (also named `yuyv`).
+    Yuyv,
 }
 
 impl ImageMsg<'_> {
-    /// The pixel format and bytes per pixel this program reads the encoding as.
-    /// `rgb8` is accepted and turned into BGR by [`Self::into_frame`].
+    /// The message in CDR, whatever its encoding (for tests and tools that
+    /// make recordings as other camera drivers do).
     #[must_use]
-    pub fn format(&self) -> Option<(PixelFormat, bool)> {
-        match self.encoding.as_str() {
-            "mono8" => Some((PixelFormat::Mono8, false)),
-            "bgr8" => Some((PixelFormat::Bgr8, false)),
-            "rgb8" => Some((PixelFormat::Bgr8, true)),
-            "bayer_rggb8" => Some((PixelFormat::BayerRg8, false)),
-            "bayer_grbg8" => Some((PixelFormat::BayerGr8, false)),
-            "bayer_gbrg8" => Some((PixelFormat::BayerGb8, false)),
-            "bayer_bggr8" => Some((PixelFormat::BayerBg8, false)),
-            _ => None,
-        }
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w =
+            CdrWriter::with_capacity(self.data.len() + 64 + self.frame_id.len() + self.encoding.len());
+        w.header(self.stamp_ns, &self.frame_id);
+        w.u32(self.height);
+        w.u32(self.width);
+        w.string(&self.encoding);
+        w.u8(u8::from(self.is_bigendian));
+        w.u32(self.step);
+        w.bytes(self.data);
+        w.buf
     }
 
-    /// The frame: row padding (`step` beyond the row) dropped, RGB swapped to BGR.
-    /// Returns `Err` with a reason when the sizes do not add up.
-    pub fn to_frame(&self, seq: u64) -> Result<Frame, String> {
-        let Some((format, swap_rb)) = self.format() else {
+    /// How this program reads the message's encoding (the names of ROS's
+    /// `sensor_msgs/image_encodings.hpp`); `None` for one it does not read.
+    #[must_use]
+    pub fn decoding(&self) -> Option<Decoding> {
+        let d =
+            |format, channels, sample_bytes, rgb| Decoding { format, channels, sample_bytes, rgb, yuv: None };
+        let yuv = |order| Decoding {
+            format: PixelFormat::Bgr8,
+            channels: 2,
+            sample_bytes: 1,
+            rgb: false,
+            yuv: Some(order),
+        };
+        Some(match self.encoding.as_str() {
+            "mono8" => d(PixelFormat::Mono8, 1, 1, false),
+            "mono16" => d(PixelFormat::Mono8, 1, 2, false),
+            "bgr8" => d(PixelFormat::Bgr8, 3, 1, false),
+            "rgb8" => d(PixelFormat::Bgr8, 3, 1, true),
+            "bgra8" => d(PixelFormat::Bgr8, 4, 1, false),
+            "rgba8" => d(PixelFormat::Bgr8, 4, 1, true),
+            "bgr16" => d(PixelFormat::Bgr8, 3, 2, false),
+            "rgb16" => d(PixelFormat::Bgr8, 3, 2, true),
+            "bgra16" => d(PixelFormat::Bgr8, 4, 2, false),
+            "rgba16" => d(PixelFormat::Bgr8, 4, 2, true),
+            "bayer_rggb8" => d(PixelFormat::BayerRg8, 1, 1, false),
+            "bayer_grbg8" => d(PixelFormat::BayerGr8, 1, 1, false),
+            "bayer_gbrg8" => d(PixelFormat::BayerGb8, 1, 1, false),
+            "bayer_bggr8" => d(PixelFormat::BayerBg8, 1, 1, false),
+            "bayer_rggb16" => d(PixelFormat::BayerRg8, 1, 2, false),
+            "bayer_grbg16" => d(PixelFormat::BayerGr8, 1, 2, false),
+            "bayer_gbrg16" => d(PixelFormat::BayerGb8, 1, 2, false),
+            "bayer_bggr16" => d(PixelFormat::BayerBg8, 1, 2, false),
+            "yuv422" | "uyvy" => yuv(YuvOrder::Uyvy),
+            "yuv422_yuy2" | "yuyv" => yuv(YuvOrder::Yuyv),
+            _ => return None,
+        })
+    }
+
+    /// The largest 16-bit sample of the image (its padding left out); 0 for
+    /// 8-bit encodings.
+    #[must_use]
+    pub fn largest_sample(&self) -> u16 {
+        let Some(d) = self.decoding().filter(|d| d.sample_bytes == 2) else { return 0 };
+        let row = self.width as usize * d.channels * 2;
+        let step = self.step as usize;
+        (0..self.height as usize)
+            .filter_map(|y| self.data.get(y * step..y * step + row))
+            .flat_map(|r| r.chunks_exact(2))
+            .map(|s| {
+                if self.is_bigendian {
+                    u16::from_be_bytes([s[0], s[1]])
+                } else {
+                    u16::from_le_bytes([s[0], s[1]])
+                }
+            })
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The frame: row padding (`step` beyond the row) dropped, RGB turned to
+    /// BGR, alpha dropped, 4:2:2 converted to BGR (BT.601 studio range, as
+    /// OpenCV's `COLOR_YUV2BGR_UYVY` and `_YUY2` convert it), and 16-bit
+    /// samples of `sample_bits` significant bits (the low ones: a 12-bit
+    /// camera's samples in 16-bit words, as GenICam's unpacked formats carry
+    /// them) scaled to 8 bits, clipped at 255. Returns `Err` with a reason
+    /// when the sizes do not add up.
+    pub fn to_frame(&self, seq: u64, sample_bits: u8) -> Result<Frame, String> {
+        let Some(d) = self.decoding() else {
             return Err(format!("unsupported encoding {:?}", self.encoding));
         };
-        let row = self.width as usize * format.bytes_per_pixel();
+        let row = self.width as usize * d.channels * d.sample_bytes;
         let step = self.step as usize;
         let rows = self.height as usize;
         if self.width == 0 || rows == 0 {
             return Err(format!("empty image {}x{}", self.width, self.height));
+        }
+        if d.yuv.is_some() && self.width % 2 == 1 {
+            return Err(format!(
+                "{} is 4:2:2 in pairs of pixels, but {} pixels wide",
+                self.encoding, self.width
+            ));
         }
         if step < row {
             return Err(format!(
@@ -302,24 +405,73 @@ impl ImageMsg<'_> {
                 self.encoding
             ));
         }
+        let rows_of = || (0..rows).map(|y| &self.data[y * step..y * step + row]);
+        let plain =
+            d.channels == d.format.bytes_per_pixel() && d.sample_bytes == 1 && !d.rgb && d.yuv.is_none();
         // The common case (packed rows, no reordering) is one copy straight
         // into the frame's shared buffer.
-        let pixels: std::sync::Arc<[u8]> = if step == row && !swap_rb {
+        let pixels: std::sync::Arc<[u8]> = if plain && step == row {
             std::sync::Arc::from(&self.data[..row * rows])
+        } else if plain {
+            rows_of().flatten().copied().collect::<Vec<u8>>().into()
+        } else if let Some(order) = d.yuv {
+            yuv422_to_bgr(rows_of(), self.width, self.height, order)?.into()
         } else {
-            let mut v = Vec::with_capacity(row * rows);
-            for y in 0..rows {
-                v.extend_from_slice(&self.data[y * step..y * step + row]);
-            }
-            if swap_rb {
-                for px in v.chunks_exact_mut(3) {
-                    px.swap(0, 2);
+            let shift = u32::from(sample_bits.clamp(8, 16)) - 8;
+            let sample = |s: &[u8]| -> u8 {
+                if d.sample_bytes == 1 {
+                    return s[0];
+                }
+                let v = if self.is_bigendian {
+                    u16::from_be_bytes([s[0], s[1]])
+                } else {
+                    u16::from_le_bytes([s[0], s[1]])
+                };
+                (v >> shift).min(255) as u8
+            };
+            let out_channels = d.format.bytes_per_pixel();
+            let mut v = Vec::with_capacity(self.width as usize * rows * out_channels);
+            for r in rows_of() {
+                for px in r.chunks_exact(d.channels * d.sample_bytes) {
+                    let at = |c: usize| sample(&px[c * d.sample_bytes..]);
+                    if out_channels == 1 {
+                        v.push(at(0));
+                    } else if d.rgb {
+                        v.extend_from_slice(&[at(2), at(1), at(0)]);
+                    } else {
+                        v.extend_from_slice(&[at(0), at(1), at(2)]);
+                    }
                 }
             }
             v.into()
         };
-        Frame::new(seq, self.width, self.height, format, pixels, self.stamp_ns).map_err(|e| e.to_string())
+        Frame::new(seq, self.width, self.height, d.format, pixels, self.stamp_ns).map_err(|e| e.to_string())
     }
+}
+
+/// Packed 4:2:2 rows to BGR, by OpenCV's conversion.
+fn yuv422_to_bgr<'a>(
+    rows: impl Iterator<Item = &'a [u8]>,
+    width: u32,
+    height: u32,
+    order: YuvOrder,
+) -> Result<Vec<u8>, String> {
+    use opencv::core::{CV_8UC2, Mat};
+    use opencv::prelude::*;
+    let packed: Vec<u8> = rows.flatten().copied().collect();
+    let cv = |e: opencv::Error| format!("4:2:2 conversion: {}", e.message);
+    let h = i32::try_from(height).map_err(|_| "too many rows".to_string())?;
+    let w = i32::try_from(width).map_err(|_| "too many columns".to_string())?;
+    let src = Mat::new_rows_cols_with_data(h, w * 2, &packed).map_err(cv)?;
+    let src = src.reshape(2, h).map_err(cv)?;
+    debug_assert_eq!(src.typ(), CV_8UC2);
+    let code = match order {
+        YuvOrder::Uyvy => opencv::imgproc::COLOR_YUV2BGR_UYVY,
+        YuvOrder::Yuyv => opencv::imgproc::COLOR_YUV2BGR_YUY2,
+    };
+    let mut bgr = Mat::default();
+    opencv::imgproc::cvt_color_def(&src, &mut bgr, code).map_err(cv)?;
+    Ok(bgr.data_bytes().map_err(cv)?.to_vec())
 }
 
 /// What a `sensor_msgs/msg/CameraInfo` says of a monocular camera: the
@@ -437,7 +589,7 @@ mod tests {
         assert_eq!(&bytes[24..28], &2u32.to_le_bytes());
         let msg = decode_image(&bytes).unwrap();
         assert_eq!((msg.width, msg.height, msg.step, msg.encoding.as_str()), (3, 2, 9, "bgr8"));
-        let back = msg.to_frame(3).unwrap();
+        let back = msg.to_frame(3, 16).unwrap();
         assert_eq!(
             (back.stamp_ns, &back.data[..], back.format),
             (frame.stamp_ns, &frame.data[..], frame.format)
@@ -454,8 +606,87 @@ mod tests {
         w.u8(0);
         w.u32(4);
         w.bytes(&[1, 2, 3, 99, 4, 5, 6, 99]);
-        let f = decode_image(&w.buf).unwrap().to_frame(0).unwrap();
+        let f = decode_image(&w.buf).unwrap().to_frame(0, 16).unwrap();
         assert_eq!(&f.data[..], &[3, 2, 1, 6, 5, 4]);
+    }
+
+    fn msg<'a>(
+        encoding: &str,
+        width: u32,
+        height: u32,
+        step: u32,
+        is_bigendian: bool,
+        data: &'a [u8],
+    ) -> ImageMsg<'a> {
+        let m = ImageMsg {
+            stamp_ns: 9,
+            frame_id: "c".into(),
+            height,
+            width,
+            encoding: encoding.into(),
+            is_bigendian,
+            step,
+            data,
+        };
+        let bytes = m.encode();
+        let back = decode_image(&bytes).unwrap();
+        assert_eq!((back.encoding.as_str(), back.is_bigendian, back.step), (encoding, is_bigendian, step));
+        m
+    }
+
+    #[test]
+    fn alpha_is_dropped_and_sixteen_bit_samples_keep_their_top_significant_bits() {
+        // rgba8, two pixels and two bytes of padding.
+        let f = msg("rgba8", 2, 1, 10, false, &[1, 2, 3, 255, 4, 5, 6, 255, 0, 0]).to_frame(0, 16).unwrap();
+        assert_eq!((f.format, &f.data[..]), (PixelFormat::Bgr8, &[3u8, 2, 1, 6, 5, 4][..]));
+        // bgra16, big-endian: the high byte of each sample.
+        let f = msg("bgra16", 1, 1, 8, true, &[0x12, 0x34, 0x56, 0x78, 0x9a, 0xbc, 0xff, 0xff])
+            .to_frame(0, 16)
+            .unwrap();
+        assert_eq!(&f.data[..], &[0x12, 0x56, 0x9a]);
+        // mono16 of a 12-bit camera, little-endian: 4095 is white at 12 bits,
+        // and almost black at 16.
+        let samples: Vec<u8> = [4095u16, 2048, 16, 0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let m = msg("mono16", 4, 1, 8, false, &samples);
+        assert_eq!(m.largest_sample(), 4095);
+        assert_eq!(&m.to_frame(0, 12).unwrap().data[..], &[255, 128, 1, 0]);
+        assert_eq!(&m.to_frame(0, 16).unwrap().data[..], &[15, 8, 0, 0]);
+        // A sample above the bits it was said to have clips at white.
+        let over: Vec<u8> = 5000u16.to_le_bytes().to_vec();
+        assert_eq!(&msg("mono16", 1, 1, 2, false, &over).to_frame(0, 12).unwrap().data[..], &[255]);
+        // Each 16-bit Bayer order is its 8-bit order.
+        for (enc, format) in [
+            ("bayer_rggb16", PixelFormat::BayerRg8),
+            ("bayer_grbg16", PixelFormat::BayerGr8),
+            ("bayer_gbrg16", PixelFormat::BayerGb8),
+            ("bayer_bggr16", PixelFormat::BayerBg8),
+        ] {
+            let data: Vec<u8> = [256u16, 512, 768, 1024].iter().flat_map(|v| v.to_le_bytes()).collect();
+            let f = msg(enc, 2, 2, 4, false, &data).to_frame(0, 16).unwrap();
+            assert_eq!((f.format, &f.data[..]), (format, &[1u8, 2, 3, 4][..]), "{enc}");
+        }
+    }
+
+    #[test]
+    fn four_two_two_pairs_become_bgr_in_either_order() {
+        // BT.601 studio range: Y 16-235, Cb and Cr 16-240 about 128.
+        // Grey (Y 126, no chroma) and a red (R 255 G 0 B 0: Y 81, Cb 90, Cr 240).
+        let uyvy = [128u8, 126, 128, 126, 90, 81, 240, 81];
+        let yuyv = [126u8, 128, 126, 128, 81, 90, 81, 240];
+        for (enc, data) in [("yuv422", &uyvy), ("uyvy", &uyvy), ("yuv422_yuy2", &yuyv), ("yuyv", &yuyv)] {
+            let f = msg(enc, 2, 2, 4, false, data).to_frame(0, 16).unwrap();
+            assert_eq!(f.format, PixelFormat::Bgr8, "{enc}");
+            let grey = (1.164f64 * (126.0 - 16.0)).round() as i32;
+            for px in f.data[..6].chunks_exact(3) {
+                assert!(px.iter().all(|&v| (i32::from(v) - grey).abs() <= 1), "{enc}: grey {px:?}");
+            }
+            for px in f.data[6..].chunks_exact(3) {
+                assert!(px[2] >= 250 && px[1] <= 3 && px[0] <= 3, "{enc}: red {px:?}");
+            }
+        }
+        let err = msg("yuv422", 3, 1, 6, false, &[0; 6]).to_frame(0, 16).unwrap_err();
+        assert!(err.contains("pairs"), "{err}");
+        assert!(msg("yuv422", 2, 2, 4, false, &[0; 6]).to_frame(0, 16).is_err());
     }
 
     #[test]
@@ -469,12 +700,12 @@ mod tests {
         w.header(0, "");
         w.u32(4);
         w.u32(4);
-        w.string("yuv422");
+        w.string("32FC1");
         w.u8(0);
-        w.u32(8);
-        w.bytes(&[0; 32]);
-        let err = decode_image(&w.buf).unwrap().to_frame(0).unwrap_err();
-        assert!(err.contains("yuv422"), "{err}");
+        w.u32(16);
+        w.bytes(&[0; 64]);
+        let err = decode_image(&w.buf).unwrap().to_frame(0, 16).unwrap_err();
+        assert!(err.contains("32FC1"), "{err}");
     }
 
     #[test]

@@ -14,11 +14,20 @@ pub(crate) struct ReplayArgs {
     /// An image folder or an .mcap recording.
     path: PathBuf,
     /// The image topic of an .mcap recording: sensor_msgs/msg/Image (raw:
-    /// rgb8, bgr8, mono8 or an 8-bit Bayer order, bayer_rggb8, bayer_grbg8,
-    /// bayer_gbrg8 or bayer_bggr8) or sensor_msgs/msg/CompressedImage (JPEG
-    /// or PNG, as image_transport's compressed records it).
+    /// mono8, bgr8, rgb8, bgra8, rgba8, the four Bayer orders bayer_rggb8,
+    /// bayer_grbg8, bayer_gbrg8 and bayer_bggr8, the 16-bit forms of all
+    /// of these, or 4:2:2 yuv422 (uyvy) and yuv422_yuy2 (yuyv)) or
+    /// sensor_msgs/msg/CompressedImage (JPEG or PNG, as image_transport's
+    /// compressed records it).
     #[arg(long, default_value = "/camera/image")]
     topic: String,
+    /// Significant bits of the recording's 16-bit samples (mono16,
+    /// bayer_*16, bgr16, …), the low bits of each word: 16 as the ROS
+    /// encodings declare them; 12 for a 12-bit camera whose driver copies
+    /// its samples into 16-bit words unshifted (AVT's VimbaX driver does
+    /// with BayerRG12).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u8).range(9..=16))]
+    sample_bits: u8,
     /// Camera model (OpenCV FileStorage or ROS camera_info YAML). Default:
     /// [camera] calibration of --config, else the camera info an .mcap
     /// recording carries beside its frames, else the nominal 700x540, 41°
@@ -131,6 +140,7 @@ pub(crate) fn run_replay(args: ReplayArgs) -> Result<(), CliError> {
     let job = aar_hil::replay::ReplayJob {
         source: args.path,
         topic: Some(args.topic),
+        sample_bits: args.sample_bits,
         calibration,
         defect_map,
         markers: args.markers,

@@ -48,6 +48,10 @@ struct State {
     /// The file's image headers carry no time (some drivers leave them
     /// empty): use the message log time instead.
     use_log_time: bool,
+    /// Significant bits of 16-bit samples ([`ros2::ImageMsg::to_frame`]).
+    sample_bits: u8,
+    /// Whether the 16-bit frames were found darker than 16 bits (told once).
+    told_sample_bits: bool,
 }
 
 impl McapImages {
@@ -61,6 +65,8 @@ impl McapImages {
             image_topics: BTreeSet::new(),
             frames: 0,
             use_log_time: false,
+            sample_bits: 16,
+            told_sample_bits: false,
         };
         let mut clip = Self { file: Self::open_file(path)?, reader: new_reader(), state };
         let mut magic = [0u8; 8];
@@ -79,6 +85,14 @@ impl McapImages {
         clip.state.use_log_time = !first_two.is_empty() && first_two.iter().all(|&s| s == 0);
         clip.rewind()?;
         Ok(clip)
+    }
+
+    /// Reads 16-bit samples as having `bits` significant bits (the low
+    /// ones; 16 unless told, as the ROS encodings declare them).
+    #[must_use]
+    pub fn with_sample_bits(mut self, bits: u8) -> Self {
+        self.state.sample_bits = bits;
+        self
     }
 
     fn open_file(path: &Path) -> Result<BufReader<File>, CameraError> {
@@ -140,14 +154,28 @@ impl State {
                 Some(Some(ImageSchema::Raw)) => {
                     let frame = self.frames;
                     let msg = ros2::decode_image(&data).map_err(|r| self.error(Some(frame), r))?;
-                    if msg.format().is_none() {
+                    let Some(decoding) = msg.decoding() else {
                         return Err(CameraError::UnsupportedEncoding {
                             path: self.path.clone(),
                             frame,
                             encoding: msg.encoding,
                         });
+                    };
+                    if decoding.sample_bytes == 2 && self.sample_bits == 16 && !self.told_sample_bits {
+                        self.told_sample_bits = true;
+                        let largest = msg.largest_sample();
+                        if largest < 1 << 12 {
+                            tracing::warn!(
+                                encoding = msg.encoding,
+                                largest,
+                                "16-bit samples that all fit in 12 bits: read as 16-bit they are almost black; \
+                                 a camera's 10- or 12-bit samples in 16-bit words (as AVT's VimbaX ROS 2 driver \
+                                 publishes BayerRG12) need --sample-bits"
+                            );
+                        }
                     }
-                    let mut f = msg.to_frame(frame).map_err(|r| self.error(Some(frame), r))?;
+                    let mut f =
+                        msg.to_frame(frame, self.sample_bits).map_err(|r| self.error(Some(frame), r))?;
                     if self.use_log_time {
                         f.stamp_ns = header.log_time;
                     }

@@ -35,11 +35,21 @@ pub struct ReplayOptions {
     pub frame_rate_hz: f64,
     /// The `sensor_msgs/msg/Image` topic to read from an MCAP file.
     pub topic: String,
+    /// Significant bits of an MCAP image's 16-bit samples (the low ones):
+    /// 16 as the ROS encodings declare them; 12 for a 12-bit camera whose
+    /// driver puts its samples in 16-bit words unshifted.
+    pub sample_bits: u8,
 }
 
 impl Default for ReplayOptions {
     fn default() -> Self {
-        Self { pace: Pace::RealTime, looping: false, frame_rate_hz: 30.0, topic: "/camera/image".into() }
+        Self {
+            pace: Pace::RealTime,
+            looping: false,
+            frame_rate_hz: 30.0,
+            topic: "/camera/image".into(),
+            sample_bits: 16,
+        }
     }
 }
 
@@ -58,7 +68,7 @@ pub fn open(path: &Path, opts: &ReplayOptions) -> Result<Box<dyn FrameSource>, C
         let clip = folder::ImageFolder::open(path, opts.frame_rate_hz)?;
         Ok(Box::new(Paced::new(clip, opts)))
     } else if is_mcap(path) {
-        let clip = mcap_file::McapImages::open(path, &opts.topic)?;
+        let clip = mcap_file::McapImages::open(path, &opts.topic)?.with_sample_bits(opts.sample_bits);
         Ok(Box::new(Paced::new(clip, opts)))
     } else {
         Err(CameraError::Io {
