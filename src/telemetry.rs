@@ -67,6 +67,18 @@ pub struct FrameRecord {
     /// its silhouette and smaller than the blobs clear of it)
     /// (`vision::occluder`); 0 when the vision is not told where the boom is.
     pub occluded: u32,
+    /// The pose's RMS reprojection residual, px, where one was solved.
+    pub rms_px: Option<f64>,
+    /// LED candidates the detector found.
+    pub blobs: u32,
+    /// Before the first lock (and after a loss), why there is none: the
+    /// most LEDs an acquisition seed matched and the smallest residual it
+    /// reached, px; empty while tracking.
+    pub acquire_leds: Option<u32>,
+    pub acquire_rms_px: Option<f64>,
+    /// While a first lock is being confirmed, the frames it has been found
+    /// in (`[vision] lock_confirm_frames`); empty otherwise.
+    pub confirming: Option<u32>,
 }
 
 /// What kind of value a [`Field`] holds, which fixes its CSV cells and its
@@ -121,7 +133,7 @@ fn three(a: Option<[f64; 3]>) -> Cell<'static> {
 }
 
 /// Every field of a record, in CSV column order.
-pub const FIELDS: [Field; 21] = [
+pub const FIELDS: [Field; 26] = [
     Field {
         key: Some("frame"),
         columns: &["frame"],
@@ -268,6 +280,41 @@ pub const FIELDS: [Field; 21] = [
         kind: Kind::Integer,
         description: "LED candidates taken as cut by the boom (touching its silhouette, smaller than the blobs clear of it) and trusted less; 0 when the vision is not told where the boom is",
         cell: |r| Cell::Integer(u64::from(r.occluded)),
+    },
+    Field {
+        key: Some("rms_px"),
+        columns: &["rms_px"],
+        kind: Kind::Number,
+        description: "RMS reprojection residual of the measured pose, px; empty without a pose",
+        cell: |r| Cell::Number(r.rms_px),
+    },
+    Field {
+        key: Some("blobs"),
+        columns: &["blobs"],
+        kind: Kind::Integer,
+        description: "LED candidates the detector found in the frame",
+        cell: |r| Cell::Integer(u64::from(r.blobs)),
+    },
+    Field {
+        key: Some("acquire_leds"),
+        columns: &["acquire_leds"],
+        kind: Kind::Number,
+        description: "before a lock: the most LEDs an acquisition seed matched (why there is no lock); empty while tracking",
+        cell: |r| Cell::Number(r.acquire_leds.map(f64::from)),
+    },
+    Field {
+        key: Some("acquire_rms_px"),
+        columns: &["acquire_rms_px"],
+        kind: Kind::Number,
+        description: "before a lock: the smallest residual an acquisition seed reached, px; empty while tracking or when none converged",
+        cell: |r| Cell::Number(r.acquire_rms_px),
+    },
+    Field {
+        key: Some("confirming"),
+        columns: &["confirming"],
+        kind: Kind::Number,
+        description: "while a first lock is confirmed: the frames it has been found in; empty otherwise",
+        cell: |r| Cell::Number(r.confirming.map(f64::from)),
     },
 ];
 
@@ -448,6 +495,11 @@ mod tests {
             tanker_cmd_mps2: Some([0.01, -0.02, 0.0]),
             frame_age_ms: Some(41.5),
             occluded: 1,
+            rms_px: Some(0.21),
+            blobs: 9,
+            acquire_leds: None,
+            acquire_rms_px: None,
+            confirming: Some(2),
         };
         line.clear();
         full.write_csv_line(&mut line);

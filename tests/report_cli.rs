@@ -32,6 +32,9 @@ fn telemetry(with_truth: bool) -> Vec<u8> {
             tanker_cmd_mps2: Some([0.05 * t.cos(), 0.0, 0.01]),
             frame_age_ms: None,
             occluded: 0,
+            rms_px: Some(0.2),
+            blobs: 7,
+            ..FrameRecord::default()
         })
         .unwrap();
     }

@@ -141,6 +141,10 @@ struct RunFigures {
     frame_age_ms: (f64, f64),
     /// Frames the daemon found FlightGear's picture still on (not flown on).
     frames_still: f64,
+    /// Before the first lock (all frames without one): the median of the
+    /// LED candidates found, the most LEDs an acquisition matched and the
+    /// smallest residual it reached, px: why there was no lock.
+    before_lock: (f64, f64, f64),
     summary: String,
 }
 
@@ -160,7 +164,7 @@ impl RunFigures {
             "{} frames in {:.1} s ({:.1} frames/s); first lock at {:?}; tracked {:.1} % after lock; approach {far:.2} to {near:.2} m: \
              range error mean {mean:+.2} %, worst {worst:.2} % over {} frames; latency p50 {} ms p99 {} ms; \
              vision p50 {:.1} ms, queue p50 {:.1} ms; picture age at arrival p50 {:.1} ms p99 {:.1} ms; \
-             frames on a still picture {}; docked {}",
+             frames on a still picture {}; docked {}; before the lock: blobs p50 {}, most LEDs matched {}, least residual {:.2} px",
             self.frames,
             self.sim_s,
             self.frames / self.sim_s,
@@ -174,7 +178,10 @@ impl RunFigures {
             self.frame_age_ms.0,
             self.frame_age_ms.1,
             self.frames_still,
-            self.docked
+            self.docked,
+            self.before_lock.0,
+            self.before_lock.1,
+            self.before_lock.2
         )
     }
 }
@@ -216,6 +223,13 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
             range_err.push(((measured - sent) / sent * 100.0, sent));
         }
     }
+    let until = first_lock.unwrap_or(table.len());
+    let before = |c: &str| col(c).into_iter().take(until).collect::<Vec<_>>();
+    let before_lock = (
+        median(before("blobs")),
+        before("acquire_leds").into_iter().flatten().fold(f64::NAN, f64::max),
+        before("acquire_rms_px").into_iter().flatten().fold(f64::NAN, f64::min),
+    );
     RunFigures {
         frames: json_number(&summary, "frames"),
         sim_s: json_number(&summary, "sim_time_s"),
@@ -229,6 +243,7 @@ fn run_rig(fg: &Fgfs, config: &Path, out: &Path, duration_s: &str, extra: &[&str
         queue_ms_p50: median(col("queue_ms")),
         frame_age_ms: (quantile(col("frame_age_ms"), 0.5), quantile(col("frame_age_ms"), 0.99)),
         frames_still: json_number(&summary, "frames_still"),
+        before_lock,
         summary,
     }
 }
@@ -532,7 +547,7 @@ fn the_rig_docks_through_an_emulated_camera_filming_flightgear() {
         }
     }
 
-    assert!(with_h.first_lock.is_some(), "never locked through the camera");
+    assert!(with_h.first_lock.is_some(), "never locked through the camera: {}", with_h.describe());
     // A FlightGear that stops drawing under the chain's load leaves a still
     // picture, which the daemon finds and does not fly on
     // (docs/rig-procedure.md, "A still picture"): its frames are not

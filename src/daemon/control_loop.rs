@@ -192,6 +192,12 @@ impl ControlLoop {
             tanker_cmd_mps2: Some(world.tanker_command_mps2().into()),
             frame_age_ms: crate::camera::exposure_age_ms(out.stamp_ns, out.received_at),
             occluded: u32::try_from(out.occluded).unwrap_or(u32::MAX),
+            rms_px: Some(out.rms_px).filter(|r| r.is_finite()),
+            blobs: u32::try_from(out.blobs).unwrap_or(u32::MAX),
+            acquire_leds: (out.status != TrackStatus::Tracking)
+                .then(|| u32::try_from(out.acquire_matched).unwrap_or(u32::MAX)),
+            acquire_rms_px: out.acquire_rms_px.filter(|_| out.status != TrackStatus::Tracking),
+            confirming: Some(out.confirming).filter(|&c| c > 0),
         };
         if let Some(e) = &out.error {
             tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");
