@@ -115,13 +115,54 @@ impl CameraModel {
         )
     }
 
-    /// Projects a point in camera coordinates to pixels; `None` behind the camera.
+    /// Whether the radial distortion still images a larger angle farther
+    /// out at normalised radius² `r2`: r·(1 + k1 r² + k2 r⁴ + k3 r⁶) grows
+    /// on [0, r] exactly when its derivative g(s) = 1 + 3 k1 s + 5 k2 s² +
+    /// 7 k3 s³ (s = r²) stays positive on [0, `r2`]. Past the first radius
+    /// where it stops, the polynomial folds the field back: a direction far
+    /// outside what the lens was calibrated on comes out inside the image
+    /// (with a negative k3, about 50° off the axis of a 34° lens lands a
+    /// few hundred pixels from the centre on the other side). g is checked
+    /// at `r2` and at its minima inside (0, `r2`), the roots of g'(s) = 3 k1
+    /// + 10 k2 s + 21 k3 s², so the test is a handful of operations.
+    #[must_use]
+    pub fn images_radius2(&self, r2: f64) -> bool {
+        let [k1, k2, _, _, k3] = self.dist;
+        let g = |s: f64| 1.0 + s * (3.0 * k1 + s * (5.0 * k2 + s * 7.0 * k3));
+        // A NaN radius is not imaged either.
+        if g(r2).is_nan() || g(r2) <= 0.0 {
+            return false;
+        }
+        let (a, b, c) = (21.0 * k3, 10.0 * k2, 3.0 * k1);
+        let roots = if a.abs() > 1e-15 {
+            let disc = b * b - 4.0 * a * c;
+            if disc < 0.0 {
+                [f64::NAN; 2]
+            } else {
+                let q = disc.sqrt();
+                [(-b + q) / (2.0 * a), (-b - q) / (2.0 * a)]
+            }
+        } else if b.abs() > 1e-15 {
+            [-c / b, f64::NAN]
+        } else {
+            [f64::NAN; 2]
+        };
+        roots.iter().all(|&s| !(s > 0.0 && s < r2) || g(s) > 0.0)
+    }
+
+    /// Projects a point in camera coordinates to pixels; `None` behind the
+    /// camera, or so far off the axis that the distortion polynomial no
+    /// longer images it ([`Self::images_radius2`]).
     #[must_use]
     pub fn project(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
         if p_cam.z <= 1e-9 {
             return None;
         }
-        let d = self.distort_normalised(Point2::new(p_cam.x / p_cam.z, p_cam.y / p_cam.z));
+        let n = Point2::new(p_cam.x / p_cam.z, p_cam.y / p_cam.z);
+        if !self.images_radius2(n.x * n.x + n.y * n.y) {
+            return None;
+        }
+        let d = self.distort_normalised(n);
         Some(Point2::new(self.fx * d.x + self.cx, self.fy * d.y + self.cy))
     }
 
@@ -190,8 +231,44 @@ impl Pinhole {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+
+    /// What `calibrate --camera` made of the rig test's emulated Manta in
+    /// one of its runs (16 chessboard views): k3 negative, which the views
+    /// near the image's corners leave loose.
+    pub(crate) fn folding_lens() -> CameraModel {
+        CameraModel {
+            width: 1292,
+            height: 964,
+            fx: 2133.34,
+            fy: 2132.24,
+            cx: 651.15,
+            cy: 479.06,
+            dist: [-0.174885, 0.076797, 0.000417, -0.000356, -0.342428],
+        }
+    }
+
+    #[test]
+    fn a_direction_the_distortion_folds_back_into_the_image_is_not_imaged() {
+        let m = folding_lens();
+        // In the field (the image's corner is at r = 0.38): imaged as before.
+        let corner = Point3::new(0.30, -0.22, 1.0);
+        let d = m.distort_normalised(Point2::new(corner.x, corner.y));
+        assert_eq!(m.project(&corner), Some(Point2::new(m.fx * d.x + m.cx, m.fy * d.y + m.cy)));
+        // 50° off the axis (r = 1.2) the polynomial alone puts the point
+        // inside the image, on the other side of the centre.
+        let far = Point3::new(1.0, -0.663, 1.0);
+        let folded = m.distort_normalised(Point2::new(far.x, far.y));
+        let at = Point2::new(m.fx * folded.x + m.cx, m.fy * folded.y + m.cy);
+        assert!(at.x > 0.0 && at.x < m.cx && at.y > m.cy && at.y < 964.0, "{at:?}");
+        assert_eq!(m.project(&far), None);
+        // The radius where the fold starts, and a lens that does not fold.
+        assert!(m.images_radius2(0.8 * 0.8) && !m.images_radius2(0.86 * 0.86));
+        let plain = CameraModel { dist: [-0.174, 0.018, 0.0, 0.0, 0.558], ..m.clone() };
+        assert!(plain.images_radius2(100.0));
+        assert!(CameraModel::from_hfov(700, 540, 41.0).images_radius2(1e6));
+    }
 
     #[test]
     fn hfov_gives_the_focal_length() {

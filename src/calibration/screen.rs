@@ -490,12 +490,24 @@ fn first_square_is_black(
 }
 
 /// Which camera pixel (distorted, as the camera sees it) shows screen pixel
-/// `p`: H, then the lens.
+/// `p`: H, then the lens; `None` where the lens's model does not image that
+/// direction (far outside its field, `CameraModel::images_radius2`).
 #[must_use]
-pub fn camera_raw_from_screen_px(h: &ScreenHomography, model: &CameraModel, p: Point2<f64>) -> Point2<f64> {
+pub fn camera_raw_from_screen(
+    h: &ScreenHomography,
+    model: &CameraModel,
+    p: Point2<f64>,
+) -> Option<Point2<f64>> {
     let ideal = h.camera_from_screen_px(p);
     let n = nalgebra::Point3::new((ideal.x - model.cx) / model.fx, (ideal.y - model.cy) / model.fy, 1.0);
-    model.project(&n).unwrap_or(ideal)
+    model.project(&n)
+}
+
+/// [`camera_raw_from_screen`] for a screen pixel in the camera's view (the
+/// undistorted pixel where the lens's model does not image it).
+#[must_use]
+pub fn camera_raw_from_screen_px(h: &ScreenHomography, model: &CameraModel, p: Point2<f64>) -> Point2<f64> {
+    camera_raw_from_screen(h, model, p).unwrap_or_else(|| h.camera_from_screen_px(p))
 }
 
 #[cfg(test)]

@@ -36,7 +36,7 @@ use nalgebra::{Point2, Point3, Vector3};
 
 use crate::calibration::CameraModel;
 use crate::calibration::Pinhole;
-use crate::calibration::screen::{ScreenHomography, camera_raw_from_screen_px};
+use crate::calibration::screen::{ScreenHomography, camera_raw_from_screen};
 
 /// The monitor a physical camera films: where its pixels appear in the
 /// camera, and the virtual camera FlightGear draws them with.
@@ -185,7 +185,9 @@ impl CameraChain {
     }
 
     /// Where a point of the measuring camera's frame (metres) appears in the
-    /// raw frame; `None` behind the camera (or behind the screen's camera).
+    /// raw frame; `None` behind the camera (or behind the screen's camera),
+    /// or where the physical lens's model does not image it (far outside
+    /// its field, [`CameraModel::images_radius2`]).
     #[must_use]
     pub fn raw_from_cam(&self, p_cam: &Point3<f64>) -> Option<Point2<f64>> {
         match &self.screen {
@@ -193,7 +195,8 @@ impl CameraChain {
             Some(s) => {
                 let screen_px = s.virtual_camera.project(p_cam)?;
                 let q = s.homography.camera_from_screen * Vector3::new(screen_px.x, screen_px.y, 1.0);
-                (q.z > 0.0).then(|| camera_raw_from_screen_px(&s.homography, &self.physical, screen_px))
+                (q.z > 0.0).then_some(())?;
+                camera_raw_from_screen(&s.homography, &self.physical, screen_px)
             }
         }
     }

@@ -169,4 +169,23 @@ mod tests {
         };
         assert!(behind.silhouette(&chain).is_none());
     }
+
+    #[test]
+    fn a_boom_reaching_past_the_lens_field_leaves_the_far_side_of_the_image_clear() {
+        // A lens whose distortion polynomial folds back past r = 0.83: the
+        // boom's far end, 60° off the axis, would otherwise come back into
+        // the image on the other side of the centre, over the receiver.
+        let m = crate::calibration::model::tests::folding_lens();
+        let chain = CameraChain::direct(&m);
+        let boom = Occluder {
+            a_cam: Point3::new(6.0, -4.0, 3.0),
+            b_cam: Point3::new(2.4, -1.6, 8.0),
+            radius_m: 0.3,
+        };
+        let s = boom.silhouette(&chain).unwrap();
+        for (p, _) in s.runs.iter().flatten() {
+            assert!(p.x > m.cx && p.y < m.cy, "a silhouette point folded to {p:?}");
+        }
+        assert!(s.clearance_px(Point2::new(m.cx - 200.0, m.cy + 150.0)) > 100.0);
+    }
 }
