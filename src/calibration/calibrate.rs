@@ -180,6 +180,7 @@ impl std::fmt::Display for Calibration {
         writeln!(f, "fx, fy         {:.3}, {:.3} px", m.fx, m.fy)?;
         writeln!(f, "cx, cy         {:.3}, {:.3} px", m.cx, m.cy)?;
         writeln!(f, "k1 k2 p1 p2 k3 {k1:.6} {k2:.6} {p1:.6} {p2:.6} {k3:.6}")?;
+        writeln!(f, "{}", field_line(m))?;
         writeln!(f, "RMS reprojection error {:.4} px over {} views", self.rms_px, self.views.len())?;
         let width = self.views.iter().map(|v| v.name.len()).max().unwrap_or(4).max(4);
         writeln!(f, "{:<width$}  {:>8}  {:>8}", "view", "rms_px", "max_px")?;
@@ -204,6 +205,38 @@ impl std::fmt::Display for Calibration {
             }
         }
         Ok(())
+    }
+}
+
+/// A fold this much farther out than the image's corners leaves the
+/// corners' undistortion well posed.
+const FOLD_MARGIN: f64 = 1.1;
+
+/// How far off the axis the distortion model images directions, against
+/// the image's corners: past the radius where its polynomial turns back it
+/// images nothing (`CameraModel::images_radius2`), and a model that turns
+/// back inside the image cannot undistort the pixels beyond the turn (k3,
+/// the loosest coefficient, is fixed mostly by views reaching the
+/// corners).
+fn field_line(m: &CameraModel) -> String {
+    let deg = |r: f64| r.atan().to_degrees();
+    let corner = m.corner_radius();
+    match m.fold_radius() {
+        None => format!(
+            "field imaged   the distortion does not turn back (corners {:.1}° off the axis)",
+            deg(corner)
+        ),
+        Some(r) if r < FOLD_MARGIN * corner => format!(
+            "field imaged   WARNING: the distortion turns back {:.1}° off the axis, inside the image \
+             (corners {:.1}°): add views that reach the image's corners and calibrate again",
+            deg(r),
+            deg(corner)
+        ),
+        Some(r) => format!(
+            "field imaged   out to {:.1}° off the axis, where the distortion turns back (corners {:.1}°)",
+            deg(r),
+            deg(corner)
+        ),
     }
 }
 
@@ -365,6 +398,20 @@ pub fn calibrate_images(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_report_says_how_far_the_distortion_images_and_warns_of_a_turn_inside_the_image() {
+        let folding = crate::calibration::model::tests::folding_lens();
+        let line = field_line(&folding);
+        assert!(
+            line.contains("out to 39.9°") && line.contains("corners 21.3°") && !line.contains("WARNING"),
+            "{line}"
+        );
+        let plain = CameraModel { dist: [-0.174, 0.018, 0.0, 0.0, 0.558], ..folding.clone() };
+        assert!(field_line(&plain).contains("does not turn back"), "{}", field_line(&plain));
+        let inside = CameraModel { dist: [-0.174, 0.0, 0.0, 0.0, -30.0], ..folding };
+        assert!(field_line(&inside).contains("WARNING"), "{}", field_line(&inside));
+    }
 
     fn e(name: &str, rms_px: f64) -> ViewError {
         ViewError { name: name.into(), rms_px, max_px: rms_px, outlier: false }

@@ -150,6 +150,38 @@ impl CameraModel {
         roots.iter().all(|&s| !(s > 0.0 && s < r2) || g(s) > 0.0)
     }
 
+    /// The normalised radius at which the radial distortion turns back
+    /// ([`Self::images_radius2`]), to within 1e-6; `None` when it does not
+    /// within 84° of the axis (r = 10).
+    #[must_use]
+    pub fn fold_radius(&self) -> Option<f64> {
+        const FAR_R2: f64 = 100.0;
+        if self.images_radius2(FAR_R2) {
+            return None;
+        }
+        // Imaged up to the fold and not past it: bisect on r².
+        let (mut lo, mut hi) = (0.0, FAR_R2);
+        while hi - lo > 1e-6 {
+            let mid = 0.5 * (lo + hi);
+            if self.images_radius2(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(lo.sqrt())
+    }
+
+    /// The undistorted normalised radius of the image's farthest corner.
+    #[must_use]
+    pub fn corner_radius(&self) -> f64 {
+        let (w, h) = (f64::from(self.width) - 0.5, f64::from(self.height) - 0.5);
+        [(-0.5, -0.5), (w, -0.5), (-0.5, h), (w, h)]
+            .iter()
+            .map(|&(x, y)| self.undistort_to_normalised(Point2::new(x, y)).coords.norm())
+            .fold(0.0, f64::max)
+    }
+
     /// Projects a point in camera coordinates to pixels; `None` behind the
     /// camera, or so far off the axis that the distortion polynomial no
     /// longer images it ([`Self::images_radius2`]).
@@ -265,8 +297,12 @@ pub(crate) mod tests {
         assert_eq!(m.project(&far), None);
         // The radius where the fold starts, and a lens that does not fold.
         assert!(m.images_radius2(0.8 * 0.8) && !m.images_radius2(0.86 * 0.86));
+        let fold = m.fold_radius().unwrap();
+        assert!(fold > 0.8 && fold < 0.86, "{fold}");
+        assert!(m.corner_radius() > 0.35 && m.corner_radius() < 0.4, "{}", m.corner_radius());
         let plain = CameraModel { dist: [-0.174, 0.018, 0.0, 0.0, 0.558], ..m.clone() };
         assert!(plain.images_radius2(100.0));
+        assert_eq!(plain.fold_radius(), None);
         assert!(CameraModel::from_hfov(700, 540, 41.0).images_radius2(1e6));
     }
 
