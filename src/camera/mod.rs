@@ -118,7 +118,7 @@ pub enum CameraError {
     #[error(
         "{} (frame {frame}): unsupported image encoding {encoding:?} (read: {})",
         path.display(),
-        crate::camera::ros2::READ_ENCODINGS
+        crate::camera::ros2::read_encodings()
     )]
     UnsupportedEncoding { path: PathBuf, frame: u64, encoding: String },
     /// The camera is lost or cannot be opened; the source keeps retrying.

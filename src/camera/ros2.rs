@@ -262,10 +262,6 @@ pub fn decode_image(bytes: &[u8]) -> Result<ImageMsg<'_>, String> {
     Ok(ImageMsg { stamp_ns, frame_id, height, width, encoding, is_bigendian, step, data })
 }
 
-/// The encodings [`ImageMsg::decoding`] reads, for error messages.
-pub const READ_ENCODINGS: &str = "mono8, mono16, bgr8, rgb8, bgra8, rgba8, bgr16, rgb16, bgra16, rgba16, \
-     bayer_rggb8, bayer_grbg8, bayer_gbrg8, bayer_bggr8 and their 16-bit forms, yuv422 (uyvy), yuv422_yuy2 (yuyv)";
-
 /// How an image message's samples become a frame's bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Decoding {
@@ -290,6 +286,50 @@ pub enum YuvOrder {
     Yuyv,
 }
 
+/// A [`Decoding`] of `channels` samples of `sample_bytes` each.
+const fn plain(format: PixelFormat, channels: usize, sample_bytes: usize, rgb: bool) -> Decoding {
+    Decoding { format, channels, sample_bytes, rgb, yuv: None }
+}
+
+/// A [`Decoding`] of packed 4:2:2 pairs.
+const fn yuv422(order: YuvOrder) -> Decoding {
+    Decoding { format: PixelFormat::Bgr8, channels: 2, sample_bytes: 1, rgb: false, yuv: Some(order) }
+}
+
+/// The encodings read (the names of ROS's `sensor_msgs/image_encodings.hpp`)
+/// and how.
+const ENCODINGS: [(&str, Decoding); 22] = [
+    ("mono8", plain(PixelFormat::Mono8, 1, 1, false)),
+    ("mono16", plain(PixelFormat::Mono8, 1, 2, false)),
+    ("bgr8", plain(PixelFormat::Bgr8, 3, 1, false)),
+    ("rgb8", plain(PixelFormat::Bgr8, 3, 1, true)),
+    ("bgra8", plain(PixelFormat::Bgr8, 4, 1, false)),
+    ("rgba8", plain(PixelFormat::Bgr8, 4, 1, true)),
+    ("bgr16", plain(PixelFormat::Bgr8, 3, 2, false)),
+    ("rgb16", plain(PixelFormat::Bgr8, 3, 2, true)),
+    ("bgra16", plain(PixelFormat::Bgr8, 4, 2, false)),
+    ("rgba16", plain(PixelFormat::Bgr8, 4, 2, true)),
+    ("bayer_rggb8", plain(PixelFormat::BayerRg8, 1, 1, false)),
+    ("bayer_grbg8", plain(PixelFormat::BayerGr8, 1, 1, false)),
+    ("bayer_gbrg8", plain(PixelFormat::BayerGb8, 1, 1, false)),
+    ("bayer_bggr8", plain(PixelFormat::BayerBg8, 1, 1, false)),
+    ("bayer_rggb16", plain(PixelFormat::BayerRg8, 1, 2, false)),
+    ("bayer_grbg16", plain(PixelFormat::BayerGr8, 1, 2, false)),
+    ("bayer_gbrg16", plain(PixelFormat::BayerGb8, 1, 2, false)),
+    ("bayer_bggr16", plain(PixelFormat::BayerBg8, 1, 2, false)),
+    ("yuv422", yuv422(YuvOrder::Uyvy)),
+    ("uyvy", yuv422(YuvOrder::Uyvy)),
+    ("yuv422_yuy2", yuv422(YuvOrder::Yuyv)),
+    ("yuyv", yuv422(YuvOrder::Yuyv)),
+];
+
+/// The encodings [`ImageMsg::decoding`] reads, comma-separated, for error
+/// messages.
+#[must_use]
+pub fn read_encodings() -> String {
+    ENCODINGS.map(|(name, _)| name).join(", ")
+}
+
 impl ImageMsg<'_> {
     /// The message in CDR, whatever its encoding (for tests and tools that
     /// make recordings as other camera drivers do).
@@ -307,42 +347,16 @@ impl ImageMsg<'_> {
         w.buf
     }
 
-    /// How this program reads the message's encoding (the names of ROS's
-    /// `sensor_msgs/image_encodings.hpp`); `None` for one it does not read.
+    /// How this program reads the message's encoding ([`ENCODINGS`]);
+    /// `None` for one it does not read.
     #[must_use]
     pub fn decoding(&self) -> Option<Decoding> {
-        let d =
-            |format, channels, sample_bytes, rgb| Decoding { format, channels, sample_bytes, rgb, yuv: None };
-        let yuv = |order| Decoding {
-            format: PixelFormat::Bgr8,
-            channels: 2,
-            sample_bytes: 1,
-            rgb: false,
-            yuv: Some(order),
-        };
-        Some(match self.encoding.as_str() {
-            "mono8" => d(PixelFormat::Mono8, 1, 1, false),
-            "mono16" => d(PixelFormat::Mono8, 1, 2, false),
-            "bgr8" => d(PixelFormat::Bgr8, 3, 1, false),
-            "rgb8" => d(PixelFormat::Bgr8, 3, 1, true),
-            "bgra8" => d(PixelFormat::Bgr8, 4, 1, false),
-            "rgba8" => d(PixelFormat::Bgr8, 4, 1, true),
-            "bgr16" => d(PixelFormat::Bgr8, 3, 2, false),
-            "rgb16" => d(PixelFormat::Bgr8, 3, 2, true),
-            "bgra16" => d(PixelFormat::Bgr8, 4, 2, false),
-            "rgba16" => d(PixelFormat::Bgr8, 4, 2, true),
-            "bayer_rggb8" => d(PixelFormat::BayerRg8, 1, 1, false),
-            "bayer_grbg8" => d(PixelFormat::BayerGr8, 1, 1, false),
-            "bayer_gbrg8" => d(PixelFormat::BayerGb8, 1, 1, false),
-            "bayer_bggr8" => d(PixelFormat::BayerBg8, 1, 1, false),
-            "bayer_rggb16" => d(PixelFormat::BayerRg8, 1, 2, false),
-            "bayer_grbg16" => d(PixelFormat::BayerGr8, 1, 2, false),
-            "bayer_gbrg16" => d(PixelFormat::BayerGb8, 1, 2, false),
-            "bayer_bggr16" => d(PixelFormat::BayerBg8, 1, 2, false),
-            "yuv422" | "uyvy" => yuv(YuvOrder::Uyvy),
-            "yuv422_yuy2" | "yuyv" => yuv(YuvOrder::Yuyv),
-            _ => return None,
-        })
+        ENCODINGS.iter().find(|(name, _)| *name == self.encoding).map(|&(_, d)| d)
+    }
+
+    /// A 16-bit sample in the message's byte order.
+    fn sample16(&self, s: &[u8]) -> u16 {
+        if self.is_bigendian { u16::from_be_bytes([s[0], s[1]]) } else { u16::from_le_bytes([s[0], s[1]]) }
     }
 
     /// The largest 16-bit sample of the image (its padding left out); 0 for
@@ -355,13 +369,7 @@ impl ImageMsg<'_> {
         (0..self.height as usize)
             .filter_map(|y| self.data.get(y * step..y * step + row))
             .flat_map(|r| r.chunks_exact(2))
-            .map(|s| {
-                if self.is_bigendian {
-                    u16::from_be_bytes([s[0], s[1]])
-                } else {
-                    u16::from_le_bytes([s[0], s[1]])
-                }
-            })
+            .map(|s| self.sample16(s))
             .max()
             .unwrap_or(0)
     }
@@ -422,12 +430,7 @@ impl ImageMsg<'_> {
                 if d.sample_bytes == 1 {
                     return s[0];
                 }
-                let v = if self.is_bigendian {
-                    u16::from_be_bytes([s[0], s[1]])
-                } else {
-                    u16::from_le_bytes([s[0], s[1]])
-                };
-                (v >> shift).min(255) as u8
+                (self.sample16(s) >> shift).min(255) as u8
             };
             let out_channels = d.format.bytes_per_pixel();
             let mut v = Vec::with_capacity(self.width as usize * rows * out_channels);
@@ -598,15 +601,7 @@ mod tests {
 
     #[test]
     fn rgb8_with_row_padding_becomes_packed_bgr() {
-        let mut w = CdrWriter::with_capacity(64);
-        w.header(5, "");
-        w.u32(2);
-        w.u32(1);
-        w.string("rgb8");
-        w.u8(0);
-        w.u32(4);
-        w.bytes(&[1, 2, 3, 99, 4, 5, 6, 99]);
-        let f = decode_image(&w.buf).unwrap().to_frame(0, 16).unwrap();
+        let f = msg("rgb8", 1, 2, 4, false, &[1, 2, 3, 99, 4, 5, 6, 99]).to_frame(0, 16).unwrap();
         assert_eq!(&f.data[..], &[3, 2, 1, 6, 5, 4]);
     }
 
@@ -696,15 +691,7 @@ mod tests {
         for n in 0..bytes.len() {
             assert!(decode_image(&bytes[..n]).is_err(), "truncated at {n}");
         }
-        let mut w = CdrWriter::with_capacity(64);
-        w.header(0, "");
-        w.u32(4);
-        w.u32(4);
-        w.string("32FC1");
-        w.u8(0);
-        w.u32(16);
-        w.bytes(&[0; 64]);
-        let err = decode_image(&w.buf).unwrap().to_frame(0, 16).unwrap_err();
+        let err = msg("32FC1", 4, 4, 16, false, &[0; 64]).to_frame(0, 16).unwrap_err();
         assert!(err.contains("32FC1"), "{err}");
     }
 
