@@ -169,6 +169,7 @@ impl ControlLoop {
             (Some(t), Some(p)) => Some(self.reprojection_gap_px(&t.cam_from_rcv, &p)),
             _ => None,
         };
+        let why = out.no_lock_reason();
         let record = FrameRecord {
             frame: out.seq,
             stamp_ns: out.stamp_ns,
@@ -194,10 +195,9 @@ impl ControlLoop {
             occluded: u32::try_from(out.occluded).unwrap_or(u32::MAX),
             rms_px: Some(out.rms_px).filter(|r| r.is_finite()),
             blobs: u32::try_from(out.blobs).unwrap_or(u32::MAX),
-            acquire_leds: (out.status != TrackStatus::Tracking)
-                .then(|| u32::try_from(out.acquire_matched).unwrap_or(u32::MAX)),
-            acquire_rms_px: out.acquire_rms_px.filter(|_| out.status != TrackStatus::Tracking),
-            confirming: Some(out.confirming).filter(|&c| c > 0),
+            acquire_leds: why.acquire_leds.map(|n| u32::try_from(n).unwrap_or(u32::MAX)),
+            acquire_rms_px: why.acquire_rms_px,
+            confirming: why.confirming,
         };
         if let Some(e) = &out.error {
             tracing::debug!(frame_seq = out.seq, err = %e, "frame not measured");

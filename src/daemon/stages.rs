@@ -149,6 +149,29 @@ pub struct VisionOut {
     pub error: Option<Arc<FrameFault>>,
 }
 
+/// Why a frame has no lock, as the telemetry and the replay's rows report
+/// it: the best acquisition's LEDs and residual (empty while tracking), the
+/// frames a first lock has been confirmed in (empty when none is).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct NoLockReason {
+    pub acquire_leds: Option<usize>,
+    pub acquire_rms_px: Option<f64>,
+    pub confirming: Option<u32>,
+}
+
+impl VisionOut {
+    /// Why this frame has no lock ([`NoLockReason`]).
+    #[must_use]
+    pub fn no_lock_reason(&self) -> NoLockReason {
+        let locked = self.status == TrackStatus::Tracking;
+        NoLockReason {
+            acquire_leds: (!locked).then_some(self.acquire_matched),
+            acquire_rms_px: self.acquire_rms_px.filter(|_| !locked),
+            confirming: Some(self.confirming).filter(|&c| c > 0),
+        }
+    }
+}
+
 /// Why one frame was not measured; the vision goes on with the next.
 #[derive(Debug, thiserror::Error)]
 pub enum FrameFault {

@@ -67,7 +67,7 @@ impl Row {
         if let Some(e) = &m.error {
             return Self::fault(m.seq, Some(m.stamp_ns), e.to_string());
         }
-        let locked = m.status == TrackStatus::Tracking;
+        let why = m.no_lock_reason();
         Self {
             frame: m.seq,
             stamp_ns: Some(m.stamp_ns),
@@ -80,9 +80,9 @@ impl Row {
             rms_px: Some(m.rms_px),
             blobs: Some(m.blobs),
             full_frame: Some(m.full_frame),
-            acquire_leds: (!locked).then_some(m.acquire_matched),
-            acquire_rms_px: m.acquire_rms_px.filter(|_| !locked),
-            confirming: Some(m.confirming).filter(|&c| c > 0),
+            acquire_leds: why.acquire_leds,
+            acquire_rms_px: why.acquire_rms_px,
+            confirming: why.confirming,
             occluded: Some(m.occluded),
             error: None,
         }
