@@ -249,18 +249,16 @@ pub fn run_with_live(
         None
     };
     let origin = format!("{} {CHAIN_TOPIC}", job.source.display());
-    let defects = match (&job.defect_map, recorded.as_ref().and_then(|c| c.defect_map(&origin))) {
-        (Some(p), _) => Some(Arc::new(DefectMap::load(p)?)),
-        (None, Some(map)) => {
-            let map = map?;
+    let defects = match &job.defect_map {
+        Some(p) => Some(DefectMap::load(p)?),
+        None => recorded.as_ref().and_then(|c| c.defect_map(&origin)).transpose()?.inspect(|map| {
             tracing::info!(
                 sites = map.sites.len(),
                 "no defect map given: the one the recording was measured with"
             );
-            Some(Arc::new(map))
-        }
-        (None, None) => None,
-    };
+        }),
+    }
+    .map(Arc::new);
     let layout = job.vision.layout(job.markers.as_deref())?;
     let screen = match &job.screen {
         ScreenChoice::Given(s) => Some(s.load(&model)?),

@@ -80,8 +80,7 @@ impl ScreenRecord {
             camera_size_px: [h.camera_width, h.camera_height],
             rms_px: h.rms_px,
             views: h.views,
-            // The inverse of `CameraModel::from_hfov`: fx = w / (2 tan(hfov / 2)).
-            field_of_view_deg: (2.0 * (f64::from(v.width) / (2.0 * v.fx)).atan()).to_degrees(),
+            field_of_view_deg: v.hfov_deg(),
         }
     }
 
